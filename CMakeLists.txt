@@ -1,0 +1,55 @@
+cmake_minimum_required(VERSION 3.20)
+project(phomo CXX C)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+option(PHOMO_WERROR "Treat warnings as errors" OFF)
+# The moment kernel is written so the compiler can vectorize it; the target ISA decides
+# how wide. "native" suits a controller built where it runs; set e.g. x86-64-v3 for a
+# portable AVX2 build, or empty for the compiler's baseline (scalar fallback).
+set(PHOMO_ARCH "native" CACHE STRING "value for -march (empty: compiler default)")
+
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+add_compile_options(-Wall -Wextra)
+if(PHOMO_WERROR)
+  add_compile_options(-Werror)
+endif()
+if(PHOMO_ARCH)
+  add_compile_options(-march=${PHOMO_ARCH})
+endif()
+# Release flags: -O3 without -ffast-math, so results are reproducible bit for bit.
+set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG")
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(OpenCV REQUIRED COMPONENTS core imgcodecs imgproc)
+find_package(GTest REQUIRED)
+
+# Pure computation: no I/O, no clocks, no allocation after init.
+add_library(phomo_core STATIC
+  firmware/core/camera.cpp
+  firmware/core/weights.cpp
+  firmware/core/moments.cpp
+  firmware/core/interaction.cpp
+  firmware/core/pose.cpp)
+target_include_directories(phomo_core PUBLIC firmware/core)
+target_link_libraries(phomo_core PUBLIC Eigen3::Eigen)
+
+# I/O at the edges: calibration files, images, JSON output, shared by tools and the app.
+add_library(phomo_io STATIC
+  firmware/app/camera_file.cpp
+  firmware/app/image_file.cpp)
+target_include_directories(phomo_io PUBLIC firmware/app)
+target_link_libraries(phomo_io PUBLIC phomo_core ${OpenCV_LIBS})
+
+add_executable(phomo-moments tools/phomo_moments.cpp)
+target_link_libraries(phomo-moments PRIVATE phomo_io)
+add_executable(phomo-bench tools/phomo_bench.cpp)
+target_link_libraries(phomo-bench PRIVATE phomo_io)
+
+enable_testing()
+add_subdirectory(tests)

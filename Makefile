@@ -1,0 +1,57 @@
+# phomo: the only entry a user needs.
+#   make setup   install system packages (Debian) and the Python venv; idempotent
+#   make         build everything into build/ (tools in build/bin/)
+#   make test    every test suite: C++ (ctest) and Python (pytest)
+#   make bench   benchmarks (timings are printed, never asserted)
+SHELL := /bin/bash
+BUILD ?= build
+JOBS ?= $(shell nproc)
+VENV ?= .venv
+CMAKE_FLAGS ?=
+WERROR ?= OFF
+
+APT_PACKAGES := build-essential cmake ninja-build pkg-config git \
+  libeigen3-dev libopencv-dev liblcm-dev liblcm-bin libglib2.0-dev \
+  libmujoco-dev libosmesa6-dev libgtest-dev nlohmann-json3-dev \
+  python3 python3-venv python3-pip iproute2
+
+.PHONY: all build setup setup-apt setup-venv test test-cpp test-py bench clean demo
+
+all: build
+
+build:
+	cmake -S . -B $(BUILD) -G Ninja -DPHOMO_WERROR=$(WERROR) $(CMAKE_FLAGS) > /dev/null
+	cmake --build $(BUILD) -j $(JOBS)
+
+
+setup: setup-apt setup-venv
+
+setup-apt:
+	@missing=$$(for p in $(APT_PACKAGES); do dpkg-query -W -f='$${Status}\n' $$p 2>/dev/null | grep -q "install ok installed" || echo $$p; done); \
+	if [ -n "$$missing" ]; then \
+	  echo "installing: $$missing"; \
+	  SUDO=$$([ "$$(id -u)" -eq 0 ] || echo sudo); \
+	  $$SUDO env DEBIAN_FRONTEND=noninteractive apt-get update -qq && \
+	  $$SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $$missing; \
+	else echo "system packages: all present"; fi
+
+setup-venv: $(VENV)/.stamp
+
+$(VENV)/.stamp: requirements.txt
+	python3 -m venv $(VENV)
+	$(VENV)/bin/pip install -q --upgrade pip
+	$(VENV)/bin/pip install -q -r requirements.txt
+	touch $@
+
+test: build
+	cd $(BUILD) && ctest --output-on-failure -j $(JOBS)
+	PHOMO_BUILD=$(abspath $(BUILD)) $(VENV)/bin/python -m pytest -q tests
+
+bench: build
+	$(BUILD)/bin/phomo-bench
+
+demo:
+	@echo "make demo: the closed-loop demo arrives with the controller (issue 5)"; exit 1
+
+clean:
+	rm -rf $(BUILD)

@@ -1,0 +1,70 @@
+// Raw (weighted) photometric moments m_pq = sum_pixels x^p y^q w(x,y) I(u,v) D for all
+// p + q <= N (thesis 3.1, 4.10), computed with the separable kernel
+//   m_pq = sum_v y_v^q * ( sum_u x_u^p J(u,v) ),  J = w I,
+// over the whole image or an axis-aligned window.
+//
+// Shape (MuJoCo's model/data split): MomentModel holds everything static and is built once
+// from the camera, weight and order; MomentData holds the per-frame buffers and is
+// allocated once from the model. compute_moments() allocates nothing, reads no clock and
+// runs the same loops whatever the image content.
+#pragma once
+
+#include <cstddef>
+#include <vector>
+
+#include "camera.hpp"
+#include "image.hpp"
+#include "weights.hpp"
+
+namespace phomo {
+
+constexpr int kMaxOrder = 12;
+// Lanes of the inner kernel: independent accumulators the compiler maps onto SIMD
+// registers (8 doubles = one AVX-512 register, two AVX2 registers).
+constexpr int kLanes = 8;
+
+// Moments are stored by order, then by q: m00 | m10 m01 | m20 m11 m02 | m30 m21 m12 m03 ...
+constexpr int moment_count(int order) { return (order + 1) * (order + 2) / 2; }
+constexpr int moment_index(int p, int q) { return (p + q) * (p + q + 1) / 2 + q; }
+// Inverse of moment_index.
+void moment_pq(int index, int* p, int* q);
+
+struct MomentModel {
+  Intrinsics camera;
+  Weight weight;
+  int order = 0;
+  int padded_width = 0;       // width rounded up to kLanes, plus one block of slack
+  std::vector<double> x;      // x_u of each column; zero past the image
+  std::vector<double> y;      // y_v of each row
+  std::vector<double> w;      // w(x_u, y_v), padded_width per row; empty when unweighted
+  double scale = 0;           // D = 1/(fx fy); the pixel type's full-scale factor is applied too
+};
+
+struct MomentData {
+  std::vector<double> J;   // one row of w*I, padded
+  std::vector<double> m;   // moment_count(order) results
+  std::vector<double> row; // per-row x-sums R_p, order + 1
+};
+
+enum class MomentStatus { ok = 0, size_mismatch, bad_image, bad_roi };
+const char* moment_status_name(MomentStatus s);
+
+// Builds the static tables; throws std::invalid_argument for an invalid camera or order.
+MomentModel make_moment_model(const Intrinsics& camera, const Weight& weight, int order);
+MomentData make_moment_data(const MomentModel& model);
+
+// Whole image. The image must have the model's size; any pixel type and stride.
+MomentStatus compute_moments(const MomentModel& model, MomentData& data, const ImageView& image);
+// Window [u0,u1) x [v0,v1) of the image (coordinates stay those of the full image).
+MomentStatus compute_moments_roi(const MomentModel& model, MomentData& data,
+                                 const ImageView& image, const Roi& roi);
+
+// The definition, as a plain double loop with the weight evaluated per pixel: the
+// independent reference the fast kernel is checked and benchmarked against.
+void reference_moments(const Intrinsics& camera, const Weight& weight, int order,
+                       const ImageView& image, const Roi& roi, double* m);
+// Sum of |x^p y^q| w I D: the scale against which cancellation in m_pq is judged.
+void reference_abs_moments(const Intrinsics& camera, const Weight& weight, int order,
+                           const ImageView& image, const Roi& roi, double* m);
+
+}  // namespace phomo

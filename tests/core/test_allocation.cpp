@@ -1,0 +1,47 @@
+// The per-frame path allocates nothing: moments and interaction matrices for every
+// weight over many frames, with the process's malloc counted.
+#include <gtest/gtest.h>
+
+#include <vector>
+
+#include "alloc_counter.hpp"
+#include "interaction.hpp"
+#include "moments.hpp"
+
+using namespace phomo;
+
+TEST(Allocation, CounterSeesAllocations) {
+  test::alloc_counting(true);
+  const std::size_t before = test::alloc_count();
+  std::vector<double>* v = new std::vector<double>(100);
+  test::alloc_counting(false);
+  EXPECT_GE(test::alloc_count() - before, 2u);  // the vector object and its buffer
+  delete v;
+}
+
+TEST(Allocation, PerFrameMomentsAndInteractionAllocateNothing) {
+  const Intrinsics cam = intrinsics_from_fovy(160, 120, 50.0);
+  std::vector<std::uint8_t> img(161 * 120);
+  for (std::size_t i = 0; i < img.size(); ++i) img[i] = static_cast<std::uint8_t>(i * 31 % 251);
+  const ImageView view{img.data(), 160, 120, 161, PixelType::u8};
+  for (WeightKind kind : {WeightKind::none, WeightKind::gauss, WeightKind::quartic}) {
+    const Weight w{kind, 1.0, weight_a_for_border(kind, 1.0, 1e-4, cam.r_border())};
+    const MomentModel model = make_moment_model(cam, w, 8);
+    MomentData data = make_moment_data(model);
+    const InteractionModel im = make_interaction_model(w, 8);
+    std::vector<double> L(im.l_count() * 6);
+    test::alloc_counting(true);
+    const std::size_t before = test::alloc_count();
+    double sink = 0;
+    for (int frame = 0; frame < 200; ++frame) {
+      compute_moments(model, data, view);
+      compute_moments_roi(model, data, view, Roi{10, 5, 150, 100});
+      evaluate_interaction(im, data.m.data(), Plane{0.01 * frame, 0, 1.0}, L.data());
+      sink += L[0];
+    }
+    const std::size_t n = test::alloc_count() - before;
+    test::alloc_counting(false);
+    EXPECT_EQ(n, 0u) << weight_name(kind);
+    EXPECT_NE(sink, 0.0);
+  }
+}

@@ -1,0 +1,123 @@
+// phomo-moments: raw (weighted) photometric moments of one image and, on request, their
+// interaction matrices, as JSON.
+#include <cmath>
+#include <cstdio>
+#include <nlohmann/json.hpp>
+
+#include "camera_file.hpp"
+#include "cli.hpp"
+#include "image_file.hpp"
+#include "interaction.hpp"
+#include "moments.hpp"
+
+using namespace phomo;
+
+static const char* kUsage =
+    "phomo-moments IMAGE --camera CAM.yml [--weight none|gauss|quartic] [--a A | --border W] "
+    "[--K K] [--order N] [--plane A,B,C | --depth Z] [--interaction] [--json]";
+
+static std::string moment_name(int idx) {
+  int p, q;
+  moment_pq(idx, &p, &q);
+  return "m" + std::to_string(p) + std::to_string(q);
+}
+
+int main(int argc, char** argv) {
+  return cli::run("phomo-moments", kUsage, [&]() {
+    cli::Args args(argc, argv);
+    std::string image_path, camera_path;
+    Weight weight;
+    bool a_given = false, plane_given = false, depth_given = false, interaction = false;
+    bool json = false;
+    double border = 1e-6;
+    int order = 8;
+    Plane plane = Plane::parallel(1.0);
+    while (!args.empty()) {
+      const std::string a = args.next();
+      if (a == "--camera") camera_path = args.value(a);
+      else if (a == "--weight") {
+        if (!parse_weight_kind(args.value(a), &weight.kind))
+          throw cli::UsageError("--weight must be none, gauss or quartic");
+      } else if (a == "--a") { weight.a = cli::to_double(a, args.value(a)); a_given = true; }
+      else if (a == "--border") border = cli::to_double(a, args.value(a));
+      else if (a == "--K") weight.K = cli::to_double(a, args.value(a));
+      else if (a == "--order") order = cli::to_int(a, args.value(a));
+      else if (a == "--plane") {
+        const auto v = cli::to_doubles(a, args.value(a), 3);
+        plane = Plane{v[0], v[1], v[2]};
+        plane_given = true;
+      } else if (a == "--depth") {
+        const double z = cli::to_double(a, args.value(a));
+        if (!(z > 0) || !std::isfinite(z)) throw cli::UsageError("--depth must be positive");
+        plane = Plane::parallel(z);
+        depth_given = true;
+      } else if (a == "--interaction") interaction = true;
+      else if (a == "--json") json = true;
+      else if (a == "-h" || a == "--help") {
+        std::printf("usage: %s\n", kUsage);
+        return 0;
+      } else if (!a.empty() && a[0] == '-') throw cli::UsageError("unknown option " + a);
+      else if (image_path.empty()) image_path = a;
+      else throw cli::UsageError("more than one IMAGE given");
+    }
+    if (image_path.empty()) throw cli::UsageError("missing IMAGE");
+    if (camera_path.empty()) throw cli::UsageError("missing --camera CAM.yml");
+    if (plane_given && depth_given) throw cli::UsageError("give --plane or --depth, not both");
+    if (order < 0 || order > kMaxOrder)
+      throw cli::UsageError("--order must be in [0, " + std::to_string(kMaxOrder) + "]");
+    if (!(weight.K > 0) || !std::isfinite(weight.K)) throw cli::UsageError("--K must be positive");
+    if (!(border > 0 && border < weight.K)) throw cli::UsageError("--border must be in (0, K)");
+    if (a_given && (!(weight.a >= 0) || !std::isfinite(weight.a)))
+      throw cli::UsageError("--a must be non-negative");
+
+    const Intrinsics cam = load_camera_file(camera_path);
+    const LoadedImage img = load_gray_image(image_path);
+    if (img.mat.cols != cam.width || img.mat.rows != cam.height)
+      throw std::runtime_error(image_path + ": image is " + std::to_string(img.mat.cols) + "x" +
+                               std::to_string(img.mat.rows) + " but " + camera_path + " is " +
+                               std::to_string(cam.width) + "x" + std::to_string(cam.height));
+    if (weight.kind != WeightKind::none && !a_given)
+      weight.a = weight_a_for_border(weight.kind, weight.K, border, cam.r_border());
+
+    const MomentModel model = make_moment_model(cam, weight, order);
+    MomentData data = make_moment_data(model);
+    const MomentStatus st = compute_moments(model, data, img.view());
+    if (st != MomentStatus::ok) throw std::runtime_error(moment_status_name(st));
+
+    nlohmann::ordered_json out;
+    out["image"] = image_path;
+    out["width"] = cam.width;
+    out["height"] = cam.height;
+    out["weight"] = {{"kind", weight_name(weight.kind)}, {"K", weight.K}, {"a", weight.a}};
+    out["order"] = order;
+    nlohmann::ordered_json mj = nlohmann::ordered_json::object();
+    for (int i = 0; i < moment_count(order); ++i) mj[moment_name(i)] = data.m[i];
+    out["moments"] = mj;
+    if (interaction) {
+      const InteractionModel im = make_interaction_model(weight, order);
+      std::vector<double> L(im.l_count() * 6);
+      evaluate_interaction(im, data.m.data(), plane, L.data());
+      out["plane"] = {plane.A, plane.B, plane.C};
+      out["columns"] = {"vx", "vy", "vz", "wx", "wy", "wz"};
+      nlohmann::ordered_json lj = nlohmann::ordered_json::object();
+      for (int i = 0; i < im.l_count(); ++i)
+        lj[moment_name(i)] = std::vector<double>(L.begin() + 6 * i, L.begin() + 6 * i + 6);
+      out["L_moments"] = lj;
+    }
+    if (json) {
+      std::printf("%s\n", out.dump(2).c_str());
+    } else {
+      std::printf("%s: %dx%d, weight %s (K %g, a %g), order %d\n", image_path.c_str(), cam.width,
+                  cam.height, weight_name(weight.kind), weight.K, weight.a, order);
+      for (auto& [k, v] : out["moments"].items())
+        std::printf("  %-4s % .12e\n", k.c_str(), v.get<double>());
+      if (interaction)
+        for (auto& [k, v] : out["L_moments"].items()) {
+          std::printf("  L_%-4s", k.c_str());
+          for (double x : v) std::printf(" % .6e", x);
+          std::printf("\n");
+        }
+    }
+    return 0;
+  });
+}
