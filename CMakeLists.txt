@@ -20,7 +20,7 @@ if(PHOMO_WERROR)
   add_compile_options(-Werror)
 endif()
 if(PHOMO_ARCH)
-  add_compile_options(-march=${PHOMO_ARCH})
+  add_compile_options(-march=${PHOMO_ARCH} -mprefer-vector-width=512)
 endif()
 # Release flags: -O3 without -ffast-math, so results are reproducible bit for bit.
 set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG")

@@ -2,7 +2,13 @@
 
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <stdexcept>
+#include <type_traits>
+
+#if defined(__AVX2__)
+#include <immintrin.h>
+#endif
 
 namespace phomo {
 
@@ -39,6 +45,11 @@ MomentModel make_moment_model(const Intrinsics& camera, const Weight& weight, in
   m.padded_width = ((W + kLanes - 1) / kLanes + 1) * kLanes;
   m.x.assign(m.padded_width, 0.0);
   for (int u = 0; u < W; ++u) m.x[u] = camera.x_of_u(u);
+  m.xp.assign(static_cast<std::size_t>(order + 1) * m.padded_width, 0.0);
+  for (int u = 0; u < W; ++u) {
+    double xk = 1.0;
+    for (int p = 0; p <= order; ++p, xk *= m.x[u]) m.xp[static_cast<std::size_t>(p) * m.padded_width + u] = xk;
+  }
   m.y.resize(H);
   for (int v = 0; v < H; ++v) m.y[v] = camera.y_of_v(v);
   if (weight.kind != WeightKind::none) {
@@ -53,57 +64,152 @@ MomentModel make_moment_model(const Intrinsics& camera, const Weight& weight, in
 
 MomentData make_moment_data(const MomentModel& model) {
   MomentData d;
-  d.J.assign(model.padded_width, 0.0);
   d.m.assign(moment_count(model.order), 0.0);
-  d.row.assign(model.order + 1, 0.0);
+  d.row.assign(2 * (model.order + 1), 0.0);
   return d;
 }
 
 namespace {
 
-// J[i] = w[i] * src[i] for i < n, zero up to the next lane block.
+// A block of kLanes doubles as a GCC/Clang vector: one AVX-512 register, two AVX2
+// registers, or four SSE2 registers, whatever the target ISA (no intrinsics needed).
+typedef double Block __attribute__((vector_size(kLanes * sizeof(double))));
+static_assert(kLanes == 8, "the AVX2 loads below widen 8 values");
+
+// Widen kLanes stored values to doubles. GCC 12 does not vectorize the integer widening
+// of __builtin_convertvector well, so where AVX2 is available the two integer types use
+// its zero-extension instructions; everything else (and every type without AVX2) is the
+// portable conversion.
 template <typename T>
-void load_row(const std::uint8_t* raw, const double* w, int n, double* J) {
-  const T* src = reinterpret_cast<const T*>(raw);
-  if (w) {
-    for (int i = 0; i < n; ++i) J[i] = w[i] * static_cast<double>(src[i]);
+inline Block load_block(const T* p) {
+  typedef T Raw __attribute__((vector_size(kLanes * sizeof(T))));
+  Raw r;
+  std::memcpy(&r, p, sizeof r);
+  if constexpr (std::is_integral_v<T>) {
+    typedef std::int32_t Wide __attribute__((vector_size(kLanes * sizeof(std::int32_t))));
+    return __builtin_convertvector(__builtin_convertvector(r, Wide), Block);
   } else {
-    for (int i = 0; i < n; ++i) J[i] = static_cast<double>(src[i]);
+    return __builtin_convertvector(r, Block);
   }
-  const int end = (n + kLanes - 1) / kLanes * kLanes;
-  for (int i = n; i < end; ++i) J[i] = 0.0;
 }
 
-// R_p = sum_i x_i^p J_i for p = 0..N over n values (n padded with zeros to kLanes).
-// Each lane accumulates independently, so the order of additions is fixed by the code
-// (bit-identical results for identical input) and the compiler can map lanes onto SIMD.
-template <int N>
-void row_sums(const double* J, const double* X, int n, double* R) {
-  double acc[N + 1][kLanes] = {};
-  for (int b = 0; b < n; b += kLanes) {
-    for (int l = 0; l < kLanes; ++l) {
-      const double x = X[b + l];
-      double t = J[b + l];
-      acc[0][l] += t;
-      for (int p = 1; p <= N; ++p) {
-        t *= x;
-        acc[p][l] += t;
+#if defined(__AVX2__)
+inline Block widen_i32(__m256i i32) {
+#if defined(__AVX512F__)
+  return _mm512_maskz_cvtepi32_pd(0xFF, i32);  // the unmasked form trips GCC 12 -Wmaybe-uninitialized
+#else
+  const __m256d lo = _mm256_cvtepi32_pd(_mm256_castsi256_si128(i32));
+  const __m256d hi = _mm256_cvtepi32_pd(_mm256_extracti128_si256(i32, 1));
+  Block b;
+  std::memcpy(&b, &lo, sizeof lo);
+  std::memcpy(reinterpret_cast<char*>(&b) + sizeof lo, &hi, sizeof hi);
+  return b;
+#endif
+}
+template <>
+inline Block load_block<std::uint8_t>(const std::uint8_t* p) {
+  return widen_i32(_mm256_cvtepu8_epi32(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(p))));
+}
+template <>
+inline Block load_block<std::uint16_t>(const std::uint16_t* p) {
+  return widen_i32(_mm256_cvtepu16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(p))));
+}
+#endif
+
+// R_r[p] = sum_i x_i^p w_r[i] src_r[i] for p = 0..N over n pixels of ROWS rows at once.
+// Rows share the loads of the x-power table; each lane accumulates independently, so the
+// order of additions is fixed by the code (bit-identical results for identical input).
+// The last partial block is copied into a zero-padded buffer, never read past the row.
+template <int N, typename T, bool Weighted, int ROWS>
+void row_sums(const std::uint8_t* const* raw, const double* const* w, const double* xp,
+              int xp_stride, int n, double* const* R) {
+  Block acc[ROWS][N + 1];
+  for (int r = 0; r < ROWS; ++r)
+    for (int p = 0; p <= N; ++p) acc[r][p] = Block{};
+  const T* src[ROWS];
+  for (int r = 0; r < ROWS; ++r) src[r] = reinterpret_cast<const T*>(raw[r]);
+  auto block = [&](int b, const T* const* s, const double* const* wr) {
+    Block J[ROWS];
+    for (int r = 0; r < ROWS; ++r) {
+      J[r] = load_block(s[r]);
+      if (Weighted) {
+        Block wb;
+        std::memcpy(&wb, wr[r], sizeof wb);
+        J[r] *= wb;
       }
     }
+#pragma GCC unroll 16
+    for (int p = 0; p <= N; ++p) {
+      Block x;
+      std::memcpy(&x, xp + p * xp_stride + b, sizeof x);
+      for (int r = 0; r < ROWS; ++r) acc[r][p] += x * J[r];
+    }
+  };
+  const int full = n / kLanes * kLanes;
+  for (int b = 0; b < full; b += kLanes) {
+    const T* s[ROWS];
+    const double* wr[ROWS];
+    for (int r = 0; r < ROWS; ++r) {
+      s[r] = src[r] + b;
+      wr[r] = Weighted ? w[r] + b : nullptr;
+    }
+    block(b, s, wr);
   }
-  for (int p = 0; p <= N; ++p) {
-    double s = 0.0;
-    for (int l = 0; l < kLanes; ++l) s += acc[p][l];
-    R[p] = s;
+  if (full < n) {
+    T tail[ROWS][kLanes] = {};
+    double wtail[ROWS][kLanes] = {};
+    const T* s[ROWS];
+    const double* wr[ROWS];
+    for (int r = 0; r < ROWS; ++r) {
+      for (int l = 0; full + l < n; ++l) {
+        tail[r][l] = src[r][full + l];
+        if (Weighted) wtail[r][l] = w[r][full + l];
+      }
+      s[r] = tail[r];
+      wr[r] = wtail[r];
+    }
+    block(full, s, wr);
   }
+  for (int r = 0; r < ROWS; ++r)
+    for (int p = 0; p <= N; ++p) {
+      double sum = 0.0;
+      for (int l = 0; l < kLanes; ++l) sum += acc[r][p][l];
+      R[r][p] = sum;
+    }
 }
 
-using RowSumsFn = void (*)(const double*, const double*, int, double*);
+using RowSumsFn = void (*)(const std::uint8_t* const*, const double* const*, const double*, int,
+                           int, double* const*);
 
-template <int... Ns>
-constexpr RowSumsFn row_sums_for(int order, std::integer_sequence<int, Ns...>) {
-  RowSumsFn table[] = {&row_sums<Ns>...};
-  return table[order];
+template <int N, int ROWS>
+RowSumsFn pick_type(PixelType t, bool weighted) {
+  switch (t) {
+    case PixelType::u8:
+      return weighted ? &row_sums<N, std::uint8_t, true, ROWS> : &row_sums<N, std::uint8_t, false, ROWS>;
+    case PixelType::u16:
+      return weighted ? &row_sums<N, std::uint16_t, true, ROWS> : &row_sums<N, std::uint16_t, false, ROWS>;
+    case PixelType::f32:
+      return weighted ? &row_sums<N, float, true, ROWS> : &row_sums<N, float, false, ROWS>;
+    case PixelType::f64:
+      return weighted ? &row_sums<N, double, true, ROWS> : &row_sums<N, double, false, ROWS>;
+  }
+  return nullptr;
+}
+
+template <int ROWS, int... Ns>
+RowSumsFn pick(int order, PixelType t, bool weighted, std::integer_sequence<int, Ns...>) {
+  RowSumsFn found = nullptr;
+  ((Ns == order ? (found = pick_type<Ns, ROWS>(t, weighted), 0) : 0), ...);
+  return found;
+}
+
+// Accumulate one row's x-sums into the moments: m_pq += y^q R_p.
+inline void add_row(double* m, const double* R, double y, int N) {
+  double yq = 1.0;
+  for (int q = 0; q <= N; ++q) {
+    for (int p = 0; p + q <= N; ++p) m[moment_index(p, q)] += yq * R[p];
+    yq *= y;
+  }
 }
 
 }  // namespace
@@ -118,42 +224,34 @@ MomentStatus compute_moments_roi(const MomentModel& model, MomentData& data,
     return MomentStatus::bad_roi;
 
   const int N = model.order;
-  const RowSumsFn sums = row_sums_for(N, std::make_integer_sequence<int, kMaxOrder + 1>{});
+  const bool weighted = !model.w.empty();
+  const auto orders = std::make_integer_sequence<int, kMaxOrder + 1>{};
+  const RowSumsFn two = pick<2>(N, image.type, weighted, orders);
+  const RowSumsFn one = pick<1>(N, image.type, weighted, orders);
   const int n = roi.width();
-  const int padded = (n + kLanes - 1) / kLanes * kLanes;
+  const std::size_t off = roi.u0 * pixel_bytes(image.type);
+  const int pw = model.padded_width;
+  const double* xp = model.xp.data() + roi.u0;
   double* m = data.m.data();
-  double* R = data.row.data();
   const int count = moment_count(N);
   for (int i = 0; i < count; ++i) m[i] = 0.0;
-
-  const bool weighted = !model.w.empty();
-  for (int v = roi.v0; v < roi.v1; ++v) {
-    const std::uint8_t* raw = image.row(v) + roi.u0 * pixel_bytes(image.type);
-    const double* w =
-        weighted ? model.w.data() + static_cast<std::size_t>(v) * model.padded_width + roi.u0
-                 : nullptr;
-    switch (image.type) {
-      case PixelType::u8:
-        load_row<std::uint8_t>(raw, w, n, data.J.data());
-        break;
-      case PixelType::u16:
-        load_row<std::uint16_t>(raw, w, n, data.J.data());
-        break;
-      case PixelType::f32:
-        load_row<float>(raw, w, n, data.J.data());
-        break;
-      case PixelType::f64:
-        load_row<double>(raw, w, n, data.J.data());
-        break;
-    }
-    // x is zero past the image and J is zero past the window: the padded tail adds 0.
-    sums(data.J.data(), model.x.data() + roi.u0, padded, R);
-    const double y = model.y[v];
-    double yq = 1.0;
-    for (int q = 0; q <= N; ++q) {
-      for (int p = 0; p + q <= N; ++p) m[moment_index(p, q)] += yq * R[p];
-      yq *= y;
-    }
+  auto wrow = [&](int v) {
+    return weighted ? model.w.data() + static_cast<std::size_t>(v) * pw + roi.u0 : nullptr;
+  };
+  double* R[2] = {data.row.data(), data.row.data() + (N + 1)};
+  int v = roi.v0;
+  for (; v + 1 < roi.v1; v += 2) {
+    const std::uint8_t* raw[2] = {image.row(v) + off, image.row(v + 1) + off};
+    const double* w[2] = {wrow(v), wrow(v + 1)};
+    two(raw, w, xp, pw, n, R);
+    add_row(m, R[0], model.y[v], N);
+    add_row(m, R[1], model.y[v + 1], N);
+  }
+  if (v < roi.v1) {
+    const std::uint8_t* raw[1] = {image.row(v) + off};
+    const double* w[1] = {wrow(v)};
+    one(raw, w, xp, pw, n, R);
+    add_row(m, R[0], model.y[v], N);
   }
   const double s = model.scale * pixel_scale(image.type);
   for (int i = 0; i < count; ++i) m[i] *= s;

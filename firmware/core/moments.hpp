@@ -35,15 +35,15 @@ struct MomentModel {
   int order = 0;
   int padded_width = 0;       // width rounded up to kLanes, plus one block of slack
   std::vector<double> x;      // x_u of each column; zero past the image
+  std::vector<double> xp;     // x_u^p, (order + 1) rows of padded_width; zero past the image
   std::vector<double> y;      // y_v of each row
   std::vector<double> w;      // w(x_u, y_v), padded_width per row; empty when unweighted
   double scale = 0;           // D = 1/(fx fy); the pixel type's full-scale factor is applied too
 };
 
 struct MomentData {
-  std::vector<double> J;   // one row of w*I, padded
   std::vector<double> m;   // moment_count(order) results
-  std::vector<double> row; // per-row x-sums R_p, order + 1
+  std::vector<double> row; // x-sums R_p of the two rows in flight, 2 (order + 1)
 };
 
 enum class MomentStatus { ok = 0, size_mismatch, bad_image, bad_roi };
