@@ -3,6 +3,7 @@
 #pragma once
 
 #include <cstdio>
+#include <opencv2/core/utils/logger.hpp>
 #include <cstdlib>
 #include <stdexcept>
 #include <string>
@@ -61,6 +62,8 @@ inline std::vector<double> to_doubles(const std::string& flag, const std::string
 // Runs body(), turning exceptions into one-line errors and exit codes.
 template <typename F>
 int run(const char* tool, const char* usage, F body) {
+  // Errors are ours to report, one line each; OpenCV's own log lines would interleave.
+  cv::utils::logging::setLogLevel(cv::utils::logging::LOG_LEVEL_SILENT);
   try {
     return body();
   } catch (const UsageError& e) {

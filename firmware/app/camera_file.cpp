@@ -1,6 +1,7 @@
 #include "camera_file.hpp"
 
 #include <cmath>
+#include <fstream>
 #include <opencv2/core.hpp>
 #include <stdexcept>
 
@@ -13,6 +14,7 @@ namespace {
 }  // namespace
 
 Intrinsics load_camera_file(const std::string& path) {
+  if (!std::ifstream(path).good()) fail(path, "cannot open camera file");
   cv::FileStorage fs;
   try {
     if (!fs.open(path, cv::FileStorage::READ)) fail(path, "cannot open camera file");

@@ -1,5 +1,7 @@
 #include "image_file.hpp"
 
+#include <fstream>
+
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
@@ -12,6 +14,7 @@ ImageView LoadedImage::view() const {
 }
 
 LoadedImage load_gray_image(const std::string& path) {
+  if (!std::ifstream(path).good()) throw std::runtime_error(path + ": cannot read image");
   cv::Mat m;
   try {
     m = cv::imread(path, cv::IMREAD_UNCHANGED);
