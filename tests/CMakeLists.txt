@@ -18,3 +18,19 @@ target_include_directories(phomo_alloccount PUBLIC support)
 target_link_libraries(test_allocation PRIVATE phomo_alloccount)
 phomo_test(test_render support/test_plane_render.cpp)
 phomo_test(test_camera_file core/test_camera_file.cpp)
+phomo_test(test_pose core/test_pose.cpp)
+
+# The same moment tests against a core built for the x86-64 baseline (SSE2, no AVX):
+# proves the portable path of the kernel, which a -march=native build never runs.
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
+  add_library(phomo_core_portable STATIC
+    ../firmware/core/camera.cpp ../firmware/core/weights.cpp ../firmware/core/moments.cpp
+    ../firmware/core/interaction.cpp ../firmware/core/pose.cpp)
+  target_include_directories(phomo_core_portable PUBLIC ../firmware/core)
+  target_compile_options(phomo_core_portable PRIVATE -march=x86-64 -mtune=generic -Wno-psabi)
+  target_link_libraries(phomo_core_portable PUBLIC Eigen3::Eigen)
+  add_executable(test_moments_portable core/test_moments.cpp support/plane_render.cpp)
+  target_include_directories(test_moments_portable PRIVATE support)
+  target_link_libraries(test_moments_portable PRIVATE phomo_core_portable GTest::gtest GTest::gtest_main)
+  add_test(NAME test_moments_portable COMMAND test_moments_portable)
+endif()

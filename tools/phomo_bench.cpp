@@ -73,6 +73,22 @@ void bench_size(int w, int h, int frames, std::vector<Result>& out, double* sink
                             return data.m[0];
                           },
                           sink));
+    if (kind == WeightKind::none) {
+      MomentIntegral integral = make_moment_integral(model);
+      out.push_back(time_it("integral_build_o8", w, h, std::max(3, frames / 10),
+                            [&] {
+                              build_moment_integral(model, integral, view);
+                              return integral.prefix.back();
+                            },
+                            sink));
+      const Roi window{w / 4, h / 4, 3 * w / 4, 3 * h / 4};
+      out.push_back(time_it("integral_window_o8", w, h, frames,
+                            [&] {
+                              integral_moments(model, integral, window, data.m.data());
+                              return data.m[0];
+                            },
+                            sink));
+    }
     if (kind == WeightKind::quartic) {
       const InteractionModel im = make_interaction_model(wt, order);
       std::vector<double> L(im.l_count() * 6);

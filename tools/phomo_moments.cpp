@@ -14,7 +14,7 @@ using namespace phomo;
 
 static const char* kUsage =
     "phomo-moments IMAGE --camera CAM.yml [--weight none|gauss|quartic] [--a A | --border W] "
-    "[--K K] [--order N] [--plane A,B,C | --depth Z] [--interaction] [--json]";
+    "[--K K] [--order N] [--plane A,B,C | --depth Z] [--roi U0,V0,U1,V1] [--interaction] [--json]";
 
 static std::string moment_name(int idx) {
   int p, q;
@@ -32,6 +32,8 @@ int main(int argc, char** argv) {
     double border = 1e-6;
     int order = 8;
     Plane plane = Plane::parallel(1.0);
+    Roi roi;
+    bool roi_given = false;
     while (!args.empty()) {
       const std::string a = args.next();
       if (a == "--camera") camera_path = args.value(a);
@@ -51,6 +53,13 @@ int main(int argc, char** argv) {
         if (!(z > 0) || !std::isfinite(z)) throw cli::UsageError("--depth must be positive");
         plane = Plane::parallel(z);
         depth_given = true;
+      } else if (a == "--roi") {
+        const auto v = cli::to_doubles(a, args.value(a), 4);
+        for (double c : v)
+          if (c != std::floor(c)) throw cli::UsageError("--roi takes integer pixel bounds");
+        roi = Roi{static_cast<int>(v[0]), static_cast<int>(v[1]), static_cast<int>(v[2]),
+                  static_cast<int>(v[3])};
+        roi_given = true;
       } else if (a == "--interaction") interaction = true;
       else if (a == "--json") json = true;
       else if (a == "-h" || a == "--help") {
@@ -81,7 +90,8 @@ int main(int argc, char** argv) {
 
     const MomentModel model = make_moment_model(cam, weight, order);
     MomentData data = make_moment_data(model);
-    const MomentStatus st = compute_moments(model, data, img.view());
+    if (!roi_given) roi = Roi{0, 0, cam.width, cam.height};
+    const MomentStatus st = compute_moments_roi(model, data, img.view(), roi);
     if (st != MomentStatus::ok) throw std::runtime_error(moment_status_name(st));
 
     nlohmann::ordered_json out;
@@ -90,6 +100,7 @@ int main(int argc, char** argv) {
     out["height"] = cam.height;
     out["weight"] = {{"kind", weight_name(weight.kind)}, {"K", weight.K}, {"a", weight.a}};
     out["order"] = order;
+    out["roi"] = {roi.u0, roi.v0, roi.u1, roi.v1};
     nlohmann::ordered_json mj = nlohmann::ordered_json::object();
     for (int i = 0; i < moment_count(order); ++i) mj[moment_name(i)] = data.m[i];
     out["moments"] = mj;

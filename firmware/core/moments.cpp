@@ -53,10 +53,26 @@ MomentModel make_moment_model(const Intrinsics& camera, const Weight& weight, in
   m.y.resize(H);
   for (int v = 0; v < H; ++v) m.y[v] = camera.y_of_v(v);
   if (weight.kind != WeightKind::none) {
-    m.w.assign(static_cast<std::size_t>(m.padded_width) * H, 0.0);
+    // The weight is radial, so rows with the same |y| share one table row: with the
+    // principal point at the image centre the table halves (640x480: 1.2 MB, which stays
+    // in L2 next to the image). Rows are matched only when y^2 is bit-identical.
+    m.w_row.resize(H);
+    std::vector<double> y2_of_row;
+    for (int v = 0; v < H; ++v) {
+      const double y2 = m.y[v] * m.y[v];
+      int found = -1;
+      for (int k = 0; k < static_cast<int>(y2_of_row.size()); ++k)
+        if (y2_of_row[k] == y2) found = k;
+      if (found < 0) {
+        found = static_cast<int>(y2_of_row.size());
+        y2_of_row.push_back(y2);
+      }
+      m.w_row[v] = found;
+    }
+    m.w.assign(static_cast<std::size_t>(m.padded_width) * y2_of_row.size(), 0.0);
     for (int v = 0; v < H; ++v)
       for (int u = 0; u < W; ++u)
-        m.w[static_cast<std::size_t>(v) * m.padded_width + u] = weight.eval(m.x[u], m.y[v]);
+        m.w[static_cast<std::size_t>(m.w_row[v]) * m.padded_width + u] = weight.eval(m.x[u], m.y[v]);
   }
   m.scale = camera.pixel_area();
   return m;
@@ -236,7 +252,8 @@ MomentStatus compute_moments_roi(const MomentModel& model, MomentData& data,
   const int count = moment_count(N);
   for (int i = 0; i < count; ++i) m[i] = 0.0;
   auto wrow = [&](int v) {
-    return weighted ? model.w.data() + static_cast<std::size_t>(v) * pw + roi.u0 : nullptr;
+    return weighted ? model.w.data() + static_cast<std::size_t>(model.w_row[v]) * pw + roi.u0
+                    : nullptr;
   };
   double* R[2] = {data.row.data(), data.row.data() + (N + 1)};
   int v = roi.v0;
@@ -295,6 +312,63 @@ void reference_moments(const Intrinsics& k, const Weight& weight, int order,
 void reference_abs_moments(const Intrinsics& k, const Weight& weight, int order,
                            const ImageView& image, const Roi& roi, double* m) {
   reference_impl(k, weight, order, image, roi, m, true);
+}
+
+}  // namespace phomo
+
+namespace phomo {
+
+MomentIntegral make_moment_integral(const MomentModel& model) {
+  MomentIntegral I;
+  I.order = model.order;
+  I.width = model.camera.width;
+  I.height = model.camera.height;
+  I.prefix.assign(static_cast<std::size_t>(I.height) * (I.order + 1) * (I.width + 1), 0.0);
+  return I;
+}
+
+MomentStatus build_moment_integral(const MomentModel& model, MomentIntegral& I,
+                                   const ImageView& image) {
+  if (!image.consistent()) return MomentStatus::bad_image;
+  if (image.width != I.width || image.height != I.height) return MomentStatus::size_mismatch;
+  const int N = I.order, W = I.width, pw = model.padded_width;
+  const bool weighted = !model.w.empty();
+  for (int v = 0; v < I.height; ++v) {
+    const double* w = weighted ? model.w.data() + static_cast<std::size_t>(model.w_row[v]) * pw : nullptr;
+    for (int p = 0; p <= N; ++p) {
+      double* P = I.prefix.data() + (static_cast<std::size_t>(v) * (N + 1) + p) * (W + 1);
+      const double* xp = model.xp.data() + static_cast<std::size_t>(p) * pw;
+      double s = 0.0;
+      P[0] = 0.0;
+      for (int u = 0; u < W; ++u) {
+        const double J = (w ? w[u] : 1.0) * image.at(u, v);
+        s += xp[u] * J;
+        P[u + 1] = s;
+      }
+    }
+  }
+  I.scale = model.scale * pixel_scale(image.type);
+  return MomentStatus::ok;
+}
+
+MomentStatus integral_moments(const MomentModel& model, const MomentIntegral& I, const Roi& roi,
+                              double* m) {
+  if (roi.u0 < 0 || roi.v0 < 0 || roi.u1 > I.width || roi.v1 > I.height || roi.u0 > roi.u1 ||
+      roi.v0 > roi.v1)
+    return MomentStatus::bad_roi;
+  const int N = I.order;
+  const int count = moment_count(N);
+  for (int i = 0; i < count; ++i) m[i] = 0.0;
+  double R[kMaxOrder + 1];
+  for (int v = roi.v0; v < roi.v1; ++v) {
+    for (int p = 0; p <= N; ++p) {
+      const double* P = I.row(v, p);
+      R[p] = P[roi.u1] - P[roi.u0];
+    }
+    add_row(m, R, model.y[v], N);
+  }
+  for (int i = 0; i < count; ++i) m[i] *= I.scale;
+  return MomentStatus::ok;
 }
 
 }  // namespace phomo

@@ -37,7 +37,8 @@ struct MomentModel {
   std::vector<double> x;      // x_u of each column; zero past the image
   std::vector<double> xp;     // x_u^p, (order + 1) rows of padded_width; zero past the image
   std::vector<double> y;      // y_v of each row
-  std::vector<double> w;      // w(x_u, y_v), padded_width per row; empty when unweighted
+  std::vector<double> w;      // w(x_u, y_v), padded_width per table row; empty when unweighted
+  std::vector<int> w_row;     // image row -> table row (rows with equal |y| share one)
   double scale = 0;           // D = 1/(fx fy); the pixel type's full-scale factor is applied too
 };
 
@@ -66,5 +67,30 @@ void reference_moments(const Intrinsics& camera, const Weight& weight, int order
 // Sum of |x^p y^q| w I D: the scale against which cancellation in m_pq is judged.
 void reference_abs_moments(const Intrinsics& camera, const Weight& weight, int order,
                            const ImageView& image, const Roi& roi, double* m);
+
+}  // namespace phomo
+
+namespace phomo {
+
+// Per-row prefix sums of the separable kernel, P_p(v, u) = sum_{u' < u} x_u'^p J(u', v):
+// built once per frame (one pass, like the moments), after which the moments of any
+// window cost O(window rows x moment count) instead of O(window area):
+//   m_pq(window) = sum_{v in window} y_v^q (P_p(v, u1) - P_p(v, u0)).
+// Memory: height x (order + 1) x (width + 1) doubles, allocated once with the model.
+struct MomentIntegral {
+  int order = 0, width = 0, height = 0;
+  std::vector<double> prefix;  // [v][p][u], u in 0..width
+  double scale = 0;            // D times the pixel type's full-scale factor of the last image
+  const double* row(int v, int p) const {
+    return prefix.data() + (static_cast<std::size_t>(v) * (order + 1) + p) * (width + 1);
+  }
+};
+
+MomentIntegral make_moment_integral(const MomentModel& model);
+MomentStatus build_moment_integral(const MomentModel& model, MomentIntegral& integral,
+                                   const ImageView& image);
+// Moments of the window from the last built integral (moment_count(order) values into m).
+MomentStatus integral_moments(const MomentModel& model, const MomentIntegral& integral,
+                              const Roi& roi, double* m);
 
 }  // namespace phomo

@@ -129,6 +129,32 @@ TEST(Moments, RegionOfInterestEqualsReference) {
   for (double m : d.m) EXPECT_EQ(m, 0.0);
 }
 
+TEST(Moments, RowPrefixIntegralGivesAnyWindow) {
+  const Intrinsics cam = odd_camera(101, 77);
+  Pose cMo;
+  cMo.t = Eigen::Vector3d(0.02, 0, 0.9);
+  const test::Rendered r = test::render_plane(cam, cMo, test::dense_texture());
+  const auto buf = test::quantize(r, PixelType::u8, 101);
+  const ImageView v{buf.data(), 101, 77, 101, PixelType::u8};
+  for (WeightKind kind : {WeightKind::none, WeightKind::gauss}) {
+    const Weight wt{kind, 1.0, weight_a_for_border(kind, 1.0, 1e-3, cam.r_border())};
+    const MomentModel model = make_moment_model(cam, wt, 6);
+    MomentIntegral integral = make_moment_integral(model);
+    ASSERT_EQ(build_moment_integral(model, integral, v), MomentStatus::ok);
+    for (Roi roi : {Roi{0, 0, 101, 77}, Roi{3, 5, 50, 60}, Roi{60, 10, 64, 70}, Roi{90, 70, 101, 77}}) {
+      std::vector<double> m(moment_count(6)), ref(m.size()), absref(m.size());
+      ASSERT_EQ(integral_moments(model, integral, roi, m.data()), MomentStatus::ok);
+      reference_moments(cam, wt, 6, v, roi, ref.data());
+      // A difference of prefix sums carries the rounding of the whole rows it spans, so
+      // the error is judged against the absolute moments of those full rows.
+      reference_abs_moments(cam, wt, 6, v, Roi{0, roi.v0, 101, roi.v1}, absref.data());
+      for (std::size_t i = 0; i < m.size(); ++i) EXPECT_LE(std::fabs(m[i] - ref[i]), 1e-12 * absref[i]);
+    }
+    double m[64];
+    EXPECT_EQ(integral_moments(model, integral, Roi{0, 0, 102, 77}, m), MomentStatus::bad_roi);
+  }
+}
+
 TEST(Moments, RejectsWrongSizeBadImageAndBadRoi) {
   const Intrinsics cam = odd_camera(40, 30);
   const MomentModel model = make_moment_model(cam, Weight{}, 3);

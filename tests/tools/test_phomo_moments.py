@@ -145,3 +145,17 @@ def test_bad_input_one_line_error(scene, args, needle):
     assert res.stdout == ""
     first = res.stderr.splitlines()[0]
     assert first.startswith("phomo-moments: ") and needle in first, res.stderr
+
+
+def test_roi_matches_numpy_on_the_window(scene):
+    d, cam, img = scene
+    out = json.loads(run(d / "img.pgm", "--camera", d / "cam.yml", "--order", 3,
+                         "--roi", "5,7,41,30", "--json").stdout)
+    assert out["roi"] == [5, 7, 41, 30]
+    masked = np.zeros_like(img)
+    masked[7:30, 5:41] = img[7:30, 5:41]
+    ref = numpy_moments(masked, cam, 3)
+    for k, v in ref.items():
+        assert out["moments"][k] == pytest.approx(v, rel=1e-10, abs=1e-15), k
+    bad = run(d / "img.pgm", "--camera", d / "cam.yml", "--roi", "0,0,65,48", check=False)
+    assert bad.returncode != 0 and "region of interest" in bad.stderr
