@@ -335,15 +335,16 @@ MomentStatus build_moment_integral(const MomentModel& model, MomentIntegral& I,
   const bool weighted = !model.w.empty();
   for (int v = 0; v < I.height; ++v) {
     const double* w = weighted ? model.w.data() + static_cast<std::size_t>(model.w_row[v]) * pw : nullptr;
-    for (int p = 0; p <= N; ++p) {
-      double* P = I.prefix.data() + (static_cast<std::size_t>(v) * (N + 1) + p) * (W + 1);
-      const double* xp = model.xp.data() + static_cast<std::size_t>(p) * pw;
-      double s = 0.0;
-      P[0] = 0.0;
-      for (int u = 0; u < W; ++u) {
-        const double J = (w ? w[u] : 1.0) * image.at(u, v);
-        s += xp[u] * J;
-        P[u + 1] = s;
+    // u outer, p inner: the N + 1 running sums are independent chains, so the adds
+    // overlap instead of waiting on one another.
+    double* P = I.prefix.data() + static_cast<std::size_t>(v) * (N + 1) * (W + 1);
+    double s[kMaxOrder + 1];
+    for (int p = 0; p <= N; ++p) s[p] = P[p * (W + 1)] = 0.0;
+    for (int u = 0; u < W; ++u) {
+      const double J = (w ? w[u] : 1.0) * image.at(u, v);
+      for (int p = 0; p <= N; ++p) {
+        s[p] += model.xp[static_cast<std::size_t>(p) * pw + u] * J;
+        P[p * (W + 1) + u + 1] = s[p];
       }
     }
   }
