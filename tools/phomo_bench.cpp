@@ -25,17 +25,36 @@ struct Result {
   double median_us, p99_us, max_us;
 };
 
-// Times `frames` calls of f after a few warm-up calls. `sink` keeps results observable.
-Result time_it(const std::string& name, int w, int h, int frames, const std::function<double()>& f,
-               double* sink) {
-  for (int i = 0; i < 3; ++i) *sink += f();
-  std::vector<double> us(frames);
-  for (int i = 0; i < frames; ++i) {
-    const auto t0 = std::chrono::steady_clock::now();
-    *sink += f();
-    const auto t1 = std::chrono::steady_clock::now();
-    us[i] = std::chrono::duration<double, std::micro>(t1 - t0).count();
-  }
+// A timed case: `frames` calls of f. Cases of one size run in turns of consecutive calls
+// (warm caches, as in the controller's steady state), ten turns each, so that load from
+// elsewhere on a shared machine falls on every case alike and the ratios between them
+// stay meaningful.
+struct Case {
+  std::string name;
+  int frames;
+  std::function<double()> f;
+  std::vector<double> us;
+};
+
+void run_in_turns(std::vector<Case>& cases, double* sink) {
+  const int turns = 10;
+  for (Case& c : cases) c.us.reserve(c.frames);
+  for (int t = 0; t < turns; ++t)
+    for (Case& c : cases) {
+      const int target = static_cast<int>(static_cast<long>(c.frames) * (t + 1) / turns);
+      if (static_cast<int>(c.us.size()) >= target) continue;
+      *sink += c.f();  // re-warm after the other cases ran
+      while (static_cast<int>(c.us.size()) < target) {
+        const auto t0 = std::chrono::steady_clock::now();
+        *sink += c.f();
+        const auto t1 = std::chrono::steady_clock::now();
+        c.us.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
+      }
+    }
+}
+
+Result summarize(const Case& c, int w, int h) {
+  std::vector<double> us = c.us;
   std::sort(us.begin(), us.end());
   auto pct = [&](double p) {
     const std::size_t k = std::min(us.size() - 1, static_cast<std::size_t>(std::ceil(p * us.size()) - 1));
@@ -43,7 +62,7 @@ Result time_it(const std::string& name, int w, int h, int frames, const std::fun
   };
   const double median = us.size() % 2 ? us[us.size() / 2]
                                       : 0.5 * (us[us.size() / 2 - 1] + us[us.size() / 2]);
-  return Result{name, w, h, frames, median, pct(0.99), us.back()};
+  return Result{c.name, w, h, static_cast<int>(us.size()), median, pct(0.99), us.back()};
 }
 
 cv::Mat synthetic_image(int w, int h) {
@@ -63,57 +82,45 @@ void bench_size(int w, int h, int frames, std::vector<Result>& out, double* sink
   const cv::Mat img = synthetic_image(w, h);
   const ImageView view{img.data, img.cols, img.rows, img.step[0], PixelType::u8};
   const int order = 8;
-  for (WeightKind kind : {WeightKind::none, WeightKind::gauss, WeightKind::quartic}) {
-    Weight wt{kind, 1.0, weight_a_for_border(kind, 1.0, 1e-6, cam.r_border())};
-    const MomentModel model = make_moment_model(cam, wt, order);
-    MomentData data = make_moment_data(model);
-    out.push_back(time_it(std::string("moments_") + weight_name(kind) + "_o8", w, h, frames,
-                          [&] {
-                            compute_moments(model, data, view);
-                            return data.m[0];
-                          },
-                          sink));
-    if (kind == WeightKind::none) {
-      MomentIntegral integral = make_moment_integral(model);
-      out.push_back(time_it("integral_build_o8", w, h, std::max(3, frames / 10),
-                            [&] {
-                              build_moment_integral(model, integral, view);
-                              return integral.prefix.back();
-                            },
-                            sink));
-      const Roi window{w / 4, h / 4, 3 * w / 4, 3 * h / 4};
-      out.push_back(time_it("integral_window_o8", w, h, frames,
-                            [&] {
-                              integral_moments(model, integral, window, data.m.data());
-                              return data.m[0];
-                            },
-                            sink));
-    }
-    if (kind == WeightKind::quartic) {
-      const InteractionModel im = make_interaction_model(wt, order);
-      std::vector<double> L(im.l_count() * 6);
-      const Plane plane{0.01, -0.02, 1.0 / 1.8};
-      out.push_back(time_it("interaction_quartic_o3", w, h, frames,
-                            [&] {
-                              evaluate_interaction(im, data.m.data(), plane, L.data());
-                              return L[0];
-                            },
-                            sink));
-    }
-  }
-  {
-    const Weight wt{WeightKind::quartic, 1.0, weight_a_for_border(WeightKind::quartic, 1.0, 1e-6, cam.r_border())};
-    std::vector<double> m(moment_count(order));
-    const int ref_frames = std::max(3, std::min(frames, 20));
-    out.push_back(time_it("reference_moments_o8", w, h, ref_frames,
-                          [&] {
-                            reference_moments(cam, wt, order, view, Roi{0, 0, w, h}, m.data());
-                            return m[0];
-                          },
-                          sink));
-  }
-  out.push_back(time_it("opencv_moments_o3", w, h, frames,
-                        [&] { return cv::moments(img, false).m00; }, sink));
+  auto weight_of = [&](WeightKind kind) {
+    return Weight{kind, 1.0, weight_a_for_border(kind, 1.0, 1e-6, cam.r_border())};
+  };
+  // Models and data live for the whole run: built once, as in the controller.
+  const MomentModel none = make_moment_model(cam, weight_of(WeightKind::none), order);
+  const MomentModel quartic = make_moment_model(cam, weight_of(WeightKind::quartic), order);
+  const MomentModel gauss = make_moment_model(cam, weight_of(WeightKind::gauss), order);
+  MomentData d_none = make_moment_data(none), d_gauss = make_moment_data(gauss),
+             d_quartic = make_moment_data(quartic);
+  MomentIntegral integral = make_moment_integral(none);
+  const InteractionModel im = make_interaction_model(quartic.weight, order);
+  std::vector<double> L(im.l_count() * 6), ref(moment_count(order));
+  const Plane plane{0.01, -0.02, 1.0 / 1.8};
+  const Roi window{w / 4, h / 4, 3 * w / 4, 3 * h / 4};
+  const int few = std::max(3, std::min(frames, 20));
+
+  std::vector<Case> cases;
+  cases.push_back({"moments_none_o8", frames, [&] { compute_moments(none, d_none, view); return d_none.m[0]; }, {}});
+  cases.push_back({"moments_gauss_o8", frames, [&] { compute_moments(gauss, d_gauss, view); return d_gauss.m[0]; }, {}});
+  cases.push_back({"moments_quartic_o8", frames, [&] { compute_moments(quartic, d_quartic, view); return d_quartic.m[0]; }, {}});
+  cases.push_back({"interaction_quartic_o3", frames, [&] {
+                     evaluate_interaction(im, d_quartic.m.data(), plane, L.data());
+                     return L[0];
+                   }, {}});
+  cases.push_back({"integral_build_o8", few, [&] {
+                     build_moment_integral(none, integral, view);
+                     return integral.prefix.back();
+                   }, {}});
+  cases.push_back({"integral_window_o8", frames, [&] {
+                     integral_moments(none, integral, window, ref.data());
+                     return ref[0];
+                   }, {}});
+  cases.push_back({"reference_moments_o8", few, [&] {
+                     reference_moments(cam, quartic.weight, order, view, Roi{0, 0, w, h}, ref.data());
+                     return ref[0];
+                   }, {}});
+  cases.push_back({"opencv_moments_o3", frames, [&] { return cv::moments(img, false).m00; }, {}});
+  run_in_turns(cases, sink);
+  for (const Case& c : cases) out.push_back(summarize(c, w, h));
 }
 
 }  // namespace

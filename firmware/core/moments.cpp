@@ -1,8 +1,10 @@
 #include "moments.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <sys/mman.h>
 #include <stdexcept>
 #include <type_traits>
 
@@ -11,6 +13,15 @@
 #endif
 
 namespace phomo {
+
+void* allocate_table(std::size_t bytes) {
+  constexpr std::size_t kHuge = 2u << 20;
+  const std::size_t size = (bytes + kHuge - 1) / kHuge * kHuge;
+  void* p = nullptr;
+  if (posix_memalign(&p, kHuge, size) != 0) throw std::bad_alloc();
+  madvise(p, size, MADV_HUGEPAGE);  // advisory: ignored where THP is off
+  return p;
+}
 
 void moment_pq(int index, int* p, int* q) {
   int k = 0;
@@ -74,6 +85,29 @@ MomentModel make_moment_model(const Intrinsics& camera, const Weight& weight, in
       for (int u = 0; u < W; ++u)
         m.w[static_cast<std::size_t>(m.w_row[v]) * m.padded_width + u] = weight.eval(m.x[u], m.y[v]);
   }
+  // Row schedule: pairs of rows that go through the kernel together. Rows sharing a
+  // weight row are paired (v with H-1-v for a centred principal point) so the weights are
+  // fetched once for both; the rest pair in order.
+  std::vector<int> single;
+  if (m.w_row.empty()) {
+    for (int v = 0; v < H; ++v) single.push_back(v);
+  } else {
+    std::vector<int> first_of(H, -1);  // table row -> an unpaired image row using it
+    for (int v = 0; v < H; ++v) {
+      int& f = first_of[m.w_row[v]];
+      if (f < 0) {
+        f = v;
+      } else {
+        m.row_pairs.push_back({f, v});
+        f = -1;
+      }
+    }
+    for (int v = 0; v < H; ++v)
+      if (first_of[m.w_row[v]] == v) single.push_back(v);
+    std::sort(single.begin(), single.end());
+  }
+  for (std::size_t i = 0; i < single.size(); i += 2)
+    m.row_pairs.push_back({single[i], i + 1 < single.size() ? single[i + 1] : -1});
   m.scale = camera.pixel_area();
   return m;
 }
@@ -256,19 +290,23 @@ MomentStatus compute_moments_roi(const MomentModel& model, MomentData& data,
                     : nullptr;
   };
   double* R[2] = {data.row.data(), data.row.data() + (N + 1)};
-  int v = roi.v0;
-  for (; v + 1 < roi.v1; v += 2) {
-    const std::uint8_t* raw[2] = {image.row(v) + off, image.row(v + 1) + off};
-    const double* w[2] = {wrow(v), wrow(v + 1)};
-    two(raw, w, xp, pw, n, R);
-    add_row(m, R[0], model.y[v], N);
-    add_row(m, R[1], model.y[v + 1], N);
-  }
-  if (v < roi.v1) {
-    const std::uint8_t* raw[1] = {image.row(v) + off};
-    const double* w[1] = {wrow(v)};
-    one(raw, w, xp, pw, n, R);
-    add_row(m, R[0], model.y[v], N);
+  auto inside = [&](int v) { return v >= roi.v0 && v < roi.v1; };
+  for (const auto& pair : model.row_pairs) {
+    const int a = pair[0], b = pair[1];
+    const bool ia = inside(a), ib = b >= 0 && inside(b);
+    if (ia && ib) {
+      const std::uint8_t* raw[2] = {image.row(a) + off, image.row(b) + off};
+      const double* w[2] = {wrow(a), wrow(b)};
+      two(raw, w, xp, pw, n, R);
+      add_row(m, R[0], model.y[a], N);
+      add_row(m, R[1], model.y[b], N);
+    } else if (ia || ib) {
+      const int v = ia ? a : b;
+      const std::uint8_t* raw[1] = {image.row(v) + off};
+      const double* w[1] = {wrow(v)};
+      one(raw, w, xp, pw, n, R);
+      add_row(m, R[0], model.y[v], N);
+    }
   }
   const double s = model.scale * pixel_scale(image.type);
   for (int i = 0; i < count; ++i) m[i] *= s;

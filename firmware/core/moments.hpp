@@ -9,7 +9,9 @@
 // runs the same loops whatever the image content.
 #pragma once
 
+#include <array>
 #include <cstddef>
+#include <cstdlib>
 #include <vector>
 
 #include "camera.hpp"
@@ -17,6 +19,26 @@
 #include "weights.hpp"
 
 namespace phomo {
+
+// Allocator for the large per-model tables: 2 MiB aligned and advised for transparent
+// huge pages, so a frame's pass over them costs few TLB misses. Used at build time only.
+template <typename T>
+struct TableAllocator {
+  using value_type = T;
+  TableAllocator() = default;
+  template <typename U>
+  TableAllocator(const TableAllocator<U>&) {}
+  T* allocate(std::size_t n);
+  void deallocate(T* p, std::size_t) { std::free(p); }
+  bool operator==(const TableAllocator&) const { return true; }
+  bool operator!=(const TableAllocator&) const { return false; }
+};
+void* allocate_table(std::size_t bytes);
+template <typename T>
+T* TableAllocator<T>::allocate(std::size_t n) {
+  return static_cast<T*>(allocate_table(n * sizeof(T)));
+}
+using Table = std::vector<double, TableAllocator<double>>;
 
 constexpr int kMaxOrder = 12;
 // Lanes of the inner kernel: independent accumulators the compiler maps onto SIMD
@@ -35,10 +57,11 @@ struct MomentModel {
   int order = 0;
   int padded_width = 0;       // width rounded up to kLanes, plus one block of slack
   std::vector<double> x;      // x_u of each column; zero past the image
-  std::vector<double> xp;     // x_u^p, (order + 1) rows of padded_width; zero past the image
+  Table xp;                   // x_u^p, (order + 1) rows of padded_width; zero past the image
   std::vector<double> y;      // y_v of each row
-  std::vector<double> w;      // w(x_u, y_v), padded_width per table row; empty when unweighted
+  Table w;                    // w(x_u, y_v), padded_width per table row; empty when unweighted
   std::vector<int> w_row;     // image row -> table row (rows with equal |y| share one)
+  std::vector<std::array<int, 2>> row_pairs;  // rows processed together; second -1 if alone
   double scale = 0;           // D = 1/(fx fy); the pixel type's full-scale factor is applied too
 };
 
