@@ -83,7 +83,7 @@ void bench_size(int w, int h, int frames, std::vector<Result>& out, double* sink
   const ImageView view{img.data, img.cols, img.rows, img.step[0], PixelType::u8};
   const int order = 8;
   auto weight_of = [&](WeightKind kind) {
-    return Weight{kind, 1.0, weight_a_for_border(kind, 1.0, 1e-6, cam.r_border())};
+    return Weight{kind, 1.0, weight_a_for_border(kind, 1.0, 1e-8, cam.r_border())};
   };
   // Models and data live for the whole run: built once, as in the controller.
   const MomentModel none = make_moment_model(cam, weight_of(WeightKind::none), order);

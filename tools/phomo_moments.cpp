@@ -29,7 +29,7 @@ int main(int argc, char** argv) {
     Weight weight;
     bool a_given = false, plane_given = false, depth_given = false, interaction = false;
     bool json = false;
-    double border = 1e-6;
+    double border = 1e-8;
     int order = 8;
     Plane plane = Plane::parallel(1.0);
     Roi roi;

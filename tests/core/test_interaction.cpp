@@ -316,3 +316,33 @@ TEST(Interaction, FiniteDifferencesCatchThePrintedTypos) {
     EXPECT_GT(worst_printed, 100 * kFdTol) << weight_name(wc.w.kind);
   }
 }
+
+// The derivation drops the boundary term, which is only zero if w I vanishes on the
+// border. How large the weight may stay on the border is a design choice with a measured
+// price: the worst row error against finite differences at each border value.
+TEST(Interaction, BoundaryTermShrinksWithTheBorderWeight) {
+  const Intrinsics cam = fd_camera();
+  const FdCase parallel = fd_poses()[0];
+  for (WeightKind kind : {WeightKind::gauss, WeightKind::quartic}) {
+    std::vector<double> errors;
+    for (double border : {1e-2, 1e-4, 1e-6, 1e-8, 1e-10}) {
+      const Weight w{kind, 1.0, weight_a_for_border(kind, 1.0, border, cam.r_border())};
+      const int order = 3 + w.extra_orders();
+      const InteractionModel im = make_interaction_model(w, order);
+      const FdResult fd = finite_differences(cam, w, order, parallel.cMo, test::dense_texture(), im.l_count());
+      std::vector<double> L(im.l_count() * 6);
+      evaluate_interaction(im, fd.m.data(), plane_from_pose(parallel.cMo), L.data());
+      double worst = 0;
+      for (int idx = 0; idx < im.l_count(); ++idx) {
+        int p, q;
+        moment_pq(idx, &p, &q);
+        worst = std::max(worst, row_error(mechanical(L, p, q), fd.fd, idx));
+      }
+      std::printf("[ border ] %-8s w_border %.0e  a %9.2f  worst row error %.2e\n", weight_name(kind),
+                  border, w.a, worst);
+      errors.push_back(worst);
+    }
+    EXPECT_GT(errors.front(), 100 * errors.back()) << weight_name(kind);
+    EXPECT_LT(errors.back(), kFdTol);
+  }
+}
