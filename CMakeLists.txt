@@ -35,7 +35,10 @@ add_library(phomo_core STATIC
   firmware/core/weights.cpp
   firmware/core/moments.cpp
   firmware/core/interaction.cpp
-  firmware/core/pose.cpp)
+  firmware/core/pose.cpp
+  firmware/core/features.cpp
+  firmware/core/control.cpp
+  firmware/core/moment_features.cpp)
 target_include_directories(phomo_core PUBLIC firmware/core)
 target_link_libraries(phomo_core PUBLIC Eigen3::Eigen)
 

@@ -19,6 +19,7 @@ target_link_libraries(test_allocation PRIVATE phomo_alloccount)
 phomo_test(test_render support/test_plane_render.cpp)
 phomo_test(test_camera_file core/test_camera_file.cpp)
 phomo_test(test_pose core/test_pose.cpp)
+phomo_test(test_features core/test_features.cpp)
 
 # The same moment tests against a core built for the x86-64 baseline (SSE2, no AVX):
 # proves the portable path of the kernel, which a -march=native build never runs.
