@@ -1,0 +1,197 @@
+#include "luminance.hpp"
+
+#include <Eigen/Cholesky>
+#include <Eigen/SVD>
+#include <cmath>
+#include <stdexcept>
+
+namespace phomo {
+
+namespace {
+
+// Image into a dense [0, 1] buffer (vectorizable per row).
+void to_unit(const ImageView& img, double* out) {
+  const double s = pixel_scale(img.type);
+  for (int v = 0; v < img.height; ++v) {
+    const std::uint8_t* r = img.row(v);
+    double* o = out + static_cast<std::size_t>(v) * img.width;
+    switch (img.type) {
+      case PixelType::u8:
+        for (int u = 0; u < img.width; ++u) o[u] = s * r[u];
+        break;
+      case PixelType::u16: {
+        const std::uint16_t* p = reinterpret_cast<const std::uint16_t*>(r);
+        for (int u = 0; u < img.width; ++u) o[u] = s * p[u];
+        break;
+      }
+      case PixelType::f32: {
+        const float* p = reinterpret_cast<const float*>(r);
+        for (int u = 0; u < img.width; ++u) o[u] = p[u];
+        break;
+      }
+      case PixelType::f64: {
+        const double* p = reinterpret_cast<const double*>(r);
+        for (int u = 0; u < img.width; ++u) o[u] = p[u];
+        break;
+      }
+    }
+  }
+}
+
+constexpr int kLanesL = 8;
+constexpr int kH = 21;  // upper triangle of the 6x6 H
+
+// Accumulates H (if with_H) and L^T e over the used pixels. G supplies the gradients
+// (current or desired image), E the error image pair. Lanes keep the additions in a
+// fixed order (bit-identical results) and let the compiler vectorize over u.
+void accumulate(const LuminanceModel& m, const double* G, const double* I, const double* Is,
+                const Plane& pl, bool with_H, LuminanceResult* out) {
+  const int W = m.camera.width, H = m.camera.height, st = m.params.step;
+  const double fx = m.camera.fx, fy = m.camera.fy;
+  double accH[kH][kLanesL] = {};
+  double accg[6][kLanesL] = {};
+  double accs[kLanesL] = {};
+  for (int v = 1; v < H - 1; v += st) {
+    const double y = m.y[v];
+    const double* g0 = G + static_cast<std::size_t>(v) * W;
+    const double* gm = g0 - W;
+    const double* gp = g0 + W;
+    const double* i0 = I + static_cast<std::size_t>(v) * W;
+    const double* s0 = Is + static_cast<std::size_t>(v) * W;
+    const int count = (W - 2 + st - 1) / st;  // pixels u = 1, 1+st, ... < W-1
+    for (int b = 0; b < count; b += kLanesL) {
+      for (int l = 0; l < kLanesL; ++l) {
+        const int k = b + l;
+        const bool in = k < count;
+        const int u = in ? 1 + k * st : 1;
+        const double mask = in ? 1.0 : 0.0;
+        const double x = m.x[u];
+        const double Ix = 0.5 * fx * (g0[u + 1] - g0[u - 1]) * mask;
+        const double Iy = 0.5 * fy * (gp[u] - gm[u]) * mask;
+        const double e = (i0[u] - s0[u]) * mask;
+        const double iz = pl.A * x + pl.B * y + pl.C;
+        double L[6];
+        L[0] = Ix * iz;
+        L[1] = Iy * iz;
+        L[2] = -(x * Ix + y * Iy) * iz;
+        L[3] = -(Ix * x * y + Iy * (1 + y * y));
+        L[4] = Ix * (1 + x * x) + Iy * x * y;
+        L[5] = Iy * x - Ix * y;
+        for (int i = 0; i < 6; ++i) accg[i][l] += L[i] * e;
+        accs[l] += e * e;
+        if (with_H) {
+          int t = 0;
+          for (int i = 0; i < 6; ++i)
+            for (int j = i; j < 6; ++j) accH[t++][l] += L[i] * L[j];
+        }
+      }
+    }
+  }
+  out->gradient.setZero();
+  for (int i = 0; i < 6; ++i)
+    for (int l = 0; l < kLanesL; ++l) out->gradient[i] += accg[i][l];
+  double ssd = 0;
+  for (int l = 0; l < kLanesL; ++l) ssd += accs[l];
+  out->ssd = ssd * 255.0 * 255.0 / m.pixels;
+  if (with_H) {
+    int t = 0;
+    for (int i = 0; i < 6; ++i)
+      for (int j = i; j < 6; ++j, ++t) {
+        double s = 0;
+        for (int l = 0; l < kLanesL; ++l) s += accH[t][l];
+        out->H(i, j) = out->H(j, i) = s;
+      }
+  }
+}
+
+}  // namespace
+
+LuminanceModel make_luminance_model(const Intrinsics& camera, const LuminanceParams& params,
+                                    const ImageView& desired, const Plane& desired_plane) {
+  if (!camera.valid()) throw std::invalid_argument("invalid camera intrinsics");
+  if (desired.width != camera.width || desired.height != camera.height || !desired.consistent())
+    throw std::invalid_argument("desired image does not match the camera");
+  if (params.step < 1) throw std::invalid_argument("luminance step must be >= 1");
+  LuminanceModel m;
+  m.camera = camera;
+  m.params = params;
+  m.desired_plane = desired_plane;
+  m.desired.resize(static_cast<std::size_t>(camera.width) * camera.height);
+  to_unit(desired, m.desired.data());
+  m.x.resize(camera.width);
+  m.y.resize(camera.height);
+  for (int u = 0; u < camera.width; ++u) m.x[u] = camera.x_of_u(u);
+  for (int v = 0; v < camera.height; ++v) m.y[v] = camera.y_of_v(v);
+  m.pixels = ((camera.height - 2 + params.step - 1) / params.step) *
+             ((camera.width - 2 + params.step - 1) / params.step);
+  LuminanceResult r;
+  accumulate(m, m.desired.data(), m.desired.data(), m.desired.data(), desired_plane, true, &r);
+  m.H_star = r.H;
+  return m;
+}
+
+LuminanceData make_luminance_data(const LuminanceModel& model) {
+  LuminanceData d;
+  d.current.assign(static_cast<std::size_t>(model.camera.width) * model.camera.height, 0.0);
+  return d;
+}
+
+MomentStatus luminance_terms(const LuminanceModel& m, LuminanceData& d, const ImageView& image,
+                             const Plane& plane, LuminanceResult* out) {
+  if (!image.consistent()) return MomentStatus::bad_image;
+  if (image.width != m.camera.width || image.height != m.camera.height) return MomentStatus::size_mismatch;
+  to_unit(image, d.current.data());
+  if (m.params.desired_L) {
+    accumulate(m, m.desired.data(), d.current.data(), m.desired.data(), m.desired_plane, false, out);
+    out->H = m.H_star;
+  } else {
+    accumulate(m, d.current.data(), d.current.data(), m.desired.data(), plane, true, out);
+  }
+  return MomentStatus::ok;
+}
+
+Eigen::Matrix<double, 6, 1> luminance_twist(const LuminanceModel& m, const LuminanceResult& r, double gain,
+                                            double* condition) {
+  Matrix6d A = r.H;
+  if (m.params.law == LuminanceLaw::levenberg_marquardt)
+    A += m.params.mu * Matrix6d(r.H.diagonal().asDiagonal());
+  const Eigen::JacobiSVD<Matrix6d> svd(A, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  const auto& sv = svd.singularValues();
+  if (condition) *condition = sv[5] > 0 ? sv[0] / sv[5] : INFINITY;
+  Eigen::Matrix<double, 6, 1> y = svd.matrixU().transpose() * r.gradient;
+  for (int i = 0; i < 6; ++i) y[i] = sv[i] > 0 ? y[i] / sv[i] : 0.0;
+  return -gain * (svd.matrixV() * y);
+}
+
+void luminance_terms_reference(const LuminanceModel& m, const ImageView& image, const Plane& pl,
+                               LuminanceResult* out) {
+  const int W = m.camera.width, H = m.camera.height, st = m.params.step;
+  std::vector<double> I(static_cast<std::size_t>(W) * H);
+  to_unit(image, I.data());
+  const std::vector<double>& G = m.params.desired_L ? m.desired : I;
+  const Plane& plane = m.params.desired_L ? m.desired_plane : pl;
+  out->H.setZero();
+  out->gradient.setZero();
+  double ssd = 0;
+  for (int v = 1; v < H - 1; v += st)
+    for (int u = 1; u < W - 1; u += st) {
+      auto at = [&](const std::vector<double>& im, int uu, int vv) { return im[static_cast<std::size_t>(vv) * W + uu]; };
+      const double x = m.camera.x_of_u(u), y = m.camera.y_of_v(v);
+      const double dIdu = 0.5 * (at(G, u + 1, v) - at(G, u - 1, v));
+      const double dIdv = 0.5 * (at(G, u, v + 1) - at(G, u, v - 1));
+      const double iz = plane.A * x + plane.B * y + plane.C;
+      // L_x rows of the point (thesis 1.50) and L_I = -[Ix Iy] L_x
+      Eigen::Matrix<double, 2, 6> Lx;
+      Lx << -iz, 0, x * iz, x * y, -(1 + x * x), y, 0, -iz, y * iz, 1 + y * y, -x * y, -x;
+      const Eigen::Matrix<double, 1, 2> grad(m.camera.fx * dIdu, m.camera.fy * dIdv);
+      const Eigen::Matrix<double, 1, 6> L = -grad * Lx;
+      const double e = at(I, u, v) - at(m.desired, u, v);
+      out->H += L.transpose() * L;
+      out->gradient += L.transpose() * e;
+      ssd += e * e;
+    }
+  if (m.params.desired_L) out->H = m.H_star;
+  out->ssd = ssd * 255.0 * 255.0 / m.pixels;
+}
+
+}  // namespace phomo

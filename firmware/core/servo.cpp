@@ -1,0 +1,132 @@
+#include "servo.hpp"
+
+#include <cmath>
+
+namespace phomo {
+
+const char* method_name(Method m) {
+  switch (m) {
+    case Method::moments: return "moments";
+    case Method::luminance: return "luminance";
+    case Method::hybrid: return "hybrid";
+  }
+  return "?";
+}
+
+bool parse_method(const std::string& s, Method* out) {
+  if (s == "moments") *out = Method::moments;
+  else if (s == "luminance") *out = Method::luminance;
+  else if (s == "hybrid") *out = Method::hybrid;
+  else return false;
+  return true;
+}
+
+const char* step_status_name(StepStatus s) {
+  switch (s) {
+    case StepStatus::ok: return "ok";
+    case StepStatus::bad_image: return "bad_image";
+    case StepStatus::size_mismatch: return "size_mismatch";
+    case StepStatus::non_finite: return "non_finite";
+    case StepStatus::ill_conditioned: return "ill_conditioned";
+  }
+  return "?";
+}
+
+ServoModel make_servo_model(const Intrinsics& camera, const ServoConfig& config, const ImageView& desired) {
+  ServoModel m;
+  m.config = config;
+  FeatureParams fp = config.features;
+  fp.z_star = config.z_star;
+  fp.a_star = 1.0;  // replaced below by the desired image's m00
+  m.moments = make_moment_feature_model(camera, config.weight, fp);
+  MomentFeatureData d = make_moment_feature_data(m.moments);
+  const Plane p_star = Plane::parallel(config.z_star);
+  if (compute_moments(m.moments.moments, d.moments, desired) != MomentStatus::ok)
+    throw std::invalid_argument("desired image does not match the camera");
+  if (!(d.moments.m[0] > 0)) throw std::invalid_argument("desired image is black: m00 = 0");
+  m.moments.features.a_star = d.moments.m[0];
+  moment_features(m.moments, d, desired, p_star, &m.s_star, &m.L_star);
+  if (config.method != Method::moments)
+    m.luminance = make_luminance_model(camera, config.luminance, desired, p_star);
+  return m;
+}
+
+ServoData make_servo_data(const ServoModel& model) {
+  ServoData d;
+  d.moments = make_moment_feature_data(model.moments);
+  if (model.config.method != Method::moments) d.luminance = make_luminance_data(model.luminance);
+  return d;
+}
+
+namespace {
+StepStatus status_of(MomentStatus s) {
+  return s == MomentStatus::size_mismatch ? StepStatus::size_mismatch : StepStatus::bad_image;
+}
+}  // namespace
+
+StepResult servo_step(const ServoModel& model, ServoData& data, const ImageView& image, const Plane* plane) {
+  StepResult r;
+  const ServoConfig& c = model.config;
+  const Plane pl = plane ? *plane : Plane::parallel(c.z_star);
+  // Moment features run for every method: they drive moments and hybrid, and report
+  // ||s - s*|| for luminance too (0.13 ms at 640x480).
+  const MomentStatus ms = moment_features(model.moments, data.moments, image, pl, &r.s, &r.L);
+  if (ms != MomentStatus::ok) {
+    r.status = status_of(ms);
+    return r;
+  }
+  feature_error(model.moments.features, r.s, model.s_star, &r.e);
+  r.error_norm = r.e.norm();
+  if (!std::isfinite(r.error_norm)) {  // black image (m00 = 0) or worse
+    r.status = StepStatus::non_finite;
+    r.e.setZero();
+    return r;
+  }
+
+  ServoMode mode = ServoMode::moments;
+  if (c.method == Method::luminance) mode = ServoMode::luminance;
+  if (c.method == Method::hybrid) {
+    if (data.mode == ServoMode::moments && r.error_norm < c.hybrid.to_luminance) data.mode = ServoMode::luminance;
+    else if (data.mode == ServoMode::luminance && r.error_norm > c.hybrid.to_moments) data.mode = ServoMode::moments;
+    mode = data.mode;
+  }
+
+  if (mode == ServoMode::moments) {
+    FeatureMatrix Lhat;
+    lhat_from(c.control.lhat, r.L, model.L_star, &Lhat);
+    const ControlResult cr = control_step(c.control, model.moments.features, Lhat, r.e);
+    r.twist = cr.twist;
+    r.condition = cr.condition;
+    r.saturated = cr.saturated;
+    if (!cr.finite) r.status = StepStatus::non_finite;
+    else if (cr.damped) r.status = StepStatus::ill_conditioned;
+  } else {
+    LuminanceResult lr;
+    const MomentStatus ls = luminance_terms(model.luminance, data.luminance, image, pl, &lr);
+    if (ls != MomentStatus::ok) {
+      r.status = status_of(ls);
+      return r;
+    }
+    r.ssd = lr.ssd;
+    if (c.method == Method::hybrid) {
+      if (data.ssd_at_switch <= 0) data.ssd_at_switch = lr.ssd;
+      if (lr.ssd > c.hybrid.ssd_growth * data.ssd_at_switch && lr.ssd > 1e-12) {
+        data.mode = ServoMode::moments;  // luminance diverging: back to moments next frame
+        data.ssd_at_switch = 0;
+      }
+    }
+    r.twist = luminance_twist(model.luminance, lr, c.luminance_gain, &r.condition);
+    r.saturated = saturate(&r.twist, c.control.max_linear, c.control.max_angular);
+    if (!r.twist.allFinite()) {
+      r.twist.setZero();
+      r.status = StepStatus::non_finite;
+    } else if (!(r.condition <= c.control.max_condition)) {
+      r.status = StepStatus::ill_conditioned;
+    }
+  }
+  if (data.mode == ServoMode::moments) data.ssd_at_switch = 0;
+  r.mode = mode;
+  return r;
+}
+
+}  // namespace phomo

@@ -1,0 +1,79 @@
+// One controller step for every method: (model, data, image[, plane]) -> twist + status.
+// The model holds everything static (moment/feature/luminance models, the desired
+// features s*, L* and image, gains); the data every per-frame buffer. servo_step()
+// allocates nothing, reads no clock and logs nothing.
+#pragma once
+
+#include "control.hpp"
+#include "luminance.hpp"
+#include "moment_features.hpp"
+
+namespace phomo {
+
+enum class Method { moments = 0, luminance = 1, hybrid = 2 };
+const char* method_name(Method m);
+bool parse_method(const std::string& s, Method* out);
+
+// Hybrid (thesis 5.2): servo on moments, hand over to luminance when the moment error
+// norm falls below `to_luminance`, and back when it rises above `to_moments` (hysteresis:
+// to_moments > to_luminance) or when the luminance SSD grows past `ssd_growth` times the
+// SSD at the hand-over.
+struct HybridParams {
+  double to_luminance = 1e-3;
+  double to_moments = 5e-3;
+  double ssd_growth = 4.0;
+};
+
+struct ServoConfig {
+  Method method = Method::moments;
+  Weight weight;
+  FeatureParams features;   // a_star is filled from the desired image
+  ControlParams control;
+  LuminanceParams luminance;
+  double luminance_gain = 1.0;  // lambda of the luminance law (hybrid and luminance)
+  HybridParams hybrid;
+  double z_star = 1.0;      // depth of the desired pose (parallel plane) for L* and Zhat
+};
+
+struct ServoModel {
+  ServoConfig config;
+  MomentFeatureModel moments;
+  LuminanceModel luminance;
+  FeatureVector s_star = FeatureVector::Zero();
+  FeatureMatrix L_star = FeatureMatrix::Zero();
+};
+
+enum class ServoMode { moments = 0, luminance = 1 };
+
+struct ServoData {
+  MomentFeatureData moments;
+  LuminanceData luminance;
+  ServoMode mode = ServoMode::moments;  // hybrid state
+  double ssd_at_switch = 0;
+};
+
+enum class StepStatus { ok = 0, bad_image, size_mismatch, non_finite, ill_conditioned };
+const char* step_status_name(StepStatus s);
+
+struct StepResult {
+  Vector6d twist = Vector6d::Zero();
+  StepStatus status = StepStatus::ok;
+  ServoMode mode = ServoMode::moments;
+  FeatureVector s = FeatureVector::Zero();
+  FeatureVector e = FeatureVector::Zero();
+  FeatureMatrix L = FeatureMatrix::Zero();
+  double error_norm = 0;   // ||s - s*||
+  double condition = 0;    // of the matrix solved this step
+  double ssd = -1;         // luminance SSD (0-255 scale) when the luminance ran, else -1
+  bool saturated = false;
+};
+
+// Builds every static part, including s*, L* and a* from the desired image at Z*.
+ServoModel make_servo_model(const Intrinsics& camera, const ServoConfig& config, const ImageView& desired);
+ServoData make_servo_data(const ServoModel& model);
+
+// One step. `plane` is the depth model for the current L (the true plane in simulation);
+// nullptr uses the parallel plane at Z*.
+StepResult servo_step(const ServoModel& model, ServoData& data, const ImageView& image, const Plane* plane);
+
+}  // namespace phomo
