@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <vector>
 
 namespace phomo::test {
 
@@ -62,6 +63,43 @@ Texture dense_texture() {
     s += 0.15 * std::exp(-((X - 0.12) * (X - 0.12) + (Y + 0.05) * (Y + 0.05)) / 0.004);
     s -= 0.12 * std::exp(-((X + 0.15) * (X + 0.15) + (Y - 0.1) * (Y - 0.1)) / 0.006);
     return s;
+  };
+}
+
+Texture structured_texture() {
+  const Texture base = dense_texture();
+  return [base](double X, double Y) {
+    // an elongated bright ellipse, tilted, a little off the optic axis
+    const double c = std::cos(0.5), s = std::sin(0.5);
+    const double a = c * (X - 0.03) + s * (Y + 0.02), b = -s * (X - 0.03) + c * (Y + 0.02);
+    double v = 0.5 * base(X, Y) + 0.45 * std::exp(-(a * a / (2 * 0.12 * 0.12) + b * b / (2 * 0.045 * 0.045)));
+    // and a dark blob to one side, so nothing is symmetric
+    v -= 0.2 * std::exp(-((X + 0.11) * (X + 0.11) + (Y - 0.09) * (Y - 0.09)) / (2 * 0.04 * 0.04));
+    return v + 0.1;
+  };
+}
+
+Texture blob_texture(unsigned seed) {
+  struct Blob {
+    double x, y, s2, a;
+  };
+  std::vector<Blob> blobs;
+  unsigned st = seed;
+  auto rnd = [&st]() {  // deterministic LCG in [0, 1)
+    st = st * 1664525u + 1013904223u;
+    return (st >> 8) / 16777216.0;
+  };
+  for (int i = 0; i < 150; ++i) {
+    const double size = 0.015 + 0.07 * rnd() * rnd();
+    blobs.push_back({-1.2 + 2.4 * rnd(), -1.2 + 2.4 * rnd(), 2 * size * size, (rnd() < 0.5 ? -1 : 1) * (0.15 + 0.3 * rnd())});
+  }
+  return [blobs](double X, double Y) {
+    double v = 0.5;
+    for (const Blob& b : blobs) {
+      const double d2 = (X - b.x) * (X - b.x) + (Y - b.y) * (Y - b.y);
+      if (d2 < 12 * b.s2) v += b.a * std::exp(-d2 / b.s2);
+    }
+    return std::fmin(std::fmax(v, 0.02), 0.98) * 0.9 + 0.05;
   };
 }
 

@@ -36,6 +36,13 @@ std::vector<std::uint8_t> quantize(const Rendered& img, PixelType type, std::siz
 // A smooth texture that fills the plane (for weighted moments): sums of sinusoids and
 // Gaussian blobs, values in about [0.1, 0.9].
 Texture dense_texture();
+// The dense texture with an elongated, tilted bright ellipse and a dark blob near the
+// centre: under a weight that favours the centre, its orientation and shape are well
+// defined (a nearly isotropic texture leaves alpha and rs3 ill-conditioned).
+Texture structured_texture();
+// A non-periodic texture like a natural scene: 150 Gaussian blobs of random sizes,
+// signs and places over [-1.2, 1.2]^2 m (deterministic for a seed), clipped smoothly.
+Texture blob_texture(unsigned seed = 1);
 // The same kind of texture multiplied by a C-infinity bump that vanishes outside the
 // square |X|, |Y| < half_size: a target on black (for plain moments).
 Texture target_on_black(double half_size);

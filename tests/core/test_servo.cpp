@@ -1,0 +1,235 @@
+// Closed loop in pure kinematics: the test renderer as the camera, the camera pose
+// integrated exactly (T <- T exp(v dt)), the servo step as the controller.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+
+#include "plane_render.hpp"
+#include "servo.hpp"
+
+using namespace phomo;
+
+namespace {
+
+constexpr double kDt = 0.04;
+constexpr double kDeg = M_PI / 180.0;
+
+struct Trace {
+  std::vector<double> err;
+  std::vector<ServoMode> modes;
+  Pose final;
+  double t_err = 0, r_err = 0;  // final pose error: metres, radians
+  std::vector<StepStatus> status;
+};
+
+// The initial camera pose from the displacement c*Mc (translation, theta-u) of the
+// thesis's experiments: cMo = (c*Mc)^-1 c*Mo.
+Pose start_from(const Pose& desired, const Vector6d& displacement) {
+  return pose_from_vector(displacement).inverse() * desired;
+}
+
+Vector6d disp(double tx, double ty, double tz, double rx_deg, double ry_deg, double rz_deg) {
+  Vector6d d;
+  d << tx, ty, tz, rx_deg * kDeg, ry_deg * kDeg, rz_deg * kDeg;
+  return d;
+}
+
+Trace simulate(const ServoModel& model, const Pose& desired, Pose pose, const test::Texture& tex,
+             int iterations, bool true_plane, bool quantize = false) {
+  ServoData data = make_servo_data(model);
+  Trace run;
+  const Intrinsics& cam = model.moments.moments.camera;
+  for (int k = 0; k < iterations; ++k) {
+    const test::Rendered img = test::render_plane(cam, pose, tex);
+    std::vector<std::uint8_t> q;
+    ImageView view = img.view();
+    if (quantize) {
+      q = test::quantize(img, PixelType::u8, cam.width);
+      view = ImageView{q.data(), cam.width, cam.height, static_cast<std::size_t>(cam.width), PixelType::u8};
+    }
+    const Plane plane = plane_from_pose(pose);
+    const StepResult r = servo_step(model, data, view, true_plane ? &plane : nullptr);
+    run.err.push_back(r.error_norm);
+    run.modes.push_back(r.mode);
+    run.status.push_back(r.status);
+    pose = move_camera(pose, r.twist, kDt);
+  }
+  run.final = pose;
+  const Pose delta = desired * pose.inverse();  // identity when the camera is home
+  run.t_err = (pose.inverse().t - desired.inverse().t).norm();
+  run.r_err = theta_u_from_rotation(delta.R).norm();
+  return run;
+}
+
+ServoModel model_for(const Intrinsics& cam, const ServoConfig& cfg, const Pose& desired, const test::Texture& tex,
+                     bool quantize = false) {
+  const test::Rendered img = test::render_plane(cam, desired, tex);
+  if (!quantize) return make_servo_model(cam, cfg, img.view());
+  const auto q = test::quantize(img, PixelType::u8, cam.width);
+  return make_servo_model(cam, cfg, ImageView{q.data(), cam.width, cam.height, static_cast<std::size_t>(cam.width), PixelType::u8});
+}
+
+Pose above(double z, double rz = 0.0) {
+  return Pose{rotation_from_theta_u(Eigen::Vector3d(0, 0, rz)), Eigen::Vector3d(0, 0, z)};
+}
+
+int first_below(const std::vector<double>& e, double thr) {
+  for (std::size_t i = 0; i < e.size(); ++i)
+    if (e[i] < thr) return static_cast<int>(i);
+  return -1;
+}
+
+}  // namespace
+
+// With the current L and the true plane, e_{k+1} = (1 - lambda dt) e_k to first order:
+// ln||e|| is a straight line of slope ln(1 - lambda dt) ~ -lambda dt per iteration.
+TEST(Servo, CurrentLWithTruePlaneDecreasesExponentially) {
+  const Intrinsics cam = intrinsics_from_fovy(320, 240, 50.0);
+  ServoConfig cfg;
+  cfg.method = Method::moments;
+  cfg.weight = Weight{WeightKind::quartic, 1.0, weight_a_for_border(WeightKind::quartic, 1.0, 1e-8, cam.r_border())};
+  cfg.features.set = FeatureSet::dof6;
+  cfg.control.gain = 1.5;  // thesis 4.5.1
+  cfg.control.lhat = LhatMode::current;
+  cfg.z_star = 1.2;
+  const Pose desired = above(1.2);
+  const ServoModel model = model_for(cam, cfg, desired, test::structured_texture());
+  // A third of the displacement of thesis 4.5.1 ([5cm, 12.5cm, 10cm], [5, 5, 25] deg):
+  // the weighted features observe translations weakly (L*(xn, vx) = -0.16 here, not -1),
+  // so the full displacement starts with a twist of metres per second and leaves the
+  // linear regime in the first steps; the exponential law is a statement about it.
+  const Trace run = simulate(model, desired, start_from(desired, disp(0.05, 0.125, 0.10, 5, 5, 25) / 3.0),
+                           test::structured_texture(), 200, true);
+  // Least-squares slope of ln||e|| over the iterations where ||e|| > 1e-9.
+  double sx = 0, sy = 0, sxx = 0, sxy = 0;
+  int n = 0;
+  for (std::size_t k = 0; k < run.err.size() && run.err[k] > 1e-9; ++k, ++n) {
+    const double y = std::log(run.err[k]);
+    sx += k;
+    sy += y;
+    sxx += double(k) * k;
+    sxy += k * y;
+  }
+  ASSERT_GT(n, 40);
+  const double slope = (n * sxy - sx * sy) / (n * sxx - sx * sx);
+  const double expected = std::log(1.0 - cfg.control.gain * kDt);
+  double worst_dev = 0;  // largest deviation of ln||e|| from the fitted line
+  for (int k = 0; k < n; ++k)
+    worst_dev = std::max(worst_dev, std::fabs(std::log(run.err[k]) - (sy / n + slope * (k - sx / n))));
+  std::printf("[ loop ] 6 DOF quartic, current L, true plane: slope %.5f per iteration, expected %.5f "
+              "(-lambda dt = %.3f), %d iterations to 1e-9, worst deviation from the line %.3f, final pose "
+              "error %.2e m %.2e rad\n",
+              slope, expected, -cfg.control.gain * kDt, n, worst_dev, run.t_err, run.r_err);
+  EXPECT_NEAR(slope, expected, 0.02 * std::fabs(expected));  // 2% of the slope
+  EXPECT_LT(worst_dev, 0.1);                                 // straight within a factor e^0.1
+  EXPECT_LT(run.t_err, 1e-5);  // ||e|| 1e-9 with cond(L) ~ 1e3
+}
+
+// Thesis 3.4.2: plain photometric moments, a target on black, desired pose 1.25 m above,
+// c*Mc = [-30cm, 30cm, -60cm, 15, 10, 25 deg], lambda = 2, L at the desired pose with Z*.
+TEST(Servo, Thesis342PlainMomentsDesiredLConverges) {
+  const Intrinsics cam = intrinsics_from_fovy(320, 240, 60.0);
+  ServoConfig cfg;
+  cfg.weight = Weight{};
+  cfg.features.set = FeatureSet::dof6;
+  cfg.control.gain = 2.0;
+  cfg.control.lhat = LhatMode::desired;
+  cfg.z_star = 1.25;
+  const Pose desired = above(1.25);
+  const test::Texture tex = test::target_on_black(0.35);
+  const ServoModel model = model_for(cam, cfg, desired, tex);
+  const Trace run = simulate(model, desired, start_from(desired, disp(-0.30, 0.30, -0.60, 15, 10, 25)), tex, 400, false);
+  std::printf("[ loop ] thesis 3.4.2 (6 DOF, plain, desired L, Z*): ||e|| %.2e -> %.2e, below 1e-10 at "
+              "iteration %d, final pose error %.2e m %.2e rad\n",
+              run.err.front(), run.err.back(), first_below(run.err, 1e-10), run.t_err, run.r_err);
+  EXPECT_GE(first_below(run.err, 1e-10), 0);
+  EXPECT_LT(run.t_err, 1e-6);
+  EXPECT_LT(run.r_err, 1e-6);
+}
+
+// Thesis 4.4.1: 4 DOF, weighted moments on a texture that overflows the view, desired
+// 1.0 m above, t = [4cm, 3cm, 20cm], Rz = 25 deg; L at the desired pose with Z*.
+// Thesis 4.5.1: 6 DOF, quartic-weighted moments, desired pose 1.2 m above, displacement
+// [5cm, 12.5cm, 10cm], [5, 5, 25] deg, desired L with Z*. Reported for fractions of the
+// displacement; asserted where it converges on this synthetic texture (see docs/method.md
+// for why the full displacement does not).
+TEST(Servo, Thesis451WeightedSixDofDesiredL) {
+  const Intrinsics cam = intrinsics_from_fovy(320, 240, 50.0);
+  ServoConfig cfg;
+  cfg.weight = Weight{WeightKind::quartic, 1.0, weight_a_for_border(WeightKind::quartic, 1.0, 1e-8, cam.r_border())};
+  cfg.features.set = FeatureSet::dof6;
+  cfg.control.gain = 1.5;
+  cfg.control.lhat = LhatMode::desired;
+  cfg.z_star = 1.2;
+  const Pose desired = above(1.2);
+  const ServoModel model = model_for(cam, cfg, desired, test::structured_texture());
+  for (double fraction : {1.0 / 3, 2.0 / 3, 1.0}) {
+    const Trace run = simulate(model, desired, start_from(desired, disp(0.05, 0.125, 0.10, 5, 5, 25) * fraction),
+                               test::structured_texture(), 400, false);
+    std::printf("[ loop ] thesis 4.5.1 x %.2f (6 DOF, quartic, desired L, Z*): ||e|| %.2e -> %.2e, below 1e-10 at "
+                "iteration %d, final pose error %.2e m %.2e rad, cond(L*) %.3g\n",
+                fraction, run.err.front(), run.err.back(), first_below(run.err, 1e-10), run.t_err, run.r_err,
+                condition_number(model.L_star, 6));
+    if (fraction < 0.5) {
+      EXPECT_GE(first_below(run.err, 1e-10), 0);
+      EXPECT_LT(run.t_err, 1e-6);
+    }
+  }
+}
+
+TEST(Servo, Thesis441WeightedFourDofDesiredLConverges) {
+  const Intrinsics cam = intrinsics_from_fovy(320, 240, 50.0);
+  for (WeightKind kind : {WeightKind::gauss, WeightKind::quartic}) {
+    ServoConfig cfg;
+    cfg.weight = Weight{kind, 1.0, weight_a_for_border(kind, 1.0, 1e-8, cam.r_border())};
+    cfg.features.set = FeatureSet::dof4;
+    cfg.control.gain = 2.0;
+    cfg.control.lhat = LhatMode::desired;
+    cfg.z_star = 1.0;
+    const Pose desired = above(1.0);
+    const ServoModel model = model_for(cam, cfg, desired, test::structured_texture());
+    const Trace run = simulate(model, desired, start_from(desired, disp(0.04, 0.03, 0.20, 0, 0, 25)),
+                             test::structured_texture(), 300, false);
+    std::printf("[ loop ] thesis 4.4.1 (4 DOF, %s, desired L, Z*): ||e|| %.2e -> %.2e, below 1e-10 at "
+                "iteration %d, final pose error %.2e m %.2e rad\n",
+                weight_name(kind), run.err.front(), run.err.back(), first_below(run.err, 1e-10), run.t_err,
+                run.r_err);
+    EXPECT_GE(first_below(run.err, 1e-10), 0) << weight_name(kind);
+    EXPECT_LT(run.t_err, 1e-6) << weight_name(kind);
+  }
+}
+
+// Hybrid: weighted moments bring the camera close, luminance finishes the alignment.
+// Compared on 8-bit images (quantization is what limits the moments' final accuracy).
+TEST(Servo, HybridEndsCloserThanWeightedMomentsAlone) {
+  const Intrinsics cam = intrinsics_from_fovy(320, 240, 50.0);
+  ServoConfig cfg;
+  cfg.weight = Weight{WeightKind::quartic, 1.0, weight_a_for_border(WeightKind::quartic, 1.0, 1e-8, cam.r_border())};
+  cfg.features.set = FeatureSet::dof6;
+  cfg.control.gain = 1.5;
+  cfg.control.lhat = LhatMode::desired;
+  cfg.z_star = 1.2;
+  cfg.luminance.law = LuminanceLaw::gauss_newton;
+  cfg.luminance_gain = 2.0;
+  cfg.hybrid.to_luminance = 1e-2;
+  cfg.hybrid.to_moments = 5e-2;
+  const Pose desired = above(1.2);
+  const test::Texture tex = test::structured_texture();
+  const Pose start = start_from(desired, disp(0.05, 0.125, 0.10, 5, 5, 25) / 3.0);
+  cfg.method = Method::moments;
+  const Trace wpm = simulate(model_for(cam, cfg, desired, tex, true), desired, start, tex, 350, false, true);
+  cfg.method = Method::hybrid;
+  const Trace hyb = simulate(model_for(cam, cfg, desired, tex, true), desired, start, tex, 350, false, true);
+  int switches = 0;
+  for (std::size_t k = 1; k < hyb.modes.size(); ++k) switches += hyb.modes[k] != hyb.modes[k - 1];
+  std::printf("[ loop ] 8-bit images, 6 DOF: weighted moments final pose error %.2e m %.2e rad; hybrid %.2e m "
+              "%.2e rad (%d mode switches, luminance from iteration %d)\n",
+              wpm.t_err, wpm.r_err, hyb.t_err, hyb.r_err, switches,
+              [&] {
+                for (std::size_t k = 0; k < hyb.modes.size(); ++k)
+                  if (hyb.modes[k] == ServoMode::luminance) return static_cast<int>(k);
+                return -1;
+              }());
+  EXPECT_LT(hyb.t_err * 10, wpm.t_err);
+}
