@@ -11,6 +11,16 @@ namespace {
 
 using Dual = Eigen::AutoDiffScalar<Eigen::Matrix<double, 6, 1>>;
 
+// atan2 for both scalar types. Eigen's AutoDiff atan2 returns a dynamic-size derivative
+// (a heap allocation per call), so the dual version is written out:
+// d atan2(a, b) = (b da - a db) / (a^2 + b^2).
+inline double atan2_(double a, double b) { return std::atan2(a, b); }
+inline Dual atan2_(const Dual& a, const Dual& b) {
+  const double r2 = a.value() * a.value() + b.value() * b.value();
+  return Dual(std::atan2(a.value(), b.value()),
+              (b.value() * a.derivatives() - a.value() * b.derivatives()) / r2);
+}
+
 constexpr double kBinom[4][4] = {{1, 0, 0, 0}, {1, 1, 0, 0}, {1, 2, 1, 0}, {1, 3, 3, 1}};
 
 // Works for double and Dual alike. m: 10 moments of order <= 3.
@@ -28,7 +38,6 @@ S power(const S& x, int k) {
 
 template <typename S>
 Geometry<S> geometry(const S* m) {
-  using std::atan2;
   Geometry<S> g;
   g.xg = m[moment_index(1, 0)] / m[0];
   g.yg = m[moment_index(0, 1)] / m[0];
@@ -43,7 +52,8 @@ Geometry<S> geometry(const S* m) {
       g.mu[moment_index(p, q)] = acc;
     }
   const S mu11 = g.mu[moment_index(1, 1)], mu20 = g.mu[moment_index(2, 0)], mu02 = g.mu[moment_index(0, 2)];
-  g.alpha = 0.5 * atan2(2.0 * mu11, mu20 - mu02);
+  const S num = 2.0 * mu11, den = mu20 - mu02;
+  g.alpha = 0.5 * atan2_(num, den);
   return g;
 }
 

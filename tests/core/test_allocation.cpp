@@ -2,11 +2,13 @@
 // weight over many frames, with the process's malloc counted.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <vector>
 
 #include "alloc_counter.hpp"
 #include "interaction.hpp"
 #include "moments.hpp"
+#include "servo.hpp"
 
 using namespace phomo;
 
@@ -44,4 +46,38 @@ TEST(Allocation, PerFrameMomentsAndInteractionAllocateNothing) {
     EXPECT_EQ(n, 0u) << weight_name(kind);
     EXPECT_NE(sink, 0.0);
   }
+}
+
+TEST(Allocation, ServoStepAllocatesNothingForEveryMethod) {
+  const Intrinsics cam = intrinsics_from_fovy(160, 120, 50.0);
+  std::vector<std::uint8_t> desired(160 * 120), img(160 * 120);
+  for (std::size_t i = 0; i < desired.size(); ++i) {
+    const int u = i % 160, v = i / 160;
+    desired[i] = static_cast<std::uint8_t>(128 + 60 * std::sin(0.11 * u + 0.05 * v) + 40 * std::cos(0.07 * v));
+    img[i] = static_cast<std::uint8_t>(128 + 60 * std::sin(0.11 * u + 0.3 + 0.05 * v) + 40 * std::cos(0.07 * v + 0.2));
+  }
+  const ImageView dv{desired.data(), 160, 120, 160, PixelType::u8}, iv{img.data(), 160, 120, 160, PixelType::u8};
+  for (Method method : {Method::moments, Method::luminance, Method::hybrid})
+    for (FeatureSet set : {FeatureSet::dof4, FeatureSet::dof6}) {
+      ServoConfig cfg;
+      cfg.method = method;
+      cfg.weight = Weight{WeightKind::quartic, 1.0, weight_a_for_border(WeightKind::quartic, 1.0, 1e-8, cam.r_border())};
+      cfg.features.set = set;
+      cfg.control.lhat = LhatMode::mean;
+      cfg.hybrid.to_luminance = 1e9;  // hybrid: force the luminance branch too
+      const ServoModel model = make_servo_model(cam, cfg, dv);
+      ServoData data = make_servo_data(model);
+      const Plane plane{0.01, 0.0, 1.0};
+      test::alloc_counting(true);
+      const std::size_t before = test::alloc_count();
+      double sink = 0;
+      for (int frame = 0; frame < 50; ++frame) {
+        const StepResult r = servo_step(model, data, iv, frame % 2 ? &plane : nullptr);
+        sink += r.twist[0] + r.condition;
+      }
+      const std::size_t n = test::alloc_count() - before;
+      test::alloc_counting(false);
+      EXPECT_EQ(n, 0u) << method_name(method) << " " << static_cast<int>(set);
+      EXPECT_TRUE(std::isfinite(sink));
+    }
 }

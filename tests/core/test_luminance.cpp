@@ -1,0 +1,81 @@
+// The luminance baseline: the lane-accumulated H and L^T e against an independent
+// per-pixel Eigen computation of L_I = -[Ix Iy] L_x, for current and desired L and
+// subsampling; the GN and LM twists against a direct solve.
+#include <gtest/gtest.h>
+
+#include <Eigen/Dense>
+
+#include "luminance.hpp"
+#include "plane_render.hpp"
+
+using namespace phomo;
+
+namespace {
+struct Scene {
+  Intrinsics cam = intrinsics_from_fovy(97, 71, 50.0);  // odd sizes
+  test::Rendered desired, current;
+  std::vector<std::uint8_t> q;
+  Scene() {
+    desired = test::render_plane(cam, Pose{Eigen::Matrix3d::Identity(), Eigen::Vector3d(0, 0, 1.0)}, test::blob_texture());
+    current = test::render_plane(
+        cam, Pose{rotation_from_theta_u(Eigen::Vector3d(0.02, -0.01, 0.05)), Eigen::Vector3d(0.01, 0.02, 1.05)},
+        test::blob_texture());
+    q = test::quantize(current, PixelType::u8, cam.width + 5);
+  }
+  ImageView current_u8() const { return ImageView{q.data(), cam.width, cam.height, static_cast<std::size_t>(cam.width + 5), PixelType::u8}; }
+};
+}  // namespace
+
+TEST(Luminance, TermsEqualThePerPixelReference) {
+  const Scene sc;
+  const Plane plane{0.05, -0.03, 1.0 / 1.05};
+  for (bool desired_L : {false, true})
+    for (int step : {1, 2, 3}) {
+      LuminanceParams p;
+      p.desired_L = desired_L;
+      p.step = step;
+      const LuminanceModel m = make_luminance_model(sc.cam, p, sc.desired.view(), Plane::parallel(1.0));
+      LuminanceData d = make_luminance_data(m);
+      for (const ImageView& img : {sc.current.view(), sc.current_u8()}) {
+        LuminanceResult fast, ref;
+        ASSERT_EQ(luminance_terms(m, d, img, plane, &fast), MomentStatus::ok);
+        luminance_terms_reference(m, img, plane, &ref);
+        EXPECT_LT((fast.H - ref.H).norm(), 1e-11 * ref.H.norm()) << desired_L << " " << step;
+        EXPECT_LT((fast.gradient - ref.gradient).norm(), 1e-11 * ref.gradient.norm()) << desired_L << " " << step;
+        EXPECT_NEAR(fast.ssd, ref.ssd, 1e-9 * ref.ssd);
+        EXPECT_GT(ref.ssd, 0.0);
+      }
+    }
+}
+
+TEST(Luminance, TwistsSolveTheNormalEquations) {
+  const Scene sc;
+  for (LuminanceLaw law : {LuminanceLaw::gauss_newton, LuminanceLaw::levenberg_marquardt}) {
+    LuminanceParams p;
+    p.law = law;
+    p.mu = 0.1;
+    const LuminanceModel m = make_luminance_model(sc.cam, p, sc.desired.view(), Plane::parallel(1.0));
+    LuminanceData d = make_luminance_data(m);
+    LuminanceResult r;
+    ASSERT_EQ(luminance_terms(m, d, sc.current.view(), Plane::parallel(1.0), &r), MomentStatus::ok);
+    double cond = 0;
+    const auto v = luminance_twist(m, r, 2.0, &cond);
+    Matrix6d A = r.H;
+    if (law == LuminanceLaw::levenberg_marquardt) A += 0.1 * Matrix6d(r.H.diagonal().asDiagonal());
+    const Eigen::Matrix<double, 6, 1> expect = -2.0 * A.ldlt().solve(r.gradient);
+    EXPECT_LT((v - expect).norm(), 1e-9 * expect.norm());
+    EXPECT_GT(cond, 1.0);
+  }
+}
+
+TEST(Luminance, RejectsMismatchedImages) {
+  const Scene sc;
+  const LuminanceModel m = make_luminance_model(sc.cam, LuminanceParams{}, sc.desired.view(), Plane::parallel(1.0));
+  LuminanceData d = make_luminance_data(m);
+  LuminanceResult r;
+  std::vector<std::uint8_t> small(10 * 10);
+  EXPECT_EQ(luminance_terms(m, d, ImageView{small.data(), 10, 10, 10, PixelType::u8}, Plane{}, &r),
+            MomentStatus::size_mismatch);
+  EXPECT_THROW(make_luminance_model(sc.cam, LuminanceParams{}, ImageView{small.data(), 10, 10, 10, PixelType::u8}, Plane{}),
+               std::invalid_argument);
+}
