@@ -12,6 +12,7 @@
 #include "cli.hpp"
 #include "interaction.hpp"
 #include "moments.hpp"
+#include "servo.hpp"
 
 using namespace phomo;
 
@@ -120,6 +121,36 @@ void bench_size(int w, int h, int frames, std::vector<Result>& out, double* sink
                    }, {}});
   cases.push_back({"opencv_moments_o3", frames, [&] { return cv::moments(img, false).m00; }, {}});
   run_in_turns(cases, sink);
+
+  // Whole controller steps (servo_step): the desired image is the synthetic frame, the
+  // current one the same pattern shifted by a few pixels.
+  cv::Mat shifted;
+  const cv::Mat M = (cv::Mat_<double>(2, 3) << 1, 0, 3.5, 0, 1, -2.0);
+  cv::warpAffine(img, shifted, M, img.size(), cv::INTER_LINEAR, cv::BORDER_REFLECT);
+  const ImageView cur{shifted.data, shifted.cols, shifted.rows, shifted.step[0], PixelType::u8};
+  auto servo_config = [&](Method method, WeightKind kind, FeatureSet set, bool desired_L) {
+    ServoConfig c;
+    c.method = method;
+    c.weight = weight_of(kind);
+    c.features.set = set;
+    c.control.lhat = LhatMode::current;
+    c.luminance.desired_L = desired_L;
+    c.z_star = 1.0;
+    return c;
+  };
+  const ServoModel wpm6 = make_servo_model(cam, servo_config(Method::moments, WeightKind::quartic, FeatureSet::dof6, false), view);
+  const ServoModel pm4 = make_servo_model(cam, servo_config(Method::moments, WeightKind::none, FeatureSet::dof4, false), view);
+  const ServoModel lum = make_servo_model(cam, servo_config(Method::luminance, WeightKind::none, FeatureSet::dof4, false), view);
+  const ServoModel lumd = make_servo_model(cam, servo_config(Method::luminance, WeightKind::none, FeatureSet::dof4, true), view);
+  ServoData d_wpm6 = make_servo_data(wpm6), d_pm4 = make_servo_data(pm4), d_lum = make_servo_data(lum),
+            d_lumd = make_servo_data(lumd);
+  std::vector<Case> steps;
+  steps.push_back({"frame_wpm_6dof", frames, [&] { return servo_step(wpm6, d_wpm6, cur, nullptr).twist[0]; }, {}});
+  steps.push_back({"frame_pm_4dof", frames, [&] { return servo_step(pm4, d_pm4, cur, nullptr).twist[0]; }, {}});
+  steps.push_back({"frame_luminance", frames, [&] { return servo_step(lum, d_lum, cur, nullptr).twist[0]; }, {}});
+  steps.push_back({"frame_luminance_desired", frames, [&] { return servo_step(lumd, d_lumd, cur, nullptr).twist[0]; }, {}});
+  run_in_turns(steps, sink);
+  for (Case& c : steps) cases.push_back(std::move(c));
   for (const Case& c : cases) out.push_back(summarize(c, w, h));
 }
 

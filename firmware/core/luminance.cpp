@@ -5,6 +5,8 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "simd.hpp"
+
 namespace phomo {
 
 namespace {
@@ -38,69 +40,76 @@ void to_unit(const ImageView& img, double* out) {
   }
 }
 
-constexpr int kLanesL = 8;
 constexpr int kH = 21;  // upper triangle of the 6x6 H
 
-// Accumulates H (if with_H) and L^T e over the used pixels. G supplies the gradients
-// (current or desired image), E the error image pair. Lanes keep the additions in a
-// fixed order (bit-identical results) and let the compiler vectorize over u.
+// Accumulates H (if with_H) and L^T e over the used pixels, a block of kLanes pixels at
+// a time. G supplies the gradients (current or desired image), I and Is the error.
+// Unit-stride rows load blocks directly; subsampled ones gather into a block first; the
+// last partial block is zero-padded (zero gradient and error add nothing).
 void accumulate(const LuminanceModel& m, const double* G, const double* I, const double* Is,
                 const Plane& pl, bool with_H, LuminanceResult* out) {
   const int W = m.camera.width, H = m.camera.height, st = m.params.step;
-  const double fx = m.camera.fx, fy = m.camera.fy;
-  double accH[kH][kLanesL] = {};
-  double accg[6][kLanesL] = {};
-  double accs[kLanesL] = {};
+  const Block hfx = splat(0.5 * m.camera.fx), hfy = splat(0.5 * m.camera.fy);
+  Block accH[kH], accg[6], accs = Block{};
+  for (int i = 0; i < kH; ++i) accH[i] = Block{};
+  for (int i = 0; i < 6; ++i) accg[i] = Block{};
+  const int count = (W - 2 + st - 1) / st;  // pixels u = 1, 1+st, ... < W-1 of a row
   for (int v = 1; v < H - 1; v += st) {
-    const double y = m.y[v];
+    const double yv = m.y[v];
+    const Block y = splat(yv), one_y2 = splat(1.0 + yv * yv);
     const double* g0 = G + static_cast<std::size_t>(v) * W;
     const double* gm = g0 - W;
     const double* gp = g0 + W;
     const double* i0 = I + static_cast<std::size_t>(v) * W;
     const double* s0 = Is + static_cast<std::size_t>(v) * W;
-    const int count = (W - 2 + st - 1) / st;  // pixels u = 1, 1+st, ... < W-1
-    for (int b = 0; b < count; b += kLanesL) {
-      for (int l = 0; l < kLanesL; ++l) {
-        const int k = b + l;
-        const bool in = k < count;
-        const int u = in ? 1 + k * st : 1;
-        const double mask = in ? 1.0 : 0.0;
-        const double x = m.x[u];
-        const double Ix = 0.5 * fx * (g0[u + 1] - g0[u - 1]) * mask;
-        const double Iy = 0.5 * fy * (gp[u] - gm[u]) * mask;
-        const double e = (i0[u] - s0[u]) * mask;
-        const double iz = pl.A * x + pl.B * y + pl.C;
-        double L[6];
-        L[0] = Ix * iz;
-        L[1] = Iy * iz;
-        L[2] = -(x * Ix + y * Iy) * iz;
-        L[3] = -(Ix * x * y + Iy * (1 + y * y));
-        L[4] = Ix * (1 + x * x) + Iy * x * y;
-        L[5] = Iy * x - Ix * y;
-        for (int i = 0; i < 6; ++i) accg[i][l] += L[i] * e;
-        accs[l] += e * e;
-        if (with_H) {
-          int t = 0;
-          for (int i = 0; i < 6; ++i)
-            for (int j = i; j < 6; ++j) accH[t++][l] += L[i] * L[j];
+    for (int b = 0; b < count; b += kLanes) {
+      Block x, gl, gr, gu, gd, cur, des;
+      const int u0 = 1 + b * st;
+      if (st == 1 && b + kLanes <= count) {
+        x = load(m.x.data() + u0);
+        gl = load(g0 + u0 - 1);
+        gr = load(g0 + u0 + 1);
+        gu = load(gm + u0);
+        gd = load(gp + u0);
+        cur = load(i0 + u0);
+        des = load(s0 + u0);
+      } else {
+        x = gl = gr = gu = gd = cur = des = Block{};
+        for (int l = 0; l < kLanes && b + l < count; ++l) {
+          const int u = u0 + l * st;
+          x[l] = m.x[u];
+          gl[l] = g0[u - 1];
+          gr[l] = g0[u + 1];
+          gu[l] = gm[u];
+          gd[l] = gp[u];
+          cur[l] = i0[u];
+          des[l] = s0[u];
         }
+      }
+      const Block Ix = hfx * (gr - gl), Iy = hfy * (gd - gu), e = cur - des;
+      const Block iz = pl.A * x + pl.B * y + pl.C;
+      Block L[6];
+      L[0] = Ix * iz;
+      L[1] = Iy * iz;
+      L[2] = -(x * Ix + y * Iy) * iz;
+      L[3] = -(Ix * x * y + Iy * one_y2);
+      L[4] = Ix * (1.0 + x * x) + Iy * x * y;
+      L[5] = Iy * x - Ix * y;
+      for (int i = 0; i < 6; ++i) accg[i] += L[i] * e;
+      accs += e * e;
+      if (with_H) {
+        int t = 0;
+        for (int i = 0; i < 6; ++i)
+          for (int j = i; j < 6; ++j) accH[t++] += L[i] * L[j];
       }
     }
   }
-  out->gradient.setZero();
-  for (int i = 0; i < 6; ++i)
-    for (int l = 0; l < kLanesL; ++l) out->gradient[i] += accg[i][l];
-  double ssd = 0;
-  for (int l = 0; l < kLanesL; ++l) ssd += accs[l];
-  out->ssd = ssd * 255.0 * 255.0 / m.pixels;
+  for (int i = 0; i < 6; ++i) out->gradient[i] = hsum(accg[i]);
+  out->ssd = hsum(accs) * 255.0 * 255.0 / m.pixels;
   if (with_H) {
     int t = 0;
     for (int i = 0; i < 6; ++i)
-      for (int j = i; j < 6; ++j, ++t) {
-        double s = 0;
-        for (int l = 0; l < kLanesL; ++l) s += accH[t][l];
-        out->H(i, j) = out->H(j, i) = s;
-      }
+      for (int j = i; j < 6; ++j, ++t) out->H(i, j) = out->H(j, i) = hsum(accH[t]);
   }
 }
 

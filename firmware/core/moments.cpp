@@ -121,9 +121,6 @@ MomentData make_moment_data(const MomentModel& model) {
 
 namespace {
 
-// A block of kLanes doubles as a GCC/Clang vector: one AVX-512 register, two AVX2
-// registers, or four SSE2 registers, whatever the target ISA (no intrinsics needed).
-typedef double Block __attribute__((vector_size(kLanes * sizeof(double))));
 static_assert(kLanes == 8, "the AVX2 loads below widen 8 values");
 
 // Widen kLanes stored values to doubles. GCC 12 does not vectorize the integer widening

@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "camera.hpp"
+#include "simd.hpp"
 #include "image.hpp"
 #include "weights.hpp"
 
@@ -41,9 +42,6 @@ T* TableAllocator<T>::allocate(std::size_t n) {
 using Table = std::vector<double, TableAllocator<double>>;
 
 constexpr int kMaxOrder = 12;
-// Lanes of the inner kernel: independent accumulators the compiler maps onto SIMD
-// registers (8 doubles = one AVX-512 register, two AVX2 registers).
-constexpr int kLanes = 8;
 
 // Moments are stored by order, then by q: m00 | m10 m01 | m20 m11 m02 | m30 m21 m12 m03 ...
 constexpr int moment_count(int order) { return (order + 1) * (order + 2) / 2; }
