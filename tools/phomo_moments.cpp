@@ -9,12 +9,14 @@
 #include "image_file.hpp"
 #include "interaction.hpp"
 #include "moments.hpp"
+#include "moment_features.hpp"
 
 using namespace phomo;
 
 static const char* kUsage =
     "phomo-moments IMAGE --camera CAM.yml [--weight none|gauss|quartic] [--a A | --border W] "
-    "[--K K] [--order N] [--plane A,B,C | --depth Z] [--roi U0,V0,U1,V1] [--interaction] [--json]";
+    "[--K K] [--order N] [--plane A,B,C | --depth Z] [--roi U0,V0,U1,V1] [--interaction] "
+    "[--features 4dof|6dof [--rs 1|2|3] [--shift D1,D2] [--desired DESIRED.png] [--zstar Z]] [--json]";
 
 static std::string moment_name(int idx) {
   int p, q;
@@ -34,6 +36,9 @@ int main(int argc, char** argv) {
     Plane plane = Plane::parallel(1.0);
     Roi roi;
     bool roi_given = false;
+    std::string feature_set, desired_path;
+    FeatureParams fp;
+    bool zstar_given = false;
     while (!args.empty()) {
       const std::string a = args.next();
       if (a == "--camera") camera_path = args.value(a);
@@ -61,6 +66,24 @@ int main(int argc, char** argv) {
                   static_cast<int>(v[3])};
         roi_given = true;
       } else if (a == "--interaction") interaction = true;
+      else if (a == "--features") {
+        feature_set = args.value(a);
+        if (feature_set == "4dof") fp.set = FeatureSet::dof4;
+        else if (feature_set == "6dof") fp.set = FeatureSet::dof6;
+        else throw cli::UsageError("--features must be 4dof or 6dof");
+      } else if (a == "--rs") {
+        fp.rs = cli::to_int(a, args.value(a));
+        if (fp.rs < 1 || fp.rs > 3) throw cli::UsageError("--rs must be 1, 2 or 3");
+      } else if (a == "--shift") {
+        const auto v = cli::to_doubles(a, args.value(a), 2);
+        fp.d1 = v[0] * M_PI / 180.0;
+        fp.d2 = v[1] * M_PI / 180.0;
+      } else if (a == "--desired") desired_path = args.value(a);
+      else if (a == "--zstar") {
+        fp.z_star = cli::to_double(a, args.value(a));
+        if (!(fp.z_star > 0) || !std::isfinite(fp.z_star)) throw cli::UsageError("--zstar must be positive");
+        zstar_given = true;
+      }
       else if (a == "--json") json = true;
       else if (a == "-h" || a == "--help") {
         std::printf("usage: %s\n", kUsage);
@@ -115,6 +138,43 @@ int main(int argc, char** argv) {
         lj[moment_name(i)] = std::vector<double>(L.begin() + 6 * i, L.begin() + 6 * i + 6);
       out["L_moments"] = lj;
     }
+    if (!feature_set.empty()) {
+      // Features need L of the order <= 3 moments: their own moment model, whatever --order says.
+      if (!zstar_given && depth_given) fp.z_star = 1.0 / plane.C;
+      MomentFeatureModel fm = make_moment_feature_model(cam, weight, fp);
+      MomentFeatureData fd = make_moment_feature_data(fm);
+      const ImageView target = img.view();
+      double a_star;
+      if (!desired_path.empty()) {
+        const LoadedImage des = load_gray_image(desired_path);
+        if (des.mat.cols != cam.width || des.mat.rows != cam.height)
+          throw std::runtime_error(desired_path + ": desired image size does not match the camera");
+        if (compute_moments(fm.moments, fd.moments, des.view()) != MomentStatus::ok)
+          throw std::runtime_error(desired_path + ": cannot compute moments");
+        a_star = fd.moments.m[0];
+      } else {
+        compute_moments(fm.moments, fd.moments, target);
+        a_star = fd.moments.m[0];
+      }
+      if (!(a_star > 0)) throw std::runtime_error("the (desired) image is black: m00 = 0");
+      fm.features.a_star = a_star;
+      FeatureVector s;
+      FeatureMatrix L;
+      moment_features(fm, fd, target, plane, &s, &L);
+      nlohmann::ordered_json names = nlohmann::ordered_json::array(), values = nlohmann::ordered_json::array(),
+                             rows = nlohmann::ordered_json::array();
+      for (int i = 0; i < fp.size(); ++i) {
+        names.push_back(feature_name(fp, i));
+        values.push_back(s[i]);
+        std::vector<double> r(6);
+        for (int j = 0; j < 6; ++j) r[j] = L(i, j);
+        rows.push_back(r);
+      }
+      out["features"] = {{"names", names}, {"values", values}, {"a_star", a_star}, {"z_star", fp.z_star},
+                         {"shift_deg", {fp.d1 * 180.0 / M_PI, fp.d2 * 180.0 / M_PI}}, {"rs", fp.rs}};
+      out["plane"] = {plane.A, plane.B, plane.C};
+      out["L"] = rows;
+    }
     if (json) {
       std::printf("%s\n", out.dump(2).c_str());
     } else {
@@ -122,6 +182,14 @@ int main(int argc, char** argv) {
                   cam.height, weight_name(weight.kind), weight.K, weight.a, order);
       for (auto& [k, v] : out["moments"].items())
         std::printf("  %-4s % .12e\n", k.c_str(), v.get<double>());
+      if (out.contains("features")) {
+        const auto& f = out["features"];
+        for (std::size_t i = 0; i < f["names"].size(); ++i) {
+          std::printf("  %-7s % .9e   L:", f["names"][i].get<std::string>().c_str(), f["values"][i].get<double>());
+          for (double x : out["L"][i]) std::printf(" % .5e", x);
+          std::printf("\n");
+        }
+      }
       if (interaction)
         for (auto& [k, v] : out["L_moments"].items()) {
           std::printf("  L_%-4s", k.c_str());

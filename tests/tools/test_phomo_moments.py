@@ -159,3 +159,56 @@ def test_roi_matches_numpy_on_the_window(scene):
         assert out["moments"][k] == pytest.approx(v, rel=1e-10, abs=1e-15), k
     bad = run(d / "img.pgm", "--camera", d / "cam.yml", "--roi", "0,0,65,48", check=False)
     assert bad.returncode != 0 and "region of interest" in bad.stderr
+
+
+def numpy_features(m, a_star, z_star, d1, d2, rs=3):
+    """The features of MATH.md sections 4-5 from raw moments, written independently."""
+    from math import comb, atan2, sqrt, cos, sin
+    xg, yg = m["m10"] / m["m00"], m["m01"] / m["m00"]
+    mu = {}
+    for p in range(4):
+        for q in range(4 - p):
+            mu[p, q] = sum(comb(p, k) * comb(q, l) * (-xg) ** (p - k) * (-yg) ** (q - l) * m[f"m{k}{l}"]
+                           for k in range(p + 1) for l in range(q + 1))
+    alpha = 0.5 * atan2(2 * mu[1, 1], mu[2, 0] - mu[0, 2])
+    an = z_star * sqrt(a_star / m["m00"])
+
+    def ratio(delta):
+        xs, ys = sqrt(m["m00"]) * cos(alpha + delta), sqrt(m["m00"]) * sin(alpha + delta)
+        t = {(p, q): sum(comb(p, k) * comb(q, l) * xs ** k * ys ** l * mu[p - k, q - l]
+                         for k in range(p + 1) for l in range(q + 1))
+             for p in range(4) for q in range(4 - p)}
+        i1 = t[2, 0] * t[0, 2] - t[1, 1] ** 2
+        i2 = -t[3, 0] * t[1, 2] + t[2, 1] ** 2 - t[0, 3] * t[2, 1] + t[1, 2] ** 2
+        i3 = 3 * t[3, 0] * t[1, 2] + t[3, 0] ** 2 + 3 * t[0, 3] * t[2, 1] + t[0, 3] ** 2
+        return {1: i2 / i1 ** 1.25, 2: i3 / i1 ** 1.25, 3: i3 / i2}[rs]
+
+    return [xg * an, yg * an, an, ratio(d1), ratio(d2), alpha]
+
+
+@pytest.mark.parametrize("rs", [1, 2, 3])
+def test_features_match_numpy(scene, rs):
+    d, cam, img = scene
+    write_pgm(d / "desired.pgm", np.roll(img, 2, axis=1))
+    out = json.loads(run(d / "img.pgm", "--camera", d / "cam.yml", "--features", "6dof", "--rs", rs,
+                         "--shift", "20,110", "--desired", d / "desired.pgm", "--zstar", 1.5,
+                         "--json").stdout)
+    f = out["features"]
+    assert f["names"] == ["xn", "yn", "an", f"rs{rs}_p1", f"rs{rs}_p2", "alpha"]
+    desired = numpy_moments(np.roll(img, 2, axis=1), cam, 3)
+    ref = numpy_features(numpy_moments(img, cam, 3), desired["m00"], 1.5, np.radians(20), np.radians(110), rs)
+    np.testing.assert_allclose(f["values"], ref, rtol=1e-9)
+    assert len(out["L"]) == 6 and all(len(r) == 6 for r in out["L"])
+
+
+def test_four_dof_features_and_parallel_plane_rows(scene):
+    d, cam, img = scene
+    out = json.loads(run(d / "img.pgm", "--camera", d / "cam.yml", "--features", "4dof", "--depth", 2.0,
+                         "--json").stdout)
+    f = out["features"]
+    assert f["names"] == ["xn", "yn", "an", "alpha"]
+    assert f["z_star"] == 2.0 and f["values"][2] == pytest.approx(2.0)  # a* from the image itself
+    L = np.array(out["L"])
+    # plain moments, parallel plane at Z = Z*: L_an = (0, 0, -1, ., ., 0), L_alpha(wz) = -1
+    np.testing.assert_allclose(L[2, [0, 1, 2, 5]], [0, 0, -1, 0], atol=1e-9)
+    assert L[3, 5] == pytest.approx(-1.0)
