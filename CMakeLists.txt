@@ -40,7 +40,8 @@ add_library(phomo_core STATIC
   firmware/core/control.cpp
   firmware/core/moment_features.cpp
   firmware/core/luminance.cpp
-  firmware/core/servo.cpp)
+  firmware/core/servo.cpp
+  firmware/core/tune.cpp)
 target_include_directories(phomo_core PUBLIC firmware/core)
 target_link_libraries(phomo_core PUBLIC Eigen3::Eigen)
 
