@@ -54,6 +54,8 @@ target_link_libraries(phomo_io PUBLIC phomo_core ${OpenCV_LIBS})
 
 add_executable(phomo-moments tools/phomo_moments.cpp)
 target_link_libraries(phomo-moments PRIVATE phomo_io)
+add_executable(phomo-tune tools/phomo_tune.cpp tools/figure.cpp)
+target_link_libraries(phomo-tune PRIVATE phomo_io)
 add_executable(phomo-bench tools/phomo_bench.cpp)
 target_link_libraries(phomo-bench PRIVATE phomo_io)
 

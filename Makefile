@@ -15,7 +15,7 @@ APT_PACKAGES := build-essential cmake ninja-build pkg-config git \
   libmujoco-dev libosmesa6-dev libgtest-dev nlohmann-json3-dev \
   python3 python3-venv python3-pip iproute2
 
-.PHONY: all build setup setup-apt setup-venv test test-cpp test-py bench clean demo
+.PHONY: all build setup setup-apt setup-venv test test-cpp test-py bench clean demo tune-example
 
 all: build
 
@@ -50,8 +50,22 @@ test: build
 bench: build
 	$(BUILD)/bin/phomo-bench
 
+# phomo-tune on the thesis's symmetric rectangle (docs/method.md): out/tune-rect/
+tune-example: build
+	$(VENV)/bin/python tools/examples/rectangle.py out/tune-rect
+	for rs in 1 2 3; do $(BUILD)/bin/phomo-tune out/tune-rect/rect.pgm --camera out/tune-rect/cam.yml \
+	  --rs $$rs --out out/tune-rect/rs$$rs > /dev/null; done
+	@echo "figures and tune.json in out/tune-rect/rs{1,2,3}/"
+
 demo:
-	@echo "make demo: the closed-loop demo arrives with the controller (issue 5)"; exit 1
+	@echo "make # phomo-tune on the thesis's symmetric rectangle (docs/method.md): out/tune-rect/
+tune-example: build
+	$(VENV)/bin/python tools/examples/rectangle.py out/tune-rect
+	for rs in 1 2 3; do $(BUILD)/bin/phomo-tune out/tune-rect/rect.pgm --camera out/tune-rect/cam.yml \
+	  --rs $$rs --out out/tune-rect/rs$$rs > /dev/null; done
+	@echo "figures and tune.json in out/tune-rect/rs{1,2,3}/"
+
+demo: the closed-loop demo arrives with the controller (issue 5)"; exit 1
 
 clean:
 	rm -rf $(BUILD)

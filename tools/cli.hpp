@@ -9,6 +9,11 @@
 #include <string>
 #include <vector>
 
+#include <cmath>
+
+#include "camera.hpp"
+#include "weights.hpp"
+
 namespace phomo::cli {
 
 struct UsageError : std::runtime_error {
@@ -58,6 +63,41 @@ inline std::vector<double> to_doubles(const std::string& flag, const std::string
     throw UsageError(flag + ": expected " + std::to_string(n) + " comma-separated numbers");
   return out;
 }
+
+// The weight options every tool shares: --weight none|gauss|quartic, --a A, --K K,
+// --border W (the weight on the border that picks a when --a is not given).
+struct WeightArgs {
+  Weight weight;
+  bool a_given = false;
+  double border = 1e-8;
+
+  // Consumes `flag` (and its value) if it is a weight option.
+  bool handle(const std::string& flag, Args& args) {
+    if (flag == "--weight") {
+      if (!parse_weight_kind(args.value(flag), &weight.kind))
+        throw UsageError("--weight must be none, gauss or quartic");
+    } else if (flag == "--a") {
+      weight.a = to_double(flag, args.value(flag));
+      a_given = true;
+    } else if (flag == "--K") {
+      weight.K = to_double(flag, args.value(flag));
+    } else if (flag == "--border") {
+      border = to_double(flag, args.value(flag));
+    } else {
+      return false;
+    }
+    return true;
+  }
+  // Validates and fills a from the border value for the camera.
+  Weight resolve(const Intrinsics& cam) const {
+    if (!(weight.K > 0) || !std::isfinite(weight.K)) throw UsageError("--K must be positive");
+    if (!(border > 0 && border < weight.K)) throw UsageError("--border must be in (0, K)");
+    if (a_given && (!(weight.a >= 0) || !std::isfinite(weight.a))) throw UsageError("--a must be non-negative");
+    Weight w = weight;
+    if (w.kind != WeightKind::none && !a_given) w.a = weight_a_for_border(w.kind, w.K, border, cam.r_border());
+    return w;
+  }
+};
 
 // Runs body(), turning exceptions into one-line errors and exit codes.
 template <typename F>

@@ -28,10 +28,9 @@ int main(int argc, char** argv) {
   return cli::run("phomo-moments", kUsage, [&]() {
     cli::Args args(argc, argv);
     std::string image_path, camera_path;
-    Weight weight;
-    bool a_given = false, plane_given = false, depth_given = false, interaction = false;
+    cli::WeightArgs wargs;
+    bool plane_given = false, depth_given = false, interaction = false;
     bool json = false;
-    double border = 1e-8;
     int order = 8;
     Plane plane = Plane::parallel(1.0);
     Roi roi;
@@ -42,12 +41,7 @@ int main(int argc, char** argv) {
     while (!args.empty()) {
       const std::string a = args.next();
       if (a == "--camera") camera_path = args.value(a);
-      else if (a == "--weight") {
-        if (!parse_weight_kind(args.value(a), &weight.kind))
-          throw cli::UsageError("--weight must be none, gauss or quartic");
-      } else if (a == "--a") { weight.a = cli::to_double(a, args.value(a)); a_given = true; }
-      else if (a == "--border") border = cli::to_double(a, args.value(a));
-      else if (a == "--K") weight.K = cli::to_double(a, args.value(a));
+      else if (wargs.handle(a, args)) continue;
       else if (a == "--order") order = cli::to_int(a, args.value(a));
       else if (a == "--plane") {
         const auto v = cli::to_doubles(a, args.value(a), 3);
@@ -97,10 +91,6 @@ int main(int argc, char** argv) {
     if (plane_given && depth_given) throw cli::UsageError("give --plane or --depth, not both");
     if (order < 0 || order > kMaxOrder)
       throw cli::UsageError("--order must be in [0, " + std::to_string(kMaxOrder) + "]");
-    if (!(weight.K > 0) || !std::isfinite(weight.K)) throw cli::UsageError("--K must be positive");
-    if (!(border > 0 && border < weight.K)) throw cli::UsageError("--border must be in (0, K)");
-    if (a_given && (!(weight.a >= 0) || !std::isfinite(weight.a)))
-      throw cli::UsageError("--a must be non-negative");
 
     const Intrinsics cam = load_camera_file(camera_path);
     const LoadedImage img = load_gray_image(image_path);
@@ -108,8 +98,7 @@ int main(int argc, char** argv) {
       throw std::runtime_error(image_path + ": image is " + std::to_string(img.mat.cols) + "x" +
                                std::to_string(img.mat.rows) + " but " + camera_path + " is " +
                                std::to_string(cam.width) + "x" + std::to_string(cam.height));
-    if (weight.kind != WeightKind::none && !a_given)
-      weight.a = weight_a_for_border(weight.kind, weight.K, border, cam.r_border());
+    const Weight weight = wargs.resolve(cam);
 
     const MomentModel model = make_moment_model(cam, weight, order);
     MomentData data = make_moment_data(model);

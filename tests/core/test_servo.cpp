@@ -233,3 +233,50 @@ TEST(Servo, HybridEndsCloserThanWeightedMomentsAlone) {
               }());
   EXPECT_LT(hyb.t_err * 10, wpm.t_err);
 }
+
+// Thesis 2.5.2 (Experiment I): a symmetric rectangle, desired pose 1.2 m above, start at
+// cMo = [20cm, -20cm, 280cm, -20, 20, 20 deg], desired L with Z*, for rs1, rs2, rs3 with
+// the default shift angles (0, 90) and with the angles of the joint criterion (2.128)
+// chosen on the desired image. Reported as found for all three; asserted where it
+// reproduces the thesis: rs1 diverges with the default angles and converges tuned.
+#include "tune.hpp"
+
+TEST(Servo, Thesis252DefaultAgainstTunedShiftAngles) {
+  const Intrinsics cam = intrinsics_from_fovy(320, 240, 50.0);
+  const test::Texture rect = [](double X, double Y) {  // 0.4 x 0.2 m, 5 mm soft edges
+    auto edge = [](double d) { return 1.0 / (1.0 + std::exp(d / 0.0015)); };
+    return edge(std::fabs(X) - 0.2) * edge(std::fabs(Y) - 0.1);
+  };
+  const Pose desired = above(1.2);
+  Vector6d start_v;
+  start_v << 0.20, -0.20, 2.80, -20 * kDeg, 20 * kDeg, 20 * kDeg;
+  const Pose start = pose_from_vector(start_v);
+  for (int rs : {1, 2, 3}) {
+    ServoConfig cfg;
+    cfg.weight = Weight{};
+    cfg.features.set = FeatureSet::dof6;
+    cfg.features.rs = rs;
+    cfg.control.gain = 2.0;
+    cfg.control.lhat = LhatMode::desired;
+    cfg.z_star = 1.2;
+    const ServoModel def = model_for(cam, cfg, desired, rect);
+    MomentFeatureData d = make_moment_feature_data(def.moments);
+    const test::Rendered dimg = test::render_plane(cam, desired, rect);
+    compute_moments(def.moments.moments, d.moments, dimg.view());
+    evaluate_interaction(def.moments.interaction, d.moments.m.data(), Plane::parallel(1.2), d.Lm.data());
+    const TuneResult t = tune_shift_angles(def.moments.features, d.moments.m.data(), d.Lm.data(), 120);
+    cfg.features.d1 = t.d1_joint * t.step_deg * kDeg;
+    cfg.features.d2 = t.d2_joint * t.step_deg * kDeg;
+    const ServoModel tuned = model_for(cam, cfg, desired, rect);
+    const Trace a = simulate(def, desired, start, rect, 250, false);
+    const Trace b = simulate(tuned, desired, start, rect, 250, false);
+    std::printf("[ loop ] thesis 2.5.2 rs%d: default (0, 90) cond %.3g -> ||e|| %.2e, pose error %.2e m; tuned (%g, %g) "
+                "cond %.3g -> ||e|| %.2e, pose error %.2e m\n",
+                rs, t.condition_default, a.err.back(), a.t_err, t.d1_joint * t.step_deg, t.d2_joint * t.step_deg,
+                t.condition_joint, b.err.back(), b.t_err);
+    if (rs == 1) {
+      EXPECT_FALSE(a.t_err < 1e-3) << "rs1 with the default angles converged here";
+      EXPECT_LT(b.t_err, 1e-6) << "rs1 with tuned angles";
+    }
+  }
+}

@@ -1,0 +1,131 @@
+// phomo-tune: shift-angle maps and choices for the 6-DOF features on a desired image
+// (thesis 2.4.3): responsiveness against D1, orthogonality against D2, and 1/cond(L_s)
+// over (D1, D2); writes tune.json, the curves as CSV and the figures as PNG.
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "camera_file.hpp"
+#include "cli.hpp"
+#include "figure.hpp"
+#include "image_file.hpp"
+#include "moment_features.hpp"
+#include "tune.hpp"
+
+using namespace phomo;
+
+static const char* kUsage =
+    "phomo-tune DESIRED.png --camera CAM.yml [--weight none|gauss|quartic] [--a A | --border W] [--K K] "
+    "[--rs 1|2|3] [--zstar Z] [--step DEG] --out DIR";
+
+int main(int argc, char** argv) {
+  return cli::run("phomo-tune", kUsage, [&]() {
+    cli::Args args(argc, argv);
+    cli::WeightArgs wargs;
+    std::string desired_path, camera_path, out_dir;
+    FeatureParams fp;
+    double step = 1.0;
+    while (!args.empty()) {
+      const std::string a = args.next();
+      if (a == "--camera") camera_path = args.value(a);
+      else if (wargs.handle(a, args)) continue;
+      else if (a == "--rs") {
+        fp.rs = cli::to_int(a, args.value(a));
+        if (fp.rs < 1 || fp.rs > 3) throw cli::UsageError("--rs must be 1, 2 or 3");
+      } else if (a == "--zstar") {
+        fp.z_star = cli::to_double(a, args.value(a));
+        if (!(fp.z_star > 0)) throw cli::UsageError("--zstar must be positive");
+      } else if (a == "--step") {
+        step = cli::to_double(a, args.value(a));
+        if (!(step > 0) || std::fmod(360.0, step) != 0.0) throw cli::UsageError("--step must divide 360");
+      } else if (a == "--out") out_dir = args.value(a);
+      else if (a == "-h" || a == "--help") {
+        std::printf("usage: %s\n", kUsage);
+        return 0;
+      } else if (!a.empty() && a[0] == '-') throw cli::UsageError("unknown option " + a);
+      else if (desired_path.empty()) desired_path = a;
+      else throw cli::UsageError("more than one DESIRED image given");
+    }
+    if (desired_path.empty()) throw cli::UsageError("missing DESIRED image");
+    if (camera_path.empty()) throw cli::UsageError("missing --camera CAM.yml");
+    if (out_dir.empty()) throw cli::UsageError("missing --out DIR");
+    const Intrinsics cam = load_camera_file(camera_path);
+    const LoadedImage img = load_gray_image(desired_path);
+    if (img.mat.cols != cam.width || img.mat.rows != cam.height)
+      throw std::runtime_error(desired_path + ": image size does not match " + camera_path);
+    const Weight weight = wargs.resolve(cam);
+
+    MomentFeatureModel model = make_moment_feature_model(cam, weight, fp);
+    MomentFeatureData d = make_moment_feature_data(model);
+    compute_moments(model.moments, d.moments, img.view());
+    if (!(d.moments.m[0] > 0)) throw std::runtime_error(desired_path + ": black image, m00 = 0");
+    model.features.a_star = d.moments.m[0];
+    evaluate_interaction(model.interaction, d.moments.m.data(), Plane::parallel(fp.z_star), d.Lm.data());
+    const int steps = static_cast<int>(std::lround(360.0 / step));
+    std::fprintf(stderr, "phomo-tune: %d x %d grid (%g deg)...\n", steps, steps, step);
+    const TuneResult t = tune_shift_angles(model.features, d.moments.m.data(), d.Lm.data(), steps);
+
+    std::filesystem::create_directories(out_dir);
+    const std::string rs = "rs" + std::to_string(fp.rs);
+    auto deg = [&](int i) { return i * t.step_deg; };
+    {
+      std::ofstream c(out_dir + "/responsiveness.csv");
+      c << "d1_deg,F1\n";
+      for (int i = 0; i < steps; ++i) c << deg(i) << "," << t.responsiveness[i] << "\n";
+      std::ofstream o(out_dir + "/orthogonality.csv");
+      o << "d2_deg,F2\n";
+      for (int i = 0; i < steps; ++i) o << deg(i) << "," << t.orthogonality[i] << "\n";
+      std::ofstream j(out_dir + "/conditioning.csv");
+      j << "# rows: d1 = 0.." << 360 - step << " deg, columns: d2; values 1/cond(L_s)\n";
+      for (int i = 0; i < steps; ++i) {
+        for (int k = 0; k < steps; ++k) j << (k ? "," : "") << t.inv_condition[static_cast<std::size_t>(i) * steps + k];
+        j << "\n";
+      }
+    }
+    std::vector<double> xs(steps);
+    for (int i = 0; i < steps; ++i) xs[i] = deg(i);
+    std::vector<std::pair<double, std::string>> m1;
+    for (int i : t.responsiveness_maxima) m1.push_back({deg(i), "max " + std::to_string(static_cast<int>(deg(i)))});
+    fig::save(out_dir + "/responsiveness.png",
+              fig::line_plot("Responsiveness of " + rs + " at P1 to wx, wy (thesis 2.123)", "D1 (deg)",
+                             "||(L_wx, L_wy)|| of " + rs + "_p1", {{xs, t.responsiveness, {180, 90, 20}}}, m1));
+    std::vector<std::pair<double, std::string>> m2;
+    for (int z : t.orthogonal_zeros) m2.push_back({deg(z), std::to_string(static_cast<int>(deg(z)))});
+    fig::save(out_dir + "/orthogonality.png",
+              fig::line_plot("Orthogonality of the P1 and P2 rows, D1 = " + std::to_string(static_cast<int>(deg(t.d1_responsive))) +
+                                 " deg (thesis 2.127)",
+                             "D2 (deg)", "L_p1 . L_p2 / ||L_p2|| (wx, wy parts)", {{xs, t.orthogonality, {40, 140, 40}}}, m2));
+    cv::Mat J(steps, steps, CV_64F);
+    for (int i = 0; i < steps; ++i)
+      for (int k = 0; k < steps; ++k) J.at<double>(k, i) = t.inv_condition[static_cast<std::size_t>(i) * steps + k];
+    fig::save(out_dir + "/conditioning.png",
+              fig::heat_map("1 / cond(L_s) over the shift angles (thesis 2.128), " + rs, "D1 (deg)", "D2 (deg)", J, 0,
+                            360, 0, 360,
+                            {{cv::Point2d(deg(t.d1_joint), deg(t.d2_joint)), "best"},
+                             {cv::Point2d(0, 90), "default"},
+                             {cv::Point2d(deg(t.d1_responsive), deg(t.d2_orthogonal)), "2.123+2.127"}}));
+
+    nlohmann::ordered_json out;
+    out["desired"] = desired_path;
+    out["weight"] = {{"kind", weight_name(weight.kind)}, {"K", weight.K}, {"a", weight.a}};
+    out["rs"] = fp.rs;
+    out["z_star"] = fp.z_star;
+    out["step_deg"] = t.step_deg;
+    std::vector<double> maxima, zeros;
+    for (int i : t.responsiveness_maxima) maxima.push_back(deg(i));
+    for (int z : t.orthogonal_zeros) zeros.push_back(deg(z));
+    out["criteria"] = {
+        {"responsiveness", {{"d1_deg", deg(t.d1_responsive)}, {"maxima_deg", maxima}}},
+        {"orthogonality", {{"d1_deg", deg(t.d1_responsive)}, {"d2_deg", deg(t.d2_orthogonal)}, {"zeros_deg", zeros},
+                           {"condition", t.condition_orthogonal}}},
+        {"conditioning", {{"d1_deg", deg(t.d1_joint)}, {"d2_deg", deg(t.d2_joint)}, {"condition", t.condition_joint}}},
+        {"default", {{"d1_deg", 0.0}, {"d2_deg", 90.0}, {"condition", t.condition_default}}}};
+    out["files"] = {"responsiveness.png", "orthogonality.png", "conditioning.png", "responsiveness.csv",
+                    "orthogonality.csv", "conditioning.csv"};
+    std::ofstream(out_dir + "/tune.json") << out.dump(2) << "\n";
+    std::printf("%s\n", out["criteria"].dump(2).c_str());
+    return 0;
+  });
+}
