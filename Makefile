@@ -58,14 +58,7 @@ tune-example: build
 	@echo "figures and tune.json in out/tune-rect/rs{1,2,3}/"
 
 demo:
-	@echo "make # phomo-tune on the thesis's symmetric rectangle (docs/method.md): out/tune-rect/
-tune-example: build
-	$(VENV)/bin/python tools/examples/rectangle.py out/tune-rect
-	for rs in 1 2 3; do $(BUILD)/bin/phomo-tune out/tune-rect/rect.pgm --camera out/tune-rect/cam.yml \
-	  --rs $$rs --out out/tune-rect/rs$$rs > /dev/null; done
-	@echo "figures and tune.json in out/tune-rect/rs{1,2,3}/"
-
-demo: the closed-loop demo arrives with the controller (issue 5)"; exit 1
+	@echo "make demo: the closed-loop demo arrives with the controller (issue 5)"; exit 1
 
 clean:
 	rm -rf $(BUILD)
