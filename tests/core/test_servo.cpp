@@ -280,3 +280,27 @@ TEST(Servo, Thesis252DefaultAgainstTunedShiftAngles) {
     }
   }
 }
+
+TEST(Servo, BadImagesGiveAZeroTwistAndAStatus) {
+  const Intrinsics cam = intrinsics_from_fovy(64, 48, 50.0);
+  for (Method method : {Method::moments, Method::luminance, Method::hybrid}) {
+    ServoConfig cfg;
+    cfg.method = method;
+    cfg.weight = Weight{WeightKind::quartic, 1.0, weight_a_for_border(WeightKind::quartic, 1.0, 1e-8, cam.r_border())};
+    const ServoModel model = model_for(cam, cfg, above(1.0), test::blob_texture());
+    ServoData data = make_servo_data(model);
+    std::vector<std::uint8_t> black(64 * 48, 0), small(10 * 10, 100);
+    const StepResult a = servo_step(model, data, ImageView{black.data(), 64, 48, 64, PixelType::u8}, nullptr);
+    EXPECT_EQ(a.status, StepStatus::non_finite) << method_name(method);
+    EXPECT_EQ(a.twist.norm(), 0.0);
+    const StepResult b = servo_step(model, data, ImageView{small.data(), 10, 10, 10, PixelType::u8}, nullptr);
+    EXPECT_EQ(b.status, StepStatus::size_mismatch);
+    EXPECT_EQ(b.twist.norm(), 0.0);
+    const StepResult c = servo_step(model, data, ImageView{nullptr, 64, 48, 64, PixelType::u8}, nullptr);
+    EXPECT_EQ(c.status, StepStatus::bad_image);
+    EXPECT_EQ(c.twist.norm(), 0.0);
+  }
+  std::vector<std::uint8_t> black(64 * 48, 0);
+  EXPECT_THROW(make_servo_model(cam, ServoConfig{}, ImageView{black.data(), 64, 48, 64, PixelType::u8}),
+               std::invalid_argument);
+}
