@@ -15,16 +15,6 @@ using namespace phomo;
 
 namespace {
 
-Intrinsics camera() {
-  Intrinsics k;
-  k.width = 320;
-  k.height = 240;
-  k.fx = k.fy = 300.0;
-  k.cx = 159.5;
-  k.cy = 119.5;
-  return k;
-}
-
 struct WeightCase {
   Weight w;
   test::Texture tex;
@@ -70,7 +60,7 @@ FeatureParams params(FeatureSet set, double a_star) {
 }  // namespace
 
 TEST(Features, InteractionAgreesWithFiniteDifferencesOfRenderedFeatures) {
-  const Intrinsics cam = camera();
+  const Intrinsics cam = test::fd_camera();
   for (const WeightCase& wc : weights(cam))
     for (FeatureSet set : {FeatureSet::dof4, FeatureSet::dof6})
       for (const auto& [pose_name, pose] : {std::pair{"parallel", parallel_pose()}, std::pair{"tilted", tilted_pose()}}) {
@@ -111,7 +101,7 @@ TEST(Features, InteractionAgreesWithFiniteDifferencesOfRenderedFeatures) {
 }
 
 TEST(Features, ParallelPlaneStructureOfPlainMoments) {
-  const Intrinsics cam = camera();
+  const Intrinsics cam = test::fd_camera();
   const Pose pose = parallel_pose();
   MomentFeatureModel model = make_moment_feature_model(cam, Weight{}, params(FeatureSet::dof6, 1.0));
   MomentFeatureData d = make_moment_feature_data(model);

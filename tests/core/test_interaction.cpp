@@ -175,17 +175,6 @@ struct FdCase {
   Pose cMo;
 };
 
-// The test camera: 320x240, square pixels.
-Intrinsics fd_camera() {
-  Intrinsics k;
-  k.width = 320;
-  k.height = 240;
-  k.fx = k.fy = 300.0;
-  k.cx = 159.5;
-  k.cy = 119.5;
-  return k;
-}
-
 std::vector<FdCase> fd_poses() {
   Pose parallel;
   parallel.t = Eigen::Vector3d(0.0, 0.0, 1.0);
@@ -267,7 +256,7 @@ std::vector<WeightCase> weight_cases(const Intrinsics& cam) {
 }  // namespace
 
 TEST(Interaction, AgreesWithFiniteDifferencesOfRenderedMoments) {
-  const Intrinsics cam = fd_camera();
+  const Intrinsics cam = test::fd_camera();
   for (const WeightCase& wc : weight_cases(cam)) {
     const int order = 3 + wc.w.extra_orders();
     const InteractionModel im = make_interaction_model(wc.w, order);
@@ -293,7 +282,7 @@ TEST(Interaction, AgreesWithFiniteDifferencesOfRenderedMoments) {
 // The printed closed forms with their index typos must be rejected by the same check,
 // or the check proves nothing.
 TEST(Interaction, FiniteDifferencesCatchThePrintedTypos) {
-  const Intrinsics cam = fd_camera();
+  const Intrinsics cam = test::fd_camera();
   const FdCase tilted = fd_poses()[1];
   for (const WeightCase& wc : weight_cases(cam)) {
     if (wc.w.kind == WeightKind::none) continue;
@@ -321,7 +310,7 @@ TEST(Interaction, FiniteDifferencesCatchThePrintedTypos) {
 // border. How large the weight may stay on the border is a design choice with a measured
 // price: the worst row error against finite differences at each border value.
 TEST(Interaction, BoundaryTermShrinksWithTheBorderWeight) {
-  const Intrinsics cam = fd_camera();
+  const Intrinsics cam = test::fd_camera();
   const FdCase parallel = fd_poses()[0];
   for (WeightKind kind : {WeightKind::gauss, WeightKind::quartic}) {
     std::vector<double> errors;

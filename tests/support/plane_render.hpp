@@ -25,6 +25,17 @@ struct Rendered {
   }
 };
 
+// The camera of the finite-difference checks: 320x240, fx = fy = 300, centred.
+inline Intrinsics fd_camera() {
+  Intrinsics k;
+  k.width = 320;
+  k.height = 240;
+  k.fx = k.fy = 300.0;
+  k.cx = 159.5;
+  k.cy = 119.5;
+  return k;
+}
+
 // Pixels whose ray misses the plane (or hits it behind the camera) get `background`.
 Rendered render_plane(const Intrinsics& cam, const Pose& cMo, const Texture& tex,
                       int samples = 1, double background = 0.0);
