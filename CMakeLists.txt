@@ -59,5 +59,14 @@ target_link_libraries(phomo-tune PRIVATE phomo_io)
 add_executable(phomo-bench tools/phomo_bench.cpp)
 target_link_libraries(phomo-bench PRIVATE phomo_io)
 
+# The plant: MuJoCo 2.2 (Debian's libmujoco-dev), offscreen through OSMesa.
+find_package(yaml-cpp REQUIRED)
+add_library(phomo_sim STATIC sim/scene.cpp sim/textures.cpp sim/world.cpp)
+target_include_directories(phomo_sim PUBLIC sim)
+target_link_libraries(phomo_sim PUBLIC phomo_io yaml-cpp mujoco OSMesa GL)
+add_executable(phomo-sim sim/phomo_sim.cpp)
+target_include_directories(phomo-sim PRIVATE tools)
+target_link_libraries(phomo-sim PRIVATE phomo_sim)
+
 enable_testing()
 add_subdirectory(tests)

@@ -12,7 +12,7 @@ WERROR ?= OFF
 
 APT_PACKAGES := build-essential cmake ninja-build pkg-config git \
   libeigen3-dev libopencv-dev liblcm-dev liblcm-bin libglib2.0-dev \
-  libmujoco-dev libosmesa6-dev libgtest-dev nlohmann-json3-dev \
+  libmujoco-dev libosmesa6-dev libgtest-dev nlohmann-json3-dev libyaml-cpp-dev \
   python3 python3-venv python3-pip iproute2
 
 .PHONY: all build setup setup-apt setup-venv test test-cpp test-py bench clean demo tune-example

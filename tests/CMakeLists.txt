@@ -39,3 +39,7 @@ if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
   target_link_libraries(test_moments_portable PRIVATE phomo_core_portable GTest::gtest GTest::gtest_main)
   add_test(NAME test_moments_portable COMMAND test_moments_portable)
 endif()
+
+add_executable(test_world sim/test_world.cpp)
+target_link_libraries(test_world PRIVATE phomo_sim GTest::gtest GTest::gtest_main)
+add_test(NAME test_world COMMAND test_world)

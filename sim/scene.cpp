@@ -1,0 +1,187 @@
+#include "scene.hpp"
+
+#include <yaml-cpp/yaml.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <sstream>
+#include <stdexcept>
+
+namespace phomo::sim {
+
+namespace {
+
+const char* kDefault = R"(# phomo default scene: a free-flying camera above a dense texture that overflows the
+# view; a six-DOF task in which parts of the scene enter and leave the view.
+camera:
+  width: 640
+  height: 480
+  fovy: 45
+target:
+  generator: texture
+  seed: 1
+  width: 3.0
+  height: 2.25
+  pixels: 2048
+  black_surround: true
+plant:
+  type: free
+  dt: 0.04
+poses:
+  desired: [0.0, 0.0, 1.2, 0.0, 0.0, 0.1745]
+  start: [0.05, -0.12, 1.3, 0.0873, -0.0873, 0.5236]
+render:
+  shadows: false
+  reflections: false
+  multisamples: 0
+faults:
+  noise_sigma: 0
+  gain: 1
+  bias: 0
+  seed: 7
+  drop_every: 0
+  latency_ms: 0
+)";
+
+struct Ctx {
+  std::string source;
+  [[noreturn]] void fail(const std::string& key, const std::string& what) const {
+    throw std::runtime_error(source + ": " + key + ": " + what);
+  }
+  void only(const YAML::Node& n, const std::string& where, const std::set<std::string>& keys) const {
+    if (!n.IsMap()) fail(where, "must be a mapping");
+    for (const auto& kv : n) {
+      const std::string k = kv.first.as<std::string>();
+      if (!keys.count(k)) {
+        std::string list;
+        for (const auto& s : keys) list += (list.empty() ? "" : ", ") + s;
+        fail(where.empty() ? k : where + "." + k, "unknown key (expected one of: " + list + ")");
+      }
+    }
+  }
+  template <typename T>
+  void get(const YAML::Node& n, const std::string& where, const char* key, T* out) const {
+    const YAML::Node v = n[key];
+    if (!v) return;
+    try {
+      *out = v.as<T>();
+    } catch (const YAML::Exception&) {
+      fail(where + "." + key, "wrong type");
+    }
+  }
+  void pose(const YAML::Node& n, const std::string& where, const char* key, std::array<double, 6>* out) const {
+    const YAML::Node v = n[key];
+    if (!v) return;
+    if (!v.IsSequence() || v.size() != 6) fail(where + "." + key, "must be [tx, ty, tz, rx, ry, rz] (m, rad)");
+    for (int i = 0; i < 6; ++i) {
+      try {
+        (*out)[i] = v[i].as<double>();
+      } catch (const YAML::Exception&) {
+        fail(where + "." + key, "must hold numbers");
+      }
+    }
+  }
+  void range(bool ok, const std::string& key, const std::string& what) const {
+    if (!ok) fail(key, what);
+  }
+};
+
+}  // namespace
+
+const char* default_scene_yaml() { return kDefault; }
+
+Scene parse_scene(const std::string& text, const std::string& source, const std::string& base_dir) {
+  const Ctx c{source};
+  YAML::Node root;
+  try {
+    root = YAML::Load(text);
+  } catch (const YAML::Exception& e) {
+    throw std::runtime_error(source + ": not valid YAML: " + e.what());
+  }
+  Scene s;
+  s.source = source;
+  if (root.IsNull()) return s;
+  c.only(root, "", {"camera", "target", "plant", "poses", "render", "faults"});
+  if (const YAML::Node n = root["camera"]) {
+    c.only(n, "camera", {"width", "height", "fovy"});
+    c.get(n, "camera", "width", &s.width);
+    c.get(n, "camera", "height", &s.height);
+    c.get(n, "camera", "fovy", &s.fovy);
+    c.range(s.width >= 16 && s.width <= 4096, "camera.width", "must be in [16, 4096]");
+    c.range(s.height >= 16 && s.height <= 4096, "camera.height", "must be in [16, 4096]");
+    c.range(s.fovy > 1 && s.fovy < 170, "camera.fovy", "must be in (1, 170) degrees");
+  }
+  if (const YAML::Node n = root["target"]) {
+    c.only(n, "target", {"image", "generator", "seed", "width", "height", "pixels", "black_surround"});
+    c.get(n, "target", "image", &s.target.image);
+    c.get(n, "target", "generator", &s.target.generator);
+    c.get(n, "target", "seed", &s.target.seed);
+    c.get(n, "target", "width", &s.target.width);
+    c.get(n, "target", "height", &s.target.height);
+    c.get(n, "target", "pixels", &s.target.pixels);
+    c.get(n, "target", "black_surround", &s.target.black_surround);
+    if (!s.target.image.empty() && std::filesystem::path(s.target.image).is_relative() && !base_dir.empty())
+      s.target.image = (std::filesystem::path(base_dir) / s.target.image).string();
+    if (!s.target.image.empty() && !std::ifstream(s.target.image).good())
+      c.fail("target.image", "cannot read " + s.target.image);
+    c.range(s.target.generator == "texture" || s.target.generator == "blocks" || s.target.generator == "marks",
+            "target.generator", "must be texture, blocks or marks");
+    c.range(s.target.width > 0 && s.target.height > 0, "target.width/height", "must be positive (metres)");
+    c.range(s.target.pixels >= 64 && s.target.pixels <= 8192, "target.pixels", "must be in [64, 8192]");
+  }
+  if (const YAML::Node n = root["plant"]) {
+    c.only(n, "plant", {"type", "dt"});
+    c.get(n, "plant", "type", &s.plant);
+    c.get(n, "plant", "dt", &s.dt);
+    c.range(s.plant == "free", "plant.type", "must be free (the arm plant is not implemented yet)");
+    c.range(s.dt > 0 && s.dt <= 1, "plant.dt", "must be in (0, 1] s");
+  }
+  if (const YAML::Node n = root["poses"]) {
+    c.only(n, "poses", {"start", "desired"});
+    c.pose(n, "poses", "start", &s.start);
+    c.pose(n, "poses", "desired", &s.desired);
+  }
+  if (const YAML::Node n = root["render"]) {
+    c.only(n, "render", {"shadows", "reflections", "multisamples"});
+    c.get(n, "render", "shadows", &s.shadows);
+    c.get(n, "render", "reflections", &s.reflections);
+    c.get(n, "render", "multisamples", &s.multisamples);
+    c.range(s.multisamples >= 0 && s.multisamples <= 16, "render.multisamples", "must be in [0, 16]");
+  }
+  if (const YAML::Node n = root["faults"]) {
+    c.only(n, "faults", {"noise_sigma", "gain", "bias", "seed", "drop_every", "latency_ms"});
+    c.get(n, "faults", "noise_sigma", &s.faults.noise_sigma);
+    c.get(n, "faults", "gain", &s.faults.gain);
+    c.get(n, "faults", "bias", &s.faults.bias);
+    c.get(n, "faults", "seed", &s.faults.seed);
+    c.get(n, "faults", "drop_every", &s.faults.drop_every);
+    c.get(n, "faults", "latency_ms", &s.faults.latency_ms);
+    c.range(s.faults.noise_sigma >= 0, "faults.noise_sigma", "must be >= 0");
+    c.range(s.faults.gain >= 0, "faults.gain", "must be >= 0");
+    c.range(s.faults.drop_every >= 0, "faults.drop_every", "must be >= 0");
+    c.range(s.faults.latency_ms >= 0, "faults.latency_ms", "must be >= 0");
+  }
+  for (const auto* p : {&s.start, &s.desired})
+    for (double v : *p)
+      if (!std::isfinite(v)) c.fail("poses", "non-finite value");
+  if (s.start[2] == 0 && s.desired[2] == 0) {  // no poses given: the default ones
+    const Scene d = parse_scene(kDefault, "<default>", "");
+    s.start = d.start;
+    s.desired = d.desired;
+  }
+  return s;
+}
+
+Scene load_scene(const std::string& path) {
+  std::ifstream f(path);
+  if (!f.good()) throw std::runtime_error(path + ": cannot read scene file");
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return parse_scene(ss.str(), path, std::filesystem::path(path).parent_path().string());
+}
+
+Scene default_scene() { return parse_scene(kDefault, "<default>", ""); }
+
+}  // namespace phomo::sim

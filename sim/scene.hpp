@@ -1,0 +1,50 @@
+// Plant scenes: what the simulator renders and how the camera moves. Read from YAML with
+// yaml-cpp; every key is checked (unknown keys, wrong types and out-of-range values are
+// errors naming the key). An embedded default scene runs the demo with no file.
+#pragma once
+
+#include <array>
+#include <string>
+
+namespace phomo::sim {
+
+struct TargetSpec {
+  std::string image;              // PNG path (relative to the scene file), or empty
+  std::string generator = "texture";  // built-in when no image: texture | blocks | marks
+  unsigned seed = 1;              // for the generators
+  double width = 2.0, height = 1.5;   // metres, along the target's x (columns) and y (rows)
+  int pixels = 2048;              // generated texture width in pixels
+  bool black_surround = true;     // a black floor around the target (for plain moments)
+};
+
+struct FaultSpec {
+  double noise_sigma = 0.0;   // additive Gaussian pixel noise, 0-255 scale
+  double gain = 1.0;          // global intensity gain ...
+  double bias = 0.0;          // ... and bias (0-255), applied before the noise
+  unsigned seed = 7;          // noise generator seed (deterministic)
+  int drop_every = 0;         // bridge: drop every n-th frame (0: none)
+  double latency_ms = 0.0;    // bridge: added publication latency
+};
+
+struct Scene {
+  std::string source = "<default>";  // file it came from
+  int width = 640, height = 480;
+  double fovy = 45.0;                // vertical field of view, degrees
+  TargetSpec target;
+  std::string plant = "free";        // free (arm: not yet)
+  double dt = 0.04;                  // control period, s
+  std::array<double, 6> start{};     // cMo: tx ty tz (m), theta-u (rad)
+  std::array<double, 6> desired{};
+  bool shadows = false, reflections = false;
+  int multisamples = 0;
+  FaultSpec faults;
+};
+
+// Throws std::runtime_error("FILE: key: problem") on any error.
+Scene load_scene(const std::string& path);
+Scene default_scene();
+// The embedded default scene's YAML text (what `phomo-sim --print-default-scene` shows).
+const char* default_scene_yaml();
+Scene parse_scene(const std::string& yaml_text, const std::string& source, const std::string& base_dir);
+
+}  // namespace phomo::sim

@@ -1,0 +1,55 @@
+// The plant's one MuJoCo model/data pair, built from a Scene: the textured target (unlit,
+// non-specular, emission 1), an optional black floor around it, and the camera on a
+// mocap body. Frames:
+//   world w: MuJoCo's (z up); the target plane is z_w = 0, centred at the origin;
+//   target o: R_wo = diag(1, -1, -1), so texture columns run along +x_o, rows along +y_o,
+//            and the camera looks at it along +z_o (ViSP's convention for cMo);
+//   camera c (vision: x right, y down, z forward) and MuJoCo's camera m (looks along -z,
+//            y up): R_mc = diag(1, -1, -1).
+// Rendering is offscreen through OSMesa (llvmpipe): gray 8-bit, rows top-down.
+#pragma once
+
+#include <memory>
+#include <mujoco/mujoco.h>
+#include <opencv2/core.hpp>
+#include <string>
+
+#include "camera.hpp"
+#include "pose.hpp"
+#include "scene.hpp"
+
+namespace phomo::sim {
+
+// The MJCF text of the scene (the target texture is the VFS file "target.png").
+std::string scene_mjcf(const Scene& scene, int texture_width, int texture_height);
+
+class World {
+ public:
+  explicit World(const Scene& scene);  // throws std::runtime_error on any failure
+  ~World();
+  World(const World&) = delete;
+  World& operator=(const World&) = delete;
+
+  const Scene& scene() const { return scene_; }
+  // The intrinsics the renderer really uses (fovy, square pixels, centred principal point).
+  const Intrinsics& intrinsics() const { return intrinsics_; }
+
+  void set_camera(const Pose& cMo);
+  const Pose& camera() const { return cMo_; }
+  // Renders the current camera pose into `gray` (height x width, CV_8U, allocated once).
+  // frame: the index the deterministic fault noise is seeded with.
+  void render(cv::Mat& gray, long frame = 0);
+
+ private:
+  struct Gl;
+  Scene scene_;
+  Intrinsics intrinsics_;
+  Pose cMo_;
+  mjModel* m_ = nullptr;
+  mjData* d_ = nullptr;
+  std::unique_ptr<Gl> gl_;
+  cv::Mat rgb_;
+  int cam_id_ = -1, mocap_ = -1;
+};
+
+}  // namespace phomo::sim
