@@ -59,14 +59,36 @@ target_link_libraries(phomo-tune PRIVATE phomo_io)
 add_executable(phomo-bench tools/phomo_bench.cpp)
 target_link_libraries(phomo-bench PRIVATE phomo_io)
 
+# Message contracts: firmware/lcmtypes/*.lcm generated for C++ and Python into build/.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(LCM REQUIRED IMPORTED_TARGET lcm)
+find_program(LCM_GEN lcm-gen REQUIRED)
+file(GLOB PHOMO_LCM_FILES ${CMAKE_SOURCE_DIR}/firmware/lcmtypes/*.lcm)
+set(PHOMO_LCM_CPP ${CMAKE_BINARY_DIR}/lcmtypes)
+set(PHOMO_LCM_PY ${CMAKE_BINARY_DIR}/python)
+set(PHOMO_LCM_STAMP ${CMAKE_BINARY_DIR}/lcmtypes.stamp)
+add_custom_command(
+  OUTPUT ${PHOMO_LCM_STAMP}
+  COMMAND ${CMAKE_COMMAND} -E make_directory ${PHOMO_LCM_CPP} ${PHOMO_LCM_PY}
+  COMMAND ${LCM_GEN} --cpp --cpp-hpath ${PHOMO_LCM_CPP} ${PHOMO_LCM_FILES}
+  COMMAND ${LCM_GEN} --python --ppath ${PHOMO_LCM_PY} ${PHOMO_LCM_FILES}
+  COMMAND ${CMAKE_COMMAND} -E touch ${PHOMO_LCM_STAMP}
+  DEPENDS ${PHOMO_LCM_FILES}
+  COMMENT "lcm-gen: C++ and Python message types")
+add_custom_target(phomo_lcmgen DEPENDS ${PHOMO_LCM_STAMP})
+add_library(phomo_lcmtypes INTERFACE)
+add_dependencies(phomo_lcmtypes phomo_lcmgen)
+target_include_directories(phomo_lcmtypes SYSTEM INTERFACE ${PHOMO_LCM_CPP})
+target_link_libraries(phomo_lcmtypes INTERFACE PkgConfig::LCM)
+
 # The plant: MuJoCo 2.2 (Debian's libmujoco-dev), offscreen through OSMesa.
 find_package(yaml-cpp REQUIRED)
 add_library(phomo_sim STATIC sim/scene.cpp sim/textures.cpp sim/world.cpp)
 target_include_directories(phomo_sim PUBLIC sim)
 target_link_libraries(phomo_sim PUBLIC phomo_io yaml-cpp mujoco OSMesa GL)
-add_executable(phomo-sim sim/phomo_sim.cpp)
+add_executable(phomo-sim sim/phomo_sim.cpp sim/bridge.cpp)
 target_include_directories(phomo-sim PRIVATE tools)
-target_link_libraries(phomo-sim PRIVATE phomo_sim)
+target_link_libraries(phomo-sim PRIVATE phomo_sim phomo_lcmtypes)
 
 enable_testing()
 add_subdirectory(tests)

@@ -1,8 +1,14 @@
-// phomo-sim: the MuJoCo plant. This version renders snapshots and benchmarks the
-// renderer; the LCM bridge (lockstep and real time) follows.
+// phomo-sim: the MuJoCo plant. Renders snapshots, benchmarks the renderer, and closes
+// the loop over LCM: lockstep (frame k, wait for its twist, advance dt, render k+1) or
+// real time (wall clock, camera at 1/dt, latest twist, watchdog).
 #include <algorithm>
+#include <atomic>
 #include <chrono>
+#include <csignal>
 #include <cstdio>
+#include <thread>
+
+#include "bridge.hpp"
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
@@ -14,15 +20,118 @@
 using namespace phomo;
 
 static const char* kUsage =
-    "phomo-sim [--scene FILE] [--snapshot OUT.png [--pose tx,ty,tz,rx,ry,rz]] [--render-bench [--frames N] "
-    "[--json]] [--print-default-scene]";
+    "phomo-sim [--scene FILE] [--lockstep | --realtime] [--frames N] [--timeout S] [--watchdog S] "
+    "[--lcm-url URL] [--snapshot OUT.png [--pose tx,ty,tz,rx,ry,rz]] [--render-bench [--json]] "
+    "[--print-default-scene]";
+
+namespace {
+std::atomic<bool> g_stop{false};
+void on_signal(int) { g_stop = true; }
+
+double rotation_deg(const Pose& a, const Pose& b) {
+  return theta_u_from_rotation(a.R * b.R.transpose()).norm() * 180.0 / M_PI;
+}
+double translation_m(const Pose& a, const Pose& b) { return (a.inverse().t - b.inverse().t).norm(); }
+
+Pose pose_of(const std::array<double, 6>& a) {
+  Vector6d v;
+  for (int i = 0; i < 6; ++i) v[i] = a[i];
+  return pose_from_vector(v);
+}
+
+// Runs the loop over LCM; returns the process exit code.
+int run_loop(sim::World& world, bool lockstep, long frames, double timeout_s, double watchdog_s, const std::string& url) {
+  const sim::Scene& sc = world.scene();
+  sim::Bridge bridge(url, sim::Channels{}, sc.width, sc.height);
+  const Pose desired = pose_of(sc.desired);
+  std::signal(SIGINT, on_signal);
+  std::signal(SIGTERM, on_signal);
+  cv::Mat gray;
+  Vector6d applied = Vector6d::Zero();
+  long k = 0, dropped = 0, nonfinite = 0;
+  const auto t_start = std::chrono::steady_clock::now();
+  auto last_twist_time = t_start;
+  Vector6d latest = Vector6d::Zero();
+  const std::int64_t dt_us = static_cast<std::int64_t>(std::llround(sc.dt * 1e6));
+  for (; (frames < 0 || k < frames) && !g_stop; ++k) {
+    const std::int64_t utime = lockstep ? (k + 1) * dt_us
+                                        : std::chrono::duration_cast<std::chrono::microseconds>(
+                                              std::chrono::steady_clock::now().time_since_epoch()).count();
+    const bool drop = sc.faults.drop_every > 0 && (k + 1) % sc.faults.drop_every == 0;
+    if (!drop) {
+      world.render(gray, k);
+      if (sc.faults.latency_ms > 0) std::this_thread::sleep_for(std::chrono::duration<double, std::milli>(sc.faults.latency_ms));
+      bridge.publish(gray.data, static_cast<int>(gray.step[0]), utime, k, world.camera(), applied, desired);
+    } else {
+      ++dropped;
+    }
+    Vector6d v = Vector6d::Zero();
+    if (lockstep) {
+      if (!drop) {
+        // Frame 0 is repeated every 0.5 s until the first answer, so the start order of
+        // the processes does not matter; later frames are published once.
+        std::optional<Vector6d> answer;
+        if (k == 0) {
+          for (double waited = 0; !answer && waited < timeout_s && !g_stop; waited += 0.5) {
+            answer = bridge.wait_twist(utime, std::min(0.5, timeout_s - waited));
+            if (!answer) bridge.publish(gray.data, static_cast<int>(gray.step[0]), utime, k, world.camera(), applied, desired);
+          }
+        } else {
+          answer = bridge.wait_twist(utime, timeout_s);
+        }
+        if (!answer) {
+          std::fprintf(stderr, "phomo-sim: no twist answered frame %ld (utime %lld) within %.1f s on PHOMO_TWIST\n", k,
+                       static_cast<long long>(utime), timeout_s);
+          return 3;
+        }
+        v = *answer;
+      }
+    } else {
+      // real time: wait out the frame period handling twists, keep the newest
+      const auto tick = t_start + std::chrono::duration<double>((k + 1) * sc.dt);
+      while (std::chrono::steady_clock::now() < tick && !g_stop) {
+        const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(tick - std::chrono::steady_clock::now()).count();
+        bridge.poll(static_cast<int>(std::max<long long>(0, left)));
+        if (bridge.latest()) {
+          for (int i = 0; i < 3; ++i) {
+            latest[i] = bridge.latest()->linear[i];
+            latest[3 + i] = bridge.latest()->angular[i];
+          }
+          last_twist_time = std::chrono::steady_clock::now();
+        }
+      }
+      const double age = std::chrono::duration<double>(std::chrono::steady_clock::now() - last_twist_time).count();
+      v = age <= watchdog_s ? latest : Vector6d::Zero();  // a stale twist is not applied
+    }
+    if (!v.allFinite()) {
+      ++nonfinite;
+      v.setZero();
+    }
+    applied = v;
+    world.set_camera(move_camera(world.camera(), v, sc.dt));
+  }
+  nlohmann::ordered_json out{{"frames", k},
+                             {"dropped", dropped},
+                             {"non_finite_twists", nonfinite},
+                             {"stale_twists", bridge.stale_twists()},
+                             {"final_translation_error_m", translation_m(world.camera(), desired)},
+                             {"final_rotation_error_deg", rotation_deg(world.camera(), desired)},
+                             {"final_cMo", std::vector<double>(6)}};
+  const Vector6d fin = vector_from_pose(world.camera());
+  for (int i = 0; i < 6; ++i) out["final_cMo"][i] = fin[i];
+  std::printf("%s\n", out.dump(2).c_str());
+  return 0;
+}
+}  // namespace
 
 int main(int argc, char** argv) {
   return cli::run("phomo-sim", kUsage, [&]() {
     cli::Args args(argc, argv);
     std::string scene_path, snapshot;
-    bool bench = false, json = false, have_pose = false;
-    int frames = 200;
+    bool bench = false, json = false, have_pose = false, lockstep = false, realtime = false;
+    int frames = -1;
+    double timeout_s = 10.0, watchdog_s = 0.2;
+    std::string url = sim::kDefaultLcmUrl;
     Vector6d pose = Vector6d::Zero();
     while (!args.empty()) {
       const std::string a = args.next();
@@ -33,6 +142,11 @@ int main(int argc, char** argv) {
         for (int i = 0; i < 6; ++i) pose[i] = v[i];
         have_pose = true;
       } else if (a == "--render-bench") bench = true;
+      else if (a == "--lockstep") lockstep = true;
+      else if (a == "--realtime") realtime = true;
+      else if (a == "--timeout") timeout_s = cli::to_double(a, args.value(a));
+      else if (a == "--watchdog") watchdog_s = cli::to_double(a, args.value(a));
+      else if (a == "--lcm-url") url = args.value(a);
       else if (a == "--frames") frames = cli::to_int(a, args.value(a));
       else if (a == "--json") json = true;
       else if (a == "--print-default-scene") {
@@ -43,9 +157,12 @@ int main(int argc, char** argv) {
         return 0;
       } else throw cli::UsageError("unknown option " + a);
     }
-    if (frames < 1) throw cli::UsageError("--frames must be positive");
+    if (frames == 0 || frames < -1) throw cli::UsageError("--frames must be positive");
     if (have_pose && snapshot.empty()) throw cli::UsageError("--pose needs --snapshot");
-    if (snapshot.empty() && !bench) throw cli::UsageError("nothing to do: give --snapshot or --render-bench (the LCM bridge is not built yet)");
+    if (lockstep && realtime) throw cli::UsageError("give --lockstep or --realtime, not both");
+    if (!(timeout_s > 0) || !(watchdog_s > 0)) throw cli::UsageError("--timeout and --watchdog must be positive");
+    const bool loop = snapshot.empty() && !bench;  // the default job: the plant over LCM
+    if (loop && !lockstep) realtime = true;
     const sim::Scene scene = scene_path.empty() ? sim::default_scene() : sim::load_scene(scene_path);
     sim::World world(scene);
     cv::Mat gray;
@@ -56,7 +173,9 @@ int main(int argc, char** argv) {
       save_camera_file(snapshot + ".yml", world.intrinsics());
       std::fprintf(stderr, "phomo-sim: wrote %s and %s.yml\n", snapshot.c_str(), snapshot.c_str());
     }
+    if (loop) return run_loop(world, lockstep, frames, timeout_s, watchdog_s, url);
     if (bench) {
+      if (frames < 0) frames = 200;
       std::vector<double> ms;
       for (int i = 0; i < frames + 5; ++i) {
         Vector6d p;

@@ -30,18 +30,22 @@ cv::Mat dense_texture(const TargetSpec& s) {
   }
   acc /= total;
   cv::Mat img(H, W, CV_32F);
-  img = 0.5 + 0.9 * acc;
-  for (int i = 0; i < 400; ++i) {
-    const double r = W * 0.004 * std::exp(rng.uniform(0.0, 3.0));
+  img = 0.5 + 0.8 * acc;
+  for (int i = 0; i < 600; ++i) {
+    const double r = W * 0.003 * std::exp(rng.uniform(0.0, 2.6));
     const cv::Point c(rng.uniform(0, W), rng.uniform(0, H));
     const cv::Size ax(static_cast<int>(r), static_cast<int>(r * rng.uniform(0.3, 1.0)));
     cv::Mat layer(H, W, CV_32F, cv::Scalar(0));
-    cv::ellipse(layer, c, ax, rng.uniform(0.0, 180.0), 0, 360, cv::Scalar(rng.uniform(-0.35, 0.35)), -1, cv::LINE_AA);
+    cv::ellipse(layer, c, ax, rng.uniform(0.0, 180.0), 0, 360, cv::Scalar(rng.uniform(-0.22, 0.22)), -1, cv::LINE_AA);
     img += layer;
   }
   cv::GaussianBlur(img, img, cv::Size(0, 0), W / 1024.0);
+  // stretch to the 2nd..98th percentile band: contrast without clipping most detail
+  cv::Mat sorted = img.reshape(1, 1).clone();
+  cv::sort(sorted, sorted, cv::SORT_ASCENDING);
+  const float lo = sorted.at<float>(0, sorted.cols / 50), hi = sorted.at<float>(0, sorted.cols - 1 - sorted.cols / 50);
   cv::Mat out;
-  img.convertTo(out, CV_8U, 255.0);
+  img.convertTo(out, CV_8U, 235.0 / (hi - lo), 10.0 - lo * 235.0 / (hi - lo));
   return out;
 }
 

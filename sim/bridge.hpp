@@ -1,0 +1,43 @@
+// The simulator's LCM bridge: publishes PHOMO_IMAGE (bot_core.image_t, GRAY) and
+// PHOMO_POSE (ground truth), receives PHOMO_TWIST.
+#pragma once
+
+#include <lcm/lcm-cpp.hpp>
+#include <optional>
+#include <string>
+
+#include "bot_core/image_t.hpp"
+#include "phomo/pose_t.hpp"
+#include "phomo/twist_t.hpp"
+#include "pose.hpp"
+
+namespace phomo::sim {
+
+constexpr const char* kDefaultLcmUrl = "udpm://239.255.76.67:7667?ttl=0";
+
+struct Channels {
+  std::string image = "PHOMO_IMAGE", twist = "PHOMO_TWIST", pose = "PHOMO_POSE";
+};
+
+class Bridge {
+ public:
+  Bridge(const std::string& url, const Channels& channels, int width, int height);
+  void publish(const unsigned char* gray, int stride, std::int64_t utime, std::int64_t seq, const Pose& cMo,
+               const Vector6d& applied, const Pose& desired);
+  // Waits up to timeout_s for a twist answering image_utime (others are counted and dropped).
+  std::optional<Vector6d> wait_twist(std::int64_t image_utime, double timeout_s);
+  // Handles whatever arrives within timeout_ms; the newest twist is kept.
+  void poll(int timeout_ms);
+  const std::optional<phomo::twist_t>& latest() const { return latest_; }
+  long stale_twists() const { return stale_; }
+
+ private:
+  void on_twist(const lcm::ReceiveBuffer*, const std::string&, const phomo::twist_t* msg);
+  lcm::LCM lcm_;
+  Channels ch_;
+  bot_core::image_t image_;  // preallocated message
+  std::optional<phomo::twist_t> latest_;
+  long stale_ = 0;
+};
+
+}  // namespace phomo::sim

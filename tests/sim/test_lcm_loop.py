@@ -1,0 +1,55 @@
+"""The plant closed through LCM: phomo-sim --lockstep and a proportional controller on
+its ground truth, in a private network namespace."""
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+from netns import private_network  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]
+BUILD = Path(os.environ.get("PHOMO_BUILD", ROOT / "build"))
+URL = "udpm://239.255.76.67:7667?ttl=0"
+SCENE = """camera: {width: 160, height: 120, fovy: 45}
+target: {generator: texture, width: 2.0, height: 1.5, pixels: 512}
+plant: {type: free, dt: 0.04}
+poses:
+  desired: [0.0, 0.0, 1.0, 0.0, 0.0, 0.1]
+  start: [0.06, -0.04, 1.15, 0.1, -0.08, 0.4]
+"""
+
+
+def run_loop(tmp_path, frames, controller_frames, timeout=10):
+    (tmp_path / "scene.yml").write_text(SCENE)
+    env = dict(os.environ, PYTHONPATH=str(BUILD / "python"))
+    with private_network() as prefix:
+        ctl = subprocess.Popen([*prefix, sys.executable, str(ROOT / "tests" / "sim" / "p_controller.py"), URL, "2.0",
+                                str(controller_frames)], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            sim = subprocess.run([*prefix, str(BUILD / "bin" / "phomo-sim"), "--scene", str(tmp_path / "scene.yml"),
+                                  "--lockstep", "--frames", str(frames), "--timeout", str(timeout), "--lcm-url", URL],
+                                 capture_output=True, text=True, timeout=120)
+        finally:
+            ctl.kill()
+            ctl.wait()
+    return sim
+
+
+def test_lockstep_proportional_controller_reaches_the_desired_pose(tmp_path):
+    sim = run_loop(tmp_path, 200, 10**9)
+    assert sim.returncode == 0, sim.stderr
+    out = json.loads(sim.stdout)
+    assert out["frames"] == 200 and out["stale_twists"] == 0 and out["non_finite_twists"] == 0
+    # e_k = (1 - 2 * 0.04)^k e_0: 200 steps take 0.19 m to ~1e-8 m
+    assert out["final_translation_error_m"] < 1e-6
+    assert out["final_rotation_error_deg"] < 1e-4
+
+
+def test_lockstep_times_out_with_a_clear_error(tmp_path):
+    sim = run_loop(tmp_path, 50, 5, timeout=1)  # the controller stops answering after 5 frames
+    assert sim.returncode == 3
+    assert "no twist answered frame 5" in sim.stderr
