@@ -108,7 +108,8 @@ int run_loop(sim::World& world, bool lockstep, long frames, double timeout_s, do
       v.setZero();
     }
     applied = v;
-    world.set_camera(move_camera(world.camera(), v, sc.dt));
+    world.move_camera(v, sc.dt);
+    world.set_time((k + 1) * sc.dt);
   }
   nlohmann::ordered_json out{{"frames", k},
                              {"dropped", dropped},

@@ -151,7 +151,25 @@ Scene parse_scene(const std::string& text, const std::string& source, const std:
     c.range(s.multisamples >= 0 && s.multisamples <= 16, "render.multisamples", "must be in [0, 16]");
   }
   if (const YAML::Node n = root["faults"]) {
-    c.only(n, "faults", {"noise_sigma", "gain", "bias", "seed", "drop_every", "latency_ms"});
+    c.only(n, "faults", {"noise_sigma", "gain", "bias", "seed", "drop_every", "latency_ms", "occluder", "moving_target"});
+    if (const YAML::Node o = n["occluder"]) {
+      c.only(o, "faults.occluder", {"size", "speed", "start", "gray", "x0"});
+      c.get(o, "faults.occluder", "size", &s.faults.occluder_size);
+      c.get(o, "faults.occluder", "speed", &s.faults.occluder_speed);
+      c.get(o, "faults.occluder", "start", &s.faults.occluder_start);
+      c.get(o, "faults.occluder", "gray", &s.faults.occluder_gray);
+      c.get(o, "faults.occluder", "x0", &s.faults.occluder_x0);
+      c.range(s.faults.occluder_size >= 0, "faults.occluder.size", "must be >= 0 (m)");
+      c.range(s.faults.occluder_gray >= 0 && s.faults.occluder_gray <= 1, "faults.occluder.gray", "must be in [0, 1]");
+    }
+    if (const YAML::Node mt = n["moving_target"]) {
+      c.only(mt, "faults.moving_target", {"velocity", "start"});
+      if (const YAML::Node v = mt["velocity"]) {
+        if (!v.IsSequence() || v.size() != 3) c.fail("faults.moving_target.velocity", "must be [vx, vy, wz] (m/s, rad/s)");
+        for (int i = 0; i < 3; ++i) s.faults.target_velocity[i] = v[i].as<double>();
+      }
+      c.get(mt, "faults.moving_target", "start", &s.faults.motion_start);
+    }
     c.get(n, "faults", "noise_sigma", &s.faults.noise_sigma);
     c.get(n, "faults", "gain", &s.faults.gain);
     c.get(n, "faults", "bias", &s.faults.bias);

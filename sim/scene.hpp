@@ -24,6 +24,14 @@ struct FaultSpec {
   unsigned seed = 7;          // noise generator seed (deterministic)
   int drop_every = 0;         // bridge: drop every n-th frame (0: none)
   double latency_ms = 0.0;    // bridge: added publication latency
+  // An occluder: a flat grey square just above the target that slides in from the +x
+  // side at `occluder_speed` (m/s) from time `occluder_start` (s); size 0: none.
+  double occluder_size = 0.0, occluder_speed = 0.05, occluder_start = 0.0, occluder_gray = 0.2;
+  double occluder_x0 = 1.0;   // its centre's starting x in the target frame (m)
+  // A moving target: constant velocity in its own plane from time `motion_start` (s):
+  // (vx, vy) m/s and wz rad/s, about the target's centre.
+  std::array<double, 3> target_velocity{};
+  double motion_start = 0.0;
 };
 
 struct Scene {

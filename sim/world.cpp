@@ -33,10 +33,23 @@ std::string scene_mjcf(const Scene& s, int tw, int th) {
     << "    <material name=\"target\" texture=\"target\" emission=\"1\" specular=\"0\" shininess=\"0\" reflectance=\""
     << (s.reflections ? 0.2 : 0.0) << "\" rgba=\"1 1 1 1\"/>\n"
     << "    <material name=\"floor\" emission=\"0\" specular=\"0\" shininess=\"0\" reflectance=\"0\" rgba=\"0 0 0 1\"/>\n"
+    // a flat texture rather than a material colour: textured emission reproduces the
+    // grey exactly, an untextured rgba does not
+    << "    <texture name=\"occluder\" type=\"2d\" builtin=\"flat\" width=\"8\" height=\"8\" rgb1=\""
+    << s.faults.occluder_gray << " " << s.faults.occluder_gray << " " << s.faults.occluder_gray << "\"/>\n"
+    << "    <material name=\"occluder\" texture=\"occluder\" emission=\"1\" specular=\"0\" shininess=\"0\" "
+       "reflectance=\"0\" rgba=\"1 1 1 1\"/>\n"
     << "  </asset>\n"
     << "  <worldbody>\n"
-    << "    <geom name=\"target\" type=\"plane\" size=\"" << s.target.width / 2 << " " << s.target.height / 2
-    << " 0.01\" material=\"target\" contype=\"0\" conaffinity=\"0\"/>\n";
+    << "    <body name=\"target\" mocap=\"true\">\n"
+    << "      <geom name=\"target\" type=\"plane\" size=\"" << s.target.width / 2 << " " << s.target.height / 2
+    << " 0.01\" material=\"target\" contype=\"0\" conaffinity=\"0\"/>\n"
+    << "    </body>\n";
+  if (s.faults.occluder_size > 0)
+    x << "    <body name=\"occluder\" mocap=\"true\" pos=\"50 0 0\">\n"
+      << "      <geom type=\"box\" size=\"" << s.faults.occluder_size / 2 << " " << s.faults.occluder_size / 2
+      << " 0.001\" material=\"occluder\" contype=\"0\" conaffinity=\"0\"/>\n"
+      << "    </body>\n";
   if (s.target.black_surround)
     x << "    <geom name=\"floor\" type=\"plane\" pos=\"0 0 -0.005\" size=\"50 50 0.1\" material=\"floor\" contype=\"0\" "
          "conaffinity=\"0\"/>\n";
@@ -86,6 +99,8 @@ World::World(const Scene& scene) : scene_(scene), gl_(std::make_unique<Gl>()) {
   d_ = mj_makeData(m_);
   cam_id_ = mj_name2id(m_, mjOBJ_CAMERA, "eye");
   mocap_ = m_->body_mocapid[mj_name2id(m_, mjOBJ_BODY, "camera")];
+  target_mocap_ = m_->body_mocapid[mj_name2id(m_, mjOBJ_BODY, "target")];
+  if (scene.faults.occluder_size > 0) occluder_mocap_ = m_->body_mocapid[mj_name2id(m_, mjOBJ_BODY, "occluder")];
 
   Gl& g = *gl_;
   g.ctx = OSMesaCreateContextExt(OSMESA_RGBA, 24, 8, 8, nullptr);
@@ -111,6 +126,7 @@ World::World(const Scene& scene) : scene_(scene), gl_(std::make_unique<Gl>()) {
   rgb_.create(scene.height, scene.width, CV_8UC3);
   Vector6d p;
   for (int i = 0; i < 6; ++i) p[i] = scene.start[i];
+  set_time(0.0);
   set_camera(pose_from_vector(p));
 }
 
@@ -124,19 +140,49 @@ World::~World() {
   if (m_) mj_deleteModel(m_);
 }
 
-void World::set_camera(const Pose& cMo) {
-  cMo_ = cMo;
-  const Pose wMo{kFlip, Eigen::Vector3d::Zero()};
-  const Pose wMc = wMo * cMo.inverse();
-  const Eigen::Matrix3d Rwm = wMc.R * kFlip;  // vision -> MuJoCo camera axes
+namespace {
+void set_mocap(mjData* d, int id, const Pose& wMb) {
   double mat[9], quat[4];
   for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) mat[3 * r + c] = Rwm(r, c);
+    for (int c = 0; c < 3; ++c) mat[3 * r + c] = wMb.R(r, c);
   mju_mat2Quat(quat, mat);
-  for (int i = 0; i < 3; ++i) d_->mocap_pos[3 * mocap_ + i] = wMc.t[i];
-  for (int i = 0; i < 4; ++i) d_->mocap_quat[4 * mocap_ + i] = quat[i];
+  for (int i = 0; i < 3; ++i) d->mocap_pos[3 * id + i] = wMb.t[i];
+  for (int i = 0; i < 4; ++i) d->mocap_quat[4 * id + i] = quat[i];
+}
+}  // namespace
+
+void World::set_camera(const Pose& cMo) {
+  wMc_ = wMo_ * cMo.inverse();
+  update_camera();
+}
+
+void World::move_camera(const Vector6d& twist, double dt) {
+  wMc_ = wMc_ * se3_exp(twist, dt);
+  update_camera();
+}
+
+void World::update_camera() {
+  set_mocap(d_, mocap_, Pose{wMc_.R * kFlip, wMc_.t});  // vision -> MuJoCo camera axes
   mj_kinematics(m_, d_);
   mj_camlight(m_, d_);
+}
+
+void World::set_time(double t) {
+  time_ = t;
+  const FaultSpec& f = scene_.faults;
+  // the target: the z = 0 plane of the world, flipped (R_wo), moving in its own plane
+  const double tm = std::max(0.0, t - f.motion_start);
+  const Eigen::Vector3d v(f.target_velocity[0], f.target_velocity[1], 0);
+  const Pose oMo_t{rotation_from_theta_u(Eigen::Vector3d(0, 0, f.target_velocity[2] * tm)), v * tm};
+  wMo_ = Pose{kFlip, Eigen::Vector3d::Zero()} * oMo_t;
+  // the geom is drawn in world axes (z up): the body carries the motion, not the flip
+  set_mocap(d_, target_mocap_, Pose{wMo_.R * kFlip, wMo_.t});
+  if (occluder_mocap_ >= 0) {
+    const double x = f.occluder_x0 - f.occluder_speed * std::max(0.0, t - f.occluder_start);
+    // 2 mm above the target, on the camera's side (target z_o < 0 is world z > 0)
+    set_mocap(d_, occluder_mocap_, Pose{Eigen::Matrix3d::Identity(), wMo_ * Eigen::Vector3d(x, 0, -0.002)});
+  }
+  mj_kinematics(m_, d_);
 }
 
 void World::render(cv::Mat& gray, long frame) {

@@ -34,8 +34,15 @@ class World {
   // The intrinsics the renderer really uses (fovy, square pixels, centred principal point).
   const Intrinsics& intrinsics() const { return intrinsics_; }
 
+  // The camera pose relative to the target (cMo) and the camera's world pose; with a
+  // moving target the two differ in time.
   void set_camera(const Pose& cMo);
-  const Pose& camera() const { return cMo_; }
+  Pose camera() const { return wMc_.inverse() * wMo_; }
+  // Moves the camera with a camera-frame twist for dt (T <- T exp(v dt)).
+  void move_camera(const Vector6d& twist, double dt);
+  // Scene time: places the faults that move (occluder, target) at time t (s).
+  void set_time(double t);
+  double time() const { return time_; }
   // Renders the current camera pose into `gray` (height x width, CV_8U, allocated once).
   // frame: the index the deterministic fault noise is seeded with.
   void render(cv::Mat& gray, long frame = 0);
@@ -44,7 +51,10 @@ class World {
   struct Gl;
   Scene scene_;
   Intrinsics intrinsics_;
-  Pose cMo_;
+  Pose wMc_, wMo_;
+  double time_ = 0;
+  int target_mocap_ = -1, occluder_mocap_ = -1;
+  void update_camera();
   mjModel* m_ = nullptr;
   mjData* d_ = nullptr;
   std::unique_ptr<Gl> gl_;

@@ -196,3 +196,55 @@ TEST(Scene, ErrorsNameTheKey) {
   EXPECT_NE(error_of("lights: on").find("lights: unknown key"), std::string::npos);
   EXPECT_EQ(error_of(default_scene_yaml()), "");
 }
+
+TEST(World, MovingTargetKeepsGroundTruthAndImageConsistent) {
+  Scene s = marks_scene();
+  s.faults.target_velocity = {0.05, -0.03, 0.2};
+  s.faults.motion_start = 0.5;
+  World world(s);
+  const Pose cMo0{Eigen::Matrix3d::Identity(), Eigen::Vector3d(0, 0, 1.0)};
+  world.set_camera(cMo0);
+  world.set_time(1.5);  // one second of motion, the camera still
+  const Pose cMo = world.camera();
+  // ground truth: the target moved by (0.05, -0.03) m and turned 0.2 rad in its plane
+  EXPECT_NEAR((cMo.t - Eigen::Vector3d(0.05, -0.03, 1.0)).norm(), 0.0, 1e-12);
+  EXPECT_NEAR(theta_u_from_rotation(cMo.R).z(), 0.2, 1e-12);
+  cv::Mat gray;
+  world.render(gray);
+  const auto found = blob_centroids(gray);
+  int n = 0;
+  for (const cv::Point2d& m : mark_positions(s.target)) {
+    const cv::Point2d p = project(world.intrinsics(), cMo, m);
+    if (p.x < 15 || p.y < 15 || p.x > s.width - 16 || p.y > s.height - 16) continue;
+    EXPECT_LT(nearest(found, p), 0.5);
+    ++n;
+  }
+  EXPECT_GE(n, 10);
+}
+
+TEST(World, OccluderSlidesIntoView) {
+  Scene s = default_scene();
+  s.width = 160;
+  s.height = 120;
+  s.target.black_surround = true;
+  s.faults.occluder_size = 0.3;
+  s.faults.occluder_speed = 0.5;
+  s.faults.occluder_start = 1.0;
+  s.faults.occluder_gray = 0.4;
+  s.faults.occluder_x0 = 1.5;
+  World world(s);
+  const Pose cMo{Eigen::Matrix3d::Identity(), Eigen::Vector3d(0, 0, 1.0)};
+  world.set_camera(cMo);
+  cv::Mat before, after;
+  world.set_time(1.0);  // still at x0 = 1.5 m: out of view
+  world.render(before);
+  world.set_time(4.0);  // 1.5 s at 0.5 m/s: centred on the optical axis
+  world.render(after);
+  const int gray = static_cast<int>(std::lround(0.4 * 255));
+  EXPECT_NEAR(after.at<unsigned char>(60, 80), gray, 1);
+  EXPECT_NE(before.at<unsigned char>(60, 80), after.at<unsigned char>(60, 80));
+  // its edge: 0.15 m from the centre at 1 m: ~ 0.15 fx pixels
+  const int edge = static_cast<int>(80 + 0.15 * world.intrinsics().fx);
+  EXPECT_NEAR(after.at<unsigned char>(60, edge - 3), gray, 1);
+  EXPECT_NE(after.at<unsigned char>(60, edge + 3), gray);
+}
