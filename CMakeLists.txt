@@ -83,7 +83,7 @@ target_link_libraries(phomo_lcmtypes INTERFACE PkgConfig::LCM)
 
 # The plant: MuJoCo 2.2 (Debian's libmujoco-dev), offscreen through OSMesa.
 find_package(yaml-cpp REQUIRED)
-add_library(phomo_sim STATIC sim/scene.cpp sim/textures.cpp sim/world.cpp)
+add_library(phomo_sim STATIC sim/scene.cpp sim/textures.cpp sim/world.cpp sim/arm.cpp)
 target_include_directories(phomo_sim PUBLIC sim)
 target_link_libraries(phomo_sim PUBLIC phomo_io yaml-cpp mujoco OSMesa GL)
 add_executable(phomo-sim sim/phomo_sim.cpp sim/bridge.cpp)

@@ -100,7 +100,8 @@ Scene parse_scene(const std::string& text, const std::string& source, const std:
   } catch (const YAML::Exception& e) {
     throw std::runtime_error(source + ": not valid YAML: " + e.what());
   }
-  Scene s;
+  // Every key a file leaves out keeps the embedded default scene's value.
+  Scene s = source == "<default>" ? Scene{} : parse_scene(kDefault, "<default>", "");
   s.source = source;
   if (root.IsNull()) return s;
   c.only(root, "", {"camera", "target", "plant", "poses", "render", "faults"});
@@ -132,11 +133,20 @@ Scene parse_scene(const std::string& text, const std::string& source, const std:
     c.range(s.target.pixels >= 64 && s.target.pixels <= 8192, "target.pixels", "must be in [64, 8192]");
   }
   if (const YAML::Node n = root["plant"]) {
-    c.only(n, "plant", {"type", "dt"});
+    c.only(n, "plant", {"type", "dt", "hand_eye", "physics_dt", "kv", "dls_damping", "max_joint_speed"});
     c.get(n, "plant", "type", &s.plant);
     c.get(n, "plant", "dt", &s.dt);
-    c.range(s.plant == "free", "plant.type", "must be free (the arm plant is not implemented yet)");
+    c.pose(n, "plant", "hand_eye", &s.hand_eye);
+    c.get(n, "plant", "physics_dt", &s.physics_dt);
+    c.get(n, "plant", "kv", &s.kv);
+    c.get(n, "plant", "dls_damping", &s.dls_damping);
+    c.get(n, "plant", "max_joint_speed", &s.max_joint_speed);
+    c.range(s.plant == "free" || s.plant == "arm", "plant.type", "must be free or arm");
     c.range(s.dt > 0 && s.dt <= 1, "plant.dt", "must be in (0, 1] s");
+    c.range(s.physics_dt > 0 && s.physics_dt <= s.dt, "plant.physics_dt", "must be in (0, dt]");
+    c.range(s.kv > 0, "plant.kv", "must be positive");
+    c.range(s.dls_damping >= 0, "plant.dls_damping", "must be >= 0");
+    c.range(s.max_joint_speed > 0, "plant.max_joint_speed", "must be positive (rad/s)");
   }
   if (const YAML::Node n = root["poses"]) {
     c.only(n, "poses", {"start", "desired"});
@@ -184,11 +194,6 @@ Scene parse_scene(const std::string& text, const std::string& source, const std:
   for (const auto* p : {&s.start, &s.desired})
     for (double v : *p)
       if (!std::isfinite(v)) c.fail("poses", "non-finite value");
-  if (s.start[2] == 0 && s.desired[2] == 0) {  // no poses given: the default ones
-    const Scene d = parse_scene(kDefault, "<default>", "");
-    s.start = d.start;
-    s.desired = d.desired;
-  }
   return s;
 }
 

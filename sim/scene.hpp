@@ -1,6 +1,7 @@
 // Plant scenes: what the simulator renders and how the camera moves. Read from YAML with
 // yaml-cpp; every key is checked (unknown keys, wrong types and out-of-range values are
-// errors naming the key). An embedded default scene runs the demo with no file.
+// errors naming the key). An embedded default scene runs the demo with no file, and a
+// file only states what differs from it.
 #pragma once
 
 #include <array>
@@ -39,8 +40,13 @@ struct Scene {
   int width = 640, height = 480;
   double fovy = 45.0;                // vertical field of view, degrees
   TargetSpec target;
-  std::string plant = "free";        // free (arm: not yet)
+  std::string plant = "free";        // free | arm
   double dt = 0.04;                  // control period, s
+  // arm plant: hand-eye transform eMc (camera in the flange frame: tx ty tz, theta-u),
+  // physics step, joint-velocity actuator gain, damped-least-squares damping, joint
+  // speed limit
+  std::array<double, 6> hand_eye{0.0, 0.03, 0.05, 0.0, 0.0, 0.0};
+  double physics_dt = 0.001, kv = 400.0, dls_damping = 0.01, max_joint_speed = 2.0;
   std::array<double, 6> start{};     // cMo: tx ty tz (m), theta-u (rad)
   std::array<double, 6> desired{};
   bool shadows = false, reflections = false;

@@ -15,13 +15,66 @@
 
 namespace phomo::sim {
 
+namespace {
+const Eigen::Matrix3d kFlip = Eigen::Vector3d(1, -1, -1).asDiagonal();  // R_wo and R_mc
+
+std::string quat_of(const Eigen::Matrix3d& R) {
+  double mat[9], q[4];
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) mat[3 * r + c] = R(r, c);
+  mju_mat2Quat(q, mat);
+  std::ostringstream o;
+  o.precision(17);
+  o << q[0] << " " << q[1] << " " << q[2] << " " << q[3];
+  return o.str();
+}
+
+// A ceiling-mounted six-joint arm (axes z y y y x z: base yaw, shoulder, elbow and wrist
+// pitch, wrist tilt, flange roll about the optical axis) hanging above the target,
+// the camera on its flange at the hand-eye transform eMc. Shoulder 2.32 m above the
+// target, links 0.6 and 0.55 m: camera heights from about 1.05 to 2.1 m are reachable. No gravity: the joint-velocity
+// actuators stand for a driver that holds the commanded joint speeds.
+std::string arm_mjcf(const Scene& s) {
+  Vector6d he;
+  for (int i = 0; i < 6; ++i) he[i] = s.hand_eye[i];
+  const Pose eMc = pose_from_vector(he);
+  std::ostringstream x;
+  x.precision(17);
+  x << "    <body name=\"base\" childclass=\"arm\" pos=\"0.4 0 2.5\" quat=\"0 1 0 0\">\n"
+    << "      <geom type=\"cylinder\" size=\"0.07 0.04\"/>\n"
+    << "      <body name=\"l1\" pos=\"0 0 0.08\"><joint name=\"j1\" axis=\"0 0 1\" range=\"-3.05 3.05\"/>\n"
+    << "        <geom type=\"capsule\" fromto=\"0 0 0 0 0 0.1\" size=\"0.05\"/>\n"
+    << "        <body name=\"l2\" pos=\"0 0 0.1\"><joint name=\"j2\" axis=\"0 1 0\" range=\"-2.5 2.5\"/>\n"
+    << "          <geom type=\"capsule\" fromto=\"0 0 0 0 0 0.6\" size=\"0.04\"/>\n"
+    << "          <body name=\"l3\" pos=\"0 0 0.6\"><joint name=\"j3\" axis=\"0 1 0\" range=\"-2.8 2.8\"/>\n"
+    << "            <geom type=\"capsule\" fromto=\"0 0 0 0 0 0.55\" size=\"0.035\"/>\n"
+    << "            <body name=\"l4\" pos=\"0 0 0.55\"><joint name=\"j4\" axis=\"0 1 0\" range=\"-3.0 3.0\"/>\n"
+    << "              <geom type=\"capsule\" fromto=\"0 0 0 0 0 0.08\" size=\"0.03\"/>\n"
+    << "              <body name=\"l5\" pos=\"0 0 0.08\"><joint name=\"j5\" axis=\"1 0 0\" range=\"-2.0 2.0\"/>\n"
+    << "                <geom type=\"capsule\" fromto=\"0 0 0 0 0 0.08\" size=\"0.03\"/>\n"
+    << "                <body name=\"flange\" pos=\"0 0 0.08\"><joint name=\"j6\" axis=\"0 0 1\" range=\"-3.0 3.0\"/>\n"
+    << "                  <geom type=\"cylinder\" size=\"0.03 0.01\"/>\n"
+    << "                  <camera name=\"eye\" fovy=\"" << s.fovy << "\" pos=\"" << eMc.t.x() << " " << eMc.t.y() << " "
+    << eMc.t.z() << "\" quat=\"" << quat_of(eMc.R * kFlip) << "\"/>\n"
+    << "                  <site name=\"eye\" pos=\"" << eMc.t.x() << " " << eMc.t.y() << " " << eMc.t.z() << "\" quat=\""
+    << quat_of(eMc.R * kFlip) << "\" size=\"0.005\"/>\n"
+    << "                </body>\n              </body>\n            </body>\n          </body>\n        </body>\n"
+    << "      </body>\n    </body>\n";
+  return x.str();
+}
+}  // namespace
+
 std::string scene_mjcf(const Scene& s, int tw, int th) {
   (void)tw;
   (void)th;
   std::ostringstream x;
   x.precision(17);
   x << "<mujoco model=\"phomo\">\n"
+    << "  <compiler angle=\"radian\"/>\n"
     << "  <statistic extent=\"2\" center=\"0 0 0\"/>\n"
+    << "  <option timestep=\"" << s.physics_dt << "\" integrator=\"implicit\" gravity=\"0 0 0\"/>\n"
+    << "  <default><joint armature=\"0.02\" damping=\"0.1\" limited=\"true\"/><geom contype=\"0\" conaffinity=\"0\"/>\n"
+    << "    <default class=\"arm\"><geom group=\"1\" material=\"arm\"/></default></default>\n"
     << "  <visual>\n"
     << "    <headlight active=\"0\" ambient=\"0 0 0\" diffuse=\"0 0 0\" specular=\"0 0 0\"/>\n"
     << "    <quality offsamples=\"" << s.multisamples << "\" shadowsize=\"" << (s.shadows ? 4096 : 0) << "\"/>\n"
@@ -32,6 +85,7 @@ std::string scene_mjcf(const Scene& s, int tw, int th) {
     << "    <texture name=\"target\" type=\"2d\" file=\"target.png\"/>\n"
     << "    <material name=\"target\" texture=\"target\" emission=\"1\" specular=\"0\" shininess=\"0\" reflectance=\""
     << (s.reflections ? 0.2 : 0.0) << "\" rgba=\"1 1 1 1\"/>\n"
+    << "    <material name=\"arm\" emission=\"0.4\" specular=\"0\" shininess=\"0\" reflectance=\"0\" rgba=\"0.6 0.6 0.65 1\"/>\n"
     << "    <material name=\"floor\" emission=\"0\" specular=\"0\" shininess=\"0\" reflectance=\"0\" rgba=\"0 0 0 1\"/>\n"
     // a flat texture rather than a material colour: textured emission reproduces the
     // grey exactly, an untextured rgba does not
@@ -53,11 +107,20 @@ std::string scene_mjcf(const Scene& s, int tw, int th) {
   if (s.target.black_surround)
     x << "    <geom name=\"floor\" type=\"plane\" pos=\"0 0 -0.005\" size=\"50 50 0.1\" material=\"floor\" contype=\"0\" "
          "conaffinity=\"0\"/>\n";
-  x << "    <body name=\"camera\" mocap=\"true\" pos=\"0 0 1\">\n"
-    << "      <camera name=\"eye\" fovy=\"" << s.fovy << "\" pos=\"0 0 0\"/>\n"
-    << "    </body>\n"
-    << "  </worldbody>\n"
-    << "</mujoco>\n";
+  if (s.plant == "arm") {
+    x << arm_mjcf(s);
+  } else {
+    x << "    <body name=\"camera\" mocap=\"true\" pos=\"0 0 1\">\n"
+      << "      <camera name=\"eye\" fovy=\"" << s.fovy << "\" pos=\"0 0 0\"/>\n"
+      << "    </body>\n";
+  }
+  x << "  </worldbody>\n";
+  if (s.plant == "arm") {
+    x << "  <actuator>\n";
+    for (int i = 1; i <= kArmJoints; ++i) x << "    <velocity name=\"a" << i << "\" joint=\"j" << i << "\" kv=\"" << s.kv << "\"/>\n";
+    x << "  </actuator>\n";
+  }
+  x << "</mujoco>\n";
   return x.str();
 }
 
@@ -70,10 +133,6 @@ struct World::Gl {
   mjrContext con;
   bool scene_made = false, context_made = false;
 };
-
-namespace {
-const Eigen::Matrix3d kFlip = Eigen::Vector3d(1, -1, -1).asDiagonal();  // R_wo and R_mc
-}
 
 World::World(const Scene& scene) : scene_(scene), gl_(std::make_unique<Gl>()) {
   intrinsics_ = intrinsics_from_fovy(scene.width, scene.height, scene.fovy);
@@ -98,7 +157,15 @@ World::World(const Scene& scene) : scene_(scene), gl_(std::make_unique<Gl>()) {
   if (!m_) throw std::runtime_error(scene.source + ": MuJoCo could not load the scene: " + err);
   d_ = mj_makeData(m_);
   cam_id_ = mj_name2id(m_, mjOBJ_CAMERA, "eye");
-  mocap_ = m_->body_mocapid[mj_name2id(m_, mjOBJ_BODY, "camera")];
+  arm_ = scene.plant == "arm";
+  if (arm_) {
+    driver_ = make_arm_driver(m_, "eye", scene.dls_damping, scene.max_joint_speed);
+    const double q0[kArmJoints] = {0.0, 0.4, -0.8, 0.4, 0.0, 0.0};  // elbow bent, flange pointing down
+    for (int i = 0; i < kArmJoints; ++i) d_->qpos[driver_.qpos[i]] = q0[i];
+    mj_forward(m_, d_);
+  } else {
+    mocap_ = m_->body_mocapid[mj_name2id(m_, mjOBJ_BODY, "camera")];
+  }
   target_mocap_ = m_->body_mocapid[mj_name2id(m_, mjOBJ_BODY, "target")];
   if (scene.faults.occluder_size > 0) occluder_mocap_ = m_->body_mocapid[mj_name2id(m_, mjOBJ_BODY, "occluder")];
 
@@ -111,6 +178,7 @@ World::World(const Scene& scene) : scene_(scene), gl_(std::make_unique<Gl>()) {
   mjv_defaultScene(&g.scn);
   mjv_defaultCamera(&g.cam);
   mjv_defaultOption(&g.opt);
+  for (int i = 0; i < mjNGROUP; ++i) g.opt.sitegroup[i] = 0;  // sites are markers, not scenery
   mjr_defaultContext(&g.con);
   mjv_makeScene(m_, &g.scn, 100);
   g.scene_made = true;
@@ -153,12 +221,68 @@ void set_mocap(mjData* d, int id, const Pose& wMb) {
 
 void World::set_camera(const Pose& cMo) {
   wMc_ = wMo_ * cMo.inverse();
-  update_camera();
+  if (arm_) {
+    solve_arm_ik(wMc_);
+  } else {
+    update_camera();
+  }
+}
+
+Pose World::camera() const {
+  if (!arm_) return wMc_.inverse() * wMo_;
+  const int c = cam_id_;
+  Eigen::Matrix3d Rwm;
+  for (int r = 0; r < 3; ++r)
+    for (int k = 0; k < 3; ++k) Rwm(r, k) = d_->cam_xmat[9 * c + 3 * r + k];
+  const Pose wMc{Rwm * kFlip, Eigen::Vector3d(d_->cam_xpos[3 * c], d_->cam_xpos[3 * c + 1], d_->cam_xpos[3 * c + 2])};
+  return wMc.inverse() * wMo_;
 }
 
 void World::move_camera(const Vector6d& twist, double dt) {
-  wMc_ = wMc_ * se3_exp(twist, dt);
-  update_camera();
+  if (!arm_) {
+    wMc_ = wMc_ * se3_exp(twist, dt);
+    update_camera();
+    return;
+  }
+  const int steps = std::max(1, static_cast<int>(std::lround(dt / m_->opt.timestep)));
+  for (int s = 0; s < steps; ++s) {
+    const Pose wMc = wMo_ * camera().inverse();
+    const auto qd = driver_.joint_velocities(d_, twist, wMc.R);
+    for (int i = 0; i < kArmJoints; ++i) d_->ctrl[i] = qd[i];
+    mj_step(m_, d_);
+  }
+  mj_forward(m_, d_);
+}
+
+void World::solve_arm_ik(const Pose& wMc_goal) {
+  // Kinematic iterations of the same driver (limits respected) towards the goal pose.
+  double residual = 0;
+  for (int it = 0; it < 5000; ++it) {
+    mj_kinematics(m_, d_);
+    mj_comPos(m_, d_);
+    mj_camlight(m_, d_);
+    const Pose wMc = wMo_ * camera().inverse();
+    const Pose delta = wMc.inverse() * wMc_goal;  // goal in the current camera frame
+    Vector6d err;
+    err.head<3>() = delta.t;
+    err.tail<3>() = theta_u_from_rotation(delta.R);
+    residual = err.norm();
+    if (residual < 1e-11) {
+      mj_forward(m_, d_);
+      return;
+    }
+    auto qd = driver_.joint_velocities(d_, err * 0.3, wMc.R);
+    if (driver_.stopped_at_limit) break;
+    const double peak = qd.cwiseAbs().maxCoeff();
+    if (peak > 0.05) qd *= 0.05 / peak;  // small steps: stay in the linear regime
+    for (int i = 0; i < kArmJoints; ++i) {
+      double& q = d_->qpos[driver_.qpos[i]];
+      q = std::min(driver_.hi[i], std::max(driver_.lo[i], q + qd[i]));
+    }
+  }
+  mj_forward(m_, d_);
+  throw std::runtime_error(scene_.source + ": the arm cannot reach the requested camera pose (residual " +
+                           std::to_string(residual) + ", joint limits: " + std::to_string(driver_.blocked) + " held)");
 }
 
 void World::update_camera() {

@@ -16,6 +16,7 @@
 
 #include "camera.hpp"
 #include "pose.hpp"
+#include "arm.hpp"
 #include "scene.hpp"
 
 namespace phomo::sim {
@@ -37,7 +38,7 @@ class World {
   // The camera pose relative to the target (cMo) and the camera's world pose; with a
   // moving target the two differ in time.
   void set_camera(const Pose& cMo);
-  Pose camera() const { return wMc_.inverse() * wMo_; }
+  Pose camera() const;
   // Moves the camera with a camera-frame twist for dt (T <- T exp(v dt)).
   void move_camera(const Vector6d& twist, double dt);
   // Scene time: places the faults that move (occluder, target) at time t (s).
@@ -55,6 +56,14 @@ class World {
   double time_ = 0;
   int target_mocap_ = -1, occluder_mocap_ = -1;
   void update_camera();
+  void solve_arm_ik(const Pose& wMc_goal);
+  bool arm_ = false;
+  ArmDriver driver_;
+
+ public:
+  const ArmDriver& arm_driver() const { return driver_; }
+  mjData* data() { return d_; }
+  const mjModel* model() const { return m_; }
   mjModel* m_ = nullptr;
   mjData* d_ = nullptr;
   std::unique_ptr<Gl> gl_;

@@ -16,15 +16,15 @@ BUILD = Path(os.environ.get("PHOMO_BUILD", ROOT / "build"))
 URL = "udpm://239.255.76.67:7667?ttl=0"
 SCENE = """camera: {width: 160, height: 120, fovy: 45}
 target: {generator: texture, width: 2.0, height: 1.5, pixels: 512}
-plant: {type: free, dt: 0.04}
+plant: {type: PLANT, dt: 0.04}
 poses:
   desired: [0.0, 0.0, 1.0, 0.0, 0.0, 0.1]
   start: [0.06, -0.04, 1.15, 0.1, -0.08, 0.4]
 """
 
 
-def run_loop(tmp_path, frames, controller_frames, timeout=10):
-    (tmp_path / "scene.yml").write_text(SCENE)
+def run_loop(tmp_path, frames, controller_frames, timeout=10, plant="free", scene=SCENE):
+    (tmp_path / "scene.yml").write_text(scene.replace("PLANT", plant))
     env = dict(os.environ, PYTHONPATH=str(BUILD / "python"))
     with private_network() as prefix:
         ctl = subprocess.Popen([*prefix, sys.executable, str(ROOT / "tests" / "sim" / "p_controller.py"), URL, "2.0",
@@ -39,14 +39,18 @@ def run_loop(tmp_path, frames, controller_frames, timeout=10):
     return sim
 
 
-def test_lockstep_proportional_controller_reaches_the_desired_pose(tmp_path):
-    sim = run_loop(tmp_path, 200, 10**9)
+@pytest.mark.parametrize("plant, tol_m, tol_deg", [("free", 1e-6, 1e-4), ("arm", 1e-4, 1e-2)])
+def test_lockstep_proportional_controller_reaches_the_desired_pose(tmp_path, plant, tol_m, tol_deg):
+    scene = SCENE if plant == "free" else SCENE.replace("1.0, 0.0, 0.0, 0.1]", "1.2, 0.0, 0.0, 0.1]").replace(
+        "1.15, 0.1", "1.35, 0.1")  # inside the arm's reach (camera heights 1.05 to 2.1 m)
+    sim = run_loop(tmp_path, 200, 10**9, plant=plant, scene=scene)
     assert sim.returncode == 0, sim.stderr
     out = json.loads(sim.stdout)
     assert out["frames"] == 200 and out["stale_twists"] == 0 and out["non_finite_twists"] == 0
-    # e_k = (1 - 2 * 0.04)^k e_0: 200 steps take 0.19 m to ~1e-8 m
-    assert out["final_translation_error_m"] < 1e-6
-    assert out["final_rotation_error_deg"] < 1e-4
+    # e_k = (1 - 2 * 0.04)^k e_0: 200 steps take 0.19 m to ~1e-8 m (the free camera; the
+    # arm's actuators follow the twist to ~1e-3, which the loop corrects each step)
+    assert out["final_translation_error_m"] < tol_m, out
+    assert out["final_rotation_error_deg"] < tol_deg, out
 
 
 def test_lockstep_times_out_with_a_clear_error(tmp_path):

@@ -191,7 +191,7 @@ TEST(Scene, ErrorsNameTheKey) {
   EXPECT_NE(error_of("camera: {fovy: 200}").find("camera.fovy"), std::string::npos);
   EXPECT_NE(error_of("target: {image: /nonexistent.png}").find("target.image: cannot read"), std::string::npos);
   EXPECT_NE(error_of("poses: {start: [1, 2]}").find("poses.start"), std::string::npos);
-  EXPECT_NE(error_of("plant: {type: arm}").find("plant.type"), std::string::npos);
+  EXPECT_NE(error_of("plant: {type: scara}").find("plant.type"), std::string::npos);
   EXPECT_NE(error_of("camera: [1, 2").find("not valid YAML"), std::string::npos);
   EXPECT_NE(error_of("lights: on").find("lights: unknown key"), std::string::npos);
   EXPECT_EQ(error_of(default_scene_yaml()), "");
