@@ -11,7 +11,8 @@ namespace phomo::sim {
 
 struct TargetSpec {
   std::string image;              // PNG path (relative to the scene file), or empty
-  std::string generator = "texture";  // built-in when no image: texture | blocks | marks
+  std::string generator = "texture";  // when no image: texture | blocks | marks (generated),
+                                      // gravel | grass | brick (natural photographs, CC0)
   unsigned seed = 1;              // for the generators
   double width = 2.0, height = 1.5;   // metres, along the target's x (columns) and y (rows)
   int pixels = 2048;              // generated texture width in pixels

@@ -1,6 +1,8 @@
 #include "textures.hpp"
 
 #include <cmath>
+#include <cstdlib>
+#include <string>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
@@ -106,7 +108,19 @@ std::vector<cv::Point2d> mark_positions(const TargetSpec& s) {
 
 double mark_radius(const TargetSpec& s) { return 0.012 * s.width; }
 
+std::string asset_dir() {
+  const char* env = std::getenv("PHOMO_ASSETS");
+  return env && *env ? env : PHOMO_ASSET_DIR;
+}
+
 cv::Mat target_texture(const TargetSpec& s) {
+  if (s.generator == "gravel" || s.generator == "grass" || s.generator == "brick") {
+    const std::string path = asset_dir() + "/" + s.generator + ".pgm";
+    cv::Mat m = cv::imread(path, cv::IMREAD_GRAYSCALE);
+    if (m.empty())
+      throw std::runtime_error(path + ": natural texture missing (make build writes it from the venv's scikit-image)");
+    return m;
+  }
   if (!s.image.empty()) {
     cv::Mat m = cv::imread(s.image, cv::IMREAD_GRAYSCALE);
     if (m.empty()) throw std::runtime_error(s.image + ": cannot read target image");

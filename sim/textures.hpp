@@ -4,13 +4,16 @@
 #pragma once
 
 #include <opencv2/core.hpp>
+#include <string>
 #include <vector>
 
 #include "scene.hpp"
 
 namespace phomo::sim {
 
-// 8-bit gray texture for the target (the file, or the generator's output).
+// 8-bit gray texture for the target (the file, or the generator's output). The natural
+// textures (gravel, grass, brick: CC0, from scikit-image) live in asset_dir().
+std::string asset_dir();
 cv::Mat target_texture(const TargetSpec& spec);
 
 // "marks": white discs on black at these target coordinates (metres), radius in metres.

@@ -57,3 +57,35 @@ def test_lockstep_times_out_with_a_clear_error(tmp_path):
     sim = run_loop(tmp_path, 50, 5, timeout=1)  # the controller stops answering after 5 frames
     assert sim.returncode == 3
     assert "no twist answered frame 5" in sim.stderr
+
+
+def run_realtime(tmp_path, frames, with_controller):
+    (tmp_path / "scene.yml").write_text(SCENE.replace("PLANT", "free"))
+    env = dict(os.environ, PYTHONPATH=str(BUILD / "python"))
+    with private_network() as prefix:
+        ctl = None
+        if with_controller:
+            ctl = subprocess.Popen([*prefix, sys.executable, str(ROOT / "tests" / "sim" / "p_controller.py"), URL, "2.0",
+                                    str(10**9)], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        try:
+            sim = subprocess.run([*prefix, str(BUILD / "bin" / "phomo-sim"), "--scene", str(tmp_path / "scene.yml"),
+                                  "--realtime", "--frames", str(frames), "--watchdog", "0.2", "--lcm-url", URL],
+                                 capture_output=True, text=True, timeout=60)
+        finally:
+            if ctl:
+                ctl.kill()
+                ctl.wait()
+    assert sim.returncode == 0, sim.stderr
+    return json.loads(sim.stdout)
+
+
+def test_realtime_without_a_controller_holds_still(tmp_path):
+    out = run_realtime(tmp_path, 25, False)  # 1 s of wall-clock frames, no twist ever
+    start = [0.06, -0.04, 1.15, 0.1, -0.08, 0.4]
+    assert out["final_cMo"] == pytest.approx(start, abs=1e-12)
+
+
+def test_realtime_with_a_controller_moves_towards_the_goal(tmp_path):
+    out = run_realtime(tmp_path, 75, True)  # 3 s: the controller's first answers may miss a tick
+    # e(t) ~ exp(-2 t) e0 from 0.19 m: a few centimetres or less after 3 s, whatever the jitter
+    assert out["final_translation_error_m"] < 0.02, out

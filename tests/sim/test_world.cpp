@@ -248,3 +248,37 @@ TEST(World, OccluderSlidesIntoView) {
   EXPECT_NEAR(after.at<unsigned char>(60, edge - 3), gray, 1);
   EXPECT_NE(after.at<unsigned char>(60, edge + 3), gray);
 }
+
+TEST(World, SameTwistsGiveByteIdenticalImages) {
+  Scene s = default_scene();
+  s.width = 160;
+  s.height = 120;
+  s.faults.noise_sigma = 2.0;
+  World a(s), b(s);
+  Vector6d v;
+  v << 0.02, -0.01, 0.03, 0.05, -0.02, 0.1;
+  cv::Mat ga, gb;
+  for (int k = 0; k < 10; ++k) {
+    a.move_camera(v * (k % 3), 0.04);
+    b.move_camera(v * (k % 3), 0.04);
+    a.set_time(0.04 * (k + 1));
+    b.set_time(0.04 * (k + 1));
+    a.render(ga, k);
+    b.render(gb, k);
+    ASSERT_EQ(cv::norm(ga, gb, cv::NORM_INF), 0.0) << "frame " << k;
+  }
+}
+
+TEST(World, NaturalTextureLoads) {
+  Scene s = default_scene();
+  s.width = 160;
+  s.height = 120;
+  s.target.generator = "gravel";
+  World w(s);
+  cv::Mat g;
+  w.render(g);
+  cv::Scalar mean, sd;
+  cv::meanStdDev(g, mean, sd);
+  EXPECT_GT(sd[0], 15.0);  // dense detail, not a flat fill
+  EXPECT_GT(mean[0], 40.0);
+}
