@@ -89,3 +89,13 @@ def test_realtime_with_a_controller_moves_towards_the_goal(tmp_path):
     out = run_realtime(tmp_path, 75, True)  # 3 s: the controller's first answers may miss a tick
     # e(t) ~ exp(-2 t) e0 from 0.19 m: a few centimetres or less after 3 s, whatever the jitter
     assert out["final_translation_error_m"] < 0.02, out
+
+
+def test_dropped_frames_are_not_published(tmp_path):
+    # 50 frames with every 5th dropped: exactly 40 are published. The controller quits after
+    # answering 40; one more published frame would go unanswered and time the run out.
+    scene = SCENE.replace("poses:", "faults: {drop_every: 5}\nposes:")
+    sim = run_loop(tmp_path, 50, 40, timeout=2, scene=scene)
+    assert sim.returncode == 0, sim.stderr
+    out = json.loads(sim.stdout)
+    assert out["dropped"] == 10 and out["frames"] == 50
