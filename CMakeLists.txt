@@ -48,9 +48,14 @@ target_link_libraries(phomo_core PUBLIC Eigen3::Eigen)
 # I/O at the edges: calibration files, images, JSON output, shared by tools and the app.
 add_library(phomo_io STATIC
   firmware/app/camera_file.cpp
-  firmware/app/image_file.cpp)
+  firmware/app/image_file.cpp
+  firmware/app/config.cpp)
 target_include_directories(phomo_io PUBLIC firmware/app)
 target_link_libraries(phomo_io PUBLIC phomo_core ${OpenCV_LIBS})
+
+# Counts heap allocations by replacing malloc for a whole executable (phomo-ctl, tests).
+add_library(phomo_alloccount STATIC firmware/app/alloc_counter.cpp)
+target_include_directories(phomo_alloccount PUBLIC firmware/app)
 
 add_executable(phomo-moments tools/phomo_moments.cpp)
 target_link_libraries(phomo-moments PRIVATE phomo_io)
@@ -80,6 +85,14 @@ add_library(phomo_lcmtypes INTERFACE)
 add_dependencies(phomo_lcmtypes phomo_lcmgen)
 target_include_directories(phomo_lcmtypes SYSTEM INTERFACE ${PHOMO_LCM_CPP})
 target_link_libraries(phomo_lcmtypes INTERFACE PkgConfig::LCM)
+
+# The controller process.
+add_library(phomo_app STATIC firmware/app/controller.cpp)
+target_include_directories(phomo_app PUBLIC firmware/app)
+target_link_libraries(phomo_app PUBLIC phomo_io phomo_lcmtypes)
+add_executable(phomo-ctl firmware/app/phomo_ctl.cpp)
+target_include_directories(phomo-ctl PRIVATE tools)
+target_link_libraries(phomo-ctl PRIVATE phomo_app phomo_alloccount)
 
 # The plant: MuJoCo 2.2 (Debian's libmujoco-dev), offscreen through OSMesa.
 find_package(yaml-cpp REQUIRED)

@@ -60,8 +60,9 @@ tune-example: build
 	  --rs $$rs --out out/tune-rect/rs$$rs > /dev/null; done
 	@echo "figures and tune.json in out/tune-rect/rs{1,2,3}/"
 
-demo:
-	@echo "make demo: the closed-loop demo arrives with the controller (issue 5)"; exit 1
+# The main job: simulator + controller + logger in lockstep until convergence (out/demo/).
+demo: build
+	BUILD=$(BUILD) PY=$(VENV)/bin/python tools/demo.sh
 
 clean:
 	rm -rf $(BUILD)

@@ -59,6 +59,7 @@ std::optional<Vector6d> Bridge::wait_twist(std::int64_t image_utime, double time
         v[i] = latest_->linear[i];
         v[3 + i] = latest_->angular[i];
       }
+      last_status_ = latest_->status;
       latest_.reset();
       return v;
     }

@@ -13,7 +13,7 @@
 
 namespace phomo::sim {
 
-constexpr const char* kDefaultLcmUrl = "udpm://239.255.76.67:7667?ttl=0";
+constexpr const char* kDefaultLcmUrl = "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304";
 
 struct Channels {
   std::string image = "PHOMO_IMAGE", twist = "PHOMO_TWIST", pose = "PHOMO_POSE";
@@ -26,6 +26,8 @@ class Bridge {
                const Vector6d& applied, const Pose& desired);
   // Waits up to timeout_s for a twist answering image_utime (others are counted and dropped).
   std::optional<Vector6d> wait_twist(std::int64_t image_utime, double timeout_s);
+  // status field of the last twist returned by wait_twist (1: the controller converged)
+  std::int32_t last_status() const { return last_status_; }
   // Handles whatever arrives within timeout_ms; the newest twist is kept.
   void poll(int timeout_ms);
   const std::optional<phomo::twist_t>& latest() const { return latest_; }
@@ -38,6 +40,7 @@ class Bridge {
   bot_core::image_t image_;  // preallocated message
   std::optional<phomo::twist_t> latest_;
   long stale_ = 0;
+  std::int32_t last_status_ = 0;
 };
 
 }  // namespace phomo::sim

@@ -21,7 +21,8 @@ using namespace phomo;
 
 static const char* kUsage =
     "phomo-sim [--scene FILE] [--lockstep | --realtime] [--frames N] [--timeout S] [--watchdog S] "
-    "[--lcm-url URL] [--snapshot OUT.png [--pose tx,ty,tz,rx,ry,rz]] [--render-bench [--json]] "
+    "[--lcm-url URL] [--stop-on-converged] [--snapshot OUT.png [--pose tx,ty,tz,rx,ry,rz | --at start|desired]] "
+    "[--render-bench [--json]] "
     "[--print-default-scene]";
 
 namespace {
@@ -40,7 +41,8 @@ Pose pose_of(const std::array<double, 6>& a) {
 }
 
 // Runs the loop over LCM; returns the process exit code.
-int run_loop(sim::World& world, bool lockstep, long frames, double timeout_s, double watchdog_s, const std::string& url) {
+int run_loop(sim::World& world, bool lockstep, long frames, double timeout_s, double watchdog_s, const std::string& url,
+             bool stop_on_converged) {
   const sim::Scene& sc = world.scene();
   sim::Bridge bridge(url, sim::Channels{}, sc.width, sc.height);
   const Pose desired = pose_of(sc.desired);
@@ -108,10 +110,15 @@ int run_loop(sim::World& world, bool lockstep, long frames, double timeout_s, do
       v.setZero();
     }
     applied = v;
+    if (lockstep && stop_on_converged && bridge.last_status() == 1) {  // the controller is at the goal
+      ++k;
+      break;
+    }
     world.move_camera(v, sc.dt);
     world.set_time((k + 1) * sc.dt);
   }
   nlohmann::ordered_json out{{"frames", k},
+                             {"converged", bridge.last_status() == 1},
                              {"dropped", dropped},
                              {"non_finite_twists", nonfinite},
                              {"stale_twists", bridge.stale_twists()},
@@ -129,7 +136,8 @@ int main(int argc, char** argv) {
   return cli::run("phomo-sim", kUsage, [&]() {
     cli::Args args(argc, argv);
     std::string scene_path, snapshot;
-    bool bench = false, json = false, have_pose = false, lockstep = false, realtime = false;
+    bool bench = false, json = false, have_pose = false, lockstep = false, realtime = false, stop_conv = false;
+    std::string at;
     int frames = -1;
     double timeout_s = 10.0, watchdog_s = 0.2;
     std::string url = sim::kDefaultLcmUrl;
@@ -148,6 +156,11 @@ int main(int argc, char** argv) {
       else if (a == "--timeout") timeout_s = cli::to_double(a, args.value(a));
       else if (a == "--watchdog") watchdog_s = cli::to_double(a, args.value(a));
       else if (a == "--lcm-url") url = args.value(a);
+      else if (a == "--stop-on-converged") stop_conv = true;
+      else if (a == "--at") {
+        at = args.value(a);
+        if (at != "start" && at != "desired") throw cli::UsageError("--at must be start or desired");
+      }
       else if (a == "--frames") frames = cli::to_int(a, args.value(a));
       else if (a == "--json") json = true;
       else if (a == "--print-default-scene") {
@@ -159,7 +172,8 @@ int main(int argc, char** argv) {
       } else throw cli::UsageError("unknown option " + a);
     }
     if (frames == 0 || frames < -1) throw cli::UsageError("--frames must be positive");
-    if (have_pose && snapshot.empty()) throw cli::UsageError("--pose needs --snapshot");
+    if ((have_pose || !at.empty()) && snapshot.empty()) throw cli::UsageError("--pose and --at need --snapshot");
+    if (have_pose && !at.empty()) throw cli::UsageError("give --pose or --at, not both");
     if (lockstep && realtime) throw cli::UsageError("give --lockstep or --realtime, not both");
     if (!(timeout_s > 0) || !(watchdog_s > 0)) throw cli::UsageError("--timeout and --watchdog must be positive");
     const bool loop = snapshot.empty() && !bench;  // the default job: the plant over LCM
@@ -169,12 +183,13 @@ int main(int argc, char** argv) {
     cv::Mat gray;
     if (!snapshot.empty()) {
       if (have_pose) world.set_camera(pose_from_vector(pose));
+      if (at == "desired") world.set_camera(pose_of(scene.desired));
       world.render(gray);
       if (!cv::imwrite(snapshot, gray)) throw std::runtime_error(snapshot + ": cannot write image");
       save_camera_file(snapshot + ".yml", world.intrinsics());
       std::fprintf(stderr, "phomo-sim: wrote %s and %s.yml\n", snapshot.c_str(), snapshot.c_str());
     }
-    if (loop) return run_loop(world, lockstep, frames, timeout_s, watchdog_s, url);
+    if (loop) return run_loop(world, lockstep, frames, timeout_s, watchdog_s, url, stop_conv);
     if (bench) {
       if (frames < 0) frames = 200;
       std::vector<double> ms;

@@ -12,9 +12,7 @@ endfunction()
 phomo_test(test_moments core/test_moments.cpp)
 phomo_test(test_interaction core/test_interaction.cpp)
 phomo_test(test_allocation core/test_allocation.cpp)
-# replaces malloc for the whole executable: only the allocation test links it
-add_library(phomo_alloccount STATIC support/alloc_counter.cpp)
-target_include_directories(phomo_alloccount PUBLIC support)
+# replaces malloc for the whole executable: only the allocation test (and phomo-ctl) link it
 target_link_libraries(test_allocation PRIVATE phomo_alloccount)
 phomo_test(test_render support/test_plane_render.cpp)
 phomo_test(test_camera_file core/test_camera_file.cpp)

@@ -13,7 +13,7 @@ from netns import private_network  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 BUILD = Path(os.environ.get("PHOMO_BUILD", ROOT / "build"))
-URL = "udpm://239.255.76.67:7667?ttl=0"
+URL = "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304"
 SCENE = """camera: {width: 160, height: 120, fovy: 45}
 target: {generator: texture, width: 2.0, height: 1.5, pixels: 512}
 plant: {type: PLANT, dt: 0.04}

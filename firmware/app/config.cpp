@@ -1,0 +1,268 @@
+#include "config.hpp"
+
+#include <cmath>
+#include <fstream>
+#include <functional>
+#include <map>
+#include <opencv2/core.hpp>
+#include <set>
+#include <sstream>
+#include <stdexcept>
+
+namespace phomo {
+
+namespace {
+
+const char* kDefault = R"(%YAML:1.0
+---
+# phomo-ctl default configuration: matches phomo-sim's default scene (640x480, 45 deg).
+camera: ""            # OpenCV calibration file; "" takes the taught directory's camera.yml
+desired: ""           # the taught directory (phomo-ctl --teach DIR, or phomo-sim --snapshot)
+method:
+  kind: "hybrid"        # moments | luminance | hybrid (weighted moments, then luminance)
+  weight: "quartic"     # none | gauss | quartic
+  K: 1.0
+  border: 0.01        # the weight on the image border; it picks a
+  a: 0.0              # > 0: use this a instead
+  features: "6dof"    # "4dof" | "6dof" (quoted: OpenCV's YAML reads 6dof as a bad number)
+  rs: 3               # rs1 | rs2 | rs3 for wx, wy
+  shift: [0.0, 90.0]  # shift angles D1, D2 (degrees), or "auto"
+control:
+  gain: 1.0           # lambda
+  lhat: "desired"       # current | desired | mean
+  zstar: 1.2          # desired depth, m
+  max_linear: 0.2     # m/s
+  max_angular: 0.5    # rad/s
+  max_condition: 1.0e6
+luminance:
+  law: "gauss_newton"   # gauss_newton | levenberg_marquardt
+  gain: 1.0
+  mu: 0.01
+  step: 1             # every step-th pixel
+  desired_L: 0        # 1: L from the desired image (constant H)
+hybrid:
+  to_luminance: 2.0e-3
+  to_moments: 2.0e-2
+  ssd_growth: 4.0
+converged:
+  error: 1.0e-6       # moments: ||s - s*||
+  ssd: 0.05           # luminance: mean squared intensity error (0-255)
+  frames: 10
+timing:
+  deadline_ms: 25.0
+  watchdog_ms: 200.0
+  max_misses: 3
+lcm:
+  url: "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304"
+  image: "PHOMO_IMAGE"
+  twist: "PHOMO_TWIST"
+  status: "PHOMO_STATUS"
+realtime:
+  mlockall: 1
+  priority: 0         # SCHED_FIFO priority (needs CAP_SYS_NICE); 0: normal scheduling
+  cpu: -1             # pin to this CPU; -1: any
+teach:
+  frames: 10
+)";
+
+struct Reader {
+  std::string source;
+  [[noreturn]] void fail(const std::string& key, const std::string& what) const {
+    throw std::runtime_error(source + ": " + key + ": " + what);
+  }
+  void only(const cv::FileNode& n, const std::string& where, const std::set<std::string>& keys) const {
+    if (n.isNone()) return;
+    if (!n.isMap()) fail(where, "must be a mapping");
+    for (auto it = n.begin(); it != n.end(); ++it) {
+      const std::string k = (*it).name();
+      if (!keys.count(k)) {
+        std::string list;
+        for (const auto& s : keys) list += (list.empty() ? "" : ", ") + s;
+        fail(where.empty() ? k : where + "." + k, "unknown key (expected one of: " + list + ")");
+      }
+    }
+  }
+  void num(const cv::FileNode& n, const std::string& key, double* out) const {
+    if (n.isNone()) return;
+    if (!n.isReal() && !n.isInt()) fail(key, "must be a number");
+    *out = static_cast<double>(n);
+  }
+  void integer(const cv::FileNode& n, const std::string& key, int* out) const {
+    if (n.isNone()) return;
+    if (!n.isInt()) fail(key, "must be an integer");
+    *out = static_cast<int>(n);
+  }
+  void str(const cv::FileNode& n, const std::string& key, std::string* out) const {
+    if (n.isNone()) return;
+    if (!n.isString()) fail(key, "must be a string");
+    std::string v = static_cast<std::string>(n);
+    // OpenCV keeps a trailing comment in an unquoted string value: drop it
+    const std::size_t hash = v.find(" #");
+    if (hash != std::string::npos) v = v.substr(0, hash);
+    while (!v.empty() && (v.back() == ' ' || v.back() == '\t')) v.pop_back();
+    *out = v;
+  }
+  template <typename T>
+  void choice(const cv::FileNode& n, const std::string& key, const std::map<std::string, T>& options, T* out) const {
+    if (n.isNone()) return;
+    std::string s;
+    str(n, key, &s);
+    const auto it = options.find(s);
+    if (it == options.end()) {
+      std::string list;
+      for (const auto& [k, v] : options) list += (list.empty() ? "" : ", ") + k;
+      fail(key, "'" + s + "' is not one of: " + list);
+    }
+    *out = it->second;
+  }
+  void check(bool ok, const std::string& key, const std::string& what) const {
+    if (!ok) fail(key, what);
+  }
+};
+
+void apply(const cv::FileNode& root, const Reader& r, ControllerConfig& c) {
+  r.only(root, "", {"camera", "desired", "method", "control", "luminance", "hybrid", "converged", "timing", "lcm",
+                    "realtime", "teach"});
+  r.str(root["camera"], "camera", &c.camera_file);
+  r.str(root["desired"], "desired", &c.desired_dir);
+  ServoConfig& s = c.servo;
+  if (const cv::FileNode m = root["method"]; !m.isNone()) {
+    r.only(m, "method", {"kind", "weight", "K", "border", "a", "features", "rs", "shift"});
+    r.choice<Method>(m["kind"], "method.kind", {{"moments", Method::moments}, {"luminance", Method::luminance}, {"hybrid", Method::hybrid}},
+                     &s.method);
+    r.choice<WeightKind>(m["weight"], "method.weight",
+                         {{"none", WeightKind::none}, {"gauss", WeightKind::gauss}, {"quartic", WeightKind::quartic}},
+                         &s.weight.kind);
+    r.num(m["K"], "method.K", &s.weight.K);
+    r.num(m["border"], "method.border", &c.border);
+    r.num(m["a"], "method.a", &s.weight.a);
+    r.choice<FeatureSet>(m["features"], "method.features", {{"4dof", FeatureSet::dof4}, {"6dof", FeatureSet::dof6}},
+                         &s.features.set);
+    r.integer(m["rs"], "method.rs", &s.features.rs);
+    const cv::FileNode sh = m["shift"];
+    if (sh.isString()) {
+      if (static_cast<std::string>(sh) != "auto") r.fail("method.shift", "must be [D1, D2] (degrees) or \"auto\"");
+      c.auto_shift = true;
+    } else if (!sh.isNone()) {
+      if (!sh.isSeq() || sh.size() != 2) r.fail("method.shift", "must be [D1, D2] (degrees) or \"auto\"");
+      double d1 = 0, d2 = 0;
+      r.num(sh[0], "method.shift", &d1);
+      r.num(sh[1], "method.shift", &d2);
+      r.check(d1 != d2, "method.shift", "D1 = D2 makes the interaction matrix singular");
+      s.features.d1 = d1 * M_PI / 180.0;
+      s.features.d2 = d2 * M_PI / 180.0;
+      c.auto_shift = false;
+    }
+    r.check(s.weight.K > 0, "method.K", "must be positive");
+    r.check(c.border > 0 && c.border < s.weight.K, "method.border", "must be in (0, K)");
+    r.check(s.weight.a >= 0, "method.a", "must be >= 0");
+    r.check(s.features.rs >= 1 && s.features.rs <= 3, "method.rs", "must be 1, 2 or 3");
+  }
+  if (const cv::FileNode n = root["control"]; !n.isNone()) {
+    r.only(n, "control", {"gain", "lhat", "zstar", "max_linear", "max_angular", "max_condition"});
+    r.num(n["gain"], "control.gain", &s.control.gain);
+    r.choice<LhatMode>(n["lhat"], "control.lhat",
+                       {{"current", LhatMode::current}, {"desired", LhatMode::desired}, {"mean", LhatMode::mean}}, &s.control.lhat);
+    r.num(n["zstar"], "control.zstar", &s.z_star);
+    r.num(n["max_linear"], "control.max_linear", &s.control.max_linear);
+    r.num(n["max_angular"], "control.max_angular", &s.control.max_angular);
+    r.num(n["max_condition"], "control.max_condition", &s.control.max_condition);
+    r.check(s.control.gain > 0, "control.gain", "must be positive");
+    r.check(s.z_star > 0, "control.zstar", "must be positive (m)");
+    r.check(s.control.max_linear >= 0 && s.control.max_angular >= 0, "control.max_linear/max_angular", "must be >= 0");
+    r.check(s.control.max_condition > 1, "control.max_condition", "must be > 1");
+  }
+  if (const cv::FileNode n = root["luminance"]; !n.isNone()) {
+    r.only(n, "luminance", {"law", "gain", "mu", "step", "desired_L"});
+    r.choice<LuminanceLaw>(n["law"], "luminance.law",
+                           {{"gauss_newton", LuminanceLaw::gauss_newton}, {"levenberg_marquardt", LuminanceLaw::levenberg_marquardt}},
+                           &s.luminance.law);
+    r.num(n["gain"], "luminance.gain", &s.luminance_gain);
+    r.num(n["mu"], "luminance.mu", &s.luminance.mu);
+    r.integer(n["step"], "luminance.step", &s.luminance.step);
+    int dl = s.luminance.desired_L;
+    r.integer(n["desired_L"], "luminance.desired_L", &dl);
+    s.luminance.desired_L = dl != 0;
+    r.check(s.luminance_gain > 0, "luminance.gain", "must be positive");
+    r.check(s.luminance.mu >= 0, "luminance.mu", "must be >= 0");
+    r.check(s.luminance.step >= 1, "luminance.step", "must be >= 1");
+  }
+  if (const cv::FileNode n = root["hybrid"]; !n.isNone()) {
+    r.only(n, "hybrid", {"to_luminance", "to_moments", "ssd_growth"});
+    r.num(n["to_luminance"], "hybrid.to_luminance", &s.hybrid.to_luminance);
+    r.num(n["to_moments"], "hybrid.to_moments", &s.hybrid.to_moments);
+    r.num(n["ssd_growth"], "hybrid.ssd_growth", &s.hybrid.ssd_growth);
+    r.check(s.hybrid.to_moments > s.hybrid.to_luminance, "hybrid.to_moments", "must exceed hybrid.to_luminance (hysteresis)");
+    r.check(s.hybrid.ssd_growth > 1, "hybrid.ssd_growth", "must be > 1");
+  }
+  if (const cv::FileNode n = root["converged"]; !n.isNone()) {
+    r.only(n, "converged", {"error", "ssd", "frames"});
+    r.num(n["error"], "converged.error", &c.converged_error);
+    r.num(n["ssd"], "converged.ssd", &c.converged_ssd);
+    r.integer(n["frames"], "converged.frames", &c.converged_frames);
+    r.check(c.converged_frames >= 1, "converged.frames", "must be >= 1");
+  }
+  if (const cv::FileNode n = root["timing"]; !n.isNone()) {
+    r.only(n, "timing", {"deadline_ms", "watchdog_ms", "max_misses"});
+    r.num(n["deadline_ms"], "timing.deadline_ms", &c.deadline_ms);
+    r.num(n["watchdog_ms"], "timing.watchdog_ms", &c.watchdog_ms);
+    r.integer(n["max_misses"], "timing.max_misses", &c.max_misses);
+    r.check(c.deadline_ms > 0, "timing.deadline_ms", "must be positive");
+    r.check(c.watchdog_ms > 0, "timing.watchdog_ms", "must be positive");
+    r.check(c.max_misses >= 1, "timing.max_misses", "must be >= 1");
+  }
+  if (const cv::FileNode n = root["lcm"]; !n.isNone()) {
+    r.only(n, "lcm", {"url", "image", "twist", "status"});
+    r.str(n["url"], "lcm.url", &c.lcm_url);
+    r.str(n["image"], "lcm.image", &c.image_channel);
+    r.str(n["twist"], "lcm.twist", &c.twist_channel);
+    r.str(n["status"], "lcm.status", &c.status_channel);
+  }
+  if (const cv::FileNode n = root["realtime"]; !n.isNone()) {
+    r.only(n, "realtime", {"mlockall", "priority", "cpu"});
+    int ml = c.mlockall;
+    r.integer(n["mlockall"], "realtime.mlockall", &ml);
+    c.mlockall = ml != 0;
+    r.integer(n["priority"], "realtime.priority", &c.rt_priority);
+    r.integer(n["cpu"], "realtime.cpu", &c.cpu);
+    r.check(c.rt_priority >= 0 && c.rt_priority <= 99, "realtime.priority", "must be in [0, 99]");
+  }
+  if (const cv::FileNode n = root["teach"]; !n.isNone()) {
+    r.only(n, "teach", {"frames"});
+    r.integer(n["frames"], "teach.frames", &c.teach_frames);
+    r.check(c.teach_frames >= 1, "teach.frames", "must be >= 1");
+  }
+}
+
+void parse_into(const std::string& text, const std::string& source, ControllerConfig& c) {
+  const std::string yaml = text.rfind("%YAML", 0) == 0 ? text : "%YAML:1.0\n" + text;
+  cv::FileStorage fs;
+  try {
+    fs.open(yaml, cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
+  } catch (const cv::Exception& e) {
+    throw std::runtime_error(source + ": not valid YAML for OpenCV's reader (" + e.err +
+                             "); values that start with a digit, like \"6dof\", must be quoted");
+  }
+  if (!fs.isOpened()) throw std::runtime_error(source + ": not valid YAML");
+  apply(fs.root(), Reader{source}, c);
+}
+
+}  // namespace
+
+const char* default_config_yaml() { return kDefault; }
+
+ControllerConfig load_config(const std::string& path) {
+  ControllerConfig c;
+  c.servo.weight.kind = WeightKind::quartic;
+  parse_into(kDefault, "<default>", c);
+  if (path.empty()) return c;
+  std::ifstream f(path);
+  if (!f.good()) throw std::runtime_error(path + ": cannot read config file");
+  std::stringstream ss;
+  ss << f.rdbuf();
+  c.source = path;
+  parse_into(ss.str(), path, c);
+  return c;
+}
+
+}  // namespace phomo

@@ -1,0 +1,38 @@
+// phomo-ctl's configuration: YAML read with cv::FileStorage (the "%YAML:1.0" line that
+// OpenCV wants is added when a file lacks it). Every key is checked: unknown keys, wrong
+// types, out-of-range values and missing files are errors naming the key, raised before
+// anything moves. An embedded default matches the simulator's default scene.
+#pragma once
+
+#include <string>
+
+#include "camera.hpp"
+#include "servo.hpp"
+
+namespace phomo {
+
+struct ControllerConfig {
+  std::string source = "<default>";
+  std::string camera_file;   // "" : the taught directory's camera.yml
+  std::string desired_dir;   // taught directory: desired.png (+ camera.yml)
+  ServoConfig servo;
+  double border = 1e-2;      // weight on the image border, picks a when a = 0
+  bool auto_shift = false;   // shift angles from phomo-tune's conditioning criterion
+  // converged: the active mode's error below these for `converged_frames` frames
+  double converged_error = 1e-6, converged_ssd = 0.05;
+  int converged_frames = 10;
+  double deadline_ms = 25.0, watchdog_ms = 200.0;
+  int max_misses = 3;        // deadline misses in a row before holding
+  std::string lcm_url = "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304";
+  std::string image_channel = "PHOMO_IMAGE", twist_channel = "PHOMO_TWIST", status_channel = "PHOMO_STATUS";
+  bool mlockall = true;
+  int rt_priority = 0;       // SCHED_FIFO priority, 0: normal scheduling
+  int cpu = -1;              // pin to this CPU, -1: any
+  int teach_frames = 10;
+};
+
+// path empty: the embedded default. Throws std::runtime_error("FILE: key: problem").
+ControllerConfig load_config(const std::string& path);
+const char* default_config_yaml();
+
+}  // namespace phomo

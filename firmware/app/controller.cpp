@@ -1,0 +1,205 @@
+#include "controller.hpp"
+
+#include <cmath>
+#include <cstring>
+#include <stdexcept>
+
+namespace phomo {
+
+using bot_core::image_t;
+using S = phomo::status_t;
+
+const char* fault_name(std::int32_t f) {
+  switch (f) {
+    case S::FAULT_NONE: return "none";
+    case S::FAULT_WATCHDOG: return "watchdog";
+    case S::FAULT_DECODE: return "decode";
+    case S::FAULT_PIXEL_FORMAT: return "pixel_format";
+    case S::FAULT_SIZE: return "size";
+    case S::FAULT_LAYOUT: return "layout";
+    case S::FAULT_NON_FINITE: return "non_finite";
+    case S::FAULT_ILL_CONDITIONED: return "ill_conditioned";
+    case S::FAULT_DEADLINE: return "deadline";
+  }
+  return "?";
+}
+
+Controller::Controller(const ControllerConfig& config, const Intrinsics& camera, const ImageView& desired)
+    : config_(config), camera_(camera) {
+  ServoConfig sc = config.servo;
+  if (sc.weight.kind != WeightKind::none && sc.weight.a == 0.0)
+    sc.weight.a = weight_a_for_border(sc.weight.kind, sc.weight.K, config.border, camera.r_border());
+  model_ = make_servo_model(camera, sc, desired);
+  data_ = make_servo_data(model_);
+  gray8_.assign(static_cast<std::size_t>(camera.width) * camera.height, 0);
+  gray16_.assign(static_cast<std::size_t>(camera.width) * camera.height, 0);
+  twist.frame_id = "camera";
+  status.method = method_name(sc.method);
+  status.nfeatures = static_cast<std::int8_t>(model_.moments.features.size());
+  status.deadline_us = static_cast<float>(config.deadline_ms * 1e3);
+  status.mode = S::MODE_HOLD;
+  for (int i = 0; i < 6; ++i) status.desired[i] = model_.s_star[i];
+}
+
+void Controller::fill_twist(const Vector6d& v, std::int32_t code, std::int64_t now_us, std::int64_t image_utime,
+                            std::int64_t seq) {
+  twist.utime = now_us;
+  twist.image_utime = image_utime;
+  twist.image_seq = seq;
+  for (int i = 0; i < 3; ++i) {
+    twist.linear[i] = v[i];
+    twist.angular[i] = v[3 + i];
+  }
+  twist.status = code;
+  status.utime = now_us;
+  status.image_utime = image_utime;
+  status.image_seq = seq;
+  status.allocations = allocations;
+}
+
+void Controller::fault(std::int32_t code, std::int64_t now_us, std::int64_t image_utime, std::int64_t seq) {
+  status.mode = S::MODE_HOLD;
+  status.fault = code;
+  converged_count_ = 0;
+  fill_twist(Vector6d::Zero(), twist_fault(code), now_us, image_utime, seq);
+}
+
+bool image_view_of(const image_t& msg, const Intrinsics& camera_, std::vector<std::uint8_t>& gray8_,
+                   std::vector<std::uint16_t>& gray16_, ImageView* view, std::int32_t* code) {
+  int bpp = 0;
+  switch (msg.pixelformat) {
+    case image_t::PIXEL_FORMAT_GRAY: bpp = 1; break;
+    case image_t::PIXEL_FORMAT_RGB:
+    case image_t::PIXEL_FORMAT_BGR: bpp = 3; break;
+    case image_t::PIXEL_FORMAT_RGBA:
+    case image_t::PIXEL_FORMAT_BGRA: bpp = 4; break;
+    case image_t::PIXEL_FORMAT_LE_GRAY16:
+    case image_t::PIXEL_FORMAT_BE_GRAY16: bpp = 2; break;
+    default: *code = S::FAULT_PIXEL_FORMAT; return false;
+  }
+  const int W = camera_.width, H = camera_.height;
+  if (msg.width != W || msg.height != H) {
+    *code = S::FAULT_SIZE;
+    return false;
+  }
+  const std::int64_t need = static_cast<std::int64_t>(msg.row_stride) * (H - 1) + static_cast<std::int64_t>(W) * bpp;
+  if (msg.row_stride < W * bpp || msg.size < need || msg.size != static_cast<std::int64_t>(msg.data.size())) {
+    *code = S::FAULT_LAYOUT;
+    return false;
+  }
+  const std::uint8_t* base = msg.data.data();
+  switch (msg.pixelformat) {
+    case image_t::PIXEL_FORMAT_GRAY:
+      *view = ImageView{base, W, H, static_cast<std::size_t>(msg.row_stride), PixelType::u8};
+      return true;
+    case image_t::PIXEL_FORMAT_LE_GRAY16:
+      if (msg.row_stride % 2 == 0) {
+        *view = ImageView{base, W, H, static_cast<std::size_t>(msg.row_stride), PixelType::u16};
+        return true;
+      }
+      [[fallthrough]];
+    case image_t::PIXEL_FORMAT_BE_GRAY16: {
+      const bool big = msg.pixelformat == image_t::PIXEL_FORMAT_BE_GRAY16;
+      for (int v = 0; v < H; ++v) {
+        const std::uint8_t* r = base + static_cast<std::size_t>(v) * msg.row_stride;
+        std::uint16_t* o = gray16_.data() + static_cast<std::size_t>(v) * W;
+        for (int u = 0; u < W; ++u)
+          o[u] = big ? static_cast<std::uint16_t>(r[2 * u] << 8 | r[2 * u + 1])
+                     : static_cast<std::uint16_t>(r[2 * u + 1] << 8 | r[2 * u]);
+      }
+      *view = ImageView{reinterpret_cast<const std::uint8_t*>(gray16_.data()), W, H, W * sizeof(std::uint16_t), PixelType::u16};
+      return true;
+    }
+    default: {
+      // colour: BT.601 luma in integers (the weights OpenCV uses), R, G, B located by format
+      const bool bgr = msg.pixelformat == image_t::PIXEL_FORMAT_BGR || msg.pixelformat == image_t::PIXEL_FORMAT_BGRA;
+      const int ri = bgr ? 2 : 0, bi = bgr ? 0 : 2;
+      for (int v = 0; v < H; ++v) {
+        const std::uint8_t* r = base + static_cast<std::size_t>(v) * msg.row_stride;
+        std::uint8_t* o = gray8_.data() + static_cast<std::size_t>(v) * W;
+        for (int u = 0; u < W; ++u) {
+          const std::uint8_t* p = r + u * bpp;
+          o[u] = static_cast<std::uint8_t>((299 * p[ri] + 587 * p[1] + 114 * p[bi] + 500) / 1000);
+        }
+      }
+      *view = ImageView{gray8_.data(), W, H, static_cast<std::size_t>(W), PixelType::u8};
+      return true;
+    }
+  }
+}
+
+void Controller::on_image(const image_t& msg, std::int64_t arrival_us, std::int64_t decoded_us) {
+  std::int64_t seq = -1;
+  for (const auto& md : msg.metadata)
+    if (md.key == "seq" && md.n == 8) {
+      seq = 0;
+      for (int i = 0; i < 8; ++i) seq |= static_cast<std::int64_t>(md.value[i]) << (8 * i);
+    }
+  status.decode_us = static_cast<float>(decoded_us - arrival_us);
+  // A run of deadline misses holds a zero twist until a frame is on time again.
+  if (status.misses_in_row >= config_.max_misses) {
+    fault(S::FAULT_DEADLINE, decoded_us, msg.utime, seq);
+    return;
+  }
+  ImageView view;
+  std::int32_t code = S::FAULT_NONE;
+  if (!image_view_of(msg, camera_, gray8_, gray16_, &view, &code)) {
+    ++status.images_rejected;
+    fault(code, decoded_us, msg.utime, seq);
+    return;
+  }
+  const StepResult r = servo_step(model_, data_, view, nullptr);
+  ++status.iteration;
+  for (int i = 0; i < 6; ++i) {
+    status.features[i] = r.s[i];
+    status.error[i] = r.e[i];
+  }
+  status.error_norm = r.error_norm;
+  status.condition = r.condition;
+  status.ssd = r.ssd;
+  switch (r.status) {
+    case StepStatus::ok: break;
+    case StepStatus::bad_image: fault(S::FAULT_LAYOUT, decoded_us, msg.utime, seq); return;
+    case StepStatus::size_mismatch: fault(S::FAULT_SIZE, decoded_us, msg.utime, seq); return;
+    case StepStatus::non_finite: fault(S::FAULT_NON_FINITE, decoded_us, msg.utime, seq); return;
+    case StepStatus::ill_conditioned: fault(S::FAULT_ILL_CONDITIONED, decoded_us, msg.utime, seq); return;
+  }
+  // Converged: the active mode's error below its threshold for enough frames in a row.
+  const bool small = r.mode == ServoMode::luminance ? (r.ssd >= 0 && r.ssd < config_.converged_ssd)
+                                                    : r.error_norm < config_.converged_error;
+  converged_count_ = small ? converged_count_ + 1 : 0;
+  converged_ = converged_count_ >= config_.converged_frames;
+  status.fault = S::FAULT_NONE;
+  if (converged_) {
+    status.mode = S::MODE_CONVERGED;
+    fill_twist(Vector6d::Zero(), kTwistConverged, decoded_us, msg.utime, seq);
+  } else {
+    status.mode = r.mode == ServoMode::luminance ? S::MODE_LUMINANCE : S::MODE_MOMENTS;
+    fill_twist(r.twist, 0, decoded_us, msg.utime, seq);
+  }
+}
+
+void Controller::on_decode_error(std::int64_t arrival_us) {
+  ++status.images_rejected;
+  fault(S::FAULT_DECODE, arrival_us, 0, -1);
+}
+
+void Controller::on_watchdog(std::int64_t now_us) { fault(S::FAULT_WATCHDOG, now_us, 0, -1); }
+
+void Controller::on_shutdown(std::int64_t now_us) {
+  fill_twist(Vector6d::Zero(), 0, now_us, 0, -1);
+  status.mode = S::MODE_STOPPED;
+}
+
+void Controller::published(std::int64_t arrival_us, std::int64_t publish_us) {
+  const double total = static_cast<double>(publish_us - arrival_us);
+  status.total_us = static_cast<float>(total);
+  if (total > config_.deadline_ms * 1e3) {
+    ++status.deadline_misses;
+    ++status.misses_in_row;
+  } else {
+    status.misses_in_row = 0;
+  }
+}
+
+}  // namespace phomo

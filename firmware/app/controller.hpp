@@ -1,0 +1,64 @@
+// The controller's per-frame logic, free of LCM and clocks (times are passed in), so the
+// live process, replay and tests run the same code: validate and convert the image,
+// servo_step, faults and holds, deadline bookkeeping, convergence, and the twist and
+// status messages (preallocated, filled in place).
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "bot_core/image_t.hpp"
+#include "config.hpp"
+#include "phomo/status_t.hpp"
+#include "phomo/twist_t.hpp"
+#include "servo.hpp"
+
+namespace phomo {
+
+class Controller {
+ public:
+  // desired: the taught image (any pixel type); throws on an invalid setup.
+  Controller(const ControllerConfig& config, const Intrinsics& camera, const ImageView& desired);
+
+  // A decoded image message that arrived at arrival_us (monotonic clock).
+  void on_image(const bot_core::image_t& msg, std::int64_t arrival_us, std::int64_t decoded_us);
+  // A message on the image channel that did not decode.
+  void on_decode_error(std::int64_t arrival_us);
+  // No image for longer than the watchdog.
+  void on_watchdog(std::int64_t now_us);
+  // Shutting down: the last zero twist.
+  void on_shutdown(std::int64_t now_us);
+  // After the twist of the current frame went out: deadline bookkeeping.
+  void published(std::int64_t arrival_us, std::int64_t publish_us);
+
+  phomo::twist_t twist{};    // value-initialized: the generated types have no constructors
+  phomo::status_t status{};
+  const ServoModel& model() const { return model_; }
+  const ControllerConfig& config() const { return config_; }
+  std::int64_t allocations = 0;  // set by the process (counted in its per-frame path)
+
+ private:
+  void fault(std::int32_t code, std::int64_t now_us, std::int64_t image_utime, std::int64_t seq);
+  void fill_twist(const Vector6d& v, std::int32_t code, std::int64_t now_us, std::int64_t image_utime, std::int64_t seq);
+
+  ControllerConfig config_;
+  Intrinsics camera_;
+  ServoModel model_;
+  ServoData data_;
+  std::vector<std::uint8_t> gray8_;    // converted colour images
+  std::vector<std::uint16_t> gray16_;  // byte-swapped big-endian 16-bit images
+  int converged_count_ = 0;
+  bool converged_ = false;
+};
+
+// Validates an image message against the camera and views it as gray (converting colour
+// and big-endian 16-bit into the given buffers). false: *fault says why.
+bool image_view_of(const bot_core::image_t& msg, const Intrinsics& camera, std::vector<std::uint8_t>& gray8,
+                   std::vector<std::uint16_t>& gray16, ImageView* view, std::int32_t* fault);
+
+// The twist_t status code of a fault: 100 + status_t::FAULT_*; 1 converged; 0 ok.
+constexpr std::int32_t kTwistConverged = 1;
+constexpr std::int32_t twist_fault(std::int32_t fault) { return 100 + fault; }
+const char* fault_name(std::int32_t fault);
+
+}  // namespace phomo

@@ -1,0 +1,362 @@
+// phomo-ctl: the controller process. Camera frames in (PHOMO_IMAGE), camera twists out
+// (PHOMO_TWIST) within a per-frame deadline, state on PHOMO_STATUS; teach and replay modes.
+#include <sched.h>
+#include <sys/mman.h>
+
+#include <atomic>
+#include <chrono>
+#include <csignal>
+#include <cstring>
+#include <functional>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <lcm/lcm-cpp.hpp>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <thread>
+
+#include "alloc_counter.hpp"
+#include "camera_file.hpp"
+#include "cli.hpp"
+#include "config.hpp"
+#include "controller.hpp"
+#include "image_file.hpp"
+#include "moment_features.hpp"
+#include "tune.hpp"
+
+using namespace phomo;
+
+static const char* kUsage =
+    "phomo-ctl [--config FILE] [--desired DIR] [--camera CAM.yml] [--lcm-url URL] "
+    "[--teach DIR] [--replay IN.lcmlog --out OUT.lcmlog] [--inject-delay-ms MS [--inject-every N]] "
+    "[--print-default-config]";
+
+namespace {
+
+// Encodes into a buffer kept across frames and publishes the bytes: LCM's C++ publish of a
+// message object allocates its encoding buffer every call.
+struct Publisher {
+  lcm::LCM* lc;
+  std::vector<std::uint8_t> buf = std::vector<std::uint8_t>(1 << 16);
+  template <typename M>
+  void operator()(const std::string& channel, const M& m) {
+    const int n = m.getEncodedSize();
+    if (static_cast<std::size_t>(n) > buf.size()) buf.resize(n);
+    m.encode(buf.data(), 0, n);
+    lc->publish(channel, buf.data(), static_cast<unsigned>(n));
+  }
+};
+
+std::atomic<bool> g_stop{false};
+void on_signal(int) { g_stop = true; }
+
+std::int64_t now_us() {
+  return std::chrono::duration_cast<std::chrono::microseconds>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+void realtime_setup(const ControllerConfig& c) {
+  if (c.mlockall && mlockall(MCL_CURRENT | MCL_FUTURE) != 0)
+    std::fprintf(stderr, "phomo-ctl: warning: mlockall not permitted (%s); running unlocked\n", std::strerror(errno));
+  if (c.rt_priority > 0) {
+    sched_param p{};
+    p.sched_priority = c.rt_priority;
+    if (sched_setscheduler(0, SCHED_FIFO, &p) != 0)
+      std::fprintf(stderr, "phomo-ctl: warning: SCHED_FIFO %d not permitted (%s); normal scheduling\n", c.rt_priority,
+                   std::strerror(errno));
+  }
+  if (c.cpu >= 0) {
+    cpu_set_t set;
+    CPU_ZERO(&set);
+    CPU_SET(c.cpu, &set);
+    if (sched_setaffinity(0, sizeof set, &set) != 0)
+      std::fprintf(stderr, "phomo-ctl: warning: cannot pin to CPU %d (%s)\n", c.cpu, std::strerror(errno));
+  }
+}
+
+struct Setup {
+  ControllerConfig config;
+  Intrinsics camera;
+  LoadedImage desired;
+};
+
+// Resolves the camera and the desired image; every failure names what is missing.
+Setup resolve(ControllerConfig config) {
+  Setup s;
+  if (config.desired_dir.empty())
+    throw std::runtime_error(config.source + ": desired: no taught directory (set desired, or pass --desired DIR)");
+  const std::string img = config.desired_dir + "/desired.png";
+  if (!std::ifstream(img).good()) throw std::runtime_error(config.source + ": desired: " + img + " does not exist");
+  if (config.camera_file.empty()) config.camera_file = config.desired_dir + "/camera.yml";
+  s.camera = load_camera_file(config.camera_file);
+  s.desired = load_gray_image(img);
+  if (s.desired.mat.cols != s.camera.width || s.desired.mat.rows != s.camera.height)
+    throw std::runtime_error(img + ": size does not match " + config.camera_file);
+  if (config.auto_shift) {  // phomo-tune's conditioning criterion on the desired image
+    Weight w = config.servo.weight;
+    if (w.kind != WeightKind::none && w.a == 0.0) w.a = weight_a_for_border(w.kind, w.K, config.border, s.camera.r_border());
+    FeatureParams fp = config.servo.features;
+    fp.z_star = config.servo.z_star;
+    MomentFeatureModel fm = make_moment_feature_model(s.camera, w, fp);
+    MomentFeatureData fd = make_moment_feature_data(fm);
+    compute_moments(fm.moments, fd.moments, s.desired.view());
+    fm.features.a_star = fd.moments.m[0];
+    evaluate_interaction(fm.interaction, fd.moments.m.data(), Plane::parallel(fp.z_star), fd.Lm.data());
+    const TuneResult t = tune_shift_angles(fm.features, fd.moments.m.data(), fd.Lm.data(), 360);
+    config.servo.features.d1 = t.d1_joint * M_PI / 180.0;
+    config.servo.features.d2 = t.d2_joint * M_PI / 180.0;
+    std::fprintf(stderr, "phomo-ctl: shift angles (%d, %d) deg: cond %.3g (default %.3g)\n", t.d1_joint, t.d2_joint,
+                 t.condition_joint, t.condition_default);
+  }
+  s.config = config;
+  return s;
+}
+
+int run_live(const Setup& s, double inject_ms, int inject_every) {
+  const ControllerConfig& c = s.config;
+  Controller ctl(c, s.camera, s.desired.view());
+  lcm::LCM lc(c.lcm_url);
+  if (!lc.good()) throw std::runtime_error("LCM: cannot open " + c.lcm_url);
+  Publisher publish{&lc};
+  bot_core::image_t msg;  // decoded into in place: buffers are reused frame to frame
+  msg.data.reserve(static_cast<std::size_t>(s.camera.width) * s.camera.height * 4);
+  std::int64_t last_image = now_us(), last_watchdog = 0;
+  long frames = 0;
+  std::size_t lcm_allocs = 0;
+  struct Handler {
+    Controller* ctl;
+    Publisher* publish;
+    const ControllerConfig* c;
+    bot_core::image_t* msg;
+    std::int64_t* last_image;
+    long* frames;
+    std::size_t* lcm_allocs;
+    double inject_ms;
+    int inject_every;
+    void on(const lcm::ReceiveBuffer* rbuf, const std::string&) {
+      const std::int64_t arrival = now_us();
+      *last_image = arrival;
+      const std::size_t a0 = test::alloc_count();
+      const int n = msg->decode(rbuf->data, 0, rbuf->data_size);
+      const std::int64_t decoded = now_us();
+      if (n < 0) {
+        ctl->on_decode_error(arrival);
+      } else {
+        ctl->on_image(*msg, arrival, decoded);
+        ctl->status.step_us = static_cast<float>(now_us() - decoded);
+      }
+      ++*frames;
+      // warm-up frames may grow buffers; from the 3rd frame on, count what the path allocates
+      if (*frames > 2) ctl->allocations += static_cast<std::int64_t>(test::alloc_count() - a0);
+      if (inject_ms > 0 && (inject_every <= 1 || *frames % inject_every == 0))
+        std::this_thread::sleep_for(std::chrono::duration<double, std::milli>(inject_ms));
+      const std::size_t b0 = test::alloc_count();
+      (*publish)(c->twist_channel, ctl->twist);
+      const std::int64_t sent = now_us();
+      ctl->published(arrival, sent);
+      (*publish)(c->status_channel, ctl->status);
+      if (*frames > 2) *lcm_allocs += test::alloc_count() - b0;
+    }
+  } handler{&ctl, &publish, &c, &msg, &last_image, &frames, &lcm_allocs, inject_ms, inject_every};
+  lc.subscribe(c.image_channel, &Handler::on, &handler);
+  realtime_setup(c);
+  test::alloc_counting(true);
+  std::signal(SIGINT, on_signal);
+  std::signal(SIGTERM, on_signal);
+  std::fprintf(stderr, "phomo-ctl: %s, %d DOF, listening on %s (%s)\n", method_name(c.servo.method),
+               ctl.model().moments.features.size(), c.image_channel.c_str(), c.lcm_url.c_str());
+  const int wd_ms = static_cast<int>(c.watchdog_ms);
+  while (!g_stop) {
+    lc.handleTimeout(wd_ms);
+    const std::int64_t t = now_us();
+    if (t - last_image > c.watchdog_ms * 1e3 && t - last_watchdog > c.watchdog_ms * 1e3) {
+      ctl.on_watchdog(t);
+      publish(c.twist_channel, ctl.twist);
+      publish(c.status_channel, ctl.status);
+      last_watchdog = t;
+    }
+  }
+  ctl.on_shutdown(now_us());
+  publish(c.twist_channel, ctl.twist);
+  publish(c.status_channel, ctl.status);
+  std::fprintf(stderr, "phomo-ctl: stopped after %ld frames; per-frame path allocations %lld, LCM publish allocations %zu\n",
+               frames, static_cast<long long>(ctl.allocations), lcm_allocs);
+  return 0;
+}
+
+int run_replay(const Setup& s, const std::string& in_path, const std::string& out_path) {
+  const ControllerConfig& c = s.config;
+  Controller ctl(c, s.camera, s.desired.view());
+  lcm::LogFile in(in_path, "r");
+  if (!in.good()) throw std::runtime_error(in_path + ": cannot read log");
+  lcm::LogFile out(out_path, "w");
+  if (!out.good()) throw std::runtime_error(out_path + ": cannot write log");
+  bot_core::image_t msg;
+  long images = 0, recorded = 0, same = 0;
+  std::vector<phomo::twist_t> live;  // the recorded twists, to compare with
+  std::vector<std::uint8_t> buf;
+  auto write = [&](const std::string& channel, std::int64_t t, const auto& m) {
+    buf.resize(m.getEncodedSize());
+    m.encode(buf.data(), 0, static_cast<int>(buf.size()));
+    lcm::LogEvent ev{};
+    ev.timestamp = t;
+    ev.channel = channel;
+    ev.datalen = static_cast<std::int32_t>(buf.size());
+    ev.data = buf.data();
+    out.writeEvent(&ev);
+  };
+  for (const lcm::LogEvent* ev = in.readNextEvent(); ev; ev = in.readNextEvent()) {
+    if (ev->channel == c.twist_channel) {
+      phomo::twist_t t;
+      if (t.decode(ev->data, 0, ev->datalen) >= 0) live.push_back(t);
+      continue;
+    }
+    if (ev->channel != c.image_channel) continue;
+    const std::int64_t t = ev->timestamp;
+    if (msg.decode(ev->data, 0, ev->datalen) < 0) ctl.on_decode_error(t);
+    else ctl.on_image(msg, t, t);
+    ++images;
+    write(c.twist_channel, t, ctl.twist);
+    write(c.status_channel, t, ctl.status);
+  }
+  // compare with the recorded twists by the image they answer
+  lcm::LogFile again(out_path, "r");
+  std::vector<phomo::twist_t> replayed;
+  for (const lcm::LogEvent* ev = again.readNextEvent(); ev; ev = again.readNextEvent())
+    if (ev->channel == c.twist_channel) {
+      phomo::twist_t t;
+      if (t.decode(ev->data, 0, ev->datalen) >= 0) replayed.push_back(t);
+    }
+  std::size_t j = 0;
+  for (const auto& r : replayed) {
+    while (j < live.size() && live[j].image_utime != r.image_utime) ++j;
+    if (j == live.size()) break;
+    ++recorded;
+    const auto& l = live[j];
+    bool eq = l.status == r.status && l.image_seq == r.image_seq;
+    for (int i = 0; i < 3; ++i) eq = eq && std::memcmp(&l.linear[i], &r.linear[i], 8) == 0 && std::memcmp(&l.angular[i], &r.angular[i], 8) == 0;
+    same += eq;
+    ++j;
+  }
+  nlohmann::ordered_json o{{"images", images}, {"recorded_twists_matched", recorded}, {"bit_identical", same}};
+  std::printf("%s\n", o.dump(2).c_str());
+  return recorded > 0 && same != recorded ? 4 : 0;
+}
+
+int run_teach(ControllerConfig c, const std::string& dir) {
+  lcm::LCM lc(c.lcm_url);
+  if (!lc.good()) throw std::runtime_error("LCM: cannot open " + c.lcm_url);
+  Intrinsics cam;
+  bool have_cam = !c.camera_file.empty();
+  if (have_cam) cam = load_camera_file(c.camera_file);
+  std::vector<double> acc;
+  PixelType type = PixelType::u8;
+  int got = 0;
+  bot_core::image_t msg;
+  std::vector<std::uint8_t> g8;
+  std::vector<std::uint16_t> g16;
+  struct H {
+    std::function<void(const lcm::ReceiveBuffer*)> f;
+    void on(const lcm::ReceiveBuffer* b, const std::string&) { f(b); }
+  } h{[&](const lcm::ReceiveBuffer* b) {
+    if (got >= c.teach_frames || msg.decode(b->data, 0, b->data_size) < 0) return;
+    if (!have_cam) {  // the simulator's default optics for the stream's size
+      cam = intrinsics_from_fovy(msg.width, msg.height, 45.0);
+      have_cam = true;
+      std::fprintf(stderr, "phomo-ctl: no camera file: assuming a 45-degree vertical field of view\n");
+    }
+    g8.assign(static_cast<std::size_t>(cam.width) * cam.height, 0);
+    g16.assign(g8.size(), 0);
+    ImageView v;
+    std::int32_t code;
+    if (!image_view_of(msg, cam, g8, g16, &v, &code)) {
+      std::fprintf(stderr, "phomo-ctl: teach: frame rejected (%s)\n", fault_name(code));
+      return;
+    }
+    type = v.type;
+    acc.resize(static_cast<std::size_t>(cam.width) * cam.height, 0.0);
+    for (int y = 0; y < cam.height; ++y)
+      for (int x = 0; x < cam.width; ++x) acc[static_cast<std::size_t>(y) * cam.width + x] += v.at(x, y);
+    ++got;
+  }};
+  lc.subscribe(c.image_channel, &H::on, &h);
+  std::signal(SIGINT, on_signal);
+  std::signal(SIGTERM, on_signal);
+  std::fprintf(stderr, "phomo-ctl: teaching: averaging %d frames from %s\n", c.teach_frames, c.image_channel.c_str());
+  const auto start = std::chrono::steady_clock::now();
+  while (got < c.teach_frames && !g_stop) {
+    lc.handleTimeout(200);
+    if (std::chrono::steady_clock::now() - start > std::chrono::seconds(30))
+      throw std::runtime_error("teach: fewer than " + std::to_string(c.teach_frames) + " frames in 30 s on " + c.image_channel);
+  }
+  if (got < c.teach_frames) return 1;
+  std::filesystem::create_directories(dir);
+  cv::Mat out(cam.height, cam.width, type == PixelType::u16 ? CV_16U : CV_8U);
+  for (int y = 0; y < cam.height; ++y)
+    for (int x = 0; x < cam.width; ++x) {
+      const double m = std::round(acc[static_cast<std::size_t>(y) * cam.width + x] / got);
+      if (type == PixelType::u16) out.at<std::uint16_t>(y, x) = static_cast<std::uint16_t>(m);
+      else out.at<std::uint8_t>(y, x) = static_cast<std::uint8_t>(m);
+    }
+  cv::imwrite(dir + "/desired.png", out);
+  save_camera_file(dir + "/camera.yml", cam);
+  c.desired_dir = dir;
+  c.camera_file = dir + "/camera.yml";
+  const Setup s = resolve(c);
+  Controller ctl(s.config, s.camera, s.desired.view());
+  nlohmann::ordered_json j;
+  j["frames_averaged"] = got;
+  j["method"] = method_name(s.config.servo.method);
+  FeatureParams fp = ctl.model().moments.features;
+  std::vector<std::string> names;
+  std::vector<double> values;
+  for (int i = 0; i < fp.size(); ++i) {
+    names.push_back(feature_name(fp, i));
+    values.push_back(ctl.model().s_star[i]);
+  }
+  j["features"] = {{"names", names}, {"values", values}, {"a_star", fp.a_star}, {"z_star", fp.z_star},
+                   {"shift_deg", {fp.d1 * 180 / M_PI, fp.d2 * 180 / M_PI}}};
+  std::ofstream(dir + "/desired.json") << j.dump(2) << "\n";
+  std::fprintf(stderr, "phomo-ctl: wrote %s/desired.png, camera.yml, desired.json\n", dir.c_str());
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  return cli::run("phomo-ctl", kUsage, [&]() {
+    cli::Args args(argc, argv);
+    std::string config_path, desired, camera, url, teach, replay, out;
+    double inject_ms = 0;
+    int inject_every = 1;
+    while (!args.empty()) {
+      const std::string a = args.next();
+      if (a == "--config") config_path = args.value(a);
+      else if (a == "--desired") desired = args.value(a);
+      else if (a == "--camera") camera = args.value(a);
+      else if (a == "--lcm-url") url = args.value(a);
+      else if (a == "--teach") teach = args.value(a);
+      else if (a == "--replay") replay = args.value(a);
+      else if (a == "--out") out = args.value(a);
+      else if (a == "--inject-delay-ms") inject_ms = cli::to_double(a, args.value(a));
+      else if (a == "--inject-every") inject_every = cli::to_int(a, args.value(a));
+      else if (a == "--print-default-config") {
+        std::printf("%s", default_config_yaml());
+        return 0;
+      } else if (a == "-h" || a == "--help") {
+        std::printf("usage: %s\n", kUsage);
+        return 0;
+      } else throw cli::UsageError("unknown option " + a);
+    }
+    if (!replay.empty() && out.empty()) throw cli::UsageError("--replay needs --out OUT.lcmlog");
+    if (!teach.empty() && !replay.empty()) throw cli::UsageError("give --teach or --replay, not both");
+    ControllerConfig c = load_config(config_path);
+    if (!desired.empty()) c.desired_dir = desired;
+    if (!camera.empty()) c.camera_file = camera;
+    if (!url.empty()) c.lcm_url = url;
+    if (!teach.empty()) return run_teach(c, teach);
+    const Setup s = resolve(c);
+    if (!replay.empty()) return run_replay(s, replay, out);
+    return run_live(s, inject_ms, inject_every);
+  });
+}

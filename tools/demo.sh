@@ -1,0 +1,51 @@
+#!/usr/bin/env bash
+# make demo: phomo-sim (default scene), phomo-ctl (default configuration) and lcm-logger
+# in lockstep until the controller converges; writes out/demo/run.lcmlog and summary.json.
+# As root it runs inside a private network namespace with only loopback; otherwise on the
+# host with LCM's ttl=0 (no datagram leaves the machine either way).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+BUILD=${BUILD:-build}
+PY=${PY:-.venv/bin/python}
+OUT=out/demo
+URL="udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304"
+MAX_FRAMES=${MAX_FRAMES:-1500}
+rm -rf "$OUT"
+mkdir -p "$OUT/desired"
+
+# The desired image: the default scene seen from its desired pose, with its calibration.
+"$BUILD/bin/phomo-sim" --snapshot "$OUT/desired/desired.png" --at desired 2>/dev/null
+mv "$OUT/desired/desired.png.yml" "$OUT/desired/camera.yml"
+
+run() {
+  lcm-logger --lcm-url="$URL" --channel='PHOMO_.*' --quiet "$OUT/run.lcmlog" &
+  local logger=$!
+  "$BUILD/bin/phomo-ctl" --desired "$OUT/desired" --lcm-url "$URL" 2> "$OUT/ctl.log" &
+  local ctl=$!
+  sleep 0.5
+  local rc=0
+  "$BUILD/bin/phomo-sim" --lockstep --frames "$MAX_FRAMES" --stop-on-converged --lcm-url "$URL" > "$OUT/sim.json" || rc=$?
+  sleep 0.3
+  kill -TERM "$ctl" 2>/dev/null || true
+  wait "$ctl" || true
+  sleep 0.2
+  kill -INT "$logger" 2>/dev/null || true
+  wait "$logger" || true
+  return $rc
+}
+
+if [ "$(id -u)" -eq 0 ] && command -v ip >/dev/null && [ -z "${PHOMO_IN_NETNS:-}" ]; then
+  NS=phomo-demo-$$
+  ip netns add "$NS"
+  trap 'ip netns del "$NS" 2>/dev/null || true' EXIT
+  ip -n "$NS" link set lo up
+  ip -n "$NS" link set lo multicast on
+  ip -n "$NS" route add 224.0.0.0/4 dev lo
+  ip netns exec "$NS" env PHOMO_IN_NETNS=1 BUILD="$BUILD" PY="$PY" MAX_FRAMES="$MAX_FRAMES" bash "$0" --inner
+  exit $?
+fi
+if [ "${1:-}" = "--inner" ] || [ "$(id -u)" -ne 0 ]; then
+  run
+  "$PY" tools/demo_summary.py "$OUT/run.lcmlog" "$OUT/sim.json" > "$OUT/summary.json"
+  cat "$OUT/summary.json"
+fi
