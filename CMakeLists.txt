@@ -85,6 +85,9 @@ add_library(phomo_lcmtypes INTERFACE)
 add_dependencies(phomo_lcmtypes phomo_lcmgen)
 target_include_directories(phomo_lcmtypes SYSTEM INTERFACE ${PHOMO_LCM_CPP})
 target_link_libraries(phomo_lcmtypes INTERFACE PkgConfig::LCM)
+# lcm-gen's decode leaves a local that GCC 12 flags as maybe-uninitialized (it is written
+# before it is read); generated code is not ours to edit.
+target_compile_options(phomo_lcmtypes INTERFACE -Wno-maybe-uninitialized)
 
 # The controller process.
 add_library(phomo_app STATIC firmware/app/controller.cpp)

@@ -44,3 +44,7 @@ add_test(NAME test_world COMMAND test_world)
 add_executable(test_arm sim/test_arm.cpp)
 target_link_libraries(test_arm PRIVATE phomo_sim GTest::gtest GTest::gtest_main)
 add_test(NAME test_arm COMMAND test_arm)
+
+add_executable(test_controller app/test_controller.cpp)
+target_link_libraries(test_controller PRIVATE phomo_app GTest::gtest GTest::gtest_main)
+add_test(NAME test_controller COMMAND test_controller)

@@ -1,5 +1,6 @@
 #include "controller.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <stdexcept>
@@ -20,6 +21,7 @@ const char* fault_name(std::int32_t f) {
     case S::FAULT_NON_FINITE: return "non_finite";
     case S::FAULT_ILL_CONDITIONED: return "ill_conditioned";
     case S::FAULT_DEADLINE: return "deadline";
+    case S::FAULT_EXPOSURE: return "exposure";
   }
   return "?";
 }
@@ -128,6 +130,26 @@ bool image_view_of(const image_t& msg, const Intrinsics& camera_, std::vector<st
   }
 }
 
+namespace {
+// Exposure check on a fixed 1-in-8 grid of pixels (fixed work per frame): an image that is
+// flat, or mostly black or saturated, carries nothing to servo on. The moments of a
+// saturated image are finite (those of the weight alone) and would command a motion.
+bool well_exposed(const ImageView& v) {
+  const double full = v.type == PixelType::u16 ? 65535.0 : 255.0;
+  double lo = full, hi = 0;
+  int n = 0, clipped = 0;
+  for (int y = 4; y < v.height; y += 8)
+    for (int x = 4; x < v.width; x += 8) {
+      const double p = v.at(x, y);
+      lo = std::min(lo, p);
+      hi = std::max(hi, p);
+      clipped += (p <= full / 255.0 || p >= full * 254.0 / 255.0);
+      ++n;
+    }
+  return n > 0 && hi - lo >= 0.04 * full && clipped <= n / 2;
+}
+}  // namespace
+
 void Controller::on_image(const image_t& msg, std::int64_t arrival_us, std::int64_t decoded_us) {
   std::int64_t seq = -1;
   for (const auto& md : msg.metadata)
@@ -146,6 +168,11 @@ void Controller::on_image(const image_t& msg, std::int64_t arrival_us, std::int6
   if (!image_view_of(msg, camera_, gray8_, gray16_, &view, &code)) {
     ++status.images_rejected;
     fault(code, decoded_us, msg.utime, seq);
+    return;
+  }
+  if (!well_exposed(view)) {
+    ++status.images_rejected;
+    fault(S::FAULT_EXPOSURE, decoded_us, msg.utime, seq);
     return;
   }
   const StepResult r = servo_step(model_, data_, view, nullptr);

@@ -1,0 +1,273 @@
+// The controller's per-frame logic without LCM: the bad-input suite, conversions, the
+// deadline hold and recovery, convergence, watchdog and shutdown.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+#include <vector>
+
+#include "config.hpp"
+#include "controller.hpp"
+
+using namespace phomo;
+using S = phomo::status_t;
+using bot_core::image_t;
+
+namespace {
+
+constexpr int W = 96, H = 72;
+
+std::vector<std::uint8_t> pattern(double shift) {
+  std::vector<std::uint8_t> p(W * H);
+  for (int v = 0; v < H; ++v)
+    for (int u = 0; u < W; ++u)
+      p[v * W + u] = static_cast<std::uint8_t>(
+          std::lround(120 + 60 * std::sin(0.19 * (u + shift)) * std::cos(0.13 * v) + 40 * std::cos(0.07 * (u + v + shift))));
+  return p;
+}
+
+image_t gray_msg(const std::vector<std::uint8_t>& p, std::int64_t utime) {
+  image_t m;
+  m.utime = utime;
+  m.width = W;
+  m.height = H;
+  m.row_stride = W;
+  m.pixelformat = image_t::PIXEL_FORMAT_GRAY;
+  m.data = p;
+  m.size = static_cast<std::int32_t>(p.size());
+  m.nmetadata = 0;
+  return m;
+}
+
+struct Fixture {
+  ControllerConfig config = load_config("");
+  Intrinsics cam = intrinsics_from_fovy(W, H, 45.0);
+  std::vector<std::uint8_t> desired = pattern(0);
+  Controller make() {
+    config.servo.method = Method::moments;
+    return Controller(config, cam, ImageView{desired.data(), W, H, W, PixelType::u8});
+  }
+};
+
+void expect_zero_twist(const Controller& c) {
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_EQ(c.twist.linear[i], 0.0);
+    EXPECT_EQ(c.twist.angular[i], 0.0);
+  }
+}
+
+}  // namespace
+
+TEST(Controller, GoodFrameGivesAFiniteTwist) {
+  Fixture f;
+  Controller c = f.make();
+  c.on_image(gray_msg(pattern(2.0), 1000), 0, 10);
+  EXPECT_EQ(c.status.fault, +S::FAULT_NONE);
+  EXPECT_EQ(c.status.mode, +S::MODE_MOMENTS);
+  EXPECT_EQ(c.twist.status, 0);
+  EXPECT_EQ(c.twist.image_utime, 1000);
+  double n = 0;
+  for (int i = 0; i < 3; ++i) n += std::fabs(c.twist.linear[i]) + std::fabs(c.twist.angular[i]);
+  EXPECT_GT(n, 0.0);
+  EXPECT_TRUE(std::isfinite(n));
+}
+
+TEST(Controller, BadInputSuiteGivesFaultZeroTwistAndKeepsRunning) {
+  Fixture f;
+  Controller c = f.make();
+  struct Case {
+    const char* name;
+    image_t msg;
+    std::int32_t fault;
+    bool rejected;
+  };
+  std::vector<Case> cases;
+  image_t m = gray_msg(pattern(1), 1);
+  m.pixelformat = image_t::PIXEL_FORMAT_MJPEG;
+  cases.push_back({"unknown pixel format", m, +S::FAULT_PIXEL_FORMAT, true});
+  m = gray_msg(pattern(1), 2);
+  m.width = W - 1;
+  cases.push_back({"mismatched size", m, +S::FAULT_SIZE, true});
+  m = gray_msg({}, 3);
+  m.width = m.height = 0;
+  cases.push_back({"zero size", m, +S::FAULT_SIZE, true});
+  m = gray_msg(pattern(1), 4);
+  m.row_stride = W - 5;
+  cases.push_back({"stride shorter than a row", m, +S::FAULT_LAYOUT, true});
+  m = gray_msg(pattern(1), 5);
+  m.size = m.size - 10;
+  cases.push_back({"size field and data disagree", m, +S::FAULT_LAYOUT, true});
+  m = gray_msg(pattern(1), 6);
+  m.data.resize(m.data.size() / 2);
+  m.size = static_cast<std::int32_t>(m.data.size());
+  cases.push_back({"data shorter than the image", m, +S::FAULT_LAYOUT, true});
+  cases.push_back({"black image", gray_msg(std::vector<std::uint8_t>(W * H, 0), 7), +S::FAULT_EXPOSURE, true});
+  cases.push_back({"saturated image", gray_msg(std::vector<std::uint8_t>(W * H, 255), 8), +S::FAULT_EXPOSURE, true});
+  cases.push_back({"flat grey image", gray_msg(std::vector<std::uint8_t>(W * H, 128), 9), +S::FAULT_EXPOSURE, true});
+  for (const Case& k : cases) {
+    const std::int64_t rejected = c.status.images_rejected;
+    c.on_image(k.msg, 0, 1);
+    EXPECT_EQ(c.status.fault, k.fault) << k.name;
+    EXPECT_EQ(c.status.mode, +S::MODE_HOLD) << k.name;
+    EXPECT_EQ(c.twist.status, twist_fault(k.fault)) << k.name;
+    expect_zero_twist(c);
+    EXPECT_EQ(c.status.images_rejected, rejected + (k.rejected ? 1 : 0)) << k.name;
+    // and the next good frame is served normally
+    c.on_image(gray_msg(pattern(2.0), 100), 0, 1);
+    EXPECT_EQ(c.status.fault, +S::FAULT_NONE) << "after " << k.name;
+  }
+  c.on_decode_error(5);
+  EXPECT_EQ(c.status.fault, +S::FAULT_DECODE);
+  expect_zero_twist(c);
+}
+
+TEST(Controller, MessagesThatDoNotDecode) {
+  // truncated bytes and a wrong fingerprint are refused by the generated decoder
+  image_t m = gray_msg(pattern(0), 9);
+  std::vector<std::uint8_t> bytes(m.getEncodedSize());
+  m.encode(bytes.data(), 0, static_cast<int>(bytes.size()));
+  image_t out;
+  EXPECT_LT(out.decode(bytes.data(), 0, static_cast<int>(bytes.size()) - 100), 0);
+  bytes[0] ^= 0xff;  // fingerprint
+  EXPECT_LT(out.decode(bytes.data(), 0, static_cast<int>(bytes.size())), 0);
+}
+
+TEST(Controller, ColourAndSixteenBitImagesAreConverted) {
+  Fixture f;
+  Controller ref = f.make();
+  const std::vector<std::uint8_t> g = pattern(2.0);
+  ref.on_image(gray_msg(g, 1), 0, 1);
+  auto same = [&](const Controller& c, double tol, const char* what) {
+    EXPECT_EQ(c.status.fault, +S::FAULT_NONE) << what;
+    for (int i = 0; i < 3; ++i) {
+      EXPECT_NEAR(c.twist.linear[i], ref.twist.linear[i], tol * (1 + std::fabs(ref.twist.linear[i]))) << what;
+      EXPECT_NEAR(c.twist.angular[i], ref.twist.angular[i], tol * (1 + std::fabs(ref.twist.angular[i]))) << what;
+    }
+  };
+  struct Fmt {
+    std::int32_t fmt;
+    int bpp;
+    const char* name;
+  };
+  for (const Fmt& k : {Fmt{image_t::PIXEL_FORMAT_RGB, 3, "RGB"}, Fmt{image_t::PIXEL_FORMAT_BGR, 3, "BGR"},
+                       Fmt{image_t::PIXEL_FORMAT_RGBA, 4, "RGBA"}, Fmt{image_t::PIXEL_FORMAT_BGRA, 4, "BGRA"}}) {
+    const std::int32_t fmt = k.fmt;
+    const int bpp = k.bpp;
+    const char* name = k.name;
+    image_t m = gray_msg(g, 1);
+    m.pixelformat = fmt;
+    m.row_stride = W * bpp + 3;  // padded rows
+    m.data.assign(static_cast<std::size_t>(m.row_stride) * H, 0);
+    for (int v = 0; v < H; ++v)
+      for (int u = 0; u < W; ++u)
+        for (int k = 0; k < 3; ++k) m.data[v * m.row_stride + u * bpp + k] = g[v * W + u];
+    m.size = static_cast<std::int32_t>(m.data.size());
+    Controller c = f.make();
+    c.on_image(m, 0, 1);
+    same(c, 0.0, name);  // R = G = B: the same gray, bit for bit
+  }
+  for (bool big : {false, true}) {
+    image_t m = gray_msg(g, 1);
+    m.pixelformat = big ? static_cast<std::int32_t>(image_t::PIXEL_FORMAT_BE_GRAY16)
+                        : static_cast<std::int32_t>(image_t::PIXEL_FORMAT_LE_GRAY16);
+    m.row_stride = 2 * W;
+    m.data.assign(2 * W * H, 0);
+    for (int i = 0; i < W * H; ++i) {
+      const std::uint16_t v16 = static_cast<std::uint16_t>(g[i] * 257);
+      m.data[2 * i + (big ? 0 : 1)] = v16 >> 8;
+      m.data[2 * i + (big ? 1 : 0)] = v16 & 0xff;
+    }
+    m.size = static_cast<std::int32_t>(m.data.size());
+    Controller c = f.make();
+    c.on_image(m, 0, 1);
+    same(c, 1e-9, big ? "BE_GRAY16" : "LE_GRAY16");  // v*257/65535 = v/255 up to rounding
+  }
+}
+
+TEST(Controller, DeadlineMissesHoldThenRecover) {
+  Fixture f;
+  f.config.max_misses = 3;
+  f.config.deadline_ms = 10;
+  Controller c = f.make();
+  const std::vector<std::uint8_t> img = pattern(2.0);
+  // frame k arrives at 100 ms k; frames 1-5 take 15 ms, later ones 1 ms
+  std::vector<std::int32_t> faults;
+  for (int k = 1; k <= 8; ++k) {
+    const std::int64_t t = 100000 * k;
+    c.on_image(gray_msg(img, k), t, t);
+    faults.push_back(c.status.fault);
+    c.published(t, t + (k <= 5 ? 15000 : 1000));
+  }
+  const std::vector<std::int32_t> expect = {0, 0, 0, S::FAULT_DEADLINE, S::FAULT_DEADLINE, S::FAULT_DEADLINE, 0, 0};
+  EXPECT_EQ(faults, expect);
+  EXPECT_EQ(c.status.deadline_misses, 5);
+  EXPECT_EQ(c.status.misses_in_row, 0);
+}
+
+TEST(Controller, ConvergesOnTheDesiredImage) {
+  Fixture f;
+  f.config.converged_frames = 4;
+  Controller c = f.make();
+  for (int k = 1; k <= 3; ++k) {
+    c.on_image(gray_msg(f.desired, k), 0, 1);
+    EXPECT_EQ(c.status.mode, +S::MODE_MOMENTS);
+  }
+  c.on_image(gray_msg(f.desired, 4), 0, 1);
+  EXPECT_EQ(c.status.mode, +S::MODE_CONVERGED);
+  EXPECT_EQ(c.twist.status, kTwistConverged);
+  expect_zero_twist(c);
+  c.on_image(gray_msg(pattern(3.0), 5), 0, 1);  // disturbed: servoing again
+  EXPECT_EQ(c.status.mode, +S::MODE_MOMENTS);
+}
+
+TEST(Controller, WatchdogAndShutdown) {
+  Fixture f;
+  Controller c = f.make();
+  c.on_image(gray_msg(pattern(2.0), 1), 0, 1);
+  c.on_watchdog(5000000);
+  EXPECT_EQ(c.status.fault, +S::FAULT_WATCHDOG);
+  EXPECT_EQ(c.twist.status, twist_fault(+S::FAULT_WATCHDOG));
+  expect_zero_twist(c);
+  c.on_shutdown(6000000);
+  EXPECT_EQ(c.status.mode, +S::MODE_STOPPED);
+  expect_zero_twist(c);
+}
+
+TEST(Config, DefaultsAndNamedErrors) {
+  const ControllerConfig d = load_config("");
+  EXPECT_EQ(d.servo.method, Method::hybrid);
+  EXPECT_EQ(d.servo.features.set, FeatureSet::dof6);
+  EXPECT_EQ(d.servo.weight.kind, WeightKind::quartic);
+  EXPECT_DOUBLE_EQ(d.servo.z_star, 1.2);
+  auto error_of = [](const std::string& text) {
+    const std::string path = ::testing::TempDir() + "cfg.yml";
+    FILE* fp = std::fopen(path.c_str(), "w");
+    std::fputs(text.c_str(), fp);
+    std::fclose(fp);
+    try {
+      load_config(path);
+    } catch (const std::runtime_error& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  EXPECT_EQ(error_of("control:\n  gain: 2.0\n"), "");
+  EXPECT_NE(error_of("control:\n  gian: 2.0\n").find("control.gian: unknown key"), std::string::npos);
+  EXPECT_NE(error_of("control:\n  gain: fast\n").find("control.gain: must be a number"), std::string::npos);
+  EXPECT_NE(error_of("control:\n  gain: -1\n").find("control.gain: must be positive"), std::string::npos);
+  EXPECT_NE(error_of("method:\n  kind: magic\n").find("method.kind: 'magic' is not one of"), std::string::npos);
+  EXPECT_NE(error_of("method:\n  shift: [10, 10]\n").find("method.shift"), std::string::npos);
+  EXPECT_NE(error_of("timing:\n  max_misses: 0\n").find("timing.max_misses"), std::string::npos);
+  EXPECT_NE(error_of("hybrid:\n  to_luminance: 0.1\n  to_moments: 0.01\n").find("hybrid.to_moments"), std::string::npos);
+  EXPECT_NE(error_of("method:\n  features: 6dof\n").find("must be quoted"), std::string::npos);
+  EXPECT_NE(error_of("lcm:\n  url: udpm://x # comment\n"), "x");  // a trailing comment is not part of a value
+  EXPECT_NE(error_of("method:\n  kind: moments   # plain comment\n"), std::string("x"));
+  EXPECT_EQ(error_of("method:\n  kind: moments   # plain comment\n"), "");
+  EXPECT_NE(error_of("speed: 3\n").find("speed: unknown key"), std::string::npos);
+  try {
+    load_config("/nonexistent/phomo.yml");
+    FAIL();
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("cannot read config file"), std::string::npos);
+  }
+}
