@@ -29,7 +29,7 @@ using namespace phomo;
 
 static const char* kUsage =
     "phomo-ctl [--config FILE] [--desired DIR] [--camera CAM.yml] [--lcm-url URL] "
-    "[--teach DIR] [--replay IN.lcmlog --out OUT.lcmlog] [--inject-delay-ms MS [--inject-every N]] "
+    "[--teach DIR] [--replay IN.lcmlog --out OUT.lcmlog] [--inject-delay-ms MS [--inject-every N] [--inject-count K]] "
     "[--print-default-config]";
 
 namespace {
@@ -112,7 +112,7 @@ Setup resolve(ControllerConfig config) {
   return s;
 }
 
-int run_live(const Setup& s, double inject_ms, int inject_every) {
+int run_live(const Setup& s, double inject_ms, int inject_every, long inject_count) {
   const ControllerConfig& c = s.config;
   Controller ctl(c, s.camera, s.desired.view());
   lcm::LCM lc(c.lcm_url);
@@ -133,11 +133,13 @@ int run_live(const Setup& s, double inject_ms, int inject_every) {
     std::size_t* lcm_allocs;
     double inject_ms;
     int inject_every;
+    long inject_count;
+    long injected = 0;
     void on(const lcm::ReceiveBuffer* rbuf, const std::string&) {
       const std::int64_t arrival = now_us();
-      *last_image = arrival;
       const std::size_t a0 = test::alloc_count();
       const int n = msg->decode(rbuf->data, 0, rbuf->data_size);
+      if (n >= 0) *last_image = arrival;  // a corrupt stream does not feed the watchdog
       const std::int64_t decoded = now_us();
       if (n < 0) {
         ctl->on_decode_error(arrival);
@@ -148,8 +150,13 @@ int run_live(const Setup& s, double inject_ms, int inject_every) {
       ++*frames;
       // warm-up frames may grow buffers; from the 3rd frame on, count what the path allocates
       if (*frames > 2) ctl->allocations += static_cast<std::int64_t>(test::alloc_count() - a0);
-      if (inject_ms > 0 && (inject_every <= 1 || *frames % inject_every == 0))
+      // debug: a delay inside the per-frame path, on every n-th frame (and only the first
+      // inject_count of those when given), to test the deadline logic
+      const bool pick = inject_every <= 1 || *frames % inject_every == 0;
+      if (inject_ms > 0 && pick && (inject_count < 0 || injected < inject_count)) {
+        ++injected;
         std::this_thread::sleep_for(std::chrono::duration<double, std::milli>(inject_ms));
+      }
       const std::size_t b0 = test::alloc_count();
       (*publish)(c->twist_channel, ctl->twist);
       const std::int64_t sent = now_us();
@@ -157,7 +164,7 @@ int run_live(const Setup& s, double inject_ms, int inject_every) {
       (*publish)(c->status_channel, ctl->status);
       if (*frames > 2) *lcm_allocs += test::alloc_count() - b0;
     }
-  } handler{&ctl, &publish, &c, &msg, &last_image, &frames, &lcm_allocs, inject_ms, inject_every};
+  } handler{&ctl, &publish, &c, &msg, &last_image, &frames, &lcm_allocs, inject_ms, inject_every, inject_count};
   lc.subscribe(c.image_channel, &Handler::on, &handler);
   realtime_setup(c);
   test::alloc_counting(true);
@@ -329,6 +336,7 @@ int main(int argc, char** argv) {
     std::string config_path, desired, camera, url, teach, replay, out;
     double inject_ms = 0;
     int inject_every = 1;
+    long inject_count = -1;
     while (!args.empty()) {
       const std::string a = args.next();
       if (a == "--config") config_path = args.value(a);
@@ -340,6 +348,7 @@ int main(int argc, char** argv) {
       else if (a == "--out") out = args.value(a);
       else if (a == "--inject-delay-ms") inject_ms = cli::to_double(a, args.value(a));
       else if (a == "--inject-every") inject_every = cli::to_int(a, args.value(a));
+      else if (a == "--inject-count") inject_count = cli::to_int(a, args.value(a));
       else if (a == "--print-default-config") {
         std::printf("%s", default_config_yaml());
         return 0;
@@ -357,6 +366,6 @@ int main(int argc, char** argv) {
     if (!teach.empty()) return run_teach(c, teach);
     const Setup s = resolve(c);
     if (!replay.empty()) return run_replay(s, replay, out);
-    return run_live(s, inject_ms, inject_every);
+    return run_live(s, inject_ms, inject_every, inject_count);
   });
 }

@@ -1,0 +1,103 @@
+"""A scripted LCM peer for the controller's end-to-end tests (run inside the test's
+network namespace): publishes images or raw bytes on PHOMO_IMAGE and reports what comes
+back on PHOMO_TWIST and PHOMO_STATUS as JSON on stdout."""
+import json
+import select
+import sys
+import time
+
+import lcm
+import numpy as np
+
+from bot_core import image_t, image_metadata_t
+from phomo import status_t, twist_t
+
+URL = sys.argv[1]
+lc = lcm.LCM(URL)
+twists, statuses = [], []
+lc.subscribe("PHOMO_TWIST", lambda c, d: twists.append(twist_t.decode(d)))
+lc.subscribe("PHOMO_STATUS", lambda c, d: statuses.append(status_t.decode(d)))
+
+
+def pump(seconds):
+    end = time.time() + seconds
+    while time.time() < end:
+        if select.select([lc.fileno()], [], [], max(0.0, end - time.time()))[0]:
+            lc.handle()
+
+
+def image(pixels, utime, seq):
+    m = image_t()
+    m.utime = utime
+    m.height, m.width = pixels.shape
+    m.row_stride = m.width
+    m.pixelformat = image_t.PIXEL_FORMAT_GRAY
+    m.data = pixels.astype(np.uint8).tobytes()
+    m.size = len(m.data)
+    md = image_metadata_t()
+    md.key, md.value = "seq", int(seq).to_bytes(8, "little")
+    md.n = 8
+    m.metadata, m.nmetadata = [md], 1
+    return m.encode()
+
+
+def wait_answer(utime, timeout=5.0):
+    end = time.time() + timeout
+    while time.time() < end:
+        pump(0.01)
+        for s in statuses:
+            if s.image_utime == utime:
+                return s
+    return None
+
+
+def read_pgm(path):
+    data = open(path, "rb").read()
+    parts = data.split(b"\n", 3)
+    w, h = map(int, parts[1].split())
+    return np.frombuffer(parts[3], np.uint8).reshape(h, w)
+
+
+def status_json(s):
+    return {"fault": s.fault, "mode": s.mode, "misses": s.deadline_misses, "in_row": s.misses_in_row,
+            "rejected": s.images_rejected, "utime": s.image_utime}
+
+
+def main():
+    cmd = sys.argv[2]
+    time.sleep(0.3)  # let the controller subscribe
+    if cmd == "sequence":  # publish the same frame N times, one at a time
+        img = read_pgm(sys.argv[3])
+        n = int(sys.argv[4])
+        out = []
+        for k in range(1, n + 1):
+            lc.publish("PHOMO_IMAGE", image(img, 1000 * k, k))
+            s = wait_answer(1000 * k)
+            out.append(status_json(s) if s else None)
+        print(json.dumps(out))
+    elif cmd == "bad":  # malformed messages, then a good frame
+        img = read_pgm(sys.argv[3])
+        good = image(img, 5000, 5)
+        out = {}
+        cases = {"truncated": good[: len(good) // 2], "wrong_fingerprint": b"\x00" * 8 + good[8:],
+                 # fingerprint 8, utime 8, width, height, row_stride, pixelformat 4 each: size at 32
+                 "oversized_size_field": good[:32] + b"\x7f\xff\xff\xff" + good[36:],
+                 "empty": b""}
+        for name, data in cases.items():
+            before = len(statuses)
+            lc.publish("PHOMO_IMAGE", data)
+            pump(0.3)
+            new = [s for s in statuses[before:] if s.fault == status_t.FAULT_DECODE]
+            out[name] = status_json(new[0]) if new else None
+            out[name + "_twist_zero"] = bool(twists) and all(v == 0 for v in list(twists[-1].linear) + list(twists[-1].angular))
+        lc.publish("PHOMO_IMAGE", good)
+        s = wait_answer(5000)
+        out["then_good"] = status_json(s) if s else None
+        print(json.dumps(out))
+    elif cmd == "listen":  # record what arrives for S seconds
+        pump(float(sys.argv[3]))
+        print(json.dumps([{"status": t.status, "zero": all(v == 0 for v in list(t.linear) + list(t.angular)),
+                           "utime": t.utime} for t in twists] + [{"mode": s.mode} for s in statuses[-1:]]))
+
+
+main()

@@ -1,0 +1,178 @@
+"""phomo-ctl end to end, over LCM in a private network namespace: replay reproduces a
+live run bit for bit, injected delays give exactly the expected misses and holds, bad
+messages give their faults and the process stays up, the watchdog, SIGTERM, teach, and
+configuration errors before anything moves."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "sim"))
+from netns import private_network  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]
+BUILD = Path(os.environ.get("PHOMO_BUILD", ROOT / "build"))
+URL = "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304"
+ENV = dict(os.environ, PYTHONPATH=str(BUILD / "python"))
+SCENE = """camera: {width: 160, height: 120, fovy: 45}
+target: {generator: texture, width: 2.0, height: 1.5, pixels: 1024}
+poses:
+  desired: [0.0, 0.0, 1.2, 0.0, 0.0, 0.1745]
+  start: [0.01, -0.02, 1.23, 0.02, -0.02, 0.25]
+"""
+CONFIG = """method:
+  kind: "moments"
+control:
+  zstar: 1.2
+timing:
+  deadline_ms: 10.0
+  watchdog_ms: 200.0
+  max_misses: 3
+"""
+
+
+@pytest.fixture
+def taught(tmp_path):
+    (tmp_path / "scene.yml").write_text(SCENE)
+    d = tmp_path / "desired"
+    d.mkdir()
+    subprocess.run([BUILD / "bin" / "phomo-sim", "--scene", tmp_path / "scene.yml", "--snapshot", d / "desired.png",
+                    "--at", "desired"], check=True, capture_output=True)
+    (d / "desired.png.yml").rename(d / "camera.yml")
+    (tmp_path / "ctl.yml").write_text(CONFIG)
+    # the desired image as PGM for the client
+    import matplotlib.image as mpimg
+    import numpy as np
+    img = (mpimg.imread(d / "desired.png") * 255).round().astype(np.uint8)
+    (tmp_path / "desired.pgm").write_bytes(b"P5\n%d %d\n255\n" % (img.shape[1], img.shape[0]) + img.tobytes())
+    return tmp_path
+
+
+def start_ctl(prefix, tmp, *extra):
+    return subprocess.Popen([*prefix, BUILD / "bin" / "phomo-ctl", "--config", tmp / "ctl.yml", "--desired", tmp / "desired",
+                             "--lcm-url", URL, *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def client(prefix, *args):
+    res = subprocess.run([*prefix, sys.executable, ROOT / "tests" / "e2e" / "client.py", URL, *map(str, args)],
+                         capture_output=True, text=True, env=ENV, timeout=60)
+    assert res.returncode == 0, res.stderr
+    return json.loads(res.stdout)
+
+
+def stop(p):
+    p.send_signal(signal.SIGTERM)
+    out, err = p.communicate(timeout=10)
+    return p.returncode, err
+
+
+def test_injected_delay_gives_the_expected_misses_hold_and_recovery(taught):
+    with private_network() as prefix:
+        ctl = start_ctl(prefix, taught, "--inject-delay-ms", "30", "--inject-count", "5")
+        try:
+            out = client(prefix, "sequence", taught / "desired.pgm", 10)
+        finally:
+            rc, err = stop(ctl)
+    assert rc == 0, err
+    faults = [s["fault"] for s in out]
+    # frames 1-3 late (served), then held while late (4, 5) and once more (6: the hold
+    # decision precedes its timing), 7 on time after an on-time frame
+    assert faults == [0, 0, 0, 8, 8, 8, 0, 0, 0, 0], out
+    assert out[-1]["misses"] == 5 and out[-1]["in_row"] == 0
+
+
+def test_bad_messages_fault_and_the_process_stays_up(taught):
+    with private_network() as prefix:
+        ctl = start_ctl(prefix, taught)
+        try:
+            out = client(prefix, "bad", taught / "desired.pgm")
+        finally:
+            rc, err = stop(ctl)
+    assert rc == 0, err
+    for name in ["truncated", "wrong_fingerprint", "oversized_size_field", "empty"]:
+        assert out[name] is not None and out[name]["fault"] == 2, (name, out)  # FAULT_DECODE
+        assert out[name + "_twist_zero"], name
+    assert out["then_good"]["fault"] == 0
+
+
+def test_watchdog_publishes_zero_twists_and_sigterm_a_last_one(taught):
+    with private_network() as prefix:
+        ctl = start_ctl(prefix, taught)
+        try:
+            got = client(prefix, "listen", 1.5)
+        finally:
+            rc, err = stop(ctl)
+    assert rc == 0, err
+    wd = [t for t in got if "status" in t and t["status"] == 101]  # 100 + FAULT_WATCHDOG
+    assert 4 <= len(wd) <= 9, got  # every 0.2 s over ~1.2 s of listening
+    assert all(t["zero"] for t in wd)
+
+
+def test_replay_reproduces_the_live_twists_bit_for_bit(taught):
+    log = taught / "run.lcmlog"
+    with private_network() as prefix:
+        logger = subprocess.Popen([*prefix, "lcm-logger", f"--lcm-url={URL}", "--channel=PHOMO_.*", "--quiet", log])
+        ctl = start_ctl(prefix, taught)
+        time.sleep(1.0)  # the logger must be listening before the first frame
+        sim = subprocess.run([*prefix, BUILD / "bin" / "phomo-sim", "--scene", taught / "scene.yml", "--lockstep",
+                              "--frames", "60", "--lcm-url", URL], capture_output=True, text=True, timeout=120)
+        time.sleep(0.3)
+        stop(ctl)
+        logger.send_signal(signal.SIGINT)
+        logger.wait(timeout=10)
+    assert sim.returncode == 0, sim.stderr
+    rep = subprocess.run([BUILD / "bin" / "phomo-ctl", "--config", taught / "ctl.yml", "--desired", taught / "desired",
+                          "--replay", log, "--out", taught / "replay.lcmlog"], capture_output=True, text=True, timeout=120)
+    assert rep.returncode == 0, rep.stderr
+    out = json.loads(rep.stdout)
+    assert out["images"] >= 60  # frame 0 may have been published more than once
+    assert out["recorded_twists_matched"] >= 55  # the logger may join a frame or two late
+    assert out["bit_identical"] == out["recorded_twists_matched"]
+
+
+def test_teach_writes_a_desired_directory(taught):
+    # the simulator streams in real time from its desired pose; the controller averages 5 frames
+    (taught / "still.yml").write_text(SCENE.replace("start: [0.01, -0.02, 1.23, 0.02, -0.02, 0.25]",
+                                                    "start: [0.0, 0.0, 1.2, 0.0, 0.0, 0.1745]"))
+    out_dir = taught / "taught"
+    with private_network() as prefix:
+        sim = subprocess.Popen([*prefix, BUILD / "bin" / "phomo-sim", "--scene", taught / "still.yml", "--realtime",
+                                "--frames", "100", "--lcm-url", URL], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        try:
+            teach = subprocess.run([*prefix, BUILD / "bin" / "phomo-ctl", "--config", taught / "ctl.yml", "--camera",
+                                    taught / "desired" / "camera.yml", "--lcm-url", URL, "--teach", out_dir],
+                                   capture_output=True, text=True, timeout=60)
+        finally:
+            sim.kill()
+            sim.wait()
+    assert teach.returncode == 0, teach.stderr
+    import matplotlib.image as mpimg
+    a = mpimg.imread(out_dir / "desired.png")
+    b = mpimg.imread(taught / "desired" / "desired.png")
+    assert (a == b).all()  # a still camera and no noise: the average is the frame itself
+    meta = json.loads((out_dir / "desired.json").read_text())
+    assert meta["frames_averaged"] == 5 or meta["frames_averaged"] == 10
+    assert len(meta["features"]["values"]) == 6
+
+
+@pytest.mark.parametrize("config, needle", [
+    ("control:\n  gian: 2\n", "control.gian: unknown key"),
+    ("control:\n  gain: -2\n", "control.gain: must be positive"),
+    ("desired: \"/nonexistent\"\n", "desired: /nonexistent/desired.png does not exist"),
+])
+def test_config_errors_stop_before_anything_moves(tmp_path, config, needle):
+    (tmp_path / "bad.yml").write_text(config)
+    args = [BUILD / "bin" / "phomo-ctl", "--config", tmp_path / "bad.yml"]
+    res = subprocess.run(args, capture_output=True, text=True, timeout=10)
+    assert res.returncode != 0
+    assert needle in res.stderr, res.stderr
+
+
+def test_missing_desired_is_named():
+    res = subprocess.run([BUILD / "bin" / "phomo-ctl"], capture_output=True, text=True, timeout=10)
+    assert res.returncode != 0 and "desired: no taught directory" in res.stderr
