@@ -130,6 +130,24 @@ bool image_view_of(const image_t& msg, const Intrinsics& camera_, std::vector<st
   }
 }
 
+bool image_message_plausible(const std::uint8_t* buf, int len, std::int64_t max_data) {
+  auto be32 = [&](int off) {
+    return static_cast<std::int32_t>(static_cast<std::uint32_t>(buf[off]) << 24 | static_cast<std::uint32_t>(buf[off + 1]) << 16 |
+                                     static_cast<std::uint32_t>(buf[off + 2]) << 8 | buf[off + 3]);
+  };
+  // fingerprint 8, utime 8, width height row_stride pixelformat size 4 each, data, nmetadata 4
+  constexpr int kFixed = 8 + 8 + 5 * 4;
+  if (!buf || len < kFixed + 4) return false;
+  std::uint64_t hash = 0;
+  for (int i = 0; i < 8; ++i) hash = hash << 8 | buf[i];
+  if (hash != static_cast<std::uint64_t>(image_t::getHash())) return false;
+  const std::int32_t size = be32(32);
+  if (size < 0 || size > max_data || size > len - kFixed - 4) return false;
+  const std::int32_t nmeta = be32(kFixed + size);
+  // each entry: a string (4-byte length, bytes, NUL), a 4-byte count, bytes: >= 9 bytes
+  return nmeta >= 0 && nmeta <= (len - kFixed - 4 - size) / 9;
+}
+
 namespace {
 // Exposure check on a fixed 1-in-8 grid of pixels (fixed work per frame): an image that is
 // flat, or mostly black or saturated, carries nothing to servo on. The moments of a

@@ -51,6 +51,12 @@ class Controller {
   bool converged_ = false;
 };
 
+// Checks an encoded bot_core.image_t before it is decoded: the generated decoder resizes
+// its buffers to the sizes the message states, so a corrupt or hostile size field would
+// make it allocate up to 2 GB. Accepts only a known fingerprint, a data size that fits in
+// the message and does not exceed max_data bytes, and a metadata count that fits too.
+bool image_message_plausible(const std::uint8_t* buf, int len, std::int64_t max_data);
+
 // Validates an image message against the camera and views it as gray (converting colour
 // and big-endian 16-bit into the given buffers). false: *fault says why.
 bool image_view_of(const bot_core::image_t& msg, const Intrinsics& camera, std::vector<std::uint8_t>& gray8,

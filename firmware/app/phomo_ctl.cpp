@@ -134,11 +134,14 @@ int run_live(const Setup& s, double inject_ms, int inject_every, long inject_cou
     double inject_ms;
     int inject_every;
     long inject_count;
+    std::int64_t max_data;  // the largest image this camera can send: 4 bytes a pixel, padded rows
     long injected = 0;
     void on(const lcm::ReceiveBuffer* rbuf, const std::string&) {
       const std::int64_t arrival = now_us();
       const std::size_t a0 = test::alloc_count();
-      const int n = msg->decode(rbuf->data, 0, rbuf->data_size);
+      const int n = image_message_plausible(static_cast<const std::uint8_t*>(rbuf->data), rbuf->data_size, max_data)
+                        ? msg->decode(rbuf->data, 0, rbuf->data_size)
+                        : -1;
       if (n >= 0) *last_image = arrival;  // a corrupt stream does not feed the watchdog
       const std::int64_t decoded = now_us();
       if (n < 0) {
@@ -164,7 +167,8 @@ int run_live(const Setup& s, double inject_ms, int inject_every, long inject_cou
       (*publish)(c->status_channel, ctl->status);
       if (*frames > 2) *lcm_allocs += test::alloc_count() - b0;
     }
-  } handler{&ctl, &publish, &c, &msg, &last_image, &frames, &lcm_allocs, inject_ms, inject_every, inject_count};
+  } handler{&ctl, &publish, &c, &msg, &last_image, &frames, &lcm_allocs, inject_ms, inject_every, inject_count,
+            8ll * s.camera.width * s.camera.height + 4096};
   lc.subscribe(c.image_channel, &Handler::on, &handler);
   realtime_setup(c);
   test::alloc_counting(true);
@@ -220,7 +224,10 @@ int run_replay(const Setup& s, const std::string& in_path, const std::string& ou
     }
     if (ev->channel != c.image_channel) continue;
     const std::int64_t t = ev->timestamp;
-    if (msg.decode(ev->data, 0, ev->datalen) < 0) ctl.on_decode_error(t);
+    const std::int64_t max_data = 8ll * s.camera.width * s.camera.height + 4096;
+    if (!image_message_plausible(static_cast<const std::uint8_t*>(ev->data), ev->datalen, max_data) ||
+        msg.decode(ev->data, 0, ev->datalen) < 0)
+      ctl.on_decode_error(t);
     else ctl.on_image(msg, t, t);
     ++images;
     write(c.twist_channel, t, ctl.twist);
@@ -266,7 +273,9 @@ int run_teach(ControllerConfig c, const std::string& dir) {
     std::function<void(const lcm::ReceiveBuffer*)> f;
     void on(const lcm::ReceiveBuffer* b, const std::string&) { f(b); }
   } h{[&](const lcm::ReceiveBuffer* b) {
-    if (got >= c.teach_frames || msg.decode(b->data, 0, b->data_size) < 0) return;
+    if (got >= c.teach_frames || !image_message_plausible(static_cast<const std::uint8_t*>(b->data), b->data_size, 1ll << 28) ||
+        msg.decode(b->data, 0, b->data_size) < 0)
+      return;
     if (!have_cam) {  // the simulator's default optics for the stream's size
       cam = intrinsics_from_fovy(msg.width, msg.height, 45.0);
       have_cam = true;

@@ -128,8 +128,20 @@ TEST(Controller, MessagesThatDoNotDecode) {
   m.encode(bytes.data(), 0, static_cast<int>(bytes.size()));
   image_t out;
   EXPECT_LT(out.decode(bytes.data(), 0, static_cast<int>(bytes.size()) - 100), 0);
+  const int len = static_cast<int>(bytes.size());
+  EXPECT_TRUE(image_message_plausible(bytes.data(), len, W * H));
+  EXPECT_FALSE(image_message_plausible(bytes.data(), len - 100, W * H));  // truncated
+  EXPECT_FALSE(image_message_plausible(bytes.data(), len, W * H - 1));    // more data than this camera sends
+  std::vector<std::uint8_t> huge = bytes;
+  huge[32] = 0x7f;  // size field: 2 GB, which the generated decoder would allocate
+  EXPECT_FALSE(image_message_plausible(huge.data(), len, 1ll << 40));
+  std::vector<std::uint8_t> meta = bytes;
+  meta[len - 4] = 0x7f;  // nmetadata: 2^31 entries
+  EXPECT_FALSE(image_message_plausible(meta.data(), len, W * H));
+  EXPECT_FALSE(image_message_plausible(bytes.data(), 0, W * H));
   bytes[0] ^= 0xff;  // fingerprint
-  EXPECT_LT(out.decode(bytes.data(), 0, static_cast<int>(bytes.size())), 0);
+  EXPECT_LT(out.decode(bytes.data(), 0, len), 0);
+  EXPECT_FALSE(image_message_plausible(bytes.data(), len, W * H));
 }
 
 TEST(Controller, ColourAndSixteenBitImagesAreConverted) {
