@@ -47,7 +47,7 @@ struct Scene {
   // physics step, joint-velocity actuator gain, damped-least-squares damping, joint
   // speed limit
   std::array<double, 6> hand_eye{0.0, 0.03, 0.05, 0.0, 0.0, 0.0};
-  double physics_dt = 0.001, kv = 400.0, dls_damping = 0.01, max_joint_speed = 2.0;
+  double physics_dt = 0.001, kv = 5000.0, dls_damping = 0.01, max_joint_speed = 2.0;
   std::array<double, 6> start{};     // cMo: tx ty tz (m), theta-u (rad)
   std::array<double, 6> desired{};
   bool shadows = false, reflections = false;

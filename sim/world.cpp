@@ -31,8 +31,10 @@ std::string quat_of(const Eigen::Matrix3d& R) {
 
 // A ceiling-mounted six-joint arm (axes z y y y x z: base yaw, shoulder, elbow and wrist
 // pitch, wrist tilt, flange roll about the optical axis) hanging above the target,
-// the camera on its flange at the hand-eye transform eMc. Shoulder 2.32 m above the
-// target, links 0.6 and 0.55 m: camera heights from about 1.05 to 2.1 m are reachable. No gravity: the joint-velocity
+// the camera on its flange at the hand-eye transform eMc. Shoulder 2.12 m above the
+// target and 0.3 m to the side, links 0.6 and 0.55 m: the elbow stays well bent for camera
+// heights of about 0.9 to 1.9 m over the middle of the target (no stretched-arm
+// singularity in the tasks' workspace). No gravity: the joint-velocity
 // actuators stand for a driver that holds the commanded joint speeds.
 std::string arm_mjcf(const Scene& s) {
   Vector6d he;
@@ -40,7 +42,7 @@ std::string arm_mjcf(const Scene& s) {
   const Pose eMc = pose_from_vector(he);
   std::ostringstream x;
   x.precision(17);
-  x << "    <body name=\"base\" childclass=\"arm\" pos=\"0.4 0 2.5\" quat=\"0 1 0 0\">\n"
+  x << "    <body name=\"base\" childclass=\"arm\" pos=\"0.3 0 2.3\" quat=\"0 1 0 0\">\n"
     << "      <geom type=\"cylinder\" size=\"0.07 0.04\"/>\n"
     << "      <body name=\"l1\" pos=\"0 0 0.08\"><joint name=\"j1\" axis=\"0 0 1\" range=\"-3.05 3.05\"/>\n"
     << "        <geom type=\"capsule\" fromto=\"0 0 0 0 0 0.1\" size=\"0.05\"/>\n"

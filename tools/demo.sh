@@ -7,24 +7,27 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 BUILD=${BUILD:-build}
 PY=${PY:-.venv/bin/python}
-OUT=out/demo
+OUT=${OUT:-out/demo}
 URL="udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304"
 MAX_FRAMES=${MAX_FRAMES:-1500}
-rm -rf "$OUT"
+# optional: another scene (phomo-sim) and configuration (phomo-ctl) than the defaults
+SCENE_ARGS=(); [ -n "${SCENE:-}" ] && SCENE_ARGS=(--scene "$SCENE")
+CONFIG_ARGS=(); [ -n "${CONFIG:-}" ] && CONFIG_ARGS=(--config "$CONFIG")
+if [ "${1:-}" != "--inner" ]; then rm -rf "$OUT"; fi
 mkdir -p "$OUT/desired"
 
 # The desired image: the default scene seen from its desired pose, with its calibration.
-"$BUILD/bin/phomo-sim" --snapshot "$OUT/desired/desired.png" --at desired 2>/dev/null
+"$BUILD/bin/phomo-sim" "${SCENE_ARGS[@]}" --snapshot "$OUT/desired/desired.png" --at desired 2>/dev/null
 mv "$OUT/desired/desired.png.yml" "$OUT/desired/camera.yml"
 
 run() {
   lcm-logger --lcm-url="$URL" --channel='PHOMO_.*' --quiet "$OUT/run.lcmlog" &
   local logger=$!
-  "$BUILD/bin/phomo-ctl" --desired "$OUT/desired" --lcm-url "$URL" 2> "$OUT/ctl.log" &
+  "$BUILD/bin/phomo-ctl" "${CONFIG_ARGS[@]}" --desired "$OUT/desired" --lcm-url "$URL" 2> "$OUT/ctl.log" &
   local ctl=$!
   sleep 0.5
   local rc=0
-  "$BUILD/bin/phomo-sim" --lockstep --frames "$MAX_FRAMES" --stop-on-converged --lcm-url "$URL" > "$OUT/sim.json" || rc=$?
+  "$BUILD/bin/phomo-sim" "${SCENE_ARGS[@]}" --lockstep --frames "$MAX_FRAMES" --stop-on-converged --lcm-url "$URL" > "$OUT/sim.json" || rc=$?
   sleep 0.3
   kill -TERM "$ctl" 2>/dev/null || true
   wait "$ctl" || true
@@ -41,7 +44,8 @@ if [ "$(id -u)" -eq 0 ] && command -v ip >/dev/null && [ -z "${PHOMO_IN_NETNS:-}
   ip -n "$NS" link set lo up
   ip -n "$NS" link set lo multicast on
   ip -n "$NS" route add 224.0.0.0/4 dev lo
-  ip netns exec "$NS" env PHOMO_IN_NETNS=1 BUILD="$BUILD" PY="$PY" MAX_FRAMES="$MAX_FRAMES" bash "$0" --inner
+  ip netns exec "$NS" env PHOMO_IN_NETNS=1 BUILD="$BUILD" PY="$PY" MAX_FRAMES="$MAX_FRAMES" OUT="$OUT" \
+    SCENE="${SCENE:-}" CONFIG="${CONFIG:-}" bash "$0" --inner
   exit $?
 fi
 if [ "${1:-}" = "--inner" ] || [ "$(id -u)" -ne 0 ]; then

@@ -149,22 +149,24 @@ bool image_message_plausible(const std::uint8_t* buf, int len, std::int64_t max_
 }
 
 namespace {
-// Exposure check on a fixed 1-in-8 grid of pixels (fixed work per frame): an image that is
-// flat, or mostly black or saturated, carries nothing to servo on. The moments of a
-// saturated image are finite (those of the weight alone) and would command a motion.
+// Exposure check on a fixed 1-in-8 grid of pixels (fixed work per frame): a flat image
+// (black, saturated or uniform: intensity range under 4 % of full scale) or one that is
+// more than 90 % saturated carries nothing to servo on; the moments of a saturated image
+// are finite (those of the weight alone) and would command a motion. A target on black
+// is fine: black is the background plain moments want.
 bool well_exposed(const ImageView& v) {
   const double full = v.type == PixelType::u16 ? 65535.0 : 255.0;
   double lo = full, hi = 0;
-  int n = 0, clipped = 0;
+  int n = 0, saturated = 0;
   for (int y = 4; y < v.height; y += 8)
     for (int x = 4; x < v.width; x += 8) {
       const double p = v.at(x, y);
       lo = std::min(lo, p);
       hi = std::max(hi, p);
-      clipped += (p <= full / 255.0 || p >= full * 254.0 / 255.0);
+      saturated += p >= full * 254.0 / 255.0;
       ++n;
     }
-  return n > 0 && hi - lo >= 0.04 * full && clipped <= n / 2;
+  return n > 0 && hi - lo >= 0.04 * full && saturated <= n * 9 / 10;
 }
 }  // namespace
 

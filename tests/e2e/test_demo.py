@@ -1,0 +1,47 @@
+"""End to end in the simulator through LCM (private network namespace when root): the
+demo task (weighted moments then luminance, 6 DOF, parts of the scene entering and
+leaving the view), a 4-DOF task with plain moments on black, and the demo task on the
+arm plant through its driver."""
+import json
+import os
+import subprocess
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+BUILD = Path(os.environ.get("PHOMO_BUILD", ROOT / "build"))
+SCENES = ROOT / "tests" / "e2e" / "scenes"
+
+
+def demo(tmp_path, scene=None, config=None, frames=1500):
+    env = dict(os.environ, OUT=str(tmp_path / "demo"), BUILD=str(BUILD), PY=str(ROOT / ".venv" / "bin" / "python"),
+               MAX_FRAMES=str(frames), SCENE=str(scene or ""), CONFIG=str(config or ""))
+    res = subprocess.run(["bash", ROOT / "tools" / "demo.sh"], capture_output=True, text=True, env=env, timeout=600)
+    assert res.returncode == 0, res.stdout + res.stderr
+    return json.loads((tmp_path / "demo" / "summary.json").read_text())
+
+
+def test_demo_task_converges_to_a_millimetre_and_a_tenth_of_a_degree(tmp_path):
+    s = demo(tmp_path)
+    print(s)
+    assert s["converged"]
+    assert s["final_translation_error_m"] <= 1e-3 and s["final_rotation_error_deg"] <= 0.1
+    assert s["deadline_misses"] == 0
+    assert 1 in s["modes_seen"]  # the luminance finished what the weighted moments began
+
+
+def test_four_dof_plain_moments_on_black_converge(tmp_path):
+    s = demo(tmp_path, SCENES / "plain4.scene.yml", SCENES / "plain4.ctl.yml", frames=800)
+    print(s)
+    assert s["converged"]
+    assert s["final_translation_error_m"] <= 1e-3 and s["final_rotation_error_deg"] <= 0.1
+
+
+def test_arm_plant_converges_through_its_driver(tmp_path):
+    # the 4-DOF task: the 6-DOF demo's path (weighted moments first wander ~0.3 m) runs the
+    # arm into its stretched-elbow singularity; docs/sim.md says so
+    s = demo(tmp_path, SCENES / "arm.scene.yml", SCENES / "plain4.ctl.yml", frames=800)
+    print(s)
+    assert s["converged"]
+    assert s["final_translation_error_m"] <= 1e-3 and s["final_rotation_error_deg"] <= 0.1
