@@ -52,6 +52,8 @@ test: build
 
 bench: build
 	$(BUILD)/bin/phomo-bench
+	$(BUILD)/bin/phomo-sim --render-bench
+	BUILD=$(BUILD) tools/latency_bench.sh
 
 # phomo-tune on the thesis's symmetric rectangle (docs/method.md): out/tune-rect/
 tune-example: build

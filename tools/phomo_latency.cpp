@@ -1,0 +1,95 @@
+// phomo-latency: end-to-end latency over LCM, image published to the twist that answers
+// it received, against a running phomo-ctl. Prints percentiles as JSON.
+#include <sched.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <lcm/lcm-cpp.hpp>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "bot_core/image_t.hpp"
+#include "cli.hpp"
+#include "phomo/twist_t.hpp"
+
+using namespace phomo;
+
+static const char* kUsage = "phomo-latency IMAGE.png [--frames N] [--lcm-url URL] [--label TEXT]";
+
+int main(int argc, char** argv) {
+  return cli::run("phomo-latency", kUsage, [&]() {
+    cli::Args args(argc, argv);
+    std::string path, url = "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304", label = "idle";
+    int frames = 10000;
+    while (!args.empty()) {
+      const std::string a = args.next();
+      if (a == "--frames") frames = cli::to_int(a, args.value(a));
+      else if (a == "--lcm-url") url = args.value(a);
+      else if (a == "--label") label = args.value(a);
+      else if (!a.empty() && a[0] == '-') throw cli::UsageError("unknown option " + a);
+      else path = a;
+    }
+    if (path.empty()) throw cli::UsageError("missing IMAGE");
+    cv::Mat img = cv::imread(path, cv::IMREAD_GRAYSCALE);
+    if (img.empty()) throw std::runtime_error(path + ": cannot read image");
+    // two frames a few pixels apart, alternated: the controller does real work each time
+    cv::Mat shifted;
+    const cv::Mat M = (cv::Mat_<double>(2, 3) << 1, 0, 2.0, 0, 1, -1.5);
+    cv::warpAffine(img, shifted, M, img.size(), cv::INTER_LINEAR, cv::BORDER_REFLECT);
+    lcm::LCM lc(url);
+    if (!lc.good()) throw std::runtime_error("LCM: cannot open " + url);
+    // the measuring end runs real-time too where permitted, or it measures its own waits
+    sched_param sp{};
+    sp.sched_priority = 40;
+    const bool rt = sched_setscheduler(0, SCHED_FIFO, &sp) == 0;
+    std::int64_t answered = -1;
+    std::chrono::steady_clock::time_point received;
+    struct H {
+      std::int64_t* answered;
+      std::chrono::steady_clock::time_point* received;
+      void on(const lcm::ReceiveBuffer*, const std::string&, const phomo::twist_t* t) {
+        *received = std::chrono::steady_clock::now();
+        *answered = t->image_utime;
+      }
+    } h{&answered, &received};
+    lc.subscribe("PHOMO_TWIST", &H::on, &h);
+    bot_core::image_t msg;
+    msg.width = img.cols;
+    msg.height = img.rows;
+    msg.row_stride = img.cols;
+    msg.pixelformat = bot_core::image_t::PIXEL_FORMAT_GRAY;
+    msg.size = img.cols * img.rows;
+    msg.nmetadata = 0;
+    std::vector<std::uint8_t> buf;
+    std::vector<double> us;
+    us.reserve(frames);
+    long lost = 0;
+    for (int k = 0; k < frames + 20; ++k) {
+      const cv::Mat& src = k % 2 ? shifted : img;
+      msg.data.assign(src.data, src.data + msg.size);
+      msg.utime = k + 1;
+      buf.resize(msg.getEncodedSize());
+      msg.encode(buf.data(), 0, static_cast<int>(buf.size()));
+      const auto t0 = std::chrono::steady_clock::now();
+      lc.publish("PHOMO_IMAGE", buf.data(), static_cast<unsigned>(buf.size()));
+      const auto deadline = t0 + std::chrono::milliseconds(500);
+      while (answered != msg.utime && std::chrono::steady_clock::now() < deadline) lc.handleTimeout(50);
+      if (answered != msg.utime) {
+        ++lost;
+        continue;
+      }
+      if (k >= 20) us.push_back(std::chrono::duration<double, std::micro>(received - t0).count());  // 20 warm-up frames
+    }
+    std::sort(us.begin(), us.end());
+    auto pct = [&](double p) { return us.empty() ? NAN : us[std::min(us.size() - 1, static_cast<std::size_t>(std::ceil(p * us.size()) - 1))]; };
+    nlohmann::ordered_json out{{"label", label},      {"width", img.cols},     {"height", img.rows},
+                               {"frames", us.size()}, {"lost", lost},          {"p50_us", pct(0.5)},
+                               {"p99_us", pct(0.99)}, {"p999_us", pct(0.999)}, {"max_us", us.empty() ? NAN : us.back()},
+                               {"sched_fifo", rt}};
+    std::printf("%s\n", out.dump().c_str());
+    return 0;
+  });
+}
