@@ -22,6 +22,12 @@ endif()
 if(PHOMO_ARCH)
   add_compile_options(-march=${PHOMO_ARCH} -mprefer-vector-width=512)
 endif()
+# make fuzz: everything instrumented for libFuzzer (clang), the fuzz target added below
+option(PHOMO_FUZZ "Build the libFuzzer targets (clang only)" OFF)
+if(PHOMO_FUZZ)
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 # Release flags: -O3 without -ffast-math, so results are reproducible bit for bit.
 set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG")
 
@@ -108,6 +114,12 @@ target_compile_definitions(phomo_sim PRIVATE PHOMO_ASSET_DIR="${CMAKE_BINARY_DIR
 add_executable(phomo-sim sim/phomo_sim.cpp sim/bridge.cpp)
 target_include_directories(phomo-sim PRIVATE tools)
 target_link_libraries(phomo-sim PRIVATE phomo_sim phomo_lcmtypes)
+
+if(PHOMO_FUZZ)
+  add_executable(fuzz_image tests/fuzz/fuzz_image.cpp)
+  target_link_libraries(fuzz_image PRIVATE phomo_app)
+  target_link_options(fuzz_image PRIVATE -fsanitize=fuzzer)
+endif()
 
 enable_testing()
 add_subdirectory(tests)

@@ -13,9 +13,9 @@ WERROR ?= OFF
 APT_PACKAGES := build-essential cmake ninja-build pkg-config git \
   libeigen3-dev libopencv-dev liblcm-dev liblcm-bin libglib2.0-dev \
   libmujoco-dev libosmesa6-dev libgtest-dev nlohmann-json3-dev libyaml-cpp-dev \
-  python3 python3-venv python3-pip iproute2
+  python3 python3-venv python3-pip iproute2 clang libclang-rt-14-dev
 
-.PHONY: all build setup setup-apt setup-venv test test-cpp test-py bench clean demo tune-example
+.PHONY: all build setup setup-apt setup-venv test test-cpp test-py bench clean demo tune-example fuzz
 
 all: build
 
@@ -66,5 +66,14 @@ tune-example: build
 demo: build
 	BUILD=$(BUILD) PY=$(VENV)/bin/python tools/demo.sh
 
+# libFuzzer on message decode and validation (the controller's per-frame path), bounded time
+FUZZ_SECONDS ?= 60
+fuzz:
+	cmake -S . -B build-fuzz -G Ninja -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++ -DPHOMO_FUZZ=ON \
+	  -DCMAKE_BUILD_TYPE=RelWithDebInfo > /dev/null
+	cmake --build build-fuzz --target fuzz_image
+	$(VENV)/bin/python tests/fuzz/make_corpus.py build-fuzz/corpus build-fuzz/python
+	build-fuzz/bin/fuzz_image -max_total_time=$(FUZZ_SECONDS) -rss_limit_mb=4096 build-fuzz/corpus
+
 clean:
-	rm -rf $(BUILD)
+	rm -rf $(BUILD) build-fuzz

@@ -144,8 +144,29 @@ bool image_message_plausible(const std::uint8_t* buf, int len, std::int64_t max_
   const std::int32_t size = be32(32);
   if (size < 0 || size > max_data || size > len - kFixed - 4) return false;
   const std::int32_t nmeta = be32(kFixed + size);
-  // each entry: a string (4-byte length, bytes, NUL), a 4-byte count, bytes: >= 9 bytes
-  return nmeta >= 0 && nmeta <= (len - kFixed - 4 - size) / 9;
+  // each entry: a string (4-byte length incl. its NUL, bytes), a 4-byte count, bytes
+  if (nmeta < 0 || nmeta > (len - kFixed - 4 - size) / 9) return false;
+  std::int64_t pos = kFixed + size + 4;
+  for (std::int32_t i = 0; i < nmeta; ++i) {
+    if (pos + 4 > len) return false;
+    const std::int32_t slen = be32(static_cast<int>(pos));
+    if (slen < 1 || slen > len - pos - 4) return false;
+    pos += 4 + slen;
+    if (pos + 4 > len) return false;
+    const std::int32_t n = be32(static_cast<int>(pos));
+    if (n < 0 || n > len - pos - 4) return false;
+    pos += 4 + n;
+  }
+  return pos <= len;
+}
+
+bool decode_image_message(const std::uint8_t* buf, int len, std::int64_t max_data, image_t* msg) {
+  if (!image_message_plausible(buf, len, max_data)) return false;
+  try {
+    return msg->decode(buf, 0, len) >= 0;
+  } catch (const std::exception&) {
+    return false;
+  }
 }
 
 namespace {

@@ -56,6 +56,9 @@ class Controller {
 // make it allocate up to 2 GB. Accepts only a known fingerprint, a data size that fits in
 // the message and does not exceed max_data bytes, and a metadata count that fits too.
 bool image_message_plausible(const std::uint8_t* buf, int len, std::int64_t max_data);
+// The plausibility check, then the generated decoder (any exception it throws is a
+// failure too): true when msg holds the decoded image.
+bool decode_image_message(const std::uint8_t* buf, int len, std::int64_t max_data, bot_core::image_t* msg);
 
 // Validates an image message against the camera and views it as gray (converting colour
 // and big-endian 16-bit into the given buffers). false: *fault says why.

@@ -139,9 +139,8 @@ int run_live(const Setup& s, double inject_ms, int inject_every, long inject_cou
     void on(const lcm::ReceiveBuffer* rbuf, const std::string&) {
       const std::int64_t arrival = now_us();
       const std::size_t a0 = test::alloc_count();
-      const int n = image_message_plausible(static_cast<const std::uint8_t*>(rbuf->data), rbuf->data_size, max_data)
-                        ? msg->decode(rbuf->data, 0, rbuf->data_size)
-                        : -1;
+      const int n =
+          decode_image_message(static_cast<const std::uint8_t*>(rbuf->data), static_cast<int>(rbuf->data_size), max_data, msg) ? 0 : -1;
       if (n >= 0) *last_image = arrival;  // a corrupt stream does not feed the watchdog
       const std::int64_t decoded = now_us();
       if (n < 0) {
@@ -225,9 +224,7 @@ int run_replay(const Setup& s, const std::string& in_path, const std::string& ou
     if (ev->channel != c.image_channel) continue;
     const std::int64_t t = ev->timestamp;
     const std::int64_t max_data = 8ll * s.camera.width * s.camera.height + 4096;
-    if (!image_message_plausible(static_cast<const std::uint8_t*>(ev->data), ev->datalen, max_data) ||
-        msg.decode(ev->data, 0, ev->datalen) < 0)
-      ctl.on_decode_error(t);
+    if (!decode_image_message(static_cast<const std::uint8_t*>(ev->data), ev->datalen, max_data, &msg)) ctl.on_decode_error(t);
     else ctl.on_image(msg, t, t);
     ++images;
     write(c.twist_channel, t, ctl.twist);
@@ -273,8 +270,8 @@ int run_teach(ControllerConfig c, const std::string& dir) {
     std::function<void(const lcm::ReceiveBuffer*)> f;
     void on(const lcm::ReceiveBuffer* b, const std::string&) { f(b); }
   } h{[&](const lcm::ReceiveBuffer* b) {
-    if (got >= c.teach_frames || !image_message_plausible(static_cast<const std::uint8_t*>(b->data), b->data_size, 1ll << 28) ||
-        msg.decode(b->data, 0, b->data_size) < 0)
+    if (got >= c.teach_frames ||
+        !decode_image_message(static_cast<const std::uint8_t*>(b->data), static_cast<int>(b->data_size), 1ll << 28, &msg))
       return;
     if (!have_cam) {  // the simulator's default optics for the stream's size
       cam = intrinsics_from_fovy(msg.width, msg.height, 45.0);

@@ -139,6 +139,21 @@ TEST(Controller, MessagesThatDoNotDecode) {
   meta[len - 4] = 0x7f;  // nmetadata: 2^31 entries
   EXPECT_FALSE(image_message_plausible(meta.data(), len, W * H));
   EXPECT_FALSE(image_message_plausible(bytes.data(), 0, W * H));
+  // a metadata entry whose byte count is negative (found by the fuzzer: the generated
+  // decoder throws length_error resizing to it)
+  image_t withmeta = gray_msg(pattern(0), 9);
+  withmeta.metadata.resize(1);
+  withmeta.metadata[0].key = "seq";
+  withmeta.metadata[0].n = 8;
+  withmeta.metadata[0].value.assign(8, 0);
+  withmeta.nmetadata = 1;
+  std::vector<std::uint8_t> mb(withmeta.getEncodedSize());
+  withmeta.encode(mb.data(), 0, static_cast<int>(mb.size()));
+  EXPECT_TRUE(image_message_plausible(mb.data(), static_cast<int>(mb.size()), W * H));
+  mb[mb.size() - 8 - 4] = 0xff;  // n of the entry: negative
+  EXPECT_FALSE(image_message_plausible(mb.data(), static_cast<int>(mb.size()), W * H));
+  image_t sink;
+  EXPECT_FALSE(decode_image_message(mb.data(), static_cast<int>(mb.size()), W * H, &sink));
   bytes[0] ^= 0xff;  // fingerprint
   EXPECT_LT(out.decode(bytes.data(), 0, len), 0);
   EXPECT_FALSE(image_message_plausible(bytes.data(), len, W * H));
