@@ -14,7 +14,7 @@ from phomo import status_t  # noqa: E402
 def main():
     log, sim_json = sys.argv[1], sys.argv[2]
     sim = json.loads(Path(sim_json).read_text())
-    totals, misses, converged_at, modes = [], 0, None, set()
+    totals, misses, converged_at, modes, allocations = [], 0, None, set(), 0
     for ev in lcm.EventLog(log, "r"):
         if ev.channel != "PHOMO_STATUS":
             continue
@@ -23,6 +23,7 @@ def main():
             continue
         totals.append(s.total_us)
         misses = max(misses, s.deadline_misses)
+        allocations = max(allocations, s.allocations)
         modes.add(int(s.mode))
         if s.mode == status_t.MODE_CONVERGED and converged_at is None:
             converged_at = int(s.iteration)
@@ -38,6 +39,7 @@ def main():
         "deadline_misses": int(misses),
         "frames": len(totals),
         "modes_seen": sorted(modes),
+        "per_frame_allocations": int(allocations),  # counted by phomo-ctl in its per-frame path
     }
     print(json.dumps(out, indent=2))
 

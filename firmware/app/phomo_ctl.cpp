@@ -329,6 +329,17 @@ int run_teach(ControllerConfig c, const std::string& dir) {
   }
   j["features"] = {{"names", names}, {"values", values}, {"a_star", fp.a_star}, {"z_star", fp.z_star},
                    {"shift_deg", {fp.d1 * 180 / M_PI, fp.d2 * 180 / M_PI}}};
+  {  // the shift-angle criteria on the taught image (phomo-tune's), for method.shift: "auto"
+    MomentFeatureData fd = make_moment_feature_data(ctl.model().moments);
+    compute_moments(ctl.model().moments.moments, fd.moments, s.desired.view());
+    evaluate_interaction(ctl.model().moments.interaction, fd.moments.m.data(), Plane::parallel(fp.z_star), fd.Lm.data());
+    const TuneResult t = tune_shift_angles(fp, fd.moments.m.data(), fd.Lm.data(), 360);
+    j["tune"] = {{"responsiveness_d1_deg", t.d1_responsive},
+                 {"orthogonality_d2_deg", t.d2_orthogonal},
+                 {"conditioning_deg", {t.d1_joint, t.d2_joint}},
+                 {"condition_tuned", t.condition_joint},
+                 {"condition_default", t.condition_default}};
+  }
   std::ofstream(dir + "/desired.json") << j.dump(2) << "\n";
   std::fprintf(stderr, "phomo-ctl: wrote %s/desired.png, camera.yml, desired.json\n", dir.c_str());
   return 0;

@@ -158,6 +158,7 @@ def test_teach_writes_a_desired_directory(taught):
     meta = json.loads((out_dir / "desired.json").read_text())
     assert meta["frames_averaged"] == 5 or meta["frames_averaged"] == 10
     assert len(meta["features"]["values"]) == 6
+    assert meta["tune"]["condition_tuned"] <= meta["tune"]["condition_default"]
 
 
 @pytest.mark.parametrize("config, needle", [

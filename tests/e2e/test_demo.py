@@ -28,6 +28,7 @@ def test_demo_task_converges_to_a_millimetre_and_a_tenth_of_a_degree(tmp_path):
     assert s["converged"]
     assert s["final_translation_error_m"] <= 1e-3 and s["final_rotation_error_deg"] <= 0.1
     assert s["deadline_misses"] == 0
+    assert s["per_frame_allocations"] == 0  # counted inside the running controller
     assert 1 in s["modes_seen"]  # the luminance finished what the weighted moments began
 
 
