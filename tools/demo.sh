@@ -38,18 +38,9 @@ run() {
 }
 
 if [ "$(id -u)" -eq 0 ] && command -v ip >/dev/null && [ -z "${PHOMO_IN_NETNS:-}" ]; then
-  NS=phomo-demo-$$
-  ip netns add "$NS"
-  trap 'ip netns del "$NS" 2>/dev/null || true' EXIT
-  ip -n "$NS" link set lo up
-  ip -n "$NS" link set lo multicast on
-  ip -n "$NS" route add 224.0.0.0/4 dev lo
-  ip netns exec "$NS" env PHOMO_IN_NETNS=1 BUILD="$BUILD" PY="$PY" MAX_FRAMES="$MAX_FRAMES" OUT="$OUT" \
+  exec tools/in_netns.sh env BUILD="$BUILD" PY="$PY" MAX_FRAMES="$MAX_FRAMES" OUT="$OUT" \
     SCENE="${SCENE:-}" CONFIG="${CONFIG:-}" bash "$0" --inner
-  exit $?
 fi
-if [ "${1:-}" = "--inner" ] || [ "$(id -u)" -ne 0 ]; then
-  run
-  "$PY" tools/demo_summary.py "$OUT/run.lcmlog" "$OUT/sim.json" > "$OUT/summary.json"
-  cat "$OUT/summary.json"
-fi
+run
+"$PY" tools/demo_summary.py "$OUT/run.lcmlog" "$OUT/sim.json" > "$OUT/summary.json"
+cat "$OUT/summary.json"

@@ -9,14 +9,7 @@ FRAMES=${FRAMES:-10000}
 OUT=${OUT:-out/bench}
 URL="udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304"
 if [ "$(id -u)" -eq 0 ] && command -v ip >/dev/null && [ -z "${PHOMO_IN_NETNS:-}" ]; then
-  NS=phomo-bench-$$
-  ip netns add "$NS"
-  trap 'ip netns del "$NS" 2>/dev/null || true' EXIT
-  ip -n "$NS" link set lo up
-  ip -n "$NS" link set lo multicast on
-  ip -n "$NS" route add 224.0.0.0/4 dev lo
-  ip netns exec "$NS" env PHOMO_IN_NETNS=1 BUILD="$BUILD" FRAMES="$FRAMES" OUT="$OUT" bash "$0"
-  exit $?
+  exec tools/in_netns.sh env BUILD="$BUILD" FRAMES="$FRAMES" OUT="$OUT" bash "$0"
 fi
 mkdir -p "$OUT/desired"
 "$BUILD/bin/phomo-sim" --snapshot "$OUT/desired/desired.png" --at desired 2>/dev/null
