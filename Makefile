@@ -40,10 +40,11 @@ setup-apt:
 
 setup-venv: $(VENV)/.stamp
 
-$(VENV)/.stamp: requirements.txt
+$(VENV)/.stamp: requirements.txt host/pyproject.toml
 	python3 -m venv $(VENV)
 	$(VENV)/bin/pip install -q --upgrade pip
 	$(VENV)/bin/pip install -q -r requirements.txt
+	$(VENV)/bin/pip install -q -e host
 	touch $@
 
 test: build

@@ -44,3 +44,6 @@ fi
 run
 "$PY" tools/demo_summary.py "$OUT/run.lcmlog" "$OUT/sim.json" > "$OUT/summary.json"
 cat "$OUT/summary.json"
+# the report of the run (host tools): out/demo/report/index.html
+"$(dirname "$PY")/phomo-plot" "$OUT/run.lcmlog" --out "$OUT/report" > /dev/null 2>&1 \
+  && echo "report: $OUT/report/index.html" || echo "phomo-plot failed: no report" >&2

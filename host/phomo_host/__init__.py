@@ -1,0 +1,1 @@
+"""phomo's host tools: read the LCM logs a run leaves, summarize, export, compare, plot."""

@@ -1,0 +1,207 @@
+"""phomo-log: info, export and compare for the LCM logs of phomo runs."""
+import argparse
+import csv
+import json
+import sys
+from collections import Counter, defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from . import logio, types
+
+
+def _seq(msg):
+    """Sequence number of a message where it has one (image metadata, twist, status, pose)."""
+    if isinstance(msg, types.image_t):
+        for m in msg.metadata:
+            if m.key == "seq" and m.n == 8:
+                return int.from_bytes(bytes(m.value), "little")
+        return None
+    for name in ("image_seq", "seq"):
+        v = getattr(msg, name, None)
+        if v is not None:
+            return v if v >= 0 else None
+    return None
+
+
+def _pct(values):
+    a = np.asarray(values, float)
+    if a.size == 0:
+        return None
+    return {"p50": float(np.percentile(a, 50)), "p99": float(np.percentile(a, 99)), "max": float(a.max())}
+
+
+def summarize(log):
+    chans = defaultdict(list)
+    for e in log.events:
+        chans[e.channel].append(e)
+    out = {"path": log.path, "bytes": log.size, "events": len(log.events),
+           "damage": None if log.damage_offset < 0 else {"offset": log.damage_offset, "error": log.damage},
+           "channels": {}}
+    for name, evs in sorted(chans.items()):
+        t = np.array([e.timestamp for e in evs], float)
+        sizes = np.array([len(e.data) for e in evs], float)
+        decoded = [types.decode(e.data) for e in evs]
+        kind = type(decoded[0]).__name__ if decoded and decoded[0] is not None else "unknown"
+        seqs = [s for s in (_seq(m) for m in decoded if m is not None) if s is not None]
+        gaps = sum(1 for a, b in zip(seqs, seqs[1:]) if b > a + 1)
+        span = (t[-1] - t[0]) / 1e6 if len(t) > 1 else 0.0
+        info = {"type": kind, "count": len(evs), "rate_hz": (len(evs) - 1) / span if span > 0 else None,
+                "bytes_mean": float(sizes.mean()), "bytes_max": int(sizes.max()),
+                "first_s": t[0] / 1e6, "last_s": t[-1] / 1e6, "sequence_gaps": gaps,
+                "undecodable": sum(1 for m in decoded if m is None)}
+        if kind == "status_t":
+            st = [m for m in decoded if m is not None]
+            frames = [m for m in st if m.image_utime != 0]
+            info["modes"] = dict(Counter(types.MODES.get(m.mode, str(m.mode)) for m in st))
+            info["faults"] = dict(Counter(types.FAULTS.get(m.fault, str(m.fault)) for m in st if m.fault))
+            info["deadline_misses"] = max((m.deadline_misses for m in st), default=0)
+            info["images_rejected"] = max((m.images_rejected for m in st), default=0)
+            info["timing_us"] = {k: _pct([getattr(m, k) for m in frames]) for k in ("decode_us", "step_us", "total_us")}
+        out["channels"][name] = info
+    return out
+
+
+def print_info(s):
+    t0 = min((c["first_s"] for c in s["channels"].values()), default=0.0)
+    print(f"{s['path']}: {s['events']} events, {s['bytes'] / 1e6:.1f} MB")
+    if s["damage"]:
+        print(f"  DAMAGED at byte {s['damage']['offset']}: {s['damage']['error']} (everything before it was read)")
+    for name, c in s["channels"].items():
+        rate = f"{c['rate_hz']:.1f} Hz" if c["rate_hz"] else "-"
+        print(f"  {name:<14} {c['type']:<10} {c['count']:>7} msgs {rate:>10}  {c['bytes_mean'] / 1e3:8.1f} kB avg"
+              f"  t {c['first_s'] - t0:.3f}..{c['last_s'] - t0:.3f} s  gaps {c['sequence_gaps']}"
+              + (f"  undecodable {c['undecodable']}" if c["undecodable"] else ""))
+        if "modes" in c:
+            print(f"      modes: {c['modes']}  faults: {c['faults'] or 'none'}  deadline misses: {c['deadline_misses']}"
+                  f"  images rejected: {c['images_rejected']}")
+            for k, v in c["timing_us"].items():
+                if v:
+                    print(f"      {k:<9} p50 {v['p50']:8.1f}  p99 {v['p99']:8.1f}  max {v['max']:8.1f} us")
+
+
+def _flat(msg):
+    row = {}
+    for name in msg.__slots__:
+        v = getattr(msg, name)
+        if isinstance(v, (list, tuple)) and name != "data":
+            for i, x in enumerate(v):
+                row[f"{name}_{i}"] = x if not hasattr(x, "__slots__") else str(x)
+        elif isinstance(v, bytes):
+            row[name] = f"<{len(v)} bytes>"
+        else:
+            row[name] = v
+    return row
+
+
+def export(log, out, images=False):
+    out.mkdir(parents=True, exist_ok=True)
+    rows = defaultdict(list)
+    for i, e in enumerate(log.events):
+        m = types.decode(e.data)
+        row = {"log_timestamp_us": e.timestamp}
+        if m is None:
+            row["bytes"] = len(e.data)
+        else:
+            row.update(_flat(m))
+            if images and isinstance(m, types.image_t):
+                _save_image(m, out / "images" / f"{m.utime}.png")
+        rows[e.channel].append(row)
+        if i % 500 == 0:
+            print(f"\rexporting: {100 * (i + 1) // max(1, len(log.events))}%", end="", file=sys.stderr, flush=True)
+    print(file=sys.stderr)
+    for name, rs in rows.items():
+        keys = list(dict.fromkeys(k for r in rs for k in r))
+        with open(out / f"{name}.csv", "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=keys)
+            w.writeheader()
+            w.writerows(rs)
+    return {name: len(rs) for name, rs in rows.items()}
+
+
+def image_array(m):
+    """A GRAY8 (or 16-bit) image message as a numpy array, rows top-down."""
+    if m.pixelformat == types.image_t.PIXEL_FORMAT_GRAY:
+        a = np.frombuffer(bytes(m.data), np.uint8)
+        return a[: m.row_stride * m.height].reshape(m.height, m.row_stride)[:, : m.width]
+    if m.pixelformat in (types.image_t.PIXEL_FORMAT_LE_GRAY16, types.image_t.PIXEL_FORMAT_BE_GRAY16):
+        dt = "<u2" if m.pixelformat == types.image_t.PIXEL_FORMAT_LE_GRAY16 else ">u2"
+        a = np.frombuffer(bytes(m.data), dt)
+        return a[: m.row_stride // 2 * m.height].reshape(m.height, m.row_stride // 2)[:, : m.width]
+    return None
+
+
+def _save_image(m, path):
+    from PIL import Image
+    a = image_array(m)
+    if a is None:
+        return
+    path.parent.mkdir(parents=True, exist_ok=True)
+    Image.fromarray(a if a.dtype == np.uint8 else a.astype(np.uint16)).save(path)
+
+
+def compare(a, b, channel="PHOMO_TWIST"):
+    def twists(log):
+        out = {}
+        for e in log.channel(channel):
+            m = types.decode(e.data)
+            if m is not None and m.image_utime:
+                out.setdefault(m.image_utime, m)
+        return out
+    ta, tb = twists(a), twists(b)
+    common = sorted(set(ta) & set(tb))
+    for u in common:
+        x, y = ta[u], tb[u]
+        fa = (tuple(x.linear), tuple(x.angular), x.status)
+        fb = (tuple(y.linear), tuple(y.angular), y.status)
+        if fa != fb:
+            return {"identical": False, "compared": common.index(u), "first_difference": {
+                "image_utime": u, "a": {"linear": fa[0], "angular": fa[1], "status": fa[2]},
+                "b": {"linear": fb[0], "angular": fb[1], "status": fb[2]}},
+                "only_in_a": len(set(ta) - set(tb)), "only_in_b": len(set(tb) - set(ta))}
+    return {"identical": True, "compared": len(common), "only_in_a": len(set(ta) - set(tb)),
+            "only_in_b": len(set(tb) - set(ta))}
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(prog="phomo-log", description="Inspect, export and compare phomo LCM logs.")
+    sub = p.add_subparsers(dest="cmd", required=True)
+    i = sub.add_parser("info", help="channels, rates, sizes, gaps; controller modes, faults, timing")
+    i.add_argument("log")
+    i.add_argument("--json", action="store_true")
+    x = sub.add_parser("export", help="one CSV per channel (and images as PNG)")
+    x.add_argument("log")
+    x.add_argument("--out", required=True)
+    x.add_argument("--images", action="store_true")
+    c = sub.add_parser("compare", help="twist-by-twist comparison of two runs")
+    c.add_argument("a")
+    c.add_argument("b")
+    c.add_argument("--json", action="store_true")
+    args = p.parse_args(argv)
+    try:
+        if args.cmd == "info":
+            s = summarize(logio.read(args.log, progress=not args.json))
+            print(json.dumps(s, indent=2)) if args.json else print_info(s)
+            return 0
+        if args.cmd == "export":
+            log = logio.read(args.log, progress=True)
+            counts = export(log, Path(args.out), args.images)
+            print(json.dumps({"csv": counts, "damage_offset": log.damage_offset}))
+            return 0
+        r = compare(logio.read(args.a), logio.read(args.b))
+        if args.json:
+            print(json.dumps(r, indent=2))
+        elif r["identical"]:
+            print(f"identical: {r['compared']} twists compared")
+        else:
+            d = r["first_difference"]
+            print(f"differ at image_utime {d['image_utime']} (after {r['compared']} identical): a {d['a']} b {d['b']}")
+        return 0 if r["identical"] else 1
+    except (OSError, IOError) as e:
+        print(f"phomo-log: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

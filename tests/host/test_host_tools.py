@@ -1,0 +1,150 @@
+"""The host tools on hand-built logs (gaps, unknown channels, a truncated last event) and
+on a log from a short closed-loop run."""
+import json
+import os
+import subprocess
+from pathlib import Path
+
+import lcm
+import numpy as np
+import pytest
+
+from phomo_host import log_cli, logio, plot, types
+
+ROOT = Path(__file__).resolve().parents[2]
+BUILD = Path(os.environ.get("PHOMO_BUILD", ROOT / "build"))
+VENV_BIN = ROOT / ".venv" / "bin"
+
+
+def image(seq, w=32, h=24):
+    m = types.image_t()
+    m.utime, m.width, m.height, m.row_stride = 1000 * seq, w, h, w
+    m.pixelformat = types.image_t.PIXEL_FORMAT_GRAY
+    m.data = (np.arange(w * h) % 251).astype(np.uint8).tobytes()
+    m.size = len(m.data)
+    from bot_core import image_metadata_t
+    md = image_metadata_t()
+    md.key, md.value, md.n = "seq", int(seq).to_bytes(8, "little"), 8
+    m.metadata, m.nmetadata = [md], 1
+    return m.encode()
+
+
+def twist(seq, vx):
+    t = types.twist_t()
+    t.utime, t.image_utime, t.image_seq, t.frame_id = 1000 * seq + 5, 1000 * seq, seq, "camera"
+    t.linear, t.angular, t.status = [vx, 0.0, 0.0], [0.0, 0.0, 0.001 * seq], 0
+    return t.encode()
+
+
+def status(seq, mode=0, fault=0, total=500.0):
+    s = types.status_t()
+    s.utime, s.image_utime, s.image_seq, s.iteration = 1000 * seq + 6, 1000 * seq, seq, seq
+    s.mode, s.fault, s.method, s.nfeatures = mode, fault, "moments", 4
+    s.features = s.desired = s.error = [0.1 / seq, 0.0, 0.0, 0.0, 0.0, 0.0]
+    s.error_norm, s.condition, s.ssd = 0.1 / seq, 10.0, -1.0
+    s.decode_us, s.step_us, s.total_us, s.deadline_us = 20.0, 100.0, total, 25000.0
+    s.deadline_misses, s.misses_in_row, s.images_rejected, s.allocations = 0, 0, 0, 0
+    return s.encode()
+
+
+def write_log(path, events):
+    f = lcm.EventLog(str(path), "w", overwrite=True)
+    for t, ch, data in events:
+        f.write_event(t, ch, data)
+    f.close()
+
+
+@pytest.fixture
+def handmade(tmp_path):
+    ev = []
+    for seq in [1, 2, 3, 5, 6, 9, 10]:  # gaps after 3 and after 6
+        t = 1_000_000 + 40_000 * seq
+        ev += [(t, "PHOMO_IMAGE", image(seq)), (t + 1, "PHOMO_TWIST", twist(seq, 0.01 * seq)),
+               (t + 2, "PHOMO_STATUS", status(seq, fault=1 if seq == 9 else 0, mode=2 if seq == 9 else 0,
+                                              total=30000.0 if seq == 10 else 500.0))]
+    ev.append((2_000_000, "SOMETHING_ELSE", b"\x01\x02\x03"))  # an unknown channel and type
+    path = tmp_path / "hand.lcmlog"
+    write_log(path, ev)
+    return path
+
+
+def test_info_counts_gaps_unknown_channels_faults_and_timing(handmade):
+    s = log_cli.summarize(logio.read(str(handmade)))
+    c = s["channels"]
+    assert s["damage"] is None
+    assert c["PHOMO_IMAGE"]["count"] == 7 and c["PHOMO_IMAGE"]["sequence_gaps"] == 2
+    assert c["PHOMO_TWIST"]["sequence_gaps"] == 2
+    assert c["SOMETHING_ELSE"]["type"] == "unknown" and c["SOMETHING_ELSE"]["undecodable"] == 1
+    st = c["PHOMO_STATUS"]
+    assert st["modes"] == {"moments": 6, "hold": 1} and st["faults"] == {"watchdog": 1}
+    assert st["timing_us"]["total_us"]["max"] == 30000.0
+    assert c["PHOMO_IMAGE"]["rate_hz"] == pytest.approx(6 / 0.36, rel=1e-6)
+
+
+def test_truncated_last_event_is_reported_and_the_rest_kept(handmade, tmp_path):
+    data = handmade.read_bytes()
+    cut = tmp_path / "cut.lcmlog"
+    cut.write_bytes(data[:-10])  # the unknown event loses its tail
+    log = logio.read(str(cut))
+    assert log.damage_offset > 0 and "truncated" in log.damage
+    assert len(log.events) == 21  # the 21 events before the damage, all kept
+    res = subprocess.run([VENV_BIN / "phomo-log", "info", cut], capture_output=True, text=True)
+    assert res.returncode == 0 and f"DAMAGED at byte {log.damage_offset}" in res.stdout
+
+
+def test_export_writes_one_csv_per_channel_and_images(handmade, tmp_path):
+    counts = log_cli.export(logio.read(str(handmade)), tmp_path / "x", images=True)
+    assert counts["PHOMO_TWIST"] == 7
+    rows = (tmp_path / "x" / "PHOMO_TWIST.csv").read_text().splitlines()
+    assert rows[0].startswith("log_timestamp_us,utime,image_utime") and len(rows) == 8
+    assert "linear_0" in rows[0]
+    assert len(list((tmp_path / "x" / "images").glob("*.png"))) == 7
+    from PIL import Image
+    a = np.array(Image.open(tmp_path / "x" / "images" / "1000.png"))
+    assert a.shape == (24, 32) and a[0, 5] == 5
+
+
+def test_compare_finds_the_first_difference(handmade, tmp_path):
+    same = log_cli.compare(logio.read(str(handmade)), logio.read(str(handmade)))
+    assert same["identical"] and same["compared"] == 7
+    ev = [(1_000_000 + 40_000 * s, "PHOMO_TWIST", twist(s, 0.01 * s + (1e-12 if s == 6 else 0))) for s in [1, 2, 3, 5, 6, 9, 10]]
+    write_log(tmp_path / "b.lcmlog", ev)
+    diff = log_cli.compare(logio.read(str(handmade)), logio.read(str(tmp_path / "b.lcmlog")))
+    assert not diff["identical"] and diff["first_difference"]["image_utime"] == 6000 and diff["compared"] == 4
+    res = subprocess.run([VENV_BIN / "phomo-log", "compare", handmade, tmp_path / "b.lcmlog"], capture_output=True, text=True)
+    assert res.returncode == 1 and "differ at image_utime 6000" in res.stdout
+
+
+def test_geodesic_area_of_known_paths():
+    straight = np.array([[0, 0, 0], [0.5, 0, 0], [1, 0, 0]], float)
+    assert plot.geodesic_area(straight) == pytest.approx(0.0)
+    # a right-angle detour 1 m out and back over 1 m: a triangle of area 0.5 m^2
+    tri = np.array([[0, 0, 0], [0.5, 1, 0], [1, 0, 0]], float)
+    assert plot.geodesic_area(tri) == pytest.approx(0.5, rel=1e-9)
+
+
+@pytest.fixture(scope="module")
+def run_log(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run") / "demo"
+    scenes = ROOT / "tests" / "e2e" / "scenes"
+    env = dict(os.environ, OUT=str(out), BUILD=str(BUILD), PY=str(VENV_BIN / "python"), MAX_FRAMES="400",
+               SCENE=str(scenes / "plain4.scene.yml"), CONFIG=str(scenes / "plain4.ctl.yml"))
+    res = subprocess.run(["bash", ROOT / "tools" / "demo.sh"], capture_output=True, text=True, env=env, timeout=600)
+    assert res.returncode == 0, res.stdout + res.stderr
+    return out
+
+
+def test_plot_of_a_closed_loop_run(run_log, tmp_path):
+    res = subprocess.run([VENV_BIN / "phomo-plot", run_log / "run.lcmlog", "--out", tmp_path / "r"], capture_output=True,
+                         text=True)
+    assert res.returncode == 0, res.stderr
+    out = json.loads(res.stdout)
+    assert set(out["figures"]) == {"errors.png", "latency.png", "condition_modes.png", "velocities.png", "path.png", "images.png"}
+    assert out["final_position_error_m"] < 1e-3 and out["deadline_misses"] == 0
+    html = (tmp_path / "r" / "index.html").read_text()
+    assert all(f'src="{f}"' in html for f in out["figures"])
+    # the demo script writes the same report
+    assert (run_log / "report" / "index.html").exists()
+    info = json.loads(subprocess.run([VENV_BIN / "phomo-log", "info", run_log / "run.lcmlog", "--json"], capture_output=True,
+                                     text=True).stdout)
+    assert info["channels"]["PHOMO_STATUS"]["modes"]["converged"] >= 1
