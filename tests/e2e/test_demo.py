@@ -40,7 +40,7 @@ def test_four_dof_plain_moments_on_black_converge(tmp_path):
 
 
 def test_arm_plant_converges_through_its_driver(tmp_path):
-    # the 4-DOF task: the 6-DOF demo's path (weighted moments first wander ~0.3 m) runs the
+    # the 4-DOF task: the 6-DOF demo's path (weighted moments first wander ~0.8 m) runs the
     # arm into its stretched-elbow singularity; docs/sim.md says so
     s = demo(tmp_path, SCENES / "arm.scene.yml", SCENES / "plain4.ctl.yml", frames=800)
     print(s)
