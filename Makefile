@@ -15,7 +15,7 @@ APT_PACKAGES := build-essential cmake ninja-build pkg-config git \
   libmujoco-dev libosmesa6-dev libgtest-dev nlohmann-json3-dev libyaml-cpp-dev \
   python3 python3-venv python3-pip iproute2 clang libclang-rt-14-dev
 
-.PHONY: all build setup setup-apt setup-venv test test-cpp test-py bench clean demo tune-example fuzz
+.PHONY: all build setup setup-apt setup-venv test test-cpp test-py bench clean demo tune-example fuzz study
 
 all: build
 
@@ -66,6 +66,12 @@ tune-example: build
 # The main job: simulator + controller + logger in lockstep until convergence (out/demo/).
 demo: build
 	BUILD=$(BUILD) PY=$(VENV)/bin/python tools/demo.sh
+
+# Convergence studies (long: about 6 minutes per method and spec on this machine)
+STUDY_JOBS ?= $(JOBS)
+study: build
+	for s in thesis-4dof-texture thesis-4dof-blocks 6dof-texture; do \
+	  $(BUILD)/bin/phomo-study --spec studies/$$s.yml --out out/study/$$s --jobs $(STUDY_JOBS) || exit 1; done
 
 # libFuzzer on message decode and validation (the controller's per-frame path), bounded time
 FUZZ_SECONDS ?= 60

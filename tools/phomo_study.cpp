@@ -1,0 +1,378 @@
+// phomo-study: convergence studies (thesis 4.4.5) over a grid of starting poses, every
+// method of the spec in one run, in-process (the simulator's renderer and the core, no
+// LCM), N worker processes, resumable, deterministic.
+#include <sys/wait.h>
+#include <unistd.h>
+#include <yaml-cpp/yaml.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <set>
+#include <sstream>
+#include <thread>
+
+#include "cli.hpp"
+#include "scene.hpp"
+#include "servo.hpp"
+#include "world.hpp"
+
+using namespace phomo;
+namespace fs = std::filesystem;
+
+static const char* kUsage = "phomo-study --spec FILE --out DIR [--jobs N] [--limit K]";
+
+namespace {
+
+struct MethodSpec {
+  std::string name;
+  ServoConfig servo;
+  double border = 1e-2;
+};
+
+struct Spec {
+  std::string path;
+  sim::Scene scene;
+  Vector6d desired;
+  std::vector<double> depths{1.8, 1.9, 2.0};
+  double half_extent = 0.2;
+  int lateral = 9;
+  double rot_z = 25.0;                    // degrees, about the optical axis
+  std::vector<double> rot_xy{0.0};        // degrees: each start also tilted by (r, r) about x and y
+  int iterations = 300;
+  double dt = 0.04;
+  double error = 1e-10, ssd = 1.0, pose_m = 1e-3, pose_deg = 0.1;
+  std::vector<MethodSpec> methods;
+};
+
+struct Start {
+  int index, depth_i, gx, gy, tilt_i;
+  Vector6d cMo;
+};
+
+[[noreturn]] void fail(const Spec& s, const std::string& key, const std::string& what) {
+  throw std::runtime_error(s.path + ": " + key + ": " + what);
+}
+
+Spec load_spec(const std::string& path) {
+  Spec s;
+  s.path = path;
+  YAML::Node root;
+  try {
+    root = YAML::LoadFile(path);
+  } catch (const YAML::Exception& e) {
+    throw std::runtime_error(path + ": " + e.what());
+  }
+  const std::set<std::string> keys{"scene", "desired", "grid", "control", "criteria", "methods"};
+  for (const auto& kv : root)
+    if (!keys.count(kv.first.as<std::string>())) fail(s, kv.first.as<std::string>(), "unknown key");
+  const std::string base = fs::path(path).parent_path().string();
+  s.scene = root["scene"] ? sim::load_scene((fs::path(base) / root["scene"].as<std::string>()).string()) : sim::default_scene();
+  const auto d = root["desired"] ? root["desired"].as<std::vector<double>>() : std::vector<double>{0, 0, 1.8, 0, 0, 0.1745};
+  if (d.size() != 6) fail(s, "desired", "must be [tx, ty, tz, rx, ry, rz]");
+  for (int i = 0; i < 6; ++i) s.desired[i] = d[i];
+  if (const YAML::Node g = root["grid"]) {
+    if (g["depths"]) s.depths = g["depths"].as<std::vector<double>>();
+    if (g["half_extent"]) s.half_extent = g["half_extent"].as<double>();
+    if (g["lateral"]) s.lateral = g["lateral"].as<int>();
+    if (g["rotation_z_deg"]) s.rot_z = g["rotation_z_deg"].as<double>();
+    if (g["rotation_xy_deg"]) s.rot_xy = g["rotation_xy_deg"].as<std::vector<double>>();
+  }
+  if (const YAML::Node c = root["control"]) {
+    if (c["iterations"]) s.iterations = c["iterations"].as<int>();
+    if (c["dt"]) s.dt = c["dt"].as<double>();
+  }
+  if (const YAML::Node c = root["criteria"]) {
+    if (c["error"]) s.error = c["error"].as<double>();
+    if (c["ssd"]) s.ssd = c["ssd"].as<double>();
+    if (c["pose_m"]) s.pose_m = c["pose_m"].as<double>();
+    if (c["pose_deg"]) s.pose_deg = c["pose_deg"].as<double>();
+  }
+  if (s.lateral < 1 || s.depths.empty() || s.iterations < 1) fail(s, "grid", "needs depths, lateral >= 1, iterations >= 1");
+  if (!root["methods"] || !root["methods"].IsSequence()) fail(s, "methods", "must be a list");
+  for (YAML::const_iterator mit = root["methods"].begin(); mit != root["methods"].end(); ++mit) {
+    const YAML::Node m = *mit;
+    MethodSpec ms;
+    ms.name = m["name"].as<std::string>();
+    ServoConfig& c = ms.servo;
+    const std::string kind = m["kind"] ? m["kind"].as<std::string>() : "moments";
+    if (!parse_method(kind, &c.method)) fail(s, "methods." + ms.name + ".kind", "moments, luminance or hybrid");
+    if (m["weight"] && !parse_weight_kind(m["weight"].as<std::string>(), &c.weight.kind))
+      fail(s, "methods." + ms.name + ".weight", "none, gauss or quartic");
+    if (m["border"]) ms.border = m["border"].as<double>();
+    const std::string feats = m["features"] ? m["features"].as<std::string>() : "4dof";
+    c.features.set = feats == "6dof" ? FeatureSet::dof6 : FeatureSet::dof4;
+    if (m["lhat"] && !parse_lhat_mode(m["lhat"].as<std::string>(), &c.control.lhat))
+      fail(s, "methods." + ms.name + ".lhat", "current, desired or mean");
+    c.control.gain = m["gain"] ? m["gain"].as<double>() : 2.0;
+    c.luminance_gain = m["luminance_gain"] ? m["luminance_gain"].as<double>() : c.control.gain;
+    if (m["law"]) c.luminance.law = m["law"].as<std::string>() == "levenberg_marquardt" ? LuminanceLaw::levenberg_marquardt
+                                                                                        : LuminanceLaw::gauss_newton;
+    if (m["mu"]) c.luminance.mu = m["mu"].as<double>();
+    c.control.max_linear = m["max_linear"] ? m["max_linear"].as<double>() : 0.0;
+    c.control.max_angular = m["max_angular"] ? m["max_angular"].as<double>() : 0.0;
+    c.z_star = s.desired[2];
+    s.methods.push_back(ms);
+  }
+  return s;
+}
+
+std::vector<Start> starts(const Spec& s) {
+  std::vector<Start> out;
+  const Pose desired = pose_from_vector(s.desired);
+  int idx = 0;
+  for (int t = 0; t < static_cast<int>(s.rot_xy.size()); ++t)
+    for (int di = 0; di < static_cast<int>(s.depths.size()); ++di)
+      for (int gy = 0; gy < s.lateral; ++gy)
+        for (int gx = 0; gx < s.lateral; ++gx) {
+          const double step = s.lateral > 1 ? 2 * s.half_extent / (s.lateral - 1) : 0.0;
+          const double x = -s.half_extent + gx * step, y = -s.half_extent + gy * step;
+          // the desired camera moved laterally, to the depth, rotated about its optical axis
+          // (and tilted about x and y), expressed as cMo
+          Vector6d d;
+          const double r = s.rot_xy[t] * M_PI / 180.0;
+          d << x, y, desired.t.z() - s.depths[di], r, r, s.rot_z * M_PI / 180.0;
+          const Pose cMo = pose_from_vector(d).inverse() * desired;
+          out.push_back({idx++, di, gx, gy, t, vector_from_pose(cMo)});
+        }
+  return out;
+}
+
+struct Result {
+  int start;
+  std::string method;
+  bool converged;
+  int iterations;
+  double error, ssd, t_err, r_err_deg;
+};
+
+std::string csv_row(const Result& r) {
+  char b[256];
+  std::snprintf(b, sizeof b, "%d,%s,%d,%d,%.6e,%.6e,%.6e,%.6e", r.start, r.method.c_str(), r.converged ? 1 : 0, r.iterations,
+                r.error, r.ssd, r.t_err, r.r_err_deg);
+  return b;
+}
+
+Result run_one(const Spec& s, const MethodSpec& m, const ServoModel& model, sim::World& w, const Start& st,
+               const cv::Mat& desired_img) {
+  w.set_camera(pose_from_vector(st.cMo));
+  ServoData data = make_servo_data(model);
+  cv::Mat g;
+  Result r{st.index, m.name, false, s.iterations, NAN, NAN, NAN, NAN};
+  double best = INFINITY;
+  for (int k = 0; k < s.iterations; ++k) {
+    w.render(g, k);
+    const StepResult sr = servo_step(model, data, ImageView{g.data, g.cols, g.rows, g.step[0], PixelType::u8}, nullptr);
+    if (!std::isfinite(sr.error_norm) || sr.status == StepStatus::non_finite) break;
+    best = std::min(best, sr.error_norm);
+    if (sr.error_norm < s.error || (sr.mode == ServoMode::luminance && sr.ssd >= 0 && sr.ssd < 1e-3)) {
+      r.iterations = k;
+      break;
+    }
+    w.move_camera(sr.twist, s.dt);
+  }
+  w.render(g, s.iterations);
+  cv::Mat diff;
+  cv::subtract(g, desired_img, diff, cv::noArray(), CV_64F);
+  r.ssd = cv::norm(diff, cv::NORM_L2SQR) / diff.total();
+  r.error = best;
+  const Pose fin = w.camera(), des = pose_from_vector(s.desired);
+  r.t_err = (fin.inverse().t - des.inverse().t).norm();
+  r.r_err_deg = theta_u_from_rotation(fin.R * des.R.transpose()).norm() * 180.0 / M_PI;
+  r.converged = r.ssd < s.ssd && r.t_err < s.pose_m && r.r_err_deg < s.pose_deg;
+  return r;
+}
+
+void draw_maps(const Spec& s, const std::vector<Start>& st, const std::map<std::pair<int, std::string>, Result>& res,
+               const std::string& dir) {
+  const int cell = 28, pad = 40;
+  for (const MethodSpec& m : s.methods) {
+    const int panels = static_cast<int>(s.depths.size() * s.rot_xy.size());
+    cv::Mat img(pad * 2 + s.lateral * cell + 20, pad + panels * (s.lateral * cell + pad), CV_8UC3, cv::Scalar(255, 255, 255));
+    int ok = 0, n = 0;
+    for (const Start& a : st) {
+      const auto it = res.find({a.index, m.name});
+      if (it == res.end()) continue;
+      const int panel = a.tilt_i * static_cast<int>(s.depths.size()) + a.depth_i;
+      const cv::Point tl(pad + panel * (s.lateral * cell + pad) + a.gx * cell, pad + a.gy * cell);
+      cv::rectangle(img, cv::Rect(tl, cv::Size(cell - 2, cell - 2)),
+                    it->second.converged ? cv::Scalar(60, 170, 60) : cv::Scalar(50, 50, 210), -1);
+      ok += it->second.converged;
+      ++n;
+    }
+    for (int p = 0; p < panels; ++p) {
+      char t[96];
+      std::snprintf(t, sizeof t, "depth %.2f m%s", s.depths[p % s.depths.size()],
+                    s.rot_xy.size() > 1 ? (", tilt " + std::to_string(static_cast<int>(s.rot_xy[p / s.depths.size()])) + " deg").c_str() : "");
+      cv::putText(img, t, cv::Point(pad + p * (s.lateral * cell + pad), pad - 12), cv::FONT_HERSHEY_SIMPLEX, 0.45,
+                  cv::Scalar(30, 30, 30), 1, cv::LINE_AA);
+    }
+    char t[128];
+    std::snprintf(t, sizeof t, "%s: %d/%d converged (green); lateral grid +-%.2f m", m.name.c_str(), ok, n, s.half_extent);
+    cv::putText(img, t, cv::Point(pad, img.rows - 12), cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar(30, 30, 30), 1, cv::LINE_AA);
+    cv::imwrite(dir + "/map_" + m.name + ".png", img);
+  }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  return cli::run("phomo-study", kUsage, [&]() {
+    cli::Args args(argc, argv);
+    std::string spec_path, out;
+    int jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+    int limit = -1;
+    while (!args.empty()) {
+      const std::string a = args.next();
+      if (a == "--spec") spec_path = args.value(a);
+      else if (a == "--out") out = args.value(a);
+      else if (a == "--jobs") jobs = cli::to_int(a, args.value(a));
+      else if (a == "--limit") limit = cli::to_int(a, args.value(a));
+      else throw cli::UsageError("unknown option " + a);
+    }
+    if (spec_path.empty() || out.empty()) throw cli::UsageError("--spec and --out are required");
+    const Spec spec = load_spec(spec_path);
+    std::vector<Start> all = starts(spec);
+    if (limit > 0 && limit < static_cast<int>(all.size())) all.resize(limit);
+    fs::create_directories(out);
+    // resumable: rows already in starts.csv are not run again
+    std::map<std::pair<int, std::string>, Result> done;
+    const std::string csv = out + "/starts.csv";
+    if (std::ifstream in(csv); in.good()) {
+      std::string line;
+      std::getline(in, line);
+      while (std::getline(in, line)) {
+        std::stringstream ss(line);
+        Result r;
+        std::string f;
+        std::getline(ss, f, ',');
+        r.start = std::stoi(f);
+        std::getline(ss, r.method, ',');
+        std::getline(ss, f, ',');
+        r.converged = f == "1";
+        std::getline(ss, f, ',');
+        r.iterations = std::stoi(f);
+        ss >> r.error;
+        ss.ignore();
+        ss >> r.ssd;
+        ss.ignore();
+        ss >> r.t_err;
+        ss.ignore();
+        ss >> r.r_err_deg;
+        done[{r.start, r.method}] = r;
+      }
+    }
+    std::vector<std::pair<int, int>> todo;  // (start, method index)
+    for (const Start& st : all)
+      for (int mi = 0; mi < static_cast<int>(spec.methods.size()); ++mi)
+        if (!done.count({st.index, spec.methods[mi].name})) todo.push_back({st.index, mi});
+    std::fprintf(stderr, "phomo-study: %zu starts x %zu methods, %zu to run (%zu done), %d jobs\n", all.size(),
+                 spec.methods.size(), todo.size(), done.size(), jobs);
+    const auto t0 = std::chrono::steady_clock::now();
+    std::vector<pid_t> kids;
+    for (int w = 0; w < jobs; ++w) {
+      const pid_t pid = fork();
+      if (pid == 0) {
+        sim::World world(spec.scene);
+        world.set_camera(pose_from_vector(spec.desired));
+        cv::Mat desired_img;
+        world.render(desired_img);
+        std::vector<ServoModel> models;
+        for (const MethodSpec& m : spec.methods) {
+          ServoConfig c = m.servo;
+          if (c.weight.kind != WeightKind::none) c.weight.a = weight_a_for_border(c.weight.kind, 1.0, m.border, world.intrinsics().r_border());
+          models.push_back(make_servo_model(world.intrinsics(), c,
+                                            ImageView{desired_img.data, desired_img.cols, desired_img.rows, desired_img.step[0], PixelType::u8}));
+        }
+        std::ofstream part(out + "/.part" + std::to_string(w), std::ios::app);
+        for (std::size_t i = w; i < todo.size(); i += jobs) {
+          const auto [si, mi] = todo[i];
+          const Result r = run_one(spec, spec.methods[mi], models[mi], world, all[si], desired_img);
+          part << csv_row(r) << "\n" << std::flush;
+        }
+        _exit(0);
+      }
+      kids.push_back(pid);
+    }
+    // progress: count finished rows in the worker files
+    for (;;) {
+      int status = 0, running = 0;
+      for (pid_t k : kids)
+        if (waitpid(k, &status, WNOHANG) == 0) ++running;
+      std::size_t rows = 0;
+      for (int w = 0; w < jobs; ++w) {
+        std::ifstream p(out + "/.part" + std::to_string(w));
+        std::string l;
+        while (std::getline(p, l)) ++rows;
+      }
+      const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      std::fprintf(stderr, "\r  %zu/%zu runs, %.0f s", rows, todo.size(), el);
+      if (!running) break;
+      std::this_thread::sleep_for(std::chrono::seconds(2));
+    }
+    std::fprintf(stderr, "\n");
+    for (pid_t k : kids) waitpid(k, nullptr, 0);
+    // merge (deterministic order: start, then method order of the spec)
+    for (int w = 0; w < jobs; ++w) {
+      std::ifstream p(out + "/.part" + std::to_string(w));
+      std::string line;
+      while (std::getline(p, line)) {
+        std::stringstream ss(line);
+        Result r;
+        std::string f;
+        std::getline(ss, f, ',');
+        r.start = std::stoi(f);
+        std::getline(ss, r.method, ',');
+        std::getline(ss, f, ',');
+        r.converged = f == "1";
+        std::getline(ss, f, ',');
+        r.iterations = std::stoi(f);
+        char c;
+        ss >> r.error >> c >> r.ssd >> c >> r.t_err >> c >> r.r_err_deg;
+        done[{r.start, r.method}] = r;
+      }
+      fs::remove(out + "/.part" + std::to_string(w));
+    }
+    {
+      std::ofstream o(csv);
+      o << "start,method,converged,iterations,best_error,final_ssd,final_translation_error_m,final_rotation_error_deg\n";
+      for (const Start& st : all)
+        for (const MethodSpec& m : spec.methods)
+          if (const auto it = done.find({st.index, m.name}); it != done.end()) o << csv_row(it->second) << "\n";
+    }
+    nlohmann::ordered_json sum;
+    sum["spec"] = spec_path;
+    sum["starts"] = all.size();
+    for (const MethodSpec& m : spec.methods) {
+      int ok = 0, n = 0;
+      std::vector<double> its, te;
+      for (const Start& st : all)
+        if (const auto it = done.find({st.index, m.name}); it != done.end()) {
+          ++n;
+          if (it->second.converged) {
+            ++ok;
+            its.push_back(it->second.iterations);
+          }
+          te.push_back(it->second.t_err);
+        }
+      std::sort(its.begin(), its.end());
+      std::sort(te.begin(), te.end());
+      sum["methods"][m.name] = {{"rate", n ? static_cast<double>(ok) / n : 0.0},
+                                {"converged", ok},
+                                {"total", n},
+                                {"median_iterations", its.empty() ? -1.0 : its[its.size() / 2]},
+                                {"final_translation_error_m", {{"median", te.empty() ? NAN : te[te.size() / 2]},
+                                                               {"max", te.empty() ? NAN : te.back()}}}};
+    }
+    std::ofstream(out + "/summary.json") << sum.dump(2) << "\n";
+    draw_maps(spec, all, done, out);
+    std::printf("%s\n", sum.dump(2).c_str());
+    return 0;
+  });
+}
