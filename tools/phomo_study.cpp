@@ -159,6 +159,22 @@ std::string csv_row(const Result& r) {
   return b;
 }
 
+// One starts.csv row (csv_row's format) back into a Result.
+bool parse_row(const std::string& line, Result* r) {
+  std::stringstream ss(line);
+  std::string f;
+  if (!std::getline(ss, f, ',') || f.empty()) return false;
+  r->start = std::stoi(f);
+  std::getline(ss, r->method, ',');
+  std::getline(ss, f, ',');
+  r->converged = f == "1";
+  std::getline(ss, f, ',');
+  r->iterations = std::stoi(f);
+  char c;
+  ss >> r->error >> c >> r->ssd >> c >> r->t_err >> c >> r->r_err_deg;
+  return true;
+}
+
 Result run_one(const Spec& s, const MethodSpec& m, const ServoModel& model, sim::World& w, const Start& st,
                const cv::Mat& desired_img) {
   w.set_camera(pose_from_vector(st.cMo));
@@ -248,23 +264,8 @@ int main(int argc, char** argv) {
       std::string line;
       std::getline(in, line);
       while (std::getline(in, line)) {
-        std::stringstream ss(line);
         Result r;
-        std::string f;
-        std::getline(ss, f, ',');
-        r.start = std::stoi(f);
-        std::getline(ss, r.method, ',');
-        std::getline(ss, f, ',');
-        r.converged = f == "1";
-        std::getline(ss, f, ',');
-        r.iterations = std::stoi(f);
-        ss >> r.error;
-        ss.ignore();
-        ss >> r.ssd;
-        ss.ignore();
-        ss >> r.t_err;
-        ss.ignore();
-        ss >> r.r_err_deg;
+        if (!parse_row(line, &r)) continue;
         done[{r.start, r.method}] = r;
       }
     }
@@ -323,18 +324,8 @@ int main(int argc, char** argv) {
       std::ifstream p(out + "/.part" + std::to_string(w));
       std::string line;
       while (std::getline(p, line)) {
-        std::stringstream ss(line);
         Result r;
-        std::string f;
-        std::getline(ss, f, ',');
-        r.start = std::stoi(f);
-        std::getline(ss, r.method, ',');
-        std::getline(ss, f, ',');
-        r.converged = f == "1";
-        std::getline(ss, f, ',');
-        r.iterations = std::stoi(f);
-        char c;
-        ss >> r.error >> c >> r.ssd >> c >> r.t_err >> c >> r.r_err_deg;
+        if (!parse_row(line, &r)) continue;
         done[{r.start, r.method}] = r;
       }
       fs::remove(out + "/.part" + std::to_string(w));
