@@ -66,9 +66,7 @@ std::string arm_mjcf(const Scene& s) {
 }
 }  // namespace
 
-std::string scene_mjcf(const Scene& s, int tw, int th) {
-  (void)tw;
-  (void)th;
+std::string scene_mjcf(const Scene& s) {
   std::ostringstream x;
   x.precision(17);
   x << "<mujoco model=\"phomo\">\n"
@@ -142,7 +140,7 @@ World::World(const Scene& scene) : scene_(scene), gl_(std::make_unique<Gl>()) {
   const cv::Mat tex = target_texture(scene.target);
   std::vector<unsigned char> png;
   cv::imencode(".png", tex, png);
-  const std::string xml = scene_mjcf(scene, tex.cols, tex.rows);
+  const std::string xml = scene_mjcf(scene);
   auto vfs = std::make_unique<mjVFS>();
   mj_defaultVFS(vfs.get());
   auto add = [&](const char* name, const void* data, std::size_t size) {

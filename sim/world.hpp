@@ -22,7 +22,7 @@
 namespace phomo::sim {
 
 // The MJCF text of the scene (the target texture is the VFS file "target.png").
-std::string scene_mjcf(const Scene& scene, int texture_width, int texture_height);
+std::string scene_mjcf(const Scene& scene);
 
 class World {
  public:
@@ -48,27 +48,27 @@ class World {
   // frame: the index the deterministic fault noise is seeded with.
   void render(cv::Mat& gray, long frame = 0);
 
+ // The arm's driver (arm plant) and the MuJoCo pair, for tests and tools.
+  const ArmDriver& arm_driver() const { return driver_; }
+  mjData* data() { return d_; }
+  const mjModel* model() const { return m_; }
+
  private:
   struct Gl;
+  void update_camera();
+  void solve_arm_ik(const Pose& wMc_goal);
+
   Scene scene_;
   Intrinsics intrinsics_;
   Pose wMc_, wMo_;
   double time_ = 0;
-  int target_mocap_ = -1, occluder_mocap_ = -1;
-  void update_camera();
-  void solve_arm_ik(const Pose& wMc_goal);
-  bool arm_ = false;
-  ArmDriver driver_;
-
- public:
-  const ArmDriver& arm_driver() const { return driver_; }
-  mjData* data() { return d_; }
-  const mjModel* model() const { return m_; }
   mjModel* m_ = nullptr;
   mjData* d_ = nullptr;
   std::unique_ptr<Gl> gl_;
   cv::Mat rgb_;
-  int cam_id_ = -1, mocap_ = -1;
+  int cam_id_ = -1, mocap_ = -1, target_mocap_ = -1, occluder_mocap_ = -1;
+  bool arm_ = false;
+  ArmDriver driver_;
 };
 
 }  // namespace phomo::sim
