@@ -160,16 +160,25 @@ MomentStatus luminance_terms(const LuminanceModel& m, LuminanceData& d, const Im
 }
 
 Eigen::Matrix<double, 6, 1> luminance_twist(const LuminanceModel& m, const LuminanceResult& r, double gain,
-                                            double* condition) {
-  Matrix6d A = r.H;
-  if (m.params.law == LuminanceLaw::levenberg_marquardt)
-    A += m.params.mu * Matrix6d(r.H.diagonal().asDiagonal());
+                                            const std::array<int, 6>& cols, int n, double* condition) {
+  // The n x n block zero-padded to 6 x 6: one fixed-size SVD (no heap) for every DOF set;
+  // the padding only adds zero singular values after the block's n.
+  Matrix6d A = Matrix6d::Zero();
+  Eigen::Matrix<double, 6, 1> g = Eigen::Matrix<double, 6, 1>::Zero();
+  for (int i = 0; i < n; ++i) {
+    g[i] = r.gradient[cols[i]];
+    for (int j = 0; j < n; ++j) A(i, j) = r.H(cols[i], cols[j]);
+    if (m.params.law == LuminanceLaw::levenberg_marquardt) A(i, i) += m.params.mu * r.H(cols[i], cols[i]);
+  }
   const Eigen::JacobiSVD<Matrix6d> svd(A, Eigen::ComputeFullU | Eigen::ComputeFullV);
   const auto& sv = svd.singularValues();
-  if (condition) *condition = sv[5] > 0 ? sv[0] / sv[5] : INFINITY;
-  Eigen::Matrix<double, 6, 1> y = svd.matrixU().transpose() * r.gradient;
-  for (int i = 0; i < 6; ++i) y[i] = sv[i] > 0 ? y[i] / sv[i] : 0.0;
-  return -gain * (svd.matrixV() * y);
+  if (condition) *condition = sv[n - 1] > 0 ? sv[0] / sv[n - 1] : INFINITY;
+  Eigen::Matrix<double, 6, 1> y = svd.matrixU().transpose() * g;
+  for (int i = 0; i < 6; ++i) y[i] = i < n && sv[i] > 0 ? y[i] / sv[i] : 0.0;
+  const Eigen::Matrix<double, 6, 1> sol = svd.matrixV() * y;
+  Eigen::Matrix<double, 6, 1> v = Eigen::Matrix<double, 6, 1>::Zero();
+  for (int j = 0; j < n; ++j) v[cols[j]] = -gain * sol[j];
+  return v;
 }
 
 void luminance_terms_reference(const LuminanceModel& m, const ImageView& image, const Plane& pl,

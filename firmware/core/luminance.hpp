@@ -9,6 +9,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <array>
 #include <vector>
 
 #include "camera.hpp"
@@ -58,9 +59,12 @@ LuminanceData make_luminance_data(const LuminanceModel& model);
 MomentStatus luminance_terms(const LuminanceModel& model, LuminanceData& data, const ImageView& image,
                              const Plane& plane, LuminanceResult* out);
 
-// v = -gain (H [+ mu diag H])^-1 L^T e with the law of the model; condition of the solved matrix.
+// v = -gain (H [+ mu diag H])^-1 L^T e with the law of the model, over the n controlled
+// twist components cols[0..n) (the rows and columns of H and L^T e of those components;
+// the others are zero: a 4-DOF task solves the 4 x 4 system of vx, vy, vz, wz). Condition
+// of the solved n x n matrix.
 Eigen::Matrix<double, 6, 1> luminance_twist(const LuminanceModel& model, const LuminanceResult& r, double gain,
-                                            double* condition);
+                                            const std::array<int, 6>& cols, int n, double* condition);
 
 // Reference implementation of luminance_terms with explicit 6-vectors per pixel (tests).
 void luminance_terms_reference(const LuminanceModel& model, const ImageView& image, const Plane& plane,

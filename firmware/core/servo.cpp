@@ -115,7 +115,9 @@ StepResult servo_step(const ServoModel& model, ServoData& data, const ImageView&
         data.ssd_at_switch = 0;
       }
     }
-    r.twist = luminance_twist(model.luminance, lr, c.luminance_gain, &r.condition);
+    std::array<int, 6> cols;
+    const int n = feature_columns(c.features, &cols);  // the task's DOF (4: vx, vy, vz, wz)
+    r.twist = luminance_twist(model.luminance, lr, c.luminance_gain, cols, n, &r.condition);
     r.saturated = saturate(&r.twist, c.control.max_linear, c.control.max_angular);
     if (!r.twist.allFinite()) {
       r.twist.setZero();

@@ -58,13 +58,29 @@ TEST(Luminance, TwistsSolveTheNormalEquations) {
     LuminanceData d = make_luminance_data(m);
     LuminanceResult r;
     ASSERT_EQ(luminance_terms(m, d, sc.current.view(), Plane::parallel(1.0), &r), MomentStatus::ok);
-    double cond = 0;
-    const auto v = luminance_twist(m, r, 2.0, &cond);
     Matrix6d A = r.H;
     if (law == LuminanceLaw::levenberg_marquardt) A += 0.1 * Matrix6d(r.H.diagonal().asDiagonal());
+    double cond = 0;
+    const auto v = luminance_twist(m, r, 2.0, {0, 1, 2, 3, 4, 5}, 6, &cond);
     const Eigen::Matrix<double, 6, 1> expect = -2.0 * A.ldlt().solve(r.gradient);
     EXPECT_LT((v - expect).norm(), 1e-9 * expect.norm());
     EXPECT_GT(cond, 1.0);
+    // 4 DOF (vx, vy, vz, wz): the 4 x 4 system of those rows and columns, wx = wy = 0
+    const int idx[4] = {0, 1, 2, 5};
+    Eigen::Matrix4d A4;
+    Eigen::Vector4d g4;
+    for (int i = 0; i < 4; ++i) {
+      g4[i] = r.gradient[idx[i]];
+      for (int j = 0; j < 4; ++j) A4(i, j) = A(idx[i], idx[j]);
+    }
+    const Eigen::Vector4d x4 = -2.0 * A4.ldlt().solve(g4);
+    double cond4 = 0;
+    const auto v4 = luminance_twist(m, r, 2.0, {0, 1, 2, 5, -1, -1}, 4, &cond4);
+    EXPECT_EQ(v4[3], 0.0);
+    EXPECT_EQ(v4[4], 0.0);
+    for (int i = 0; i < 4; ++i) EXPECT_NEAR(v4[idx[i]], x4[i], 1e-9 * x4.norm()) << i;
+    const Eigen::JacobiSVD<Eigen::Matrix4d> svd4(A4);
+    EXPECT_NEAR(cond4, svd4.singularValues()[0] / svd4.singularValues()[3], 1e-6 * cond4);
   }
 }
 

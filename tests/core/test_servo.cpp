@@ -200,6 +200,32 @@ TEST(Servo, Thesis441WeightedFourDofDesiredLConverges) {
   }
 }
 
+// The luminance law over the task's DOF: a 4-DOF task (vx, vy, vz, wz) never rotates the
+// camera about x or y (the 6-DOF law would: wx and wy trade with vy and vx on a plane),
+// and it converges from a planar displacement.
+TEST(Servo, FourDofLuminanceControlsOnlyTheFourDof) {
+  const Intrinsics cam = intrinsics_from_fovy(160, 120, 50.0);
+  for (LuminanceLaw law : {LuminanceLaw::gauss_newton, LuminanceLaw::levenberg_marquardt}) {
+    ServoConfig cfg;
+    cfg.method = Method::luminance;
+    cfg.luminance.law = law;
+    cfg.luminance_gain = 2.0;
+    cfg.features.set = FeatureSet::dof4;
+    cfg.z_star = 1.0;
+    const Pose desired = above(1.0, 10 * kDeg);
+    const test::Texture tex = test::blob_texture();
+    const ServoModel model = model_for(cam, cfg, desired, tex);
+    const Trace run = simulate(model, desired, start_from(desired, disp(0.02, -0.015, 0.04, 0, 0, 4)), tex, 150, false);
+    // the optical axis never tilts: R stays a rotation about z
+    const Eigen::Vector3d axis = run.final.R.row(2).transpose();
+    std::printf("[ loop ] 4-DOF luminance (%s): final pose error %.2e m %.2e rad, optical-axis tilt %.1e\n",
+                law == LuminanceLaw::gauss_newton ? "GN" : "LM", run.t_err, run.r_err, (axis - Eigen::Vector3d::UnitZ()).norm());
+    EXPECT_LT((axis - Eigen::Vector3d::UnitZ()).norm(), 1e-12);
+    EXPECT_LT(run.t_err, 1e-4);
+    EXPECT_LT(run.r_err, 1e-3);
+  }
+}
+
 // Hybrid: weighted moments bring the camera close, luminance finishes the alignment.
 // Compared on 8-bit images (quantization is what limits the moments' final accuracy).
 TEST(Servo, HybridEndsCloserThanWeightedMomentsAlone) {
