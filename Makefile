@@ -22,7 +22,7 @@ all: build
 build:
 	cmake -S . -B $(BUILD) -G Ninja -DPHOMO_WERROR=$(WERROR) $(CMAKE_FLAGS) > /dev/null
 	cmake --build $(BUILD) -j $(JOBS)
-	@if [ ! -f $(BUILD)/assets/LICENSE.txt ]; then \
+	@if [ ! -f $(BUILD)/assets/LICENSE.txt ] || [ tools/examples/natural_textures.py -nt $(BUILD)/assets/LICENSE.txt ]; then \
 	  if [ -x $(VENV)/bin/python ]; then $(VENV)/bin/python tools/examples/natural_textures.py $(BUILD)/assets; \
 	  else echo "note: no $(VENV) yet (make setup): the natural textures are not written"; fi; fi
 

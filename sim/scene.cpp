@@ -1,4 +1,5 @@
 #include "scene.hpp"
+#include "textures.hpp"
 
 #include <yaml-cpp/yaml.h>
 
@@ -127,9 +128,9 @@ Scene parse_scene(const std::string& text, const std::string& source, const std:
       s.target.image = (std::filesystem::path(base_dir) / s.target.image).string();
     if (!s.target.image.empty() && !std::ifstream(s.target.image).good())
       c.fail("target.image", "cannot read " + s.target.image);
-    const std::set<std::string> generators{"texture", "blocks", "marks", "gravel", "grass", "brick"};
-    c.range(generators.count(s.target.generator) > 0, "target.generator",
-            "must be texture, blocks, marks (generated) or gravel, grass, brick (natural, CC0)");
+    const std::set<std::string> generators{"texture", "blocks", "marks"};
+    c.range(generators.count(s.target.generator) > 0 || is_natural_texture(s.target.generator), "target.generator",
+            "must be texture, blocks, marks (generated) or gravel, grass, brick, astronaut (natural photographs)");
     c.range(s.target.width > 0 && s.target.height > 0, "target.width/height", "must be positive (metres)");
     c.range(s.target.pixels >= 64 && s.target.pixels <= 8192, "target.pixels", "must be in [64, 8192]");
   }

@@ -12,7 +12,7 @@ namespace phomo::sim {
 struct TargetSpec {
   std::string image;              // PNG path (relative to the scene file), or empty
   std::string generator = "texture";  // when no image: texture | blocks | marks (generated),
-                                      // gravel | grass | brick (natural photographs, CC0)
+                                      // gravel | grass | brick | astronaut (natural photographs)
   unsigned seed = 1;              // for the generators
   double width = 2.0, height = 1.5;   // metres, along the target's x (columns) and y (rows)
   int pixels = 2048;              // generated texture width in pixels

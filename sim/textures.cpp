@@ -108,13 +108,17 @@ std::vector<cv::Point2d> mark_positions(const TargetSpec& s) {
 
 double mark_radius(const TargetSpec& s) { return 0.012 * s.width; }
 
+bool is_natural_texture(const std::string& name) {
+  return name == "gravel" || name == "grass" || name == "brick" || name == "astronaut";
+}
+
 std::string asset_dir() {
   const char* env = std::getenv("PHOMO_ASSETS");
   return env && *env ? env : PHOMO_ASSET_DIR;
 }
 
 cv::Mat target_texture(const TargetSpec& s) {
-  if (s.generator == "gravel" || s.generator == "grass" || s.generator == "brick") {
+  if (is_natural_texture(s.generator)) {
     const std::string path = asset_dir() + "/" + s.generator + ".pgm";
     cv::Mat m = cv::imread(path, cv::IMREAD_GRAYSCALE);
     if (m.empty())

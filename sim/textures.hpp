@@ -12,8 +12,10 @@
 namespace phomo::sim {
 
 // 8-bit gray texture for the target (the file, or the generator's output). The natural
-// textures (gravel, grass, brick: CC0, from scikit-image) live in asset_dir().
+// textures (gravel, grass, brick: CC0; astronaut: public domain; from scikit-image)
+// live in asset_dir().
 std::string asset_dir();
+bool is_natural_texture(const std::string& name);
 cv::Mat target_texture(const TargetSpec& spec);
 
 // "marks": white discs on black at these target coordinates (metres), radius in metres.

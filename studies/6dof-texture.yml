@@ -2,7 +2,7 @@
 # about the optical axis; starts on a 9 x 9 lateral grid (+-0.2 m: the thesis does not
 # give its extent) at depths 1.8, 1.9, 2.0 m, each rotated 25 deg about the optical axis;
 # L at the desired pose with Z*; lambda = 2; 300 iterations; dt = 0.04 s.
-scene: texture.scene.yml
+scene: painting.scene.yml
 desired: [0.0, 0.0, 1.8, 0.0, 0.0, 0.1745]
 grid:
   depths: [1.8, 1.9, 2.0]
@@ -11,9 +11,10 @@ grid:
   rotation_z_deg: 25
   rotation_xy_deg: [-15, 0, 15]
 control: {iterations: 300, dt: 0.04}
-# converged: the final per-pixel SSD (0-255) below 1 and the pose within 1 mm and 0.1 deg
-# (the thesis's 1e-10 feature error is below the 8-bit quantization floor of these images)
-criteria: {error: 1.0e-10, ssd: 1.0, pose_m: 1.0e-3, pose_deg: 0.1}
+# converged: the final per-pixel SSD (0-255) below 1 and the pose within 1 mm and 1 deg
+# (the accuracy the thesis reports for its converged runs); the thesis's 1e-10 feature
+# error is below the 8-bit quantization floor of these images and is not required
+criteria: {error: 1.0e-10, ssd: 1.0, pose_m: 1.0e-3, pose_deg: 1.0}
 methods:
   - {name: plain_moments, kind: moments, weight: none, features: 6dof, lhat: desired, gain: 2.0}
   - {name: gauss_moments, kind: moments, weight: gauss, border: 0.01, features: 6dof, lhat: desired, gain: 2.0}

@@ -26,7 +26,10 @@
 using namespace phomo;
 namespace fs = std::filesystem;
 
-static const char* kUsage = "phomo-study --spec FILE --out DIR [--jobs N] [--limit K]";
+static const char* kUsage =
+    "phomo-study --spec FILE --out DIR [--jobs N] [--limit K] [--trace START]\n"
+    "  --trace START  run every method from that start only and write DIR/trace_START_<method>.csv\n"
+    "                 (one row per iteration: mode, feature error, SSD, pose error, twist)";
 
 namespace {
 
@@ -175,16 +178,34 @@ bool parse_row(const std::string& line, Result* r) {
   return true;
 }
 
+// Pose error of the camera against the desired pose: position (m) and rotation (deg).
+std::pair<double, double> pose_error(const Pose& cam, const Pose& desired) {
+  return {(cam.inverse().t - desired.inverse().t).norm(),
+          theta_u_from_rotation(cam.R * desired.R.transpose()).norm() * 180.0 / M_PI};
+}
+
 Result run_one(const Spec& s, const MethodSpec& m, const ServoModel& model, sim::World& w, const Start& st,
-               const cv::Mat& desired_img) {
+               const cv::Mat& desired_img, std::ostream* trace = nullptr) {
   w.set_camera(pose_from_vector(st.cMo));
   ServoData data = make_servo_data(model);
   cv::Mat g;
   Result r{st.index, m.name, false, s.iterations, NAN, NAN, NAN, NAN};
   double best = INFINITY;
+  const Pose des = pose_from_vector(s.desired);
+  if (trace) *trace << "iteration,mode,status,error,ssd,condition,translation_error_m,rotation_error_deg,vx,vy,vz,wx,wy,wz,e0,e1,e2,e3,e4,e5\n";
   for (int k = 0; k < s.iterations; ++k) {
     w.render(g, k);
     const StepResult sr = servo_step(model, data, ImageView{g.data, g.cols, g.rows, g.step[0], PixelType::u8}, nullptr);
+    if (trace) {
+      const auto [te, re] = pose_error(w.camera(), des);
+      char b[512];
+      std::snprintf(b, sizeof b, "%d,%s,%s,%.6e,%.6e,%.6e,%.6e,%.6e", k, sr.mode == ServoMode::moments ? "moments" : "luminance",
+                    step_status_name(sr.status), sr.error_norm, sr.ssd, sr.condition, te, re);
+      *trace << b;
+      for (int i = 0; i < 6; ++i) *trace << "," << sr.twist[i];
+      for (int i = 0; i < 6; ++i) *trace << "," << sr.e[i];
+      *trace << "\n";
+    }
     if (!std::isfinite(sr.error_norm) || sr.status == StepStatus::non_finite) break;
     best = std::min(best, sr.error_norm);
     if (sr.error_norm < s.error || (sr.mode == ServoMode::luminance && sr.ssd >= 0 && sr.ssd < 1e-3)) {
@@ -198,12 +219,28 @@ Result run_one(const Spec& s, const MethodSpec& m, const ServoModel& model, sim:
   cv::subtract(g, desired_img, diff, cv::noArray(), CV_64F);
   r.ssd = cv::norm(diff, cv::NORM_L2SQR) / diff.total();
   r.error = best;
-  const Pose fin = w.camera(), des = pose_from_vector(s.desired);
-  r.t_err = (fin.inverse().t - des.inverse().t).norm();
-  r.r_err_deg = theta_u_from_rotation(fin.R * des.R.transpose()).norm() * 180.0 / M_PI;
+  std::tie(r.t_err, r.r_err_deg) = pose_error(w.camera(), des);
   r.converged = r.ssd < s.ssd && r.t_err < s.pose_m && r.r_err_deg < s.pose_deg;
   return r;
 }
+
+// What every worker holds: the one world, the desired image, a model per method.
+struct Bench {
+  sim::World world;
+  cv::Mat desired_img;
+  std::vector<ServoModel> models;
+  explicit Bench(const Spec& spec) : world(spec.scene) {
+    world.set_camera(pose_from_vector(spec.desired));
+    world.render(desired_img);
+    const ImageView view{desired_img.data, desired_img.cols, desired_img.rows, desired_img.step[0], PixelType::u8};
+    for (const MethodSpec& m : spec.methods) {
+      ServoConfig c = m.servo;
+      if (c.weight.kind != WeightKind::none)
+        c.weight.a = weight_a_for_border(c.weight.kind, 1.0, m.border, world.intrinsics().r_border());
+      models.push_back(make_servo_model(world.intrinsics(), c, view));
+    }
+  }
+};
 
 void draw_maps(const Spec& s, const std::vector<Start>& st, const std::map<std::pair<int, std::string>, Result>& res,
                const std::string& dir) {
@@ -243,13 +280,14 @@ int main(int argc, char** argv) {
     cli::Args args(argc, argv);
     std::string spec_path, out;
     int jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-    int limit = -1;
+    int limit = -1, trace = -1;
     while (!args.empty()) {
       const std::string a = args.next();
       if (a == "--spec") spec_path = args.value(a);
       else if (a == "--out") out = args.value(a);
       else if (a == "--jobs") jobs = cli::to_int(a, args.value(a));
       else if (a == "--limit") limit = cli::to_int(a, args.value(a));
+      else if (a == "--trace") trace = cli::to_int(a, args.value(a));
       else throw cli::UsageError("unknown option " + a);
     }
     if (spec_path.empty() || out.empty()) throw cli::UsageError("--spec and --out are required");
@@ -257,6 +295,18 @@ int main(int argc, char** argv) {
     std::vector<Start> all = starts(spec);
     if (limit > 0 && limit < static_cast<int>(all.size())) all.resize(limit);
     fs::create_directories(out);
+    if (trace >= 0) {
+      if (trace >= static_cast<int>(all.size())) throw cli::UsageError("--trace: the spec has starts 0.." + std::to_string(all.size() - 1));
+      Bench b(spec);
+      for (std::size_t mi = 0; mi < spec.methods.size(); ++mi) {
+        const std::string path = out + "/trace_" + std::to_string(trace) + "_" + spec.methods[mi].name + ".csv";
+        std::ofstream t(path);
+        const Result r = run_one(spec, spec.methods[mi], b.models[mi], b.world, all[trace], b.desired_img, &t);
+        std::printf("%s: %s, %d iterations, final SSD %.3g, pose error %.3g m %.3g deg -> %s\n", spec.methods[mi].name.c_str(),
+                    r.converged ? "converged" : "not converged", r.iterations, r.ssd, r.t_err, r.r_err_deg, path.c_str());
+      }
+      return 0;
+    }
     // resumable: rows already in starts.csv are not run again
     std::map<std::pair<int, std::string>, Result> done;
     const std::string csv = out + "/starts.csv";
@@ -275,26 +325,18 @@ int main(int argc, char** argv) {
         if (!done.count({st.index, spec.methods[mi].name})) todo.push_back({st.index, mi});
     std::fprintf(stderr, "phomo-study: %zu starts x %zu methods, %zu to run (%zu done), %d jobs\n", all.size(),
                  spec.methods.size(), todo.size(), done.size(), jobs);
+    // one rasterizer thread per worker (llvmpipe): the workers already fill the cores
+    if (jobs > 1) setenv("LP_NUM_THREADS", "1", 0);
     const auto t0 = std::chrono::steady_clock::now();
     std::vector<pid_t> kids;
     for (int w = 0; w < jobs; ++w) {
       const pid_t pid = fork();
       if (pid == 0) {
-        sim::World world(spec.scene);
-        world.set_camera(pose_from_vector(spec.desired));
-        cv::Mat desired_img;
-        world.render(desired_img);
-        std::vector<ServoModel> models;
-        for (const MethodSpec& m : spec.methods) {
-          ServoConfig c = m.servo;
-          if (c.weight.kind != WeightKind::none) c.weight.a = weight_a_for_border(c.weight.kind, 1.0, m.border, world.intrinsics().r_border());
-          models.push_back(make_servo_model(world.intrinsics(), c,
-                                            ImageView{desired_img.data, desired_img.cols, desired_img.rows, desired_img.step[0], PixelType::u8}));
-        }
+        Bench b(spec);
         std::ofstream part(out + "/.part" + std::to_string(w), std::ios::app);
         for (std::size_t i = w; i < todo.size(); i += jobs) {
           const auto [si, mi] = todo[i];
-          const Result r = run_one(spec, spec.methods[mi], models[mi], world, all[si], desired_img);
+          const Result r = run_one(spec, spec.methods[mi], b.models[mi], b.world, all[si], b.desired_img);
           part << csv_row(r) << "\n" << std::flush;
         }
         _exit(0);

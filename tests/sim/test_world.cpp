@@ -269,16 +269,18 @@ TEST(World, SameTwistsGiveByteIdenticalImages) {
   }
 }
 
-TEST(World, NaturalTextureLoads) {
-  Scene s = default_scene();
-  s.width = 160;
-  s.height = 120;
-  s.target.generator = "gravel";
-  World w(s);
-  cv::Mat g;
-  w.render(g);
-  cv::Scalar mean, sd;
-  cv::meanStdDev(g, mean, sd);
-  EXPECT_GT(sd[0], 15.0);  // dense detail, not a flat fill
-  EXPECT_GT(mean[0], 40.0);
+TEST(World, NaturalTexturesLoad) {
+  for (const char* name : {"gravel", "grass", "brick", "astronaut"}) {
+    Scene s = default_scene();
+    s.width = 160;
+    s.height = 120;
+    s.target.generator = name;
+    World w(s);
+    cv::Mat g;
+    w.render(g);
+    cv::Scalar mean, sd;
+    cv::meanStdDev(g, mean, sd);
+    EXPECT_GT(sd[0], 15.0) << name;  // dense detail, not a flat fill
+    EXPECT_GT(mean[0], 40.0) << name;
+  }
 }

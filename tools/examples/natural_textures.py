@@ -1,6 +1,9 @@
 """Writes the natural dense textures the simulator offers (target.generator: gravel,
-grass, brick) into DIR: scikit-image's CC0 samples (512 x 512 gray), mirrored to
-1024 x 1024 so they tile without seams, with a LICENSE.txt naming their sources."""
+grass, brick, astronaut) into DIR, with a LICENSE.txt naming their sources: scikit-image's
+sample photographs in gray. The three surface textures (512 x 512, CC0) are mirrored to
+1024 x 1024 so they tile without seams; the astronaut portrait (512 x 512, public domain)
+is kept whole: a picture with structure at every scale, like the painting (Klimt) of the
+thesis's dense-texture study."""
 import sys
 from pathlib import Path
 
@@ -11,7 +14,9 @@ SOURCES = {
     "gravel": "CC0Textures, Gravel04 (https://cc0textures.com/view.php?tex=Gravel04), CC0 1.0",
     "grass": "DeviantArt, linolafett, Grass 01 (https://www.deviantart.com/linolafett/art/Grass-01-434853879), CC0 1.0",
     "brick": "CC0Textures, Bricks25 (https://cc0textures.com/view.php?tex=Bricks25), CC0 1.0",
+    "astronaut": "NASA Great Images, Eileen Collins (STS-93), public domain (no known copyright restrictions)",
 }
+MIRRORED = {"gravel", "grass", "brick"}
 
 
 def write_pgm(path, img):
@@ -27,9 +32,10 @@ def main():
         img = getattr(data, name)()
         if img.ndim == 3:
             img = img.mean(axis=2).astype(np.uint8)
-        tiled = np.block([[img, img[:, ::-1]], [img[::-1, :], img[::-1, ::-1]]])
-        write_pgm(out / f"{name}.pgm", tiled)
-        lines.append(f"{name}.pgm: {source}; mirrored 2 x 2 by phomo.")
+        if name in MIRRORED:
+            img = np.block([[img, img[:, ::-1]], [img[::-1, :], img[::-1, ::-1]]])
+        write_pgm(out / f"{name}.pgm", img)
+        lines.append(f"{name}.pgm: {source}" + ("; mirrored 2 x 2 by phomo." if name in MIRRORED else "; gray."))
     (out / "LICENSE.txt").write_text("\n".join(lines) + "\n")
 
 
