@@ -1,7 +1,9 @@
-# Thesis 4.4.5 protocol: desired pose 1.8 m above the target, parallel, rotated 10 deg
-# about the optical axis; starts on a 9 x 9 lateral grid (+-0.2 m: the thesis does not
-# give its extent) at depths 1.8, 1.9, 2.0 m, each rotated 25 deg about the optical axis;
-# L at the desired pose with Z*; lambda = 2; 300 iterations; dt = 0.04 s.
+# Beyond the thesis: its 4.4.5 grid in six DOF. Desired pose 1.8 m above the painting,
+# parallel, rotated 10 deg about the optical axis; 243 starts on a 9 x 9 lateral grid
+# (+-0.2 m) at depths 1.8, 1.9, 2.0 m, each rotated 25 deg about the optical axis and
+# tilted about x and y by one of the 9 combinations of {-15, 0, 15} deg (cell (gx, gy)
+# takes rx = tilts[gy % 3], ry = tilts[gx % 3]: every 3 x 3 block holds all nine);
+# six-DOF features and laws; L at the desired pose with Z*; lambda = 2; 300 iterations.
 scene: painting.scene.yml
 desired: [0.0, 0.0, 1.8, 0.0, 0.0, 0.1745]
 grid:
@@ -9,7 +11,7 @@ grid:
   half_extent: 0.2
   lateral: 9
   rotation_z_deg: 25
-  rotation_xy_deg: [-15, 0, 15]
+  tilts_deg: [-15, 0, 15]
 control: {iterations: 300, dt: 0.04}
 # converged: the final per-pixel SSD (0-255) below 1 and the pose within 1 mm and 1 deg
 # (the accuracy the thesis reports for its converged runs); the thesis's 1e-10 feature

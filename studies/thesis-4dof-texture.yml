@@ -9,7 +9,7 @@ grid:
   half_extent: 0.2
   lateral: 9
   rotation_z_deg: 25
-  rotation_xy_deg: [0]
+  tilts_deg: [0]
 control: {iterations: 300, dt: 0.04}
 # converged: the final per-pixel SSD (0-255) below 1 and the pose within 1 mm and 1 deg
 # (the accuracy the thesis reports for its converged runs); the thesis's 1e-10 feature

@@ -47,7 +47,10 @@ struct Spec {
   double half_extent = 0.2;
   int lateral = 9;
   double rot_z = 25.0;                    // degrees, about the optical axis
-  std::vector<double> rot_xy{0.0};        // degrees: each start also tilted by (r, r) about x and y
+  // degrees: the start of lateral cell (gx, gy) is also rotated by tilts[gy % n] about x
+  // and tilts[gx % n] about y, so every 3 x 3 block of the grid holds all 9 combinations
+  // of {-15, 0, 15}; [0] keeps the optical axis vertical (4 DOF)
+  std::vector<double> tilts{0.0};
   int iterations = 300;
   double dt = 0.04;
   double error = 1e-10, ssd = 1.0, pose_m = 1e-3, pose_deg = 0.1;
@@ -55,7 +58,8 @@ struct Spec {
 };
 
 struct Start {
-  int index, depth_i, gx, gy, tilt_i;
+  int index, depth_i, gx, gy;
+  double rx_deg, ry_deg;  // tilt about x and y
   Vector6d cMo;
 };
 
@@ -85,7 +89,10 @@ Spec load_spec(const std::string& path) {
     if (g["half_extent"]) s.half_extent = g["half_extent"].as<double>();
     if (g["lateral"]) s.lateral = g["lateral"].as<int>();
     if (g["rotation_z_deg"]) s.rot_z = g["rotation_z_deg"].as<double>();
-    if (g["rotation_xy_deg"]) s.rot_xy = g["rotation_xy_deg"].as<std::vector<double>>();
+    if (g["tilts_deg"]) s.tilts = g["tilts_deg"].as<std::vector<double>>();
+    for (const auto& kv : g)
+      if (!std::set<std::string>{"depths", "half_extent", "lateral", "rotation_z_deg", "tilts_deg"}.count(kv.first.as<std::string>()))
+        fail(s, "grid." + kv.first.as<std::string>(), "unknown key (depths, half_extent, lateral, rotation_z_deg, tilts_deg)");
   }
   if (const YAML::Node c = root["control"]) {
     if (c["iterations"]) s.iterations = c["iterations"].as<int>();
@@ -98,6 +105,7 @@ Spec load_spec(const std::string& path) {
     if (c["pose_deg"]) s.pose_deg = c["pose_deg"].as<double>();
   }
   if (s.lateral < 1 || s.depths.empty() || s.iterations < 1) fail(s, "grid", "needs depths, lateral >= 1, iterations >= 1");
+  if (s.tilts.empty()) fail(s, "grid.tilts_deg", "needs at least one value ([0] for 4 DOF)");
   if (!root["methods"] || !root["methods"].IsSequence()) fail(s, "methods", "must be a list");
   for (YAML::const_iterator mit = root["methods"].begin(); mit != root["methods"].end(); ++mit) {
     const YAML::Node m = *mit;
@@ -130,20 +138,20 @@ std::vector<Start> starts(const Spec& s) {
   std::vector<Start> out;
   const Pose desired = pose_from_vector(s.desired);
   int idx = 0;
-  for (int t = 0; t < static_cast<int>(s.rot_xy.size()); ++t)
-    for (int di = 0; di < static_cast<int>(s.depths.size()); ++di)
-      for (int gy = 0; gy < s.lateral; ++gy)
-        for (int gx = 0; gx < s.lateral; ++gx) {
-          const double step = s.lateral > 1 ? 2 * s.half_extent / (s.lateral - 1) : 0.0;
-          const double x = -s.half_extent + gx * step, y = -s.half_extent + gy * step;
-          // the desired camera moved laterally, to the depth, rotated about its optical axis
-          // (and tilted about x and y), expressed as cMo
-          Vector6d d;
-          const double r = s.rot_xy[t] * M_PI / 180.0;
-          d << x, y, desired.t.z() - s.depths[di], r, r, s.rot_z * M_PI / 180.0;
-          const Pose cMo = pose_from_vector(d).inverse() * desired;
-          out.push_back({idx++, di, gx, gy, t, vector_from_pose(cMo)});
-        }
+  const int nt = static_cast<int>(s.tilts.size());
+  for (int di = 0; di < static_cast<int>(s.depths.size()); ++di)
+    for (int gy = 0; gy < s.lateral; ++gy)
+      for (int gx = 0; gx < s.lateral; ++gx) {
+        const double step = s.lateral > 1 ? 2 * s.half_extent / (s.lateral - 1) : 0.0;
+        const double x = -s.half_extent + gx * step, y = -s.half_extent + gy * step;
+        const double rx = s.tilts[gy % nt], ry = s.tilts[gx % nt];
+        // the desired camera moved laterally, to the depth, rotated about its optical axis
+        // and tilted about x and y (theta-u), expressed as cMo
+        Vector6d d;
+        d << x, y, desired.t.z() - s.depths[di], rx * M_PI / 180.0, ry * M_PI / 180.0, s.rot_z * M_PI / 180.0;
+        const Pose cMo = pose_from_vector(d).inverse() * desired;
+        out.push_back({idx++, di, gx, gy, rx, ry, vector_from_pose(cMo)});
+      }
   return out;
 }
 
@@ -184,6 +192,12 @@ std::pair<double, double> pose_error(const Pose& cam, const Pose& desired) {
           theta_u_from_rotation(cam.R * desired.R.transpose()).norm() * 180.0 / M_PI};
 }
 
+// The convergence verdict from a row's final values, so that a changed criterion re-judges
+// stored rows without running them again.
+bool judge(const Spec& s, const Result& r) {
+  return r.ssd < s.ssd && r.t_err < s.pose_m && r.r_err_deg < s.pose_deg;
+}
+
 Result run_one(const Spec& s, const MethodSpec& m, const ServoModel& model, sim::World& w, const Start& st,
                const cv::Mat& desired_img, std::ostream* trace = nullptr) {
   w.set_camera(pose_from_vector(st.cMo));
@@ -220,7 +234,7 @@ Result run_one(const Spec& s, const MethodSpec& m, const ServoModel& model, sim:
   r.ssd = cv::norm(diff, cv::NORM_L2SQR) / diff.total();
   r.error = best;
   std::tie(r.t_err, r.r_err_deg) = pose_error(w.camera(), des);
-  r.converged = r.ssd < s.ssd && r.t_err < s.pose_m && r.r_err_deg < s.pose_deg;
+  r.converged = judge(s, r);
   return r;
 }
 
@@ -246,28 +260,34 @@ void draw_maps(const Spec& s, const std::vector<Start>& st, const std::map<std::
                const std::string& dir) {
   const int cell = 28, pad = 40;
   for (const MethodSpec& m : s.methods) {
-    const int panels = static_cast<int>(s.depths.size() * s.rot_xy.size());
+    const int panels = static_cast<int>(s.depths.size());
     cv::Mat img(pad * 2 + s.lateral * cell + 20, pad + panels * (s.lateral * cell + pad), CV_8UC3, cv::Scalar(255, 255, 255));
     int ok = 0, n = 0;
     for (const Start& a : st) {
       const auto it = res.find({a.index, m.name});
       if (it == res.end()) continue;
-      const int panel = a.tilt_i * static_cast<int>(s.depths.size()) + a.depth_i;
+      const int panel = a.depth_i;
       const cv::Point tl(pad + panel * (s.lateral * cell + pad) + a.gx * cell, pad + a.gy * cell);
       cv::rectangle(img, cv::Rect(tl, cv::Size(cell - 2, cell - 2)),
                     it->second.converged ? cv::Scalar(60, 170, 60) : cv::Scalar(50, 50, 210), -1);
+      if (a.rx_deg != 0 || a.ry_deg != 0) {  // tilted start: a tick toward the tilt (ry right, rx down)
+        const cv::Point c = tl + cv::Point(cell / 2 - 1, cell / 2 - 1);
+        const double k = 0.4 * cell / std::max(1.0, std::hypot(a.rx_deg, a.ry_deg));
+        cv::line(img, c, c + cv::Point(static_cast<int>(a.ry_deg * k), static_cast<int>(a.rx_deg * k)), cv::Scalar(255, 255, 255), 2,
+                 cv::LINE_AA);
+      }
       ok += it->second.converged;
       ++n;
     }
     for (int p = 0; p < panels; ++p) {
       char t[96];
-      std::snprintf(t, sizeof t, "depth %.2f m%s", s.depths[p % s.depths.size()],
-                    s.rot_xy.size() > 1 ? (", tilt " + std::to_string(static_cast<int>(s.rot_xy[p / s.depths.size()])) + " deg").c_str() : "");
+      std::snprintf(t, sizeof t, "depth %.2f m", s.depths[p]);
       cv::putText(img, t, cv::Point(pad + p * (s.lateral * cell + pad), pad - 12), cv::FONT_HERSHEY_SIMPLEX, 0.45,
                   cv::Scalar(30, 30, 30), 1, cv::LINE_AA);
     }
     char t[128];
-    std::snprintf(t, sizeof t, "%s: %d/%d converged (green); lateral grid +-%.2f m", m.name.c_str(), ok, n, s.half_extent);
+    std::snprintf(t, sizeof t, "%s: %d/%d converged (green); x right, y down, +-%.2f m%s", m.name.c_str(), ok, n, s.half_extent,
+                  s.tilts.size() > 1 ? "; ticks: tilt" : "");
     cv::putText(img, t, cv::Point(pad, img.rows - 12), cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar(30, 30, 30), 1, cv::LINE_AA);
     cv::imwrite(dir + "/map_" + m.name + ".png", img);
   }
@@ -316,6 +336,7 @@ int main(int argc, char** argv) {
       while (std::getline(in, line)) {
         Result r;
         if (!parse_row(line, &r)) continue;
+        r.converged = judge(spec, r);
         done[{r.start, r.method}] = r;
       }
     }
@@ -384,24 +405,39 @@ int main(int argc, char** argv) {
     sum["starts"] = all.size();
     for (const MethodSpec& m : spec.methods) {
       int ok = 0, n = 0;
-      std::vector<double> its, te;
+      std::vector<double> its, te, re, ct;  // iterations and errors of the converged; te of all
+      std::vector<int> depth_ok(spec.depths.size(), 0), depth_n(spec.depths.size(), 0);
       for (const Start& st : all)
         if (const auto it = done.find({st.index, m.name}); it != done.end()) {
           ++n;
+          ++depth_n[st.depth_i];
           if (it->second.converged) {
             ++ok;
+            ++depth_ok[st.depth_i];
             its.push_back(it->second.iterations);
+            ct.push_back(it->second.t_err);
+            re.push_back(it->second.r_err_deg);
           }
           te.push_back(it->second.t_err);
         }
-      std::sort(its.begin(), its.end());
-      std::sort(te.begin(), te.end());
+      for (auto* v : {&its, &te, &re, &ct}) std::sort(v->begin(), v->end());
+      nlohmann::ordered_json per_depth = nlohmann::ordered_json::array();
+      for (std::size_t di = 0; di < spec.depths.size(); ++di)
+        per_depth.push_back({{"depth_m", spec.depths[di]},
+                             {"rate", depth_n[di] ? static_cast<double>(depth_ok[di]) / depth_n[di] : 0.0},
+                             {"converged", depth_ok[di]},
+                             {"total", depth_n[di]}});
       sum["methods"][m.name] = {{"rate", n ? static_cast<double>(ok) / n : 0.0},
                                 {"converged", ok},
                                 {"total", n},
                                 {"median_iterations", its.empty() ? -1.0 : its[its.size() / 2]},
+                                {"per_depth", per_depth},
                                 {"final_translation_error_m", {{"median", te.empty() ? NAN : te[te.size() / 2]},
-                                                               {"max", te.empty() ? NAN : te.back()}}}};
+                                                               {"max", te.empty() ? NAN : te.back()}}},
+                                {"converged_translation_error_m", {{"median", ct.empty() ? NAN : ct[ct.size() / 2]},
+                                                                   {"max", ct.empty() ? NAN : ct.back()}}},
+                                {"converged_rotation_error_deg", {{"median", re.empty() ? NAN : re[re.size() / 2]},
+                                                                  {"max", re.empty() ? NAN : re.back()}}}};
     }
     std::ofstream(out + "/summary.json") << sum.dump(2) << "\n";
     draw_maps(spec, all, done, out);

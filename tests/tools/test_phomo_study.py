@@ -1,4 +1,5 @@
-"""phomo-study on a tiny spec: summary, per-start rows, maps, and resuming."""
+"""phomo-study on a tiny spec: summary, per-start rows, maps, resuming, re-judging stored
+rows under a changed criterion, traces, tilted (6-DOF) starts and spec errors."""
 import csv
 import json
 import os
@@ -10,24 +11,32 @@ BUILD = Path(os.environ.get("PHOMO_BUILD", ROOT / "build"))
 
 SPEC = """scene: {scene}
 desired: [0.0, 0.0, 1.8, 0.0, 0.0, 0.1745]
-grid: {{depths: [1.9], half_extent: 0.1, lateral: 2, rotation_z_deg: 15}}
+grid: {{depths: [1.9], half_extent: 0.1, lateral: 2, rotation_z_deg: 15{grid_extra}}}
 control: {{iterations: 120}}
+criteria: {{ssd: 1.0, pose_m: {pose_m}, pose_deg: 1.0}}
 methods:
   - {{name: hybrid, kind: hybrid, weight: quartic, border: 0.01, features: 4dof, lhat: desired, gain: 2.0, luminance_gain: 1.0}}
   - {{name: plain, kind: moments, weight: none, features: 4dof, lhat: desired, gain: 2.0}}
 """
 
 
+def study(*args):
+    return subprocess.run([BUILD / "bin" / "phomo-study", *map(str, args)], capture_output=True, text=True, timeout=600)
+
+
 def run(spec, out, *extra):
-    res = subprocess.run([BUILD / "bin" / "phomo-study", "--spec", spec, "--out", out, "--jobs", "2", *extra],
-                         capture_output=True, text=True, timeout=600)
+    res = study("--spec", spec, "--out", out, "--jobs", "2", *extra)
     assert res.returncode == 0, res.stderr
     return json.loads(res.stdout), res.stderr
 
 
+def write_spec(path, grid_extra="", pose_m=1e-3):
+    path.write_text(SPEC.format(scene=ROOT / "studies" / "painting.scene.yml", grid_extra=grid_extra, pose_m=pose_m))
+    return path
+
+
 def test_tiny_study_and_resume(tmp_path):
-    spec = tmp_path / "tiny.yml"
-    spec.write_text(SPEC.format(scene=ROOT / "studies" / "texture.scene.yml"))
+    spec = write_spec(tmp_path / "tiny.yml")
     summary, _ = run(spec, tmp_path / "out")
     m = summary["methods"]
     assert summary["starts"] == 4 and m["hybrid"]["total"] == 4 and m["plain"]["total"] == 4
@@ -40,3 +49,42 @@ def test_tiny_study_and_resume(tmp_path):
     again, err = run(spec, tmp_path / "out")  # resumable: nothing left to run, same result
     assert "0 to run" in err
     assert again["methods"] == summary["methods"]
+    assert m["hybrid"]["per_depth"][0]["total"] == 4
+    # a stricter criterion re-judges the stored rows (nothing is run again)
+    write_spec(spec, pose_m=1e-12)
+    strict, err = run(spec, tmp_path / "out")
+    assert "0 to run" in err
+    assert strict["methods"]["hybrid"]["converged"] == 0
+    assert m["hybrid"]["converged"] > 0, "the tiny study must converge somewhere for this check to mean anything"
+
+
+def test_trace_has_one_row_per_iteration(tmp_path):
+    spec = write_spec(tmp_path / "tiny.yml")
+    res = study("--spec", spec, "--out", tmp_path / "tr", "--trace", 1)
+    assert res.returncode == 0, res.stderr
+    rows = list(csv.DictReader(open(tmp_path / "tr" / "trace_1_plain.csv")))
+    assert 1 <= len(rows) <= 120 and rows[0]["iteration"] == "0"
+    assert {"mode", "error", "translation_error_m", "vx", "wz", "e3"} <= set(rows[0])
+    # 4-DOF laws never rotate about x or y
+    assert all(float(r["wx"]) == 0.0 and float(r["wy"]) == 0.0 for r in rows)
+    hybrid = list(csv.DictReader(open(tmp_path / "tr" / "trace_1_hybrid.csv")))
+    assert all(float(r["wx"]) == 0.0 and float(r["wy"]) == 0.0 for r in hybrid)
+    assert study("--spec", spec, "--out", tmp_path / "tr", "--trace", 4).returncode != 0  # starts are 0..3
+
+
+def test_tilted_starts_rotate_the_optical_axis(tmp_path):
+    spec = write_spec(tmp_path / "tilt.yml", grid_extra=", tilts_deg: [-10, 10]")
+    res = study("--spec", spec, "--out", tmp_path / "tr", "--trace", 3)
+    assert res.returncode == 0, res.stderr
+    rows = list(csv.DictReader(open(tmp_path / "tr" / "trace_3_plain.csv")))
+    # start 3 is cell (1, 1): tilted 10 deg about x and y on top of the 15 deg about z
+    assert float(rows[0]["rotation_error_deg"]) > 16.0
+
+
+def test_spec_errors_name_the_key(tmp_path):
+    spec = tmp_path / "bad.yml"
+    spec.write_text(SPEC.format(scene=ROOT / "studies" / "painting.scene.yml", grid_extra=", rotation_xy_deg: [0]", pose_m=1e-3))
+    res = study("--spec", spec, "--out", tmp_path / "o")
+    assert res.returncode != 0 and "grid.rotation_xy_deg" in res.stderr
+    missing = study("--spec", tmp_path / "none.yml", "--out", tmp_path / "o")
+    assert missing.returncode != 0 and "none.yml" in missing.stderr
