@@ -69,9 +69,11 @@ demo: build
 
 # Convergence studies (long: about 6 minutes per method and spec on this machine)
 STUDY_JOBS ?= $(JOBS)
+STUDIES ?= thesis-4dof-texture thesis-4dof-blocks 6dof-texture 4dof-gravel
 study: build
-	for s in thesis-4dof-texture thesis-4dof-blocks 6dof-texture; do \
+	for s in $(STUDIES); do \
 	  $(BUILD)/bin/phomo-study --spec studies/$$s.yml --out out/study/$$s --jobs $(STUDY_JOBS) || exit 1; done
+	python3 tools/study_table.py $(addprefix out/study/,$(STUDIES)) | tee out/study/tables.md
 
 # libFuzzer on message decode and validation (the controller's per-frame path), bounded time
 FUZZ_SECONDS ?= 60

@@ -2,7 +2,9 @@
 # desired pose 1.8 m above the target, parallel, rotated 10 deg
 # about the optical axis; starts on a 9 x 9 lateral grid (+-0.2 m: the thesis does not
 # give its extent) at depths 1.8, 1.9, 2.0 m, each rotated 25 deg about the optical axis;
-# L at the desired pose with Z*; lambda = 2; 300 iterations; dt = 0.04 s.
+# L at the desired pose with Z*; lambda = 2; 300 iterations; dt = 0.04 s. The moment
+# methods and the hybrid only (pure luminance fails from every start of this grid on both
+# dense textures).
 scene: gravel.scene.yml
 desired: [0.0, 0.0, 1.8, 0.0, 0.0, 0.1745]
 grid:
@@ -20,6 +22,4 @@ methods:
   - {name: plain_moments, kind: moments, weight: none, features: 4dof, lhat: desired, gain: 2.0}
   - {name: gauss_moments, kind: moments, weight: gauss, border: 0.01, features: 4dof, lhat: desired, gain: 2.0}
   - {name: quartic_moments, kind: moments, weight: quartic, border: 0.01, features: 4dof, lhat: desired, gain: 2.0}
-  - {name: luminance_gn, kind: luminance, law: gauss_newton, features: 4dof, gain: 2.0}
-  - {name: luminance_lm, kind: luminance, law: levenberg_marquardt, mu: 0.01, features: 4dof, gain: 2.0}
   - {name: hybrid, kind: hybrid, weight: quartic, border: 0.01, features: 4dof, lhat: desired, gain: 2.0, luminance_gain: 1.0}

@@ -404,7 +404,7 @@ int main(int argc, char** argv) {
     sum["spec"] = spec_path;
     sum["starts"] = all.size();
     for (const MethodSpec& m : spec.methods) {
-      int ok = 0, n = 0;
+      int ok = 0, n = 0, literal = 0;  // literal: the thesis's test alone (best ||e|| < error, SSD < ssd)
       std::vector<double> its, te, re, ct;  // iterations and errors of the converged; te of all
       std::vector<int> depth_ok(spec.depths.size(), 0), depth_n(spec.depths.size(), 0);
       for (const Start& st : all)
@@ -419,6 +419,7 @@ int main(int argc, char** argv) {
             re.push_back(it->second.r_err_deg);
           }
           te.push_back(it->second.t_err);
+          literal += it->second.error < spec.error && it->second.ssd < spec.ssd;
         }
       for (auto* v : {&its, &te, &re, &ct}) std::sort(v->begin(), v->end());
       nlohmann::ordered_json per_depth = nlohmann::ordered_json::array();
@@ -427,11 +428,15 @@ int main(int argc, char** argv) {
                              {"rate", depth_n[di] ? static_cast<double>(depth_ok[di]) / depth_n[di] : 0.0},
                              {"converged", depth_ok[di]},
                              {"total", depth_n[di]}});
-      sum["methods"][m.name] = {{"rate", n ? static_cast<double>(ok) / n : 0.0},
+      sum["methods"][m.name] = {{"kind", method_name(m.servo.method)},
+                                {"weight", m.servo.method == Method::luminance ? "-" : weight_name(m.servo.weight.kind)},
+                                {"dof", m.servo.features.set == FeatureSet::dof6 ? 6 : 4},
+                                {"rate", n ? static_cast<double>(ok) / n : 0.0},
                                 {"converged", ok},
                                 {"total", n},
                                 {"median_iterations", its.empty() ? -1.0 : its[its.size() / 2]},
                                 {"per_depth", per_depth},
+                                {"thesis_test_passed", literal},
                                 {"final_translation_error_m", {{"median", te.empty() ? NAN : te[te.size() / 2]},
                                                                {"max", te.empty() ? NAN : te.back()}}},
                                 {"converged_translation_error_m", {{"median", ct.empty() ? NAN : ct[ct.size() / 2]},

@@ -58,6 +58,19 @@ def test_tiny_study_and_resume(tmp_path):
     assert m["hybrid"]["converged"] > 0, "the tiny study must converge somewhere for this check to mean anything"
 
 
+def test_table_sets_the_study_beside_the_thesis(tmp_path):
+    spec = write_spec(tmp_path / "mini-4dof-texture.yml")
+    summary, _ = run(spec, tmp_path / "out")
+    res = subprocess.run(["python3", ROOT / "tools" / "study_table.py", tmp_path / "out"], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    rows = {line.split("|")[1].strip(): line for line in res.stdout.splitlines() if line.startswith("| ") and "method" not in line}
+    h = summary["methods"]["hybrid"]
+    assert f"({h['converged']}/{h['total']})" in rows["hybrid"]
+    assert "55.96 %" in rows["plain"]  # Table 4.2's plain-moment average beside ours
+    bad = subprocess.run(["python3", ROOT / "tools" / "study_table.py", tmp_path / "none"], capture_output=True, text=True)
+    assert bad.returncode != 0 and "none" in bad.stderr
+
+
 def test_trace_has_one_row_per_iteration(tmp_path):
     spec = write_spec(tmp_path / "tiny.yml")
     res = study("--spec", spec, "--out", tmp_path / "tr", "--trace", 1)
