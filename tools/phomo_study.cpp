@@ -407,13 +407,17 @@ int main(int argc, char** argv) {
       int ok = 0, n = 0, literal = 0;  // literal: the thesis's test alone (best ||e|| < error, SSD < ssd)
       std::vector<double> its, te, re, ct;  // iterations and errors of the converged; te of all
       std::vector<int> depth_ok(spec.depths.size(), 0), depth_n(spec.depths.size(), 0);
+      std::map<std::pair<double, double>, std::pair<int, int>> tilt;  // (rx, ry) -> (converged, total)
       for (const Start& st : all)
         if (const auto it = done.find({st.index, m.name}); it != done.end()) {
           ++n;
           ++depth_n[st.depth_i];
+          auto& tc = tilt[{st.rx_deg, st.ry_deg}];
+          ++tc.second;
           if (it->second.converged) {
             ++ok;
             ++depth_ok[st.depth_i];
+            ++tc.first;
             its.push_back(it->second.iterations);
             ct.push_back(it->second.t_err);
             re.push_back(it->second.r_err_deg);
@@ -422,6 +426,9 @@ int main(int argc, char** argv) {
           literal += it->second.error < spec.error && it->second.ssd < spec.ssd;
         }
       for (auto* v : {&its, &te, &re, &ct}) std::sort(v->begin(), v->end());
+      nlohmann::ordered_json per_tilt = nlohmann::ordered_json::array();
+      for (const auto& [k, v] : tilt)
+        per_tilt.push_back({{"rx_deg", k.first}, {"ry_deg", k.second}, {"converged", v.first}, {"total", v.second}});
       nlohmann::ordered_json per_depth = nlohmann::ordered_json::array();
       for (std::size_t di = 0; di < spec.depths.size(); ++di)
         per_depth.push_back({{"depth_m", spec.depths[di]},
@@ -436,6 +443,7 @@ int main(int argc, char** argv) {
                                 {"total", n},
                                 {"median_iterations", its.empty() ? -1.0 : its[its.size() / 2]},
                                 {"per_depth", per_depth},
+                                {"per_tilt", per_tilt},
                                 {"thesis_test_passed", literal},
                                 {"final_translation_error_m", {{"median", te.empty() ? NAN : te[te.size() / 2]},
                                                                {"max", te.empty() ? NAN : te.back()}}},

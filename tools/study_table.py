@@ -71,7 +71,34 @@ def table(d):
             r = ref.get(thesis_key(m))
             row.append("; ".join(f"{v:g}" for v in r[:3]) + f"; **{r[3]:g} %**" if r else "-")
         out.append("| " + " | ".join(row) + " |")
+    if len(next(iter(methods.values())).get("per_tilt", [])) > 1:
+        out += ["", "By the start's tilt about x and y:", ""] + tilt_table(methods)
     return "\n".join(out)
+
+
+def tilt_class(t):
+    axes = [abs(t["rx_deg"]), abs(t["ry_deg"])]
+    n = sum(a > 0 for a in axes)
+    return (n, max(axes))
+
+
+def tilt_label(c):
+    n, mag = c
+    return "no tilt" if n == 0 else f"{'one axis' if n == 1 else 'both axes'} {mag:g} deg"
+
+
+def tilt_table(methods):
+    classes = sorted({tilt_class(t) for m in methods.values() for t in m["per_tilt"]})
+    head = ["method"] + [tilt_label(c) for c in classes]
+    out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for name, m in methods.items():
+        row = [name]
+        for c in classes:
+            ok = sum(t["converged"] for t in m["per_tilt"] if tilt_class(t) == c)
+            n = sum(t["total"] for t in m["per_tilt"] if tilt_class(t) == c)
+            row.append(f"{ok}/{n} ({pct(ok / n) if n else '-'})")
+        out.append("| " + " | ".join(row) + " |")
+    return out
 
 
 def main(argv):

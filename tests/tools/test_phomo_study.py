@@ -58,6 +58,14 @@ def test_tiny_study_and_resume(tmp_path):
     assert m["hybrid"]["converged"] > 0, "the tiny study must converge somewhere for this check to mean anything"
 
 
+def test_rows_do_not_depend_on_the_worker_count(tmp_path):
+    spec = write_spec(tmp_path / "tiny.yml")
+    a = study("--spec", spec, "--out", tmp_path / "one", "--jobs", 1)
+    b = study("--spec", spec, "--out", tmp_path / "two", "--jobs", 2)
+    assert a.returncode == 0 and b.returncode == 0, a.stderr + b.stderr
+    assert (tmp_path / "one" / "starts.csv").read_bytes() == (tmp_path / "two" / "starts.csv").read_bytes()
+
+
 def test_table_sets_the_study_beside_the_thesis(tmp_path):
     spec = write_spec(tmp_path / "mini-4dof-texture.yml")
     summary, _ = run(spec, tmp_path / "out")
@@ -92,6 +100,11 @@ def test_tilted_starts_rotate_the_optical_axis(tmp_path):
     rows = list(csv.DictReader(open(tmp_path / "tr" / "trace_3_plain.csv")))
     # start 3 is cell (1, 1): tilted 10 deg about x and y on top of the 15 deg about z
     assert float(rows[0]["rotation_error_deg"]) > 16.0
+    summary, _ = run(spec, tmp_path / "out")
+    tilts = {(t["rx_deg"], t["ry_deg"]): t["total"] for t in summary["methods"]["plain"]["per_tilt"]}
+    assert tilts == {(-10, -10): 1, (-10, 10): 1, (10, -10): 1, (10, 10): 1}
+    res = subprocess.run(["python3", ROOT / "tools" / "study_table.py", tmp_path / "out"], capture_output=True, text=True)
+    assert res.returncode == 0 and "both axes 10 deg" in res.stdout, res.stderr
 
 
 def test_spec_errors_name_the_key(tmp_path):
