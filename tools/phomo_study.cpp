@@ -306,8 +306,14 @@ int main(int argc, char** argv) {
       if (a == "--spec") spec_path = args.value(a);
       else if (a == "--out") out = args.value(a);
       else if (a == "--jobs") jobs = cli::to_int(a, args.value(a));
-      else if (a == "--limit") limit = cli::to_int(a, args.value(a));
-      else if (a == "--trace") trace = cli::to_int(a, args.value(a));
+      else if (a == "--limit") {
+        limit = cli::to_int(a, args.value(a));
+        if (limit < 1) throw cli::UsageError("--limit must be >= 1 (the first K starts)");
+      }
+      else if (a == "--trace") {
+        trace = cli::to_int(a, args.value(a));
+        if (trace < 0) throw cli::UsageError("--trace takes a start index (0, 1, ...)");
+      }
       else throw cli::UsageError("unknown option " + a);
     }
     if (spec_path.empty() || out.empty()) throw cli::UsageError("--spec and --out are required");
