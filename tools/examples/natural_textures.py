@@ -1,8 +1,10 @@
 """Writes the natural dense textures the simulator offers (target.generator: gravel,
 grass, brick, astronaut) into DIR, with a LICENSE.txt naming their sources: scikit-image's
-sample photographs in gray. The three surface textures (512 x 512, CC0) are mirrored to
-1024 x 1024 so they tile without seams; the astronaut portrait (512 x 512, public domain)
-is kept whole: a picture with structure at every scale, like the painting (Klimt) of the
+sample photographs (512 x 512) in gray, as they are. (They were once mirrored 2 x 2 to
+tile without seams; the mirror point then sat at the centre of the view of a camera above
+the target's centre and made the view symmetric, which hides translation from weighted
+moments. A target maps its texture once, so nothing needs the tiling.) The astronaut
+portrait is a picture with structure at every scale, like the painting (Klimt) of the
 thesis's dense-texture study."""
 import sys
 from pathlib import Path
@@ -16,7 +18,7 @@ SOURCES = {
     "brick": "CC0Textures, Bricks25 (https://cc0textures.com/view.php?tex=Bricks25), CC0 1.0",
     "astronaut": "NASA Great Images, Eileen Collins (STS-93), public domain (no known copyright restrictions)",
 }
-MIRRORED = {"gravel", "grass", "brick"}
+
 
 
 def write_pgm(path, img):
@@ -32,10 +34,8 @@ def main():
         img = getattr(data, name)()
         if img.ndim == 3:
             img = img.mean(axis=2).astype(np.uint8)
-        if name in MIRRORED:
-            img = np.block([[img, img[:, ::-1]], [img[::-1, :], img[::-1, ::-1]]])
         write_pgm(out / f"{name}.pgm", img)
-        lines.append(f"{name}.pgm: {source}" + ("; mirrored 2 x 2 by phomo." if name in MIRRORED else "; gray."))
+        lines.append(f"{name}.pgm: {source}; gray.")
     (out / "LICENSE.txt").write_text("\n".join(lines) + "\n")
 
 
