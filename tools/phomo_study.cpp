@@ -28,8 +28,11 @@ namespace fs = std::filesystem;
 
 static const char* kUsage =
     "phomo-study --spec FILE --out DIR [--jobs N] [--limit K] [--trace START]\n"
+    "  --limit K      the first K starts only\n"
     "  --trace START  run every method from that start only and write DIR/trace_START_<method>.csv\n"
-    "                 (one row per iteration: mode, feature error, SSD, pose error, twist)";
+    "                 (one row per iteration: mode, status, feature error, SSD, condition, pose\n"
+    "                 error, twist, feature error vector), the start and desired images and each\n"
+    "                 method's final image (trace_START_start.png, _desired.png, _<method>_final.png)";
 
 namespace {
 
@@ -199,7 +202,7 @@ bool judge(const Spec& s, const Result& r) {
 }
 
 Result run_one(const Spec& s, const MethodSpec& m, const ServoModel& model, sim::World& w, const Start& st,
-               const cv::Mat& desired_img, std::ostream* trace = nullptr) {
+               const cv::Mat& desired_img, std::ostream* trace = nullptr, cv::Mat* final_img = nullptr) {
   w.set_camera(pose_from_vector(st.cMo));
   ServoData data = make_servo_data(model);
   cv::Mat g;
@@ -235,6 +238,7 @@ Result run_one(const Spec& s, const MethodSpec& m, const ServoModel& model, sim:
   r.error = best;
   std::tie(r.t_err, r.r_err_deg) = pose_error(w.camera(), des);
   r.converged = judge(s, r);
+  if (final_img) g.copyTo(*final_img);
   return r;
 }
 
@@ -324,10 +328,17 @@ int main(int argc, char** argv) {
     if (trace >= 0) {
       if (trace >= static_cast<int>(all.size())) throw cli::UsageError("--trace: the spec has starts 0.." + std::to_string(all.size() - 1));
       Bench b(spec);
+      const std::string stem = out + "/trace_" + std::to_string(trace);
+      cv::Mat img;
+      b.world.set_camera(pose_from_vector(all[trace].cMo));
+      b.world.render(img);
+      cv::imwrite(stem + "_start.png", img);
+      cv::imwrite(stem + "_desired.png", b.desired_img);
       for (std::size_t mi = 0; mi < spec.methods.size(); ++mi) {
-        const std::string path = out + "/trace_" + std::to_string(trace) + "_" + spec.methods[mi].name + ".csv";
+        const std::string path = stem + "_" + spec.methods[mi].name + ".csv";
         std::ofstream t(path);
-        const Result r = run_one(spec, spec.methods[mi], b.models[mi], b.world, all[trace], b.desired_img, &t);
+        const Result r = run_one(spec, spec.methods[mi], b.models[mi], b.world, all[trace], b.desired_img, &t, &img);
+        cv::imwrite(stem + "_" + spec.methods[mi].name + "_final.png", img);
         std::printf("%s: %s, %d iterations, final SSD %.3g, pose error %.3g m %.3g deg -> %s\n", spec.methods[mi].name.c_str(),
                     r.converged ? "converged" : "not converged", r.iterations, r.ssd, r.t_err, r.r_err_deg, path.c_str());
       }

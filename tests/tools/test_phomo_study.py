@@ -85,6 +85,8 @@ def test_trace_has_one_row_per_iteration(tmp_path):
     assert res.returncode == 0, res.stderr
     rows = list(csv.DictReader(open(tmp_path / "tr" / "trace_1_plain.csv")))
     assert 1 <= len(rows) <= 120 and rows[0]["iteration"] == "0"
+    for png in ("start", "desired", "plain_final", "hybrid_final"):
+        assert (tmp_path / "tr" / f"trace_1_{png}.png").stat().st_size > 1000, png
     assert {"mode", "error", "translation_error_m", "vx", "wz", "e3"} <= set(rows[0])
     # 4-DOF laws never rotate about x or y
     assert all(float(r["wx"]) == 0.0 and float(r["wy"]) == 0.0 for r in rows)
