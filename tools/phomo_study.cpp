@@ -113,7 +113,15 @@ Spec load_spec(const std::string& path) {
   for (YAML::const_iterator mit = root["methods"].begin(); mit != root["methods"].end(); ++mit) {
     const YAML::Node m = *mit;
     MethodSpec ms;
+    if (!m.IsMap() || !m["name"]) fail(s, "methods", "each method is a map with a name");
     ms.name = m["name"].as<std::string>();
+    static const std::set<std::string> method_keys{"name", "kind", "weight", "border", "features", "lhat", "gain",
+                                                   "luminance_gain", "luminance_L", "law", "mu", "max_linear", "max_angular"};
+    for (const auto& kv : m)
+      if (!method_keys.count(kv.first.as<std::string>()))
+        fail(s, "methods." + ms.name + "." + kv.first.as<std::string>(),
+             "unknown key (name, kind, weight, border, features, lhat, gain, luminance_gain, luminance_L, law, mu, "
+             "max_linear, max_angular)");
     ServoConfig& c = ms.servo;
     const std::string kind = m["kind"] ? m["kind"].as<std::string>() : "moments";
     if (!parse_method(kind, &c.method)) fail(s, "methods." + ms.name + ".kind", "moments, luminance or hybrid");
@@ -129,6 +137,15 @@ Spec load_spec(const std::string& path) {
     if (m["law"]) c.luminance.law = m["law"].as<std::string>() == "levenberg_marquardt" ? LuminanceLaw::levenberg_marquardt
                                                                                         : LuminanceLaw::gauss_newton;
     if (m["mu"]) c.luminance.mu = m["mu"].as<double>();
+    if (m["law"] && m["law"].as<std::string>() != "gauss_newton" && m["law"].as<std::string>() != "levenberg_marquardt")
+      fail(s, "methods." + ms.name + ".law", "gauss_newton or levenberg_marquardt");
+    if (m["features"] && feats != "4dof" && feats != "6dof") fail(s, "methods." + ms.name + ".features", "4dof or 6dof");
+    // the luminance law's L: the current image's gradients (default) or the desired image's
+    if (m["luminance_L"]) {
+      const std::string l = m["luminance_L"].as<std::string>();
+      if (l != "current" && l != "desired") fail(s, "methods." + ms.name + ".luminance_L", "current or desired");
+      c.luminance.desired_L = l == "desired";
+    }
     c.control.max_linear = m["max_linear"] ? m["max_linear"].as<double>() : 0.0;
     c.control.max_angular = m["max_angular"] ? m["max_angular"].as<double>() : 0.0;
     c.z_star = s.desired[2];

@@ -114,6 +114,11 @@ def test_spec_errors_name_the_key(tmp_path):
     spec.write_text(SPEC.format(scene=ROOT / "studies" / "painting.scene.yml", grid_extra=", rotation_xy_deg: [0]", pose_m=1e-3))
     res = study("--spec", spec, "--out", tmp_path / "o")
     assert res.returncode != 0 and "grid.rotation_xy_deg" in res.stderr
+    typo = tmp_path / "typo.yml"
+    typo.write_text(SPEC.format(scene=ROOT / "studies" / "painting.scene.yml", grid_extra="", pose_m=1e-3)
+                    .replace("weight: none", "wieght: none"))
+    r = study("--spec", typo, "--out", tmp_path / "o")
+    assert r.returncode != 0 and "methods.plain.wieght" in r.stderr, r.stderr
     for bad in (["--limit", "0"], ["--trace", "-1"], ["--jobs"]):
         r = study("--spec", spec, "--out", tmp_path / "o", *bad)
         assert r.returncode != 0 and bad[0] in r.stderr, (bad, r.stderr)
