@@ -5,10 +5,18 @@
 For each DIR (holding summary.json), prints one table: a row per method with the rate per
 depth (the thesis's experiment sets 1-3) and overall, the pose error of the converged runs,
 the median iterations, the runs passing the thesis's literal test (best ||s - s*|| below the
-spec's error and final SSD below 1) and, where the thesis has the figure, its rate (Tables
-4.1 and 4.2, by study name: 'blocks' or 'texture' in the spec's file name, 4 DOF only).
+spec's error and final SSD below 1), the failures by kind (from starts.csv) and, where the
+thesis has the figure, its rate (Tables 4.1 and 4.2, by study name: 'blocks' or 'texture'
+in the spec's file name, 4 DOF only). Failure kinds:
+  ssd      the pose within the criteria, the final SSD not (a near miss)
+  wrong    the features regulated (best ||s - s*|| < 1e-4) at a pose 1 cm or more away:
+           an equilibrium that is not the desired one (the thesis's failure mode)
+  lost     the camera left the target (final SSD above 90 % of the desired image's
+           mean square: a black view) or the image gave no features
+  other    neither: not settled within the iterations
 Standard library only, so it runs with any python3.
 """
+import csv
 import json
 import sys
 from pathlib import Path
@@ -43,8 +51,33 @@ def fmt_m(x):
     return f"{x * 1e3:.3f} mm" if x >= 1e-4 else f"{x * 1e6:.2f} um"
 
 
+def failures(d, s):
+    """Failure counts per method from starts.csv: {method: {kind: n}}."""
+    c = s.get("criteria", {"ssd": 1.0, "pose_m": 1e-3, "pose_deg": 1.0})
+    black = s.get("desired_mean_square", float("inf"))
+    out = {}
+    with open(Path(d) / "starts.csv") as f:
+        for r in csv.DictReader(f):
+            if r["converged"] == "1":
+                continue
+            ssd, te, re, be = (float(r[k]) for k in ("final_ssd", "final_translation_error_m",
+                                                      "final_rotation_error_deg", "best_error"))
+            if te < c["pose_m"] and re < c["pose_deg"]:
+                kind = "ssd"
+            elif ssd > 0.9 * black or be != be:
+                kind = "lost"
+            elif be < 1e-4 and te >= 0.01:
+                kind = "wrong"
+            else:
+                kind = "other"
+            k = out.setdefault(r["method"], {})
+            k[kind] = k.get(kind, 0) + 1
+    return out
+
+
 def table(d):
     s = json.loads((Path(d) / "summary.json").read_text())
+    fails = failures(d, s)
     spec = Path(s["spec"]).name
     ref = None
     if "4dof" in spec:
@@ -53,7 +86,7 @@ def table(d):
     depths = [p["depth_m"] for p in next(iter(methods.values()))["per_depth"]]
     head = ["method"] + [f"{z:.1f} m" for z in depths] + ["all", "converged: translation median (max)",
                                                            "rotation max", "median iterations",
-                                                           "thesis test passed"]
+                                                           "thesis test passed", "failures"]
     if ref:
         head.append("thesis (sets 1-3; average)")
     out = [f"`{spec}`, {s['starts']} starts:", "", "| " + " | ".join(head) + " |",
@@ -67,6 +100,8 @@ def table(d):
         row.append(f"{cr.get('max'):.3f} deg" if m["converged"] else "-")
         row.append(f"{m['median_iterations']:.0f}" if m["converged"] else "-")
         row.append(str(m.get("thesis_test_passed", "-")))
+        f = fails.get(name, {})
+        row.append(", ".join(f"{k} {f[k]}" for k in ("ssd", "wrong", "lost", "other") if k in f) or "-")
         if ref:
             r = ref.get(thesis_key(m))
             row.append("; ".join(f"{v:g}" for v in r[:3]) + f"; **{r[3]:g} %**" if r else "-")
