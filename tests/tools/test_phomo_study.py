@@ -76,7 +76,8 @@ def test_table_sets_the_study_beside_the_thesis(tmp_path):
     assert f"({h['converged']}/{h['total']})" in rows["hybrid"]
     assert "55.96 %" in rows["plain"]  # Table 4.2's plain-moment average beside ours
     failed = 4 - summary["methods"]["plain"]["converged"]
-    kinds = rows["plain"].split("|")[-2]
+    head = [c.strip() for c in next(l for l in res.stdout.splitlines() if l.startswith("| method")).split("|")]
+    kinds = rows["plain"].split("|")[head.index("failures")]
     assert failed == 0 or sum(int(w) for w in kinds.split() if w.isdigit()) == failed, kinds
     bad = subprocess.run(["python3", ROOT / "tools" / "study_table.py", tmp_path / "none"], capture_output=True, text=True)
     assert bad.returncode != 0 and "none" in bad.stderr
