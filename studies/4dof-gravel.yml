@@ -2,9 +2,8 @@
 # desired pose 1.8 m above the target, parallel, rotated 10 deg
 # about the optical axis; starts on a 9 x 9 lateral grid (+-0.2 m: the thesis does not
 # give its extent) at depths 1.8, 1.9, 2.0 m, each rotated 25 deg about the optical axis;
-# L at the desired pose with Z*; lambda = 2; 300 iterations; dt = 0.04 s. The moment
-# methods and the hybrid only (pure luminance fails from every start of this grid on both
-# dense textures).
+# L at the desired pose with Z*; lambda = 2; 300 iterations; dt = 0.04 s. Quartic-
+# weighted moments and the hybrid only: the question here is what the texture does to them.
 scene: gravel.scene.yml
 desired: [0.0, 0.0, 1.8, 0.0, 0.0, 0.1745]
 grid:
@@ -19,7 +18,5 @@ control: {iterations: 300, dt: 0.04}
 # error is below the 8-bit quantization floor of these images and is not required
 criteria: {error: 1.0e-10, ssd: 1.0, pose_m: 1.0e-3, pose_deg: 1.0}
 methods:
-  - {name: plain_moments, kind: moments, weight: none, features: 4dof, lhat: desired, gain: 2.0}
-  - {name: gauss_moments, kind: moments, weight: gauss, border: 0.01, features: 4dof, lhat: desired, gain: 2.0}
   - {name: quartic_moments, kind: moments, weight: quartic, border: 0.01, features: 4dof, lhat: desired, gain: 2.0}
   - {name: hybrid, kind: hybrid, weight: quartic, border: 0.01, features: 4dof, lhat: desired, gain: 2.0, luminance_gain: 1.0}
