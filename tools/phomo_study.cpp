@@ -481,6 +481,8 @@ int main(int argc, char** argv) {
       sum["methods"][m.name] = {{"kind", method_name(m.servo.method)},
                                 {"weight", m.servo.method == Method::luminance ? "-" : weight_name(m.servo.weight.kind)},
                                 {"dof", m.servo.features.set == FeatureSet::dof6 ? 6 : 4},
+                                {"border", m.servo.weight.kind == WeightKind::none ? 0.0 : m.border},
+                                {"lhat", m.servo.method == Method::luminance ? "-" : lhat_mode_name(m.servo.control.lhat)},
                                 {"rate", n ? static_cast<double>(ok) / n : 0.0},
                                 {"converged", ok},
                                 {"total", n},

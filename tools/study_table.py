@@ -9,8 +9,8 @@ spec's error and final SSD below 1), the failures by kind (from starts.csv) and,
 thesis has the figure, its rate (Tables 4.1 and 4.2, by study name: 'blocks' or 'texture'
 in the spec's file name, 4 DOF only). Failure kinds:
   ssd      the pose within the criteria, the final SSD not (a near miss)
-  wrong    the features regulated (best ||s - s*|| < 1e-4) at a pose 1 cm or more away:
-           an equilibrium that is not the desired one (the thesis's failure mode)
+  wrong    the features (nearly) regulated, best ||s - s*|| < 2e-3, at a pose 1 cm or more
+           away: an equilibrium that is not the desired one (the thesis's failure mode)
   lost     the camera left the target (final SSD above 90 % of the desired image's
            mean square: a black view) or the image gave no features
   other    neither: not settled within the iterations
@@ -36,8 +36,11 @@ def thesis_key(m):
     """The thesis column of a method of summary.json (by its kind and weight)."""
     if m.get("kind") == "luminance":
         return "luminance"
-    if m.get("kind") == "moments":
-        return {"none": "plain_moments", "quartic": "weighted"}.get(m.get("weight"))
+    if m.get("kind") == "moments" and m.get("lhat", "desired") == "desired":
+        if m.get("weight") == "none":
+            return "plain_moments"
+        if m.get("weight") == "quartic" and m.get("border") == 0.01:  # the protocol's weight
+            return "weighted"
     return None
 
 
@@ -66,7 +69,7 @@ def failures(d, s):
                 kind = "ssd"
             elif ssd > 0.9 * black or be != be:
                 kind = "lost"
-            elif be < 1e-4 and te >= 0.01:
+            elif be < 2e-3 and te >= 0.01:
                 kind = "wrong"
             else:
                 kind = "other"
@@ -85,7 +88,7 @@ def table(d):
     methods = s["methods"]
     depths = [p["depth_m"] for p in next(iter(methods.values()))["per_depth"]]
     head = ["method"] + [f"{z:.1f} m" for z in depths] + ["all", "converged: translation median (max)",
-                                                           "rotation max", "median iterations",
+                                                           "rotation max", "iterations run (median)",
                                                            "thesis test passed", "failures"]
     if ref:
         head.append("thesis (sets 1-3; average)")
