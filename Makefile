@@ -69,7 +69,7 @@ demo: build
 
 # Convergence studies (long: about 6 minutes per method and spec on this machine)
 STUDY_JOBS ?= $(JOBS)
-STUDIES ?= thesis-4dof-texture thesis-4dof-blocks 6dof-texture 4dof-gravel
+STUDIES ?= thesis-4dof-texture thesis-4dof-blocks 6dof-texture 6dof-texture-near 4dof-gravel
 study: build
 	for s in $(STUDIES); do \
 	  $(BUILD)/bin/phomo-study --spec studies/$$s.yml --out out/study/$$s --jobs $(STUDY_JOBS) || exit 1; done
