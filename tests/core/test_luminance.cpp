@@ -3,6 +3,8 @@
 // subsampling; the GN and LM twists against a direct solve.
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include <Eigen/Dense>
 
 #include "luminance.hpp"
@@ -65,22 +67,47 @@ TEST(Luminance, TwistsSolveTheNormalEquations) {
     const Eigen::Matrix<double, 6, 1> expect = -2.0 * A.ldlt().solve(r.gradient);
     EXPECT_LT((v - expect).norm(), 1e-9 * expect.norm());
     EXPECT_GT(cond, 1.0);
-    // 4 DOF (vx, vy, vz, wz): the 4 x 4 system of those rows and columns, wx = wy = 0
+    // 4 DOF (vx, vy, vz, wz): the 4 x 4 system of those rows and columns, wx = wy = 0. The
+    // expected solution from a 6 x 6 LDLT with the block padded by the identity, and the
+    // condition number from plain cyclic Jacobi rotations on the symmetric 4 x 4 (fixed
+    // 4 x 4 Eigen decompositions trip a false GCC 12 warning in their AVX-512 code).
     const int idx[4] = {0, 1, 2, 5};
-    Eigen::Matrix4d A4;
-    Eigen::Vector4d g4;
+    Matrix6d A6 = Matrix6d::Identity();
+    Eigen::Matrix<double, 6, 1> g6 = Eigen::Matrix<double, 6, 1>::Zero();
+    double S[4][4];
     for (int i = 0; i < 4; ++i) {
-      g4[i] = r.gradient[idx[i]];
-      for (int j = 0; j < 4; ++j) A4(i, j) = A(idx[i], idx[j]);
+      g6[i] = r.gradient[idx[i]];
+      for (int j = 0; j < 4; ++j) A6(i, j) = S[i][j] = A(idx[i], idx[j]);
     }
-    const Eigen::Vector4d x4 = -2.0 * A4.ldlt().solve(g4);
+    const Eigen::Matrix<double, 6, 1> x6 = -2.0 * A6.ldlt().solve(g6);
     double cond4 = 0;
     const auto v4 = luminance_twist(m, r, 2.0, {0, 1, 2, 5, -1, -1}, 4, &cond4);
     EXPECT_EQ(v4[3], 0.0);
     EXPECT_EQ(v4[4], 0.0);
-    for (int i = 0; i < 4; ++i) EXPECT_NEAR(v4[idx[i]], x4[i], 1e-9 * x4.norm()) << i;
-    const Eigen::JacobiSVD<Eigen::Matrix4d> svd4(A4);
-    EXPECT_NEAR(cond4, svd4.singularValues()[0] / svd4.singularValues()[3], 1e-6 * cond4);
+    for (int i = 0; i < 4; ++i) EXPECT_NEAR(v4[idx[i]], x6[i], 1e-9 * x6.norm()) << i;
+    for (int sweep = 0; sweep < 50; ++sweep)
+      for (int p = 0; p < 4; ++p)
+        for (int q = p + 1; q < 4; ++q) {
+          if (std::abs(S[p][q]) < 1e-300) continue;
+          const double th = 0.5 * std::atan2(2 * S[p][q], S[q][q] - S[p][p]);
+          const double c = std::cos(th), sn = std::sin(th);
+          for (int k = 0; k < 4; ++k) {  // S <- S J, then J^T S
+            const double a = S[k][p], b = S[k][q];
+            S[k][p] = c * a - sn * b;
+            S[k][q] = sn * a + c * b;
+          }
+          for (int k = 0; k < 4; ++k) {
+            const double a = S[p][k], b = S[q][k];
+            S[p][k] = c * a - sn * b;
+            S[q][k] = sn * a + c * b;
+          }
+        }
+    double lo = INFINITY, hi = 0;
+    for (int i = 0; i < 4; ++i) {
+      lo = std::min(lo, std::abs(S[i][i]));
+      hi = std::max(hi, std::abs(S[i][i]));
+    }
+    EXPECT_NEAR(cond4, hi / lo, 1e-6 * cond4);
   }
 }
 
