@@ -28,3 +28,4 @@ methods:
   - {name: hybrid_b01, kind: hybrid, weight: quartic, border: 0.1, features: 4dof, lhat: desired, gain: 2.0, luminance_gain: 1.0}
   - {name: quartic_lmean, kind: moments, weight: quartic, border: 0.01, features: 4dof, lhat: mean, gain: 2.0}
   - {name: hybrid_gauss, kind: hybrid, weight: gauss, border: 0.01, features: 4dof, lhat: desired, gain: 2.0, luminance_gain: 1.0}
+  - {name: gauss_lmean, kind: moments, weight: gauss, border: 0.01, features: 4dof, lhat: mean, gain: 2.0}
