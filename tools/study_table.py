@@ -11,8 +11,8 @@ in the spec's file name, 4 DOF only). Failure kinds:
   ssd      the pose within the criteria, the final SSD not (a near miss)
   wrong    the features (nearly) regulated, best ||s - s*|| < 2e-3, at a pose 1 cm or more
            away: an equilibrium that is not the desired one (the thesis's failure mode)
-  lost     the camera left the target (final SSD above 90 % of the desired image's
-           mean square: a black view) or the image gave no features
+  lost     otherwise, the camera left the target (final SSD above 98 % of the desired
+           image's mean square: a black view) or the image gave no features
   other    neither: not settled within the iterations
 Standard library only, so it runs with any python3.
 """
@@ -67,10 +67,10 @@ def failures(d, s):
                                                       "final_rotation_error_deg", "best_error"))
             if te < c["pose_m"] and re < c["pose_deg"]:
                 kind = "ssd"
-            elif ssd > 0.9 * black or be != be:
-                kind = "lost"
             elif be < 2e-3 and te >= 0.01:
                 kind = "wrong"
+            elif ssd > 0.98 * black or be != be:
+                kind = "lost"
             else:
                 kind = "other"
             k = out.setdefault(r["method"], {})
