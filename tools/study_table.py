@@ -87,7 +87,7 @@ def table(d):
         ref = THESIS["blocks"] if "blocks" in spec else THESIS["texture"] if "texture" in spec else None
     methods = s["methods"]
     depths = [p["depth_m"] for p in next(iter(methods.values()))["per_depth"]]
-    head = ["method"] + [f"{z:.1f} m" for z in depths] + ["all", "converged: translation median (max)",
+    head = ["method"] + [f"{z:g} m" for z in depths] + ["all", "converged: translation median (max)",
                                                            "rotation max", "iterations run (median)",
                                                            "thesis test passed", "failures"]
     if ref:
