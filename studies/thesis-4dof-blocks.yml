@@ -29,3 +29,4 @@ methods:
   - {name: quartic_lmean, kind: moments, weight: quartic, border: 0.01, features: 4dof, lhat: mean, gain: 2.0}
   - {name: hybrid_gauss, kind: hybrid, weight: gauss, border: 0.01, features: 4dof, lhat: desired, gain: 2.0, luminance_gain: 1.0}
   - {name: gauss_lmean, kind: moments, weight: gauss, border: 0.01, features: 4dof, lhat: mean, gain: 2.0}
+  - {name: quartic_b003, kind: moments, weight: quartic, border: 0.03, features: 4dof, lhat: desired, gain: 2.0}
