@@ -22,8 +22,9 @@ methods:
   - {name: luminance_gn, kind: luminance, law: gauss_newton, features: 4dof, gain: 2.0}
   - {name: luminance_lm, kind: luminance, law: levenberg_marquardt, mu: 0.01, features: 4dof, gain: 2.0}
   - {name: hybrid, kind: hybrid, weight: quartic, border: 0.01, features: 4dof, lhat: desired, gain: 2.0, luminance_gain: 1.0}
-# beyond the thesis's protocol: a wider weight (0.1 at the inscribed border radius instead
-# of 0.01), and Lhat = (L + L*) / 2 with the current L at the parallel plane Z*
+# beyond the thesis's protocol: wider weights (0.1 and 0.03 at the inscribed border radius
+# instead of 0.01), Lhat = (L + L*) / 2 with the current L at the parallel plane Z*, and
+# the hybrid on the Gaussian weight
   - {name: quartic_b01, kind: moments, weight: quartic, border: 0.1, features: 4dof, lhat: desired, gain: 2.0}
   - {name: hybrid_b01, kind: hybrid, weight: quartic, border: 0.1, features: 4dof, lhat: desired, gain: 2.0, luminance_gain: 1.0}
   - {name: quartic_lmean, kind: moments, weight: quartic, border: 0.01, features: 4dof, lhat: mean, gain: 2.0}
