@@ -440,11 +440,8 @@ int main(int argc, char** argv) {
     sum["criteria"] = {{"error", spec.error}, {"ssd", spec.ssd}, {"pose_m", spec.pose_m}, {"pose_deg", spec.pose_deg}};
     {  // the SSD of a black view, for telling "the camera lost the target" from other failures
       // (the parent renders only after its workers are gone: no GL state crosses a fork)
-      sim::World world(spec.scene);
-      world.set_camera(pose_from_vector(spec.desired));
-      cv::Mat d;
-      world.render(d);
-      sum["desired_mean_square"] = cv::norm(d, cv::NORM_L2SQR) / d.total();
+      const Bench b(spec);
+      sum["desired_mean_square"] = cv::norm(b.desired_img, cv::NORM_L2SQR) / b.desired_img.total();
     }
     for (const MethodSpec& m : spec.methods) {
       int ok = 0, n = 0, literal = 0;  // literal: the thesis's test alone (best ||e|| < error, SSD < ssd)

@@ -15,6 +15,14 @@ using namespace phomo::sim;
 
 namespace {
 
+// The default scene at 160 x 120: quick to render, enough for image-level checks.
+Scene small_scene() {
+  Scene s = default_scene();
+  s.width = 160;
+  s.height = 120;
+  return s;
+}
+
 Scene marks_scene() {
   Scene s = default_scene();
   s.target.generator = "marks";
@@ -148,9 +156,7 @@ TEST(World, SmallTwistsMoveTheImageAsLxSays) {
 }
 
 TEST(World, RenderingIsDeterministic) {
-  Scene s = default_scene();
-  s.width = 160;
-  s.height = 120;
+  Scene s = small_scene();
   s.faults.noise_sigma = 3.0;
   World a(s), b(s);
   cv::Mat ga, gb, gc;
@@ -162,9 +168,7 @@ TEST(World, RenderingIsDeterministic) {
 }
 
 TEST(World, GainBiasAndNoiseFaults) {
-  Scene s = default_scene();
-  s.width = 160;
-  s.height = 120;
+  Scene s = small_scene();
   World clean(s);
   s.faults.gain = 0.5;
   s.faults.bias = 10;
@@ -223,9 +227,7 @@ TEST(World, MovingTargetKeepsGroundTruthAndImageConsistent) {
 }
 
 TEST(World, OccluderSlidesIntoView) {
-  Scene s = default_scene();
-  s.width = 160;
-  s.height = 120;
+  Scene s = small_scene();
   s.target.black_surround = true;
   s.faults.occluder_size = 0.3;
   s.faults.occluder_speed = 0.5;
@@ -250,9 +252,7 @@ TEST(World, OccluderSlidesIntoView) {
 }
 
 TEST(World, SameTwistsGiveByteIdenticalImages) {
-  Scene s = default_scene();
-  s.width = 160;
-  s.height = 120;
+  Scene s = small_scene();
   s.faults.noise_sigma = 2.0;
   World a(s), b(s);
   Vector6d v;
@@ -271,9 +271,7 @@ TEST(World, SameTwistsGiveByteIdenticalImages) {
 
 TEST(World, NaturalTexturesLoad) {
   for (const char* name : {"gravel", "grass", "brick", "astronaut"}) {
-    Scene s = default_scene();
-    s.width = 160;
-    s.height = 120;
+    Scene s = small_scene();
     s.target.generator = name;
     World w(s);
     cv::Mat g;
