@@ -36,8 +36,15 @@ S power(const S& x, int k) {
   return r;
 }
 
+// The branch of 1/2 atan2 nearest ref (adding k pi changes no derivative).
+inline double branch_offset(double principal, double ref) {
+  return std::isfinite(ref) ? M_PI * std::round((ref - principal) / M_PI) : 0.0;
+}
+inline double value_of(double x) { return x; }
+inline double value_of(const Dual& x) { return x.value(); }
+
 template <typename S>
-Geometry<S> geometry(const S* m) {
+Geometry<S> geometry(const S* m, double alpha_ref) {
   Geometry<S> g;
   g.xg = m[moment_index(1, 0)] / m[0];
   g.yg = m[moment_index(0, 1)] / m[0];
@@ -54,6 +61,7 @@ Geometry<S> geometry(const S* m) {
   const S mu11 = g.mu[moment_index(1, 1)], mu20 = g.mu[moment_index(2, 0)], mu02 = g.mu[moment_index(0, 2)];
   const S num = 2.0 * mu11, den = mu20 - mu02;
   g.alpha = 0.5 * atan2_(num, den);
+  g.alpha = g.alpha + branch_offset(value_of(g.alpha), alpha_ref);
   return g;
 }
 
@@ -89,7 +97,7 @@ S shifted_ratio(const Geometry<S>& g, const S& m00, double delta, int rs) {
 template <typename S>
 void features(const FeatureParams& p, const S* m, S* out) {
   using std::sqrt;
-  const Geometry<S> g = geometry(m);
+  const Geometry<S> g = geometry(m, p.alpha_ref);
   const S an = p.z_star * sqrt(p.a_star / m[0]);
   out[0] = g.xg * an;
   out[1] = g.yg * an;
@@ -160,7 +168,7 @@ void feature_error(const FeatureParams& p, const FeatureVector& s, const Feature
 }
 
 MomentGeometry moment_geometry(const double* m) {
-  const Geometry<double> g = geometry(m);
+  const Geometry<double> g = geometry(m, NAN);
   MomentGeometry out;
   out.xg = g.xg;
   out.yg = g.yg;

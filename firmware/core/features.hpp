@@ -9,6 +9,7 @@
 
 #include <Eigen/Core>
 #include <array>
+#include <cmath>
 
 #include "interaction.hpp"
 
@@ -23,6 +24,12 @@ struct FeatureParams {
   double d2 = M_PI / 2;
   double z_star = 1.0;     // desired depth Z*, scales xn, yn, an
   double a_star = 0.0;     // desired m00 (from the desired image)
+  // The branch of alpha (period pi): the value nearest alpha_ref, alpha* once taught, so
+  // that alpha, the shift points P1, P2 at alpha + d1, alpha + d2 and the shifted-moment
+  // features stay continuous while the orientation stays within 90 deg of the taught one.
+  // NaN: the principal value in (-pi/2, pi/2], whose cut makes P1 and P2 jump to the
+  // opposite side of the centroid.
+  double alpha_ref = NAN;
   int size() const { return static_cast<int>(set); }
 };
 
@@ -49,7 +56,7 @@ void feature_error(const FeatureParams& p, const FeatureVector& s, const Feature
 
 // Intermediate quantities, exposed for tests and tools.
 struct MomentGeometry {
-  double xg, yg, alpha;
+  double xg, yg, alpha;  // alpha: the principal value (alpha_ref NaN)
   double mu[10];  // centred moments mu_pq, moment_index order, order <= 3
 };
 MomentGeometry moment_geometry(const double* m);

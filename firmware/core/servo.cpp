@@ -46,6 +46,8 @@ ServoModel make_servo_model(const Intrinsics& camera, const ServoConfig& config,
   if (!(d.moments.m[0] > 0)) throw std::invalid_argument("desired image is black: m00 = 0");
   m.moments.features.a_star = d.moments.m[0];
   moment_features(m.moments, d, desired, p_star, &m.s_star, &m.L_star);
+  // alpha's branch from now on: the one nearest alpha* (continuous features)
+  m.moments.features.alpha_ref = m.s_star[alpha_index(m.moments.features)];
   if (config.method != Method::moments)
     m.luminance = make_luminance_model(camera, config.luminance, desired, p_star);
   return m;

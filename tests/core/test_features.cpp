@@ -149,3 +149,89 @@ TEST(Features, ErrorWrapsTheOrientation) {
   feature_error(p, s, t, &e);
   EXPECT_NEAR(e[3], M_PI / 2, 1e-12);
 }
+
+namespace {
+// Features of a quartic-weighted dense texture seen at depth 1 m, rotated by theta about
+// the optical axis (parallel plane).
+Pose rotated_pose(double theta) {
+  return Pose{rotation_from_theta_u(Eigen::Vector3d(0, 0, theta)), Eigen::Vector3d(0.01, -0.02, 1.0)};
+}
+}  // namespace
+
+// The principal value of alpha has a cut at +-90 deg: across it the shift points P1, P2 at
+// alpha + delta jump to the opposite side of the centroid and both shifted-moment features
+// jump. With alpha's branch chosen nearest alpha* (alpha_ref) a rotation about the optical
+// axis that crosses the cut gives continuous features, and L_s still matches finite
+// differences on both sides of the cut.
+TEST(Features, ContinuousAcrossTheOrientationCut) {
+  const Intrinsics cam = test::fd_camera();
+  const Weight w{WeightKind::quartic, 1.0, weight_a_for_border(WeightKind::quartic, 1.0, 1e-10, cam.r_border())};
+  const test::Texture tex = test::dense_texture();
+  MomentFeatureModel model = make_moment_feature_model(cam, w, params(FeatureSet::dof6, 1.0));
+  // The taught rotation: one whose principal alpha* lies in [65, 80] deg, found by a scan,
+  // and the sign of d alpha / d theta for this pose parametrisation, measured.
+  double taught = NAN;
+  for (int k = 0; k < 180 && !std::isfinite(taught); k += 2) {
+    const double a = evaluate(model, rotated_pose(k * M_PI / 180.0), tex).s[5] * 180.0 / M_PI;
+    if (a >= 65 && a <= 80) taught = k * M_PI / 180.0;
+  }
+  ASSERT_TRUE(std::isfinite(taught));
+  FeatureVector s_star;
+  {
+    MomentFeatureData d = make_moment_feature_data(model);
+    const test::Rendered img = test::render_plane(cam, rotated_pose(taught), tex);
+    compute_moments(model.moments, d.moments, img.view());
+    model.features.a_star = d.moments.m[0];
+    s_star = evaluate(model, rotated_pose(taught), tex).s;
+  }
+  const double dir = evaluate(model, rotated_pose(taught + 0.01), tex).s[5] > s_star[5] ? 1.0 : -1.0;
+  // A sweep of +-40 deg about the taught rotation: alpha from about 30 to 115 deg crosses 90.
+  double principal_jump[6] = {0, 0, 0, 0, 0, 0};
+  for (const bool branch : {false, true}) {
+    model.features.alpha_ref = branch ? s_star[5] : NAN;
+    FeatureVector prev;
+    double worst_jump[6] = {0, 0, 0, 0, 0, 0};
+    bool crossed = false;
+    for (int k = -40; k <= 40; ++k) {
+      const Eval e = evaluate(model, rotated_pose(taught + k * M_PI / 180.0), tex);
+      if (k > -40)
+        for (int i = 0; i < 6; ++i) worst_jump[i] = std::max(worst_jump[i], std::fabs(e.s[i] - prev[i]));
+      if (branch) crossed |= e.s[5] > M_PI / 2;
+      prev = e.s;
+    }
+    // 1 deg steps: alpha moves by 0.0175 rad a step; rs3 by at most |L_wz| * 0.0175,
+    // small for shifted moments taken along the orientation axis.
+    std::printf("[ cut ] branch %s: largest step of rs3_p1 %.3g, rs3_p2 %.3g, alpha %.3g\n",
+                branch ? "nearest alpha*" : "principal", worst_jump[3], worst_jump[4], worst_jump[5]);
+    if (branch) {
+      EXPECT_TRUE(crossed) << "the sweep did not cross the principal cut";
+      EXPECT_LT(worst_jump[5], 0.03);
+      // measured 15-18x below the principal branch's jump at the cut
+      for (int i : {3, 4}) EXPECT_LT(worst_jump[i], principal_jump[i] / 5) << feature_name(model.features, i);
+    } else {
+      // the defect this guards against: the principal branch jumps by ~pi at the cut
+      EXPECT_GT(worst_jump[5], 3.0);
+      for (int i = 0; i < 6; ++i) principal_jump[i] = worst_jump[i];
+    }
+  }
+  // Finite differences on both sides of the cut (alpha* - 5 deg and alpha* + 35 deg, past
+  // 90) with the branch set.
+  model.features.alpha_ref = s_star[5];
+  for (const double side : {-5.0, 35.0}) {
+    const Pose pose = rotated_pose(taught + dir * side * M_PI / 180.0);
+    const Eval at = evaluate(model, pose, tex);
+    const double h = 1e-4;
+    for (int j = 0; j < 6; ++j) {
+      Vector6d v = Vector6d::Zero();
+      v[j] = 1;
+      const Eval p = evaluate(model, move_camera(pose, v, h), tex);
+      const Eval m = evaluate(model, move_camera(pose, v, -h), tex);
+      for (int i = 0; i < 6; ++i) {
+        const double fd = (p.s[i] - m.s[i]) / (2 * h);
+        const double scale = at.L.row(i).cwiseAbs().maxCoeff();
+        EXPECT_LT(std::fabs(fd - at.L(i, j)) / scale, 1e-4)
+            << "side " << side << " " << feature_name(model.features, i) << " col " << kDofNames[j];
+      }
+    }
+  }
+}
