@@ -56,6 +56,9 @@ struct Spec {
   std::vector<double> tilts{0.0};
   int iterations = 300;
   double dt = 0.04;
+  // a run stops once it has met every criterion (pose and SSD) for `settle` iterations in
+  // a row: its verdict is settled (0: always run every iteration)
+  int settle = 20;
   double error = 1e-10, ssd = 1.0, pose_m = 1e-3, pose_deg = 0.1;
   std::vector<MethodSpec> methods;
 };
@@ -100,8 +103,16 @@ Spec load_spec(const std::string& path) {
   if (const YAML::Node c = root["control"]) {
     if (c["iterations"]) s.iterations = c["iterations"].as<int>();
     if (c["dt"]) s.dt = c["dt"].as<double>();
+    if (c["settle"]) s.settle = c["settle"].as<int>();
+    for (const auto& kv : c)
+      if (!std::set<std::string>{"iterations", "dt", "settle"}.count(kv.first.as<std::string>()))
+        fail(s, "control." + kv.first.as<std::string>(), "unknown key (iterations, dt, settle)");
+    if (s.settle < 0) fail(s, "control.settle", "must be >= 0");
   }
   if (const YAML::Node c = root["criteria"]) {
+    for (const auto& kv : c)
+      if (!std::set<std::string>{"error", "ssd", "pose_m", "pose_deg"}.count(kv.first.as<std::string>()))
+        fail(s, "criteria." + kv.first.as<std::string>(), "unknown key (error, ssd, pose_m, pose_deg)");
     if (c["error"]) s.error = c["error"].as<double>();
     if (c["ssd"]) s.ssd = c["ssd"].as<double>();
     if (c["pose_m"]) s.pose_m = c["pose_m"].as<double>();
@@ -181,28 +192,37 @@ struct Result {
   bool converged;
   int iterations;
   double error, ssd, t_err, r_err_deg;
+  int stopped = -1;  // the iteration the run stopped at when it settled early, -1: ran them all
 };
 
 std::string csv_row(const Result& r) {
   char b[256];
-  std::snprintf(b, sizeof b, "%d,%s,%d,%d,%.6e,%.6e,%.6e,%.6e", r.start, r.method.c_str(), r.converged ? 1 : 0, r.iterations,
-                r.error, r.ssd, r.t_err, r.r_err_deg);
+  std::snprintf(b, sizeof b, "%d,%s,%d,%d,%.6e,%.6e,%.6e,%.6e,%d", r.start, r.method.c_str(), r.converged ? 1 : 0,
+                r.iterations, r.error, r.ssd, r.t_err, r.r_err_deg, r.stopped);
   return b;
 }
 
-// One starts.csv row (csv_row's format) back into a Result.
+// One starts.csv row (csv_row's format) back into a Result; strtod reads the nan and inf
+// that printf writes (operator>> does not). Rows written before the `stopped` column: -1.
 bool parse_row(const std::string& line, Result* r) {
+  std::vector<std::string> f;
   std::stringstream ss(line);
-  std::string f;
-  if (!std::getline(ss, f, ',') || f.empty()) return false;
-  r->start = std::stoi(f);
-  std::getline(ss, r->method, ',');
-  std::getline(ss, f, ',');
-  r->converged = f == "1";
-  std::getline(ss, f, ',');
-  r->iterations = std::stoi(f);
-  char c;
-  ss >> r->error >> c >> r->ssd >> c >> r->t_err >> c >> r->r_err_deg;
+  for (std::string x; std::getline(ss, x, ',');) f.push_back(x);
+  if (f.size() != 8 && f.size() != 9) return false;
+  char* end = nullptr;
+  auto num = [&](const std::string& x, double* v) {
+    *v = std::strtod(x.c_str(), &end);
+    return !x.empty() && *end == '\0';
+  };
+  double start, conv, its, stopped = -1;
+  if (!num(f[0], &start) || !num(f[2], &conv) || !num(f[3], &its) || !num(f[4], &r->error) || !num(f[5], &r->ssd) ||
+      !num(f[6], &r->t_err) || !num(f[7], &r->r_err_deg) || (f.size() == 9 && !num(f[8], &stopped)))
+    return false;
+  r->start = static_cast<int>(start);
+  r->method = f[1];
+  r->converged = conv == 1;
+  r->iterations = static_cast<int>(its);
+  r->stopped = static_cast<int>(stopped);
   return true;
 }
 
@@ -225,6 +245,7 @@ Result run_one(const Spec& s, const MethodSpec& m, const ServoModel& model, sim:
   cv::Mat g;
   Result r{st.index, m.name, false, s.iterations, NAN, NAN, NAN, NAN};
   double best = INFINITY;
+  int settled = 0;  // iterations in a row that met every criterion
   const Pose des = pose_from_vector(s.desired);
   if (trace) *trace << "iteration,mode,status,error,ssd,condition,translation_error_m,rotation_error_deg,vx,vy,vz,wx,wy,wz,e0,e1,e2,e3,e4,e5\n";
   for (int k = 0; k < s.iterations; ++k) {
@@ -245,6 +266,21 @@ Result run_one(const Spec& s, const MethodSpec& m, const ServoModel& model, sim:
     if (sr.error_norm < s.error || (sr.mode == ServoMode::luminance && sr.ssd >= 0 && sr.ssd < 1e-3)) {
       r.iterations = k;
       break;
+    }
+    if (s.settle > 0) {  // the pose first (free), the SSD of this frame only when it passes
+      const auto [te, re] = pose_error(w.camera(), des);
+      bool met = te < s.pose_m && re < s.pose_deg;
+      if (met) {
+        cv::Mat diff;
+        cv::subtract(g, desired_img, diff, cv::noArray(), CV_64F);
+        met = cv::norm(diff, cv::NORM_L2SQR) / diff.total() < s.ssd;
+      }
+      settled = met ? settled + 1 : 0;
+      if (settled >= s.settle) {
+        r.iterations = k + 1 - settled;  // the first iteration of the settled run
+        r.stopped = k;
+        break;
+      }
     }
     w.move_camera(sr.twist, s.dt);
   }
@@ -371,6 +407,9 @@ int main(int argc, char** argv) {
         Result r;
         if (!parse_row(line, &r)) continue;
         r.converged = judge(spec, r);
+        // a run stopped early under other criteria that fails these would maybe have met
+        // them had it gone on: it runs again
+        if (r.stopped >= 0 && !r.converged) continue;
         done[{r.start, r.method}] = r;
       }
     }
@@ -429,7 +468,8 @@ int main(int argc, char** argv) {
     }
     {
       std::ofstream o(csv);
-      o << "start,method,converged,iterations,best_error,final_ssd,final_translation_error_m,final_rotation_error_deg\n";
+      o << "start,method,converged,iterations,best_error,final_ssd,final_translation_error_m,final_rotation_error_deg,"
+           "stopped\n";
       for (const Start& st : all)
         for (const MethodSpec& m : spec.methods)
           if (const auto it = done.find({st.index, m.name}); it != done.end()) o << csv_row(it->second) << "\n";
@@ -437,7 +477,8 @@ int main(int argc, char** argv) {
     nlohmann::ordered_json sum;
     sum["spec"] = spec_path;
     sum["starts"] = all.size();
-    sum["criteria"] = {{"error", spec.error}, {"ssd", spec.ssd}, {"pose_m", spec.pose_m}, {"pose_deg", spec.pose_deg}};
+    sum["criteria"] = {{"error", spec.error}, {"ssd", spec.ssd}, {"pose_m", spec.pose_m}, {"pose_deg", spec.pose_deg},
+                       {"settle", spec.settle}};
     {  // the SSD of a black view, for telling "the camera lost the target" from other failures
       // (the parent renders only after its workers are gone: no GL state crosses a fork)
       const Bench b(spec);

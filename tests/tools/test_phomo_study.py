@@ -12,7 +12,7 @@ BUILD = Path(os.environ.get("PHOMO_BUILD", ROOT / "build"))
 SPEC = """scene: {scene}
 desired: [0.0, 0.0, 1.8, 0.0, 0.0, 0.1745]
 grid: {{depths: [1.9], half_extent: 0.1, lateral: 2, rotation_z_deg: 15{grid_extra}}}
-control: {{iterations: 120}}
+control: {{iterations: 120{control_extra}}}
 criteria: {{ssd: 1.0, pose_m: {pose_m}, pose_deg: 1.0}}
 methods:
   - {{name: hybrid, kind: hybrid, weight: quartic, border: 0.01, features: 4dof, lhat: desired, gain: 2.0, luminance_gain: 1.0}}
@@ -30,8 +30,9 @@ def run(spec, out, *extra):
     return json.loads(res.stdout), res.stderr
 
 
-def write_spec(path, grid_extra="", pose_m=1e-3):
-    path.write_text(SPEC.format(scene=ROOT / "studies" / "painting.scene.yml", grid_extra=grid_extra, pose_m=pose_m))
+def write_spec(path, grid_extra="", pose_m=1e-3, control_extra=""):
+    path.write_text(SPEC.format(scene=ROOT / "studies" / "painting.scene.yml", grid_extra=grid_extra, pose_m=pose_m,
+                                control_extra=control_extra))
     return path
 
 
@@ -50,12 +51,31 @@ def test_tiny_study_and_resume(tmp_path):
     assert "0 to run" in err
     assert again["methods"] == summary["methods"]
     assert m["hybrid"]["per_depth"][0]["total"] == 4
-    # a stricter criterion re-judges the stored rows (nothing is run again)
+    # a stricter criterion re-judges the stored rows that ran every iteration, and runs again
+    # those that stopped early once settled under the old criterion and now fail
+    stored = list(csv.DictReader(open(tmp_path / "out" / "starts.csv")))
+    early = [r for r in stored if int(r["stopped"]) >= 0]
+    assert early and all(r["converged"] == "1" for r in early), "settled runs stop early, converged"
+    assert all(int(r["stopped"]) < 119 for r in early)
     write_spec(spec, pose_m=1e-12)
     strict, err = run(spec, tmp_path / "out")
-    assert "0 to run" in err
+    assert f"{len(early)} to run" in err
     assert strict["methods"]["hybrid"]["converged"] == 0
     assert m["hybrid"]["converged"] > 0, "the tiny study must converge somewhere for this check to mean anything"
+
+
+def test_stopping_once_settled_keeps_every_verdict(tmp_path):
+    # the same starts with every iteration run (settle: 0) and with the early stop
+    full, _ = run(write_spec(tmp_path / "full.yml", control_extra=", settle: 0"), tmp_path / "full")
+    fast, _ = run(write_spec(tmp_path / "fast.yml"), tmp_path / "fast")
+    rows = lambda d: {(r["start"], r["method"]): r for r in csv.DictReader(open(tmp_path / d / "starts.csv"))}
+    a, b = rows("full"), rows("fast")
+    assert a.keys() == b.keys()
+    assert all(r["stopped"] == "-1" for r in a.values())
+    assert any(r["stopped"] != "-1" for r in b.values())
+    for k in a:
+        assert a[k]["converged"] == b[k]["converged"], k
+    assert full["criteria"]["settle"] == 0 and fast["criteria"]["settle"] == 20
 
 
 def test_rows_do_not_depend_on_the_worker_count(tmp_path):
@@ -115,14 +135,19 @@ def test_tilted_starts_rotate_the_optical_axis(tmp_path):
 
 def test_spec_errors_name_the_key(tmp_path):
     spec = tmp_path / "bad.yml"
-    spec.write_text(SPEC.format(scene=ROOT / "studies" / "painting.scene.yml", grid_extra=", rotation_xy_deg: [0]", pose_m=1e-3))
+    spec.write_text(SPEC.format(scene=ROOT / "studies" / "painting.scene.yml", grid_extra=", rotation_xy_deg: [0]", pose_m=1e-3,
+                                control_extra=""))
     res = study("--spec", spec, "--out", tmp_path / "o")
     assert res.returncode != 0 and "grid.rotation_xy_deg" in res.stderr
     typo = tmp_path / "typo.yml"
-    typo.write_text(SPEC.format(scene=ROOT / "studies" / "painting.scene.yml", grid_extra="", pose_m=1e-3)
+    typo.write_text(SPEC.format(scene=ROOT / "studies" / "painting.scene.yml", grid_extra="", pose_m=1e-3, control_extra="")
                     .replace("weight: none", "wieght: none"))
     r = study("--spec", typo, "--out", tmp_path / "o")
     assert r.returncode != 0 and "methods.plain.wieght" in r.stderr, r.stderr
+    for extra, key in ((", setle: 5", "control.setle"), (", settle: -1", "control.settle")):
+        write_spec(typo, control_extra=extra)
+        r = study("--spec", typo, "--out", tmp_path / "o")
+        assert r.returncode != 0 and key in r.stderr, r.stderr
     for bad in (["--limit", "0"], ["--trace", "-1"], ["--jobs"]):
         r = study("--spec", spec, "--out", tmp_path / "o", *bad)
         assert r.returncode != 0 and bad[0] in r.stderr, (bad, r.stderr)
