@@ -19,6 +19,7 @@
 #include <thread>
 
 #include "cli.hpp"
+#include "config.hpp"
 #include "scene.hpp"
 #include "servo.hpp"
 #include "world.hpp"
@@ -54,6 +55,11 @@ struct Spec {
   // and tilts[gx % n] about y, so every 3 x 3 block of the grid holds all 9 combinations
   // of {-15, 0, 15}; [0] keeps the optical axis vertical (4 DOF)
   std::vector<double> tilts{0.0};
+  // Instead of the grid: every sign combination of one displacement of the camera from the
+  // desired pose (the thesis's 4.5.1: [5, 12.5, 10] cm and [5, 5, 25] deg), 64 starts
+  // shown as an 8 x 8 map (columns: translation signs, rows: rotation signs).
+  bool signs = false;
+  double disp_t[3] = {0, 0, 0}, disp_r_deg[3] = {0, 0, 0};
   int iterations = 300;
   double dt = 0.04;
   // a run stops once it has met every criterion (pose and SSD) for `settle` iterations in
@@ -82,7 +88,7 @@ Spec load_spec(const std::string& path) {
   } catch (const YAML::Exception& e) {
     throw std::runtime_error(path + ": " + e.what());
   }
-  const std::set<std::string> keys{"scene", "desired", "grid", "control", "criteria", "methods"};
+  const std::set<std::string> keys{"scene", "desired", "grid", "displacement", "control", "criteria", "methods"};
   for (const auto& kv : root)
     if (!keys.count(kv.first.as<std::string>())) fail(s, kv.first.as<std::string>(), "unknown key");
   const std::string base = fs::path(path).parent_path().string();
@@ -99,6 +105,23 @@ Spec load_spec(const std::string& path) {
     for (const auto& kv : g)
       if (!std::set<std::string>{"depths", "half_extent", "lateral", "rotation_z_deg", "tilts_deg"}.count(kv.first.as<std::string>()))
         fail(s, "grid." + kv.first.as<std::string>(), "unknown key (depths, half_extent, lateral, rotation_z_deg, tilts_deg)");
+  }
+  if (const YAML::Node g = root["displacement"]) {
+    if (root["grid"]) fail(s, "displacement", "a spec has a grid or a displacement, not both");
+    for (const auto& kv : g)
+      if (!std::set<std::string>{"translation", "rotation_deg"}.count(kv.first.as<std::string>()))
+        fail(s, "displacement." + kv.first.as<std::string>(), "unknown key (translation, rotation_deg)");
+    const auto t = g["translation"] ? g["translation"].as<std::vector<double>>() : std::vector<double>{};
+    const auto r = g["rotation_deg"] ? g["rotation_deg"].as<std::vector<double>>() : std::vector<double>{};
+    if (t.size() != 3 || r.size() != 3) fail(s, "displacement", "needs translation: [x, y, z] (m) and rotation_deg: [x, y, z]");
+    s.signs = true;
+    for (int i = 0; i < 3; ++i) {
+      s.disp_t[i] = t[i];
+      s.disp_r_deg[i] = r[i];
+    }
+    s.lateral = 8;
+    s.depths = {s.desired[2]};
+    s.half_extent = 0;
   }
   if (const YAML::Node c = root["control"]) {
     if (c["iterations"]) s.iterations = c["iterations"].as<int>();
@@ -126,39 +149,79 @@ Spec load_spec(const std::string& path) {
     MethodSpec ms;
     if (!m.IsMap() || !m["name"]) fail(s, "methods", "each method is a map with a name");
     ms.name = m["name"].as<std::string>();
-    static const std::set<std::string> method_keys{"name", "kind", "weight", "border", "features", "lhat", "gain",
-                                                   "luminance_gain", "luminance_L", "law", "mu", "max_linear", "max_angular"};
+    static const std::set<std::string> method_keys{
+        "name", "config", "kind", "weight", "border", "features", "lhat", "gain", "luminance_gain", "luminance_L", "law",
+        "mu", "max_linear", "max_angular", "dof", "luminance_scale", "to_luminance", "to_moments", "ssd_growth"};
+    std::string known;
+    for (const auto& k : method_keys) known += (known.empty() ? "" : ", ") + k;
     for (const auto& kv : m)
       if (!method_keys.count(kv.first.as<std::string>()))
-        fail(s, "methods." + ms.name + "." + kv.first.as<std::string>(),
-             "unknown key (name, kind, weight, border, features, lhat, gain, luminance_gain, luminance_L, law, mu, "
-             "max_linear, max_angular)");
+        fail(s, "methods." + ms.name + "." + kv.first.as<std::string>(), "unknown key (" + known + ")");
     ServoConfig& c = ms.servo;
-    const std::string kind = m["kind"] ? m["kind"].as<std::string>() : "moments";
-    if (!parse_method(kind, &c.method)) fail(s, "methods." + ms.name + ".kind", "moments, luminance or hybrid");
+    const std::string key = "methods." + ms.name + ".";
+    // The base: a controller configuration (exactly what phomo-ctl runs: `default` is its
+    // embedded one) or the study's own defaults; the method's other keys override it.
+    if (m["config"]) {
+      const std::string cf = m["config"].as<std::string>();
+      ControllerConfig cc;
+      try {
+        cc = load_config(cf == "default" ? "" : (fs::path(cf).is_absolute() ? fs::path(cf) : fs::path(base) / cf).string());
+      } catch (const std::exception& e) {
+        fail(s, key + "config", e.what());
+      }
+      if (cc.auto_shift) fail(s, key + "config", "shift: auto is not supported in studies (give the angles)");
+      c = cc.servo;
+      ms.border = cc.border;
+    } else {
+      c.weight.kind = WeightKind::none;
+      c.features.set = FeatureSet::dof4;
+      c.control.gain = 2.0;
+      c.luminance_gain = m["gain"] ? m["gain"].as<double>() : 2.0;
+      c.control.max_linear = c.control.max_angular = 0.0;
+    }
+    if (m["kind"] && !parse_method(m["kind"].as<std::string>(), &c.method))
+      fail(s, key + "kind", "moments, luminance or hybrid");
     if (m["weight"] && !parse_weight_kind(m["weight"].as<std::string>(), &c.weight.kind))
-      fail(s, "methods." + ms.name + ".weight", "none, gauss or quartic");
+      fail(s, key + "weight", "none, gauss or quartic");
+    if (m["weight"] || m["border"]) c.weight.a = 0.0;  // picked from the border below
     if (m["border"]) ms.border = m["border"].as<double>();
-    const std::string feats = m["features"] ? m["features"].as<std::string>() : "4dof";
-    c.features.set = feats == "6dof" ? FeatureSet::dof6 : FeatureSet::dof4;
+    if (m["features"]) {
+      const std::string feats = m["features"].as<std::string>();
+      if (feats != "4dof" && feats != "6dof") fail(s, key + "features", "4dof or 6dof");
+      c.features.set = feats == "6dof" ? FeatureSet::dof6 : FeatureSet::dof4;
+      if (!m["dof"]) c.dof = 0;
+    }
     if (m["lhat"] && !parse_lhat_mode(m["lhat"].as<std::string>(), &c.control.lhat))
-      fail(s, "methods." + ms.name + ".lhat", "current, desired or mean");
-    c.control.gain = m["gain"] ? m["gain"].as<double>() : 2.0;
-    c.luminance_gain = m["luminance_gain"] ? m["luminance_gain"].as<double>() : c.control.gain;
-    if (m["law"]) c.luminance.law = m["law"].as<std::string>() == "levenberg_marquardt" ? LuminanceLaw::levenberg_marquardt
-                                                                                        : LuminanceLaw::gauss_newton;
+      fail(s, key + "lhat", "current, desired or mean");
+    if (m["gain"]) c.control.gain = m["gain"].as<double>();
+    if (m["luminance_gain"]) c.luminance_gain = m["luminance_gain"].as<double>();
+    if (m["law"]) {
+      const std::string l = m["law"].as<std::string>();
+      if (l != "gauss_newton" && l != "levenberg_marquardt") fail(s, key + "law", "gauss_newton or levenberg_marquardt");
+      c.luminance.law = l == "levenberg_marquardt" ? LuminanceLaw::levenberg_marquardt : LuminanceLaw::gauss_newton;
+    }
     if (m["mu"]) c.luminance.mu = m["mu"].as<double>();
-    if (m["law"] && m["law"].as<std::string>() != "gauss_newton" && m["law"].as<std::string>() != "levenberg_marquardt")
-      fail(s, "methods." + ms.name + ".law", "gauss_newton or levenberg_marquardt");
-    if (m["features"] && feats != "4dof" && feats != "6dof") fail(s, "methods." + ms.name + ".features", "4dof or 6dof");
     // the luminance law's L: the current image's gradients (default) or the desired image's
     if (m["luminance_L"]) {
       const std::string l = m["luminance_L"].as<std::string>();
-      if (l != "current" && l != "desired") fail(s, "methods." + ms.name + ".luminance_L", "current or desired");
+      if (l != "current" && l != "desired") fail(s, key + "luminance_L", "current or desired");
       c.luminance.desired_L = l == "desired";
     }
-    c.control.max_linear = m["max_linear"] ? m["max_linear"].as<double>() : 0.0;
-    c.control.max_angular = m["max_angular"] ? m["max_angular"].as<double>() : 0.0;
+    if (m["max_linear"]) c.control.max_linear = m["max_linear"].as<double>();
+    if (m["max_angular"]) c.control.max_angular = m["max_angular"].as<double>();
+    if (m["to_luminance"]) c.hybrid.to_luminance = m["to_luminance"].as<double>();
+    if (m["to_moments"]) c.hybrid.to_moments = m["to_moments"].as<double>();
+    if (m["ssd_growth"]) c.hybrid.ssd_growth = m["ssd_growth"].as<double>();
+    if (!(c.hybrid.to_moments > c.hybrid.to_luminance)) fail(s, key + "to_moments", "must exceed to_luminance");
+    if (m["luminance_scale"]) {
+      c.luminance.scale = m["luminance_scale"].as<int>();
+      if (c.luminance.scale < 1) fail(s, key + "luminance_scale", "must be >= 1");
+    }
+    if (m["dof"]) {
+      c.dof = m["dof"].as<int>();
+      if (c.dof != 4 && c.dof != 6) fail(s, key + "dof", "4 or 6");
+    }
+    if (c.dof == 4 && c.features.set == FeatureSet::dof6) fail(s, key + "dof", "4 with 6dof features");
     c.z_star = s.desired[2];
     s.methods.push_back(ms);
   }
@@ -169,6 +232,19 @@ std::vector<Start> starts(const Spec& s) {
   std::vector<Start> out;
   const Pose desired = pose_from_vector(s.desired);
   int idx = 0;
+  if (s.signs) {  // bit i of the translation (rotation) code: the sign of axis i
+    for (int rc = 0; rc < 8; ++rc)
+      for (int tc = 0; tc < 8; ++tc) {
+        Vector6d d;
+        for (int i = 0; i < 3; ++i) {
+          d[i] = (tc >> i & 1 ? -1.0 : 1.0) * s.disp_t[i];
+          d[3 + i] = (rc >> i & 1 ? -1.0 : 1.0) * s.disp_r_deg[i] * M_PI / 180.0;
+        }
+        const Pose cMo = pose_from_vector(d).inverse() * desired;
+        out.push_back({idx++, 0, tc, rc, d[3] * 180.0 / M_PI, d[4] * 180.0 / M_PI, vector_from_pose(cMo)});
+      }
+    return out;
+  }
   const int nt = static_cast<int>(s.tilts.size());
   for (int di = 0; di < static_cast<int>(s.depths.size()); ++di)
     for (int gy = 0; gy < s.lateral; ++gy)
@@ -306,8 +382,8 @@ struct Bench {
     const ImageView view{desired_img.data, desired_img.cols, desired_img.rows, desired_img.step[0], PixelType::u8};
     for (const MethodSpec& m : spec.methods) {
       ServoConfig c = m.servo;
-      if (c.weight.kind != WeightKind::none)
-        c.weight.a = weight_a_for_border(c.weight.kind, 1.0, m.border, world.intrinsics().r_border());
+      if (c.weight.kind != WeightKind::none && c.weight.a == 0.0)  // a configured a > 0 is kept
+        c.weight.a = weight_a_for_border(c.weight.kind, c.weight.K, m.border, world.intrinsics().r_border());
       models.push_back(make_servo_model(world.intrinsics(), c, view));
     }
   }
@@ -342,9 +418,13 @@ void draw_maps(const Spec& s, const std::vector<Start>& st, const std::map<std::
       cv::putText(img, t, cv::Point(pad + p * (s.lateral * cell + pad), pad - 12), cv::FONT_HERSHEY_SIMPLEX, 0.45,
                   cv::Scalar(30, 30, 30), 1, cv::LINE_AA);
     }
-    char t[128];
-    std::snprintf(t, sizeof t, "%s: %d/%d converged (green); x right, y down, +-%.2f m%s", m.name.c_str(), ok, n, s.half_extent,
-                  s.tilts.size() > 1 ? "; ticks: tilt" : "");
+    char t[160];
+    if (s.signs)
+      std::snprintf(t, sizeof t, "%s: %d/%d converged (green); column: signs of tx ty tz, row: of rx ry rz (bit set: -)",
+                    m.name.c_str(), ok, n);
+    else
+      std::snprintf(t, sizeof t, "%s: %d/%d converged (green); x right, y down, +-%.2f m%s", m.name.c_str(), ok, n,
+                    s.half_extent, s.tilts.size() > 1 ? "; ticks: tilt" : "");
     cv::putText(img, t, cv::Point(pad, img.rows - 12), cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar(30, 30, 30), 1, cv::LINE_AA);
     cv::imwrite(dir + "/map_" + m.name + ".png", img);
   }
@@ -477,6 +557,9 @@ int main(int argc, char** argv) {
     nlohmann::ordered_json sum;
     sum["spec"] = spec_path;
     sum["starts"] = all.size();
+    if (spec.signs)
+      sum["displacement"] = {{"translation_m", {spec.disp_t[0], spec.disp_t[1], spec.disp_t[2]}},
+                             {"rotation_deg", {spec.disp_r_deg[0], spec.disp_r_deg[1], spec.disp_r_deg[2]}}};
     sum["criteria"] = {{"error", spec.error}, {"ssd", spec.ssd}, {"pose_m", spec.pose_m}, {"pose_deg", spec.pose_deg},
                        {"settle", spec.settle}};
     {  // the SSD of a black view, for telling "the camera lost the target" from other failures
@@ -516,9 +599,11 @@ int main(int argc, char** argv) {
                              {"rate", depth_n[di] ? static_cast<double>(depth_ok[di]) / depth_n[di] : 0.0},
                              {"converged", depth_ok[di]},
                              {"total", depth_n[di]}});
+      std::array<int, 6> task_cols;
       sum["methods"][m.name] = {{"kind", method_name(m.servo.method)},
                                 {"weight", m.servo.method == Method::luminance ? "-" : weight_name(m.servo.weight.kind)},
-                                {"dof", m.servo.features.set == FeatureSet::dof6 ? 6 : 4},
+                                {"dof", task_columns(m.servo, &task_cols)},
+                                {"features", m.servo.features.size()},
                                 {"border", m.servo.weight.kind == WeightKind::none ? 0.0 : m.border},
                                 {"lhat", m.servo.method == Method::luminance ? "-" : lhat_mode_name(m.servo.control.lhat)},
                                 {"rate", n ? static_cast<double>(ok) / n : 0.0},

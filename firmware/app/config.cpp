@@ -25,6 +25,8 @@ method:
   border: 0.01        # the weight on the image border; it picks a
   a: 0.0              # > 0: use this a instead
   features: "6dof"    # "4dof" | "6dof" (quoted: OpenCV's YAML reads 6dof as a bad number)
+  dof: 0              # DOF driven: 6, 4 (vx vy vz wz), 0: the features'; 6 with 4dof features:
+                      # the moments drive vx vy vz wz, the hybrid's luminance phase all six
   rs: 3               # rs1 | rs2 | rs3 for wx, wy
   shift: [0.0, 90.0]  # shift angles D1, D2 (degrees), or "auto"
 control:
@@ -127,7 +129,8 @@ void apply(const cv::FileNode& root, const Reader& r, ControllerConfig& c) {
   r.str(root["desired"], "desired", &c.desired_dir);
   ServoConfig& s = c.servo;
   if (const cv::FileNode m = root["method"]; !m.isNone()) {
-    r.only(m, "method", {"kind", "weight", "K", "border", "a", "features", "rs", "shift"});
+    r.only(m, "method", {"kind", "weight", "K", "border", "a", "features", "rs", "shift", "dof"});
+    r.integer(m["dof"], "method.dof", &s.dof);
     r.choice<Method>(m["kind"], "method.kind", {{"moments", Method::moments}, {"luminance", Method::luminance}, {"hybrid", Method::hybrid}},
                      &s.method);
     r.choice<WeightKind>(m["weight"], "method.weight",
@@ -157,6 +160,8 @@ void apply(const cv::FileNode& root, const Reader& r, ControllerConfig& c) {
     r.check(c.border > 0 && c.border < s.weight.K, "method.border", "must be in (0, K)");
     r.check(s.weight.a >= 0, "method.a", "must be >= 0");
     r.check(s.features.rs >= 1 && s.features.rs <= 3, "method.rs", "must be 1, 2 or 3");
+    r.check(s.dof == 0 || s.dof == 4 || s.dof == 6, "method.dof", "must be 0, 4 or 6");
+    r.check(!(s.dof == 4 && s.features.set == FeatureSet::dof6), "method.dof", "4 needs features \"4dof\"");
   }
   if (const cv::FileNode n = root["control"]; !n.isNone()) {
     r.only(n, "control", {"gain", "lhat", "zstar", "max_linear", "max_angular", "max_condition"});

@@ -40,6 +40,28 @@ void to_unit(const ImageView& img, double* out) {
   }
 }
 
+// Image into [0, 1], averaged over k x k blocks into a (width / k) x (height / k) buffer.
+// k = 1 is to_unit. Fixed work per frame: every full-resolution pixel of the used blocks
+// is read once.
+void to_unit_level(const ImageView& img, int k, double* out, const Intrinsics& level) {
+  if (k == 1) return to_unit(img, out);
+  const double s = pixel_scale(img.type) / (k * k);
+  const int W = level.width, H = level.height;
+  for (int v = 0; v < H; ++v) {
+    double* o = out + static_cast<std::size_t>(v) * W;
+    for (int u = 0; u < W; ++u) o[u] = 0.0;
+    for (int j = 0; j < k; ++j) {
+      const int row = k * v + j;
+      for (int u = 0; u < W; ++u) {
+        double acc = 0;
+        for (int i = 0; i < k; ++i) acc += img.at(k * u + i, row);
+        o[u] += acc;
+      }
+    }
+    for (int u = 0; u < W; ++u) o[u] *= s;
+  }
+}
+
 constexpr int kH = 21;  // upper triangle of the 6x6 H
 
 // Accumulates H (if with_H) and L^T e over the used pixels, a block of kLanes pixels at
@@ -115,24 +137,38 @@ void accumulate(const LuminanceModel& m, const double* G, const double* I, const
 
 }  // namespace
 
+Intrinsics coarse_camera(const Intrinsics& full, int k) {
+  Intrinsics c = full;
+  c.width = full.width / k;
+  c.height = full.height / k;
+  c.fx = full.fx / k;
+  c.fy = full.fy / k;
+  c.cx = (full.cx - 0.5 * (k - 1)) / k;
+  c.cy = (full.cy - 0.5 * (k - 1)) / k;
+  return c;
+}
+
 LuminanceModel make_luminance_model(const Intrinsics& camera, const LuminanceParams& params,
                                     const ImageView& desired, const Plane& desired_plane) {
   if (!camera.valid()) throw std::invalid_argument("invalid camera intrinsics");
   if (desired.width != camera.width || desired.height != camera.height || !desired.consistent())
     throw std::invalid_argument("desired image does not match the camera");
   if (params.step < 1) throw std::invalid_argument("luminance step must be >= 1");
+  if (params.scale < 1 || camera.width / params.scale < 8 || camera.height / params.scale < 8)
+    throw std::invalid_argument("luminance scale must be >= 1 and leave at least 8 x 8 pixels");
   LuminanceModel m;
-  m.camera = camera;
+  m.full = camera;
+  m.camera = coarse_camera(camera, params.scale);
   m.params = params;
   m.desired_plane = desired_plane;
-  m.desired.resize(static_cast<std::size_t>(camera.width) * camera.height);
-  to_unit(desired, m.desired.data());
-  m.x.resize(camera.width);
-  m.y.resize(camera.height);
-  for (int u = 0; u < camera.width; ++u) m.x[u] = camera.x_of_u(u);
-  for (int v = 0; v < camera.height; ++v) m.y[v] = camera.y_of_v(v);
-  m.pixels = ((camera.height - 2 + params.step - 1) / params.step) *
-             ((camera.width - 2 + params.step - 1) / params.step);
+  const Intrinsics& lc = m.camera;
+  m.desired.resize(static_cast<std::size_t>(lc.width) * lc.height);
+  to_unit_level(desired, params.scale, m.desired.data(), lc);
+  m.x.resize(lc.width);
+  m.y.resize(lc.height);
+  for (int u = 0; u < lc.width; ++u) m.x[u] = lc.x_of_u(u);
+  for (int v = 0; v < lc.height; ++v) m.y[v] = lc.y_of_v(v);
+  m.pixels = ((lc.height - 2 + params.step - 1) / params.step) * ((lc.width - 2 + params.step - 1) / params.step);
   LuminanceResult r;
   accumulate(m, m.desired.data(), m.desired.data(), m.desired.data(), desired_plane, true, &r);
   m.H_star = r.H;
@@ -148,8 +184,8 @@ LuminanceData make_luminance_data(const LuminanceModel& model) {
 MomentStatus luminance_terms(const LuminanceModel& m, LuminanceData& d, const ImageView& image,
                              const Plane& plane, LuminanceResult* out) {
   if (!image.consistent()) return MomentStatus::bad_image;
-  if (image.width != m.camera.width || image.height != m.camera.height) return MomentStatus::size_mismatch;
-  to_unit(image, d.current.data());
+  if (image.width != m.full.width || image.height != m.full.height) return MomentStatus::size_mismatch;
+  to_unit_level(image, m.params.scale, d.current.data(), m.camera);
   if (m.params.desired_L) {
     accumulate(m, m.desired.data(), d.current.data(), m.desired.data(), m.desired_plane, false, out);
     out->H = m.H_star;
@@ -185,7 +221,7 @@ void luminance_terms_reference(const LuminanceModel& m, const ImageView& image, 
                                LuminanceResult* out) {
   const int W = m.camera.width, H = m.camera.height, st = m.params.step;
   std::vector<double> I(static_cast<std::size_t>(W) * H);
-  to_unit(image, I.data());
+  to_unit_level(image, m.params.scale, I.data(), m.camera);
   const std::vector<double>& G = m.params.desired_L ? m.desired : I;
   const Plane& plane = m.params.desired_L ? m.desired_plane : pl;
   out->H.setZero();

@@ -26,12 +26,21 @@ struct LuminanceParams {
   bool desired_L = false;  // L from the desired image (constant H) instead of the current
   double mu = 0.01;        // Levenberg-Marquardt damping
   int step = 1;            // use every step-th pixel in u and v
+  // Pyramid level: the images are averaged over scale x scale blocks before anything else
+  // (a coarser, smoother cost with a wider basin); the camera becomes the coarse one,
+  // fx / scale and the principal point at the block centres.
+  int scale = 1;
 };
+
+// The camera of images averaged over k x k blocks (the last partial row and column dropped):
+// the centre of block i is full-resolution pixel k i + (k - 1) / 2.
+Intrinsics coarse_camera(const Intrinsics& full, int k);
 
 using Matrix6d = Eigen::Matrix<double, 6, 6>;
 
 struct LuminanceModel {
-  Intrinsics camera;
+  Intrinsics full;              // the camera of the images it is given
+  Intrinsics camera;            // the camera of the level it works on (full when scale 1)
   LuminanceParams params;
   Plane desired_plane;          // the plane the desired L and H use (Z*)
   std::vector<double> desired;  // I* in [0, 1], width x height
@@ -41,7 +50,7 @@ struct LuminanceModel {
 };
 
 struct LuminanceData {
-  std::vector<double> current;  // I in [0, 1], width x height
+  std::vector<double> current;  // I in [0, 1], width x height of the level
 };
 
 struct LuminanceResult {

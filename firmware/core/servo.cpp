@@ -32,7 +32,21 @@ const char* step_status_name(StepStatus s) {
   return "?";
 }
 
+int task_columns(const ServoConfig& c, std::array<int, 6>* cols) {
+  const int n = feature_columns(c.features, cols);
+  if (c.dof == 0 || c.dof == n) return n;
+  if (c.dof == 6) {
+    *cols = {kVx, kVy, kVz, kWx, kWy, kWz};
+    return 6;
+  }
+  *cols = {kVx, kVy, kVz, kWz, -1, -1};
+  return 4;
+}
+
 ServoModel make_servo_model(const Intrinsics& camera, const ServoConfig& config, const ImageView& desired) {
+  if (config.dof != 0 && config.dof != 4 && config.dof != 6) throw std::invalid_argument("dof must be 4 or 6");
+  if (config.dof == 4 && config.features.set == FeatureSet::dof6)
+    throw std::invalid_argument("a 4-DOF task cannot use the 6-DOF features");
   ServoModel m;
   m.config = config;
   FeatureParams fp = config.features;
@@ -118,7 +132,7 @@ StepResult servo_step(const ServoModel& model, ServoData& data, const ImageView&
       }
     }
     std::array<int, 6> cols;
-    const int n = feature_columns(c.features, &cols);  // the task's DOF (4: vx, vy, vz, wz)
+    const int n = task_columns(c, &cols);  // the task's DOF (4: vx, vy, vz, wz)
     r.twist = luminance_twist(model.luminance, lr, c.luminance_gain, cols, n, &r.condition);
     r.saturated = saturate(&r.twist, c.control.max_linear, c.control.max_angular);
     if (!r.twist.allFinite()) {

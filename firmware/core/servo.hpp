@@ -33,7 +33,15 @@ struct ServoConfig {
   double luminance_gain = 1.0;  // lambda of the luminance law (hybrid and luminance)
   HybridParams hybrid;
   double z_star = 1.0;      // depth of the desired pose (parallel plane) for L* and Zhat
+  // The DOF the task drives: 6, or 4 (vx, vy, vz, wz: the optical axis keeps its
+  // direction); 0: those of the feature set. A 6-DOF task with 4-DOF features is
+  // partitioned: the moments drive vx, vy, vz, wz (the tilt is taken up by translation),
+  // the luminance phase of the hybrid all six.
+  int dof = 0;
 };
+
+// Twist columns of the task (see ServoConfig::dof).
+int task_columns(const ServoConfig& c, std::array<int, 6>* cols);
 
 struct ServoModel {
   ServoConfig config;
