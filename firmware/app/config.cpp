@@ -36,6 +36,7 @@ control:
   max_linear: 0.2     # m/s
   max_angular: 0.5    # rad/s
   max_condition: 1.0e6
+  max_damped_frames: 50 # damped steps in a row (no conditioned matrix) before the final hold
 luminance:
   law: "gauss_newton"   # gauss_newton | levenberg_marquardt
   gain: 1.0
@@ -164,7 +165,8 @@ void apply(const cv::FileNode& root, const Reader& r, ControllerConfig& c) {
     r.check(!(s.dof == 4 && s.features.set == FeatureSet::dof6), "method.dof", "4 needs features \"4dof\"");
   }
   if (const cv::FileNode n = root["control"]; !n.isNone()) {
-    r.only(n, "control", {"gain", "lhat", "zstar", "max_linear", "max_angular", "max_condition"});
+    r.only(n, "control", {"gain", "lhat", "zstar", "max_linear", "max_angular", "max_condition",
+                         "max_damped_frames"});
     r.num(n["gain"], "control.gain", &s.control.gain);
     r.choice<LhatMode>(n["lhat"], "control.lhat",
                        {{"current", LhatMode::current}, {"desired", LhatMode::desired}, {"mean", LhatMode::mean}}, &s.control.lhat);
@@ -172,6 +174,8 @@ void apply(const cv::FileNode& root, const Reader& r, ControllerConfig& c) {
     r.num(n["max_linear"], "control.max_linear", &s.control.max_linear);
     r.num(n["max_angular"], "control.max_angular", &s.control.max_angular);
     r.num(n["max_condition"], "control.max_condition", &s.control.max_condition);
+    r.integer(n["max_damped_frames"], "control.max_damped_frames", &s.control.max_damped_frames);
+    r.check(s.control.max_damped_frames >= 0, "control.max_damped_frames", "must be >= 0");
     r.check(s.control.gain > 0, "control.gain", "must be positive");
     r.check(s.z_star > 0, "control.zstar", "must be positive (m)");
     r.check(s.control.max_linear >= 0 && s.control.max_angular >= 0, "control.max_linear/max_angular", "must be >= 0");

@@ -22,6 +22,8 @@ const char* fault_name(std::int32_t f) {
     case S::FAULT_ILL_CONDITIONED: return "ill_conditioned";
     case S::FAULT_DEADLINE: return "deadline";
     case S::FAULT_EXPOSURE: return "exposure";
+    case S::FAULT_FALLBACK_DESIRED: return "fallback_desired";
+    case S::FAULT_DAMPED: return "damped";
   }
   return "?";
 }
@@ -231,19 +233,24 @@ void Controller::on_image(const image_t& msg, std::int64_t arrival_us, std::int6
     case StepStatus::size_mismatch: fault(S::FAULT_SIZE, decoded_us, msg.utime, seq); return;
     case StepStatus::non_finite: fault(S::FAULT_NON_FINITE, decoded_us, msg.utime, seq); return;
     case StepStatus::ill_conditioned: fault(S::FAULT_ILL_CONDITIONED, decoded_us, msg.utime, seq); return;
+    case StepStatus::fallback_desired:
+    case StepStatus::damped: break;  // degraded but defined: the twist is published below
   }
+  std::int32_t degraded = S::FAULT_NONE;
+  if (r.status == StepStatus::fallback_desired) degraded = S::FAULT_FALLBACK_DESIRED;
+  if (r.status == StepStatus::damped) degraded = S::FAULT_DAMPED;
   // Converged: the active mode's error below its threshold for enough frames in a row.
   const bool small = r.mode == ServoMode::luminance ? (r.ssd >= 0 && r.ssd < config_.converged_ssd)
                                                     : r.error_norm < config_.converged_error;
   converged_count_ = small ? converged_count_ + 1 : 0;
   converged_ = converged_count_ >= config_.converged_frames;
-  status.fault = S::FAULT_NONE;
+  status.fault = degraded;
   if (converged_) {
     status.mode = S::MODE_CONVERGED;
     fill_twist(Vector6d::Zero(), kTwistConverged, decoded_us, msg.utime, seq);
   } else {
     status.mode = r.mode == ServoMode::luminance ? S::MODE_LUMINANCE : S::MODE_MOMENTS;
-    fill_twist(r.twist, 0, decoded_us, msg.utime, seq);
+    fill_twist(r.twist, degraded ? kTwistDegraded : 0, decoded_us, msg.utime, seq);
   }
 }
 

@@ -67,6 +67,7 @@ bool image_view_of(const bot_core::image_t& msg, const Intrinsics& camera, std::
 
 // The twist_t status code of a fault: 100 + status_t::FAULT_*; 1 converged; 0 ok.
 constexpr std::int32_t kTwistConverged = 1;
+constexpr std::int32_t kTwistDegraded = 2;  // moving on a fallback law; status.fault says which
 constexpr std::int32_t twist_fault(std::int32_t fault) { return 100 + fault; }
 const char* fault_name(std::int32_t fault);
 

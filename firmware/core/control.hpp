@@ -18,6 +18,9 @@ struct ControlParams {
   double gain = 2.0;           // lambda
   LhatMode lhat = LhatMode::desired;
   double max_condition = 1e6;  // above it the solve is damped and the step flagged
+  // Damped steps in a row (neither Lhat nor L* conditioned) before the final hold: a zero
+  // twist until a conditioned frame comes (the operator moves the robot, or re-teaches).
+  int max_damped_frames = 50;
   double max_linear = 0.0;     // m/s, 0: no limit
   double max_angular = 0.0;    // rad/s, 0: no limit
 };

@@ -196,7 +196,8 @@ MomentStatus luminance_terms(const LuminanceModel& m, LuminanceData& d, const Im
 }
 
 Eigen::Matrix<double, 6, 1> luminance_twist(const LuminanceModel& m, const LuminanceResult& r, double gain,
-                                            const std::array<int, 6>& cols, int n, double* condition) {
+                                            const std::array<int, 6>& cols, int n, double* condition,
+                                            double max_condition) {
   // The n x n block zero-padded to 6 x 6: one fixed-size SVD (no heap) for every DOF set;
   // the padding only adds zero singular values after the block's n.
   Matrix6d A = Matrix6d::Zero();
@@ -208,9 +209,11 @@ Eigen::Matrix<double, 6, 1> luminance_twist(const LuminanceModel& m, const Lumin
   }
   const Eigen::JacobiSVD<Matrix6d> svd(A, Eigen::ComputeFullU | Eigen::ComputeFullV);
   const auto& sv = svd.singularValues();
-  if (condition) *condition = sv[n - 1] > 0 ? sv[0] / sv[n - 1] : INFINITY;
+  const double cond = sv[n - 1] > 0 ? sv[0] / sv[n - 1] : INFINITY;
+  if (condition) *condition = cond;
+  const double mu = cond <= max_condition ? 0.0 : sv[0] / max_condition;
   Eigen::Matrix<double, 6, 1> y = svd.matrixU().transpose() * g;
-  for (int i = 0; i < 6; ++i) y[i] = i < n && sv[i] > 0 ? y[i] / sv[i] : 0.0;
+  for (int i = 0; i < 6; ++i) y[i] = i < n && sv[i] > 0 ? y[i] * sv[i] / (sv[i] * sv[i] + mu * mu) : 0.0;
   const Eigen::Matrix<double, 6, 1> sol = svd.matrixV() * y;
   Eigen::Matrix<double, 6, 1> v = Eigen::Matrix<double, 6, 1>::Zero();
   for (int j = 0; j < n; ++j) v[cols[j]] = -gain * sol[j];

@@ -10,6 +10,7 @@
 
 #include <Eigen/Core>
 #include <array>
+#include <cmath>
 #include <vector>
 
 #include "camera.hpp"
@@ -71,9 +72,11 @@ MomentStatus luminance_terms(const LuminanceModel& model, LuminanceData& data, c
 // v = -gain (H [+ mu diag H])^-1 L^T e with the law of the model, over the n controlled
 // twist components cols[0..n) (the rows and columns of H and L^T e of those components;
 // the others are zero: a 4-DOF task solves the 4 x 4 system of vx, vy, vz, wz). Condition
-// of the solved n x n matrix.
+// of the solved n x n matrix. Above max_condition the solve is damped (mu = smax /
+// max_condition, as control_step does): the gain of every direction stays bounded.
 Eigen::Matrix<double, 6, 1> luminance_twist(const LuminanceModel& model, const LuminanceResult& r, double gain,
-                                            const std::array<int, 6>& cols, int n, double* condition);
+                                            const std::array<int, 6>& cols, int n, double* condition,
+                                            double max_condition = INFINITY);
 
 // Reference implementation of luminance_terms with explicit 6-vectors per pixel (tests).
 void luminance_terms_reference(const LuminanceModel& model, const ImageView& image, const Plane& plane,

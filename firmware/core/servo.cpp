@@ -28,6 +28,8 @@ const char* step_status_name(StepStatus s) {
     case StepStatus::size_mismatch: return "size_mismatch";
     case StepStatus::non_finite: return "non_finite";
     case StepStatus::ill_conditioned: return "ill_conditioned";
+    case StepStatus::fallback_desired: return "fallback_desired";
+    case StepStatus::damped: return "damped";
   }
   return "?";
 }
@@ -62,6 +64,18 @@ ServoModel make_servo_model(const Intrinsics& camera, const ServoConfig& config,
   moment_features(m.moments, d, desired, p_star, &m.s_star, &m.L_star);
   // alpha's branch from now on: the one nearest alpha* (continuous features)
   m.moments.features.alpha_ref = m.s_star[alpha_index(m.moments.features)];
+  // L* is the law's way out of an ill-conditioned current L: it must be conditioned itself
+  if (config.method != Method::luminance) {
+    Eigen::Matrix<double, 6, 6> B = Eigen::Matrix<double, 6, 6>::Zero();
+    std::array<int, 6> cols;
+    const int n = feature_columns(m.moments.features, &cols);
+    for (int i = 0; i < n; ++i)
+      for (int j = 0; j < n; ++j) B(i, j) = m.L_star(i, cols[j]);
+    const double cs = condition_number(B, n);
+    if (!(cs <= config.control.max_condition))
+      throw std::invalid_argument("the desired image's interaction matrix is ill-conditioned (cond " + std::to_string(cs) +
+                                  " above control.max_condition): teach another view, or other shift angles");
+  }
   if (config.method != Method::moments)
     m.luminance = make_luminance_model(camera, config.luminance, desired, p_star);
   return m;
@@ -110,12 +124,17 @@ StepResult servo_step(const ServoModel& model, ServoData& data, const ImageView&
   if (mode == ServoMode::moments) {
     FeatureMatrix Lhat;
     lhat_from(c.control.lhat, r.L, model.L_star, &Lhat);
-    const ControlResult cr = control_step(c.control, model.moments.features, Lhat, r.e);
+    ControlResult cr = control_step(c.control, model.moments.features, Lhat, r.e);
+    if (cr.damped && c.control.lhat != LhatMode::desired) {  // the way down: L*
+      const ControlResult cs = control_step(c.control, model.moments.features, model.L_star, r.e);
+      if (!cs.damped) r.status = StepStatus::fallback_desired;
+      cr = cs;
+    }
     r.twist = cr.twist;
     r.condition = cr.condition;
     r.saturated = cr.saturated;
     if (!cr.finite) r.status = StepStatus::non_finite;
-    else if (cr.damped) r.status = StepStatus::ill_conditioned;
+    else if (cr.damped) r.status = StepStatus::damped;
   } else {
     LuminanceResult lr;
     const MomentStatus ls = luminance_terms(model.luminance, data.luminance, image, pl, &lr);
@@ -133,14 +152,21 @@ StepResult servo_step(const ServoModel& model, ServoData& data, const ImageView&
     }
     std::array<int, 6> cols;
     const int n = task_columns(c, &cols);  // the task's DOF (4: vx, vy, vz, wz)
-    r.twist = luminance_twist(model.luminance, lr, c.luminance_gain, cols, n, &r.condition);
+    r.twist = luminance_twist(model.luminance, lr, c.luminance_gain, cols, n, &r.condition, c.control.max_condition);
     r.saturated = saturate(&r.twist, c.control.max_linear, c.control.max_angular);
     if (!r.twist.allFinite()) {
       r.twist.setZero();
       r.status = StepStatus::non_finite;
     } else if (!(r.condition <= c.control.max_condition)) {
-      r.status = StepStatus::ill_conditioned;
+      r.status = StepStatus::damped;
+      if (c.method == Method::hybrid) data.mode = ServoMode::moments;  // the moments' turn next frame
     }
+  }
+  // A bounded run of damped steps, then the final hold with its reason.
+  data.damped_frames = r.status == StepStatus::damped ? data.damped_frames + 1 : 0;
+  if (data.damped_frames > c.control.max_damped_frames) {
+    r.status = StepStatus::ill_conditioned;
+    r.twist.setZero();
   }
   if (data.mode == ServoMode::moments) data.ssd_at_switch = 0;
   r.mode = mode;

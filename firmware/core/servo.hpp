@@ -58,9 +58,19 @@ struct ServoData {
   LuminanceData luminance;
   ServoMode mode = ServoMode::moments;  // hybrid state
   double ssd_at_switch = 0;
+  int damped_frames = 0;  // damped steps in a row
 };
 
-enum class StepStatus { ok = 0, bad_image, size_mismatch, non_finite, ill_conditioned };
+// What the law did this frame. Ill-conditioning has a defined way down, never a dead end:
+//   ok               the configured Lhat (or the luminance H) solved as is
+//   fallback_desired cond(Lhat) above max_condition: L* (conditioned at teach time) solved
+//                    instead, the twist applied (current and mean L only)
+//   damped           no conditioned matrix: damped least squares (gain of every direction
+//                    bounded), the twist applied, for at most max_damped_frames in a row
+//   ill_conditioned  damped for longer than that: the final hold (zero twist) until a
+//                    conditioned frame; the hybrid also hands back to moments
+// The other statuses are bad input: the twist is zero.
+enum class StepStatus { ok = 0, bad_image, size_mismatch, non_finite, ill_conditioned, fallback_desired, damped };
 const char* step_status_name(StepStatus s);
 
 struct StepResult {

@@ -298,3 +298,32 @@ TEST(Config, DefaultsAndNamedErrors) {
     EXPECT_NE(std::string(e.what()).find("cannot read config file"), std::string::npos);
   }
 }
+
+// An ill-conditioned current L is a degraded step, not a hold: the L* twist is published
+// with twist status 2 and FAULT_FALLBACK_DESIRED on the status; a conditioned frame clears it.
+TEST(Controller, IllConditionedCurrentLFallsBackToDesiredAndKeepsMoving) {
+  Fixture f;
+  f.config.servo.control.lhat = LhatMode::current;
+  Controller probe = f.make();
+  const double cond_star = condition_number(probe.model().L_star, probe.model().moments.features.size());
+  double shift = 0, cond = 0;
+  for (double s = 1; s <= 12 && !(cond > 1.2 * cond_star); s += 1) {
+    probe.on_image(gray_msg(pattern(s), 1), 0, 1);
+    cond = probe.status.condition;
+    shift = s;
+  }
+  ASSERT_GT(cond, 1.2 * cond_star) << "no shifted view worse conditioned than the desired (" << cond_star << ")";
+  f.config.servo.control.max_condition = std::sqrt(cond * cond_star);
+  Controller c = f.make();
+  c.on_image(gray_msg(pattern(shift), 1000), 0, 10);
+  EXPECT_EQ(c.status.fault, +S::FAULT_FALLBACK_DESIRED);
+  EXPECT_EQ(c.status.mode, +S::MODE_MOMENTS);
+  EXPECT_EQ(c.twist.status, kTwistDegraded);
+  double n = 0;
+  for (int i = 0; i < 3; ++i) n += std::fabs(c.twist.linear[i]) + std::fabs(c.twist.angular[i]);
+  EXPECT_GT(n, 0.0);
+  EXPECT_TRUE(std::isfinite(n));
+  c.on_image(gray_msg(pattern(0.5), 1040), 0, 10);  // near the desired view: conditioned again
+  EXPECT_EQ(c.status.fault, +S::FAULT_NONE);
+  EXPECT_EQ(c.twist.status, 0);
+}

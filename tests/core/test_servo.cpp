@@ -330,3 +330,102 @@ TEST(Servo, BadImagesGiveAZeroTwistAndAStatus) {
   EXPECT_THROW(make_servo_model(cam, ServoConfig{}, ImageView{black.data(), 64, 48, 64, PixelType::u8}),
                std::invalid_argument);
 }
+
+// The law's way down when the matrix it should solve is ill-conditioned: each branch with
+// the fault it exists for. The limits are placed between measured condition numbers, so
+// every branch is reached whatever the texture's exact figures.
+TEST(Servo, IllConditioningHasAWayDownAndABoundedHold) {
+  const Intrinsics cam = intrinsics_from_fovy(64, 48, 50.0);
+  ServoConfig cfg;
+  cfg.method = Method::moments;
+  cfg.features.set = FeatureSet::dof6;
+  cfg.weight = Weight{WeightKind::quartic, 1.0, weight_a_for_border(WeightKind::quartic, 1.0, 1e-8, cam.r_border())};
+  cfg.control.lhat = LhatMode::current;
+  cfg.control.max_damped_frames = 5;
+  cfg.z_star = 1.0;
+  const Pose desired = above(1.0);
+  const test::Texture tex = test::blob_texture();
+  ServoModel model = model_for(cam, cfg, desired, tex);
+  const double cond_star = condition_number(model.L_star, 6);
+  // the first of a few starts whose current L is worse conditioned than L*
+  test::Rendered img;
+  double cond_cur = 0;
+  ServoData data = make_servo_data(model);
+  for (int k = 0; k < 40 && !(cond_cur > 1.5 * cond_star); ++k) {
+    const double s = 1 + k % 4, r = 1 + k / 4;
+    img = test::render_plane(cam, start_from(desired, disp(0.02 * s, -0.015 * s, 0.05 * s, 2 * r, -1.5 * r, 5 * r)), tex);
+    data = make_servo_data(model);
+    const StepResult plain = servo_step(model, data, img.view(), nullptr);
+    ASSERT_EQ(plain.status, StepStatus::ok);
+    cond_cur = plain.condition;
+  }
+  ASSERT_GT(cond_cur, 1.5 * cond_star) << "no start whose L is worse than L* (cond " << cond_star << ")";
+
+  // 1. cond(L) above the limit, L* below: L* is solved, the twist applied.
+  model.config.control.max_condition = std::sqrt(cond_cur * cond_star);
+  data = make_servo_data(model);
+  const StepResult fb = servo_step(model, data, img.view(), nullptr);
+  EXPECT_EQ(fb.status, StepStatus::fallback_desired);
+  EXPECT_NEAR(fb.condition, cond_star, 1e-9 * cond_star);
+  // independent: v = -lambda L*^-1 e with a full-pivot LU of L*
+  const Eigen::Matrix<double, 6, 6> Ls = model.L_star;
+  const Vector6d expect = -cfg.control.gain * Ls.fullPivLu().solve(Vector6d(fb.e));
+  EXPECT_LT((fb.twist - expect).norm(), 1e-9 * expect.norm());
+
+  // 2. Neither conditioned: damped least squares for max_damped_frames frames, moving and
+  //    with every direction's gain bounded by max_condition / (2 smax), then the final hold.
+  model.config.control.max_condition = 0.5 * cond_star;
+  data = make_servo_data(model);
+  const Eigen::JacobiSVD<Eigen::Matrix<double, 6, 6>> svd(Ls);
+  const double bound = model.config.control.max_condition / (2 * svd.singularValues()[0]);
+  for (int k = 0; k < 5; ++k) {
+    const StepResult d = servo_step(model, data, img.view(), nullptr);
+    EXPECT_EQ(d.status, StepStatus::damped) << k;
+    EXPECT_GT(d.twist.norm(), 0.0);
+    EXPECT_LE(d.twist.norm(), cfg.control.gain * bound * d.e.norm() * (1 + 1e-9));
+  }
+  for (int k = 0; k < 3; ++k) {
+    const StepResult h = servo_step(model, data, img.view(), nullptr);
+    EXPECT_EQ(h.status, StepStatus::ill_conditioned) << k;
+    EXPECT_EQ(h.twist.norm(), 0.0);
+    EXPECT_GT(h.condition, 0.0);  // the reason keeps being measured and reported
+  }
+  // 3. A conditioned frame ends the hold (the way out: the robot moved, or new limits).
+  model.config.control.max_condition = 2 * cond_cur;
+  const StepResult back = servo_step(model, data, img.view(), nullptr);
+  EXPECT_EQ(back.status, StepStatus::ok);
+  EXPECT_GT(back.twist.norm(), 0.0);
+  EXPECT_EQ(data.damped_frames, 0);
+
+  // 4. An ill-conditioned L* is refused at teach time: it would leave no way down.
+  ServoConfig strict = cfg;
+  strict.control.max_condition = 0.5 * cond_star;
+  EXPECT_THROW(model_for(cam, strict, desired, tex), std::invalid_argument);
+}
+
+// The hybrid's luminance phase on an ill-conditioned H: damped, and the moments take over.
+TEST(Servo, IllConditionedLuminanceHandsBackToMoments) {
+  const Intrinsics cam = intrinsics_from_fovy(64, 48, 50.0);
+  ServoConfig cfg;
+  cfg.method = Method::hybrid;
+  cfg.features.set = FeatureSet::dof6;
+  cfg.weight = Weight{WeightKind::quartic, 1.0, weight_a_for_border(WeightKind::quartic, 1.0, 1e-8, cam.r_border())};
+  cfg.hybrid.to_luminance = 1e9;  // straight to the luminance
+  cfg.hybrid.to_moments = 2e9;
+  const Pose desired = above(1.0);
+  const test::Texture tex = test::blob_texture();
+  ServoModel model = model_for(cam, cfg, desired, tex);
+  const test::Rendered img = test::render_plane(cam, start_from(desired, disp(0.01, 0, 0, 0, 0, 2)), tex);
+  ServoData data = make_servo_data(model);
+  data.mode = ServoMode::luminance;
+  const StepResult a = servo_step(model, data, img.view(), nullptr);
+  ASSERT_EQ(a.mode, ServoMode::luminance);
+  ASSERT_EQ(a.status, StepStatus::ok);
+  model.config.control.max_condition = 0.5 * a.condition;  // H now counts as ill-conditioned
+  const StepResult b = servo_step(model, data, img.view(), nullptr);
+  EXPECT_EQ(b.mode, ServoMode::luminance);
+  EXPECT_EQ(b.status, StepStatus::damped);
+  EXPECT_GT(b.twist.norm(), 0.0);
+  EXPECT_LT(b.twist.norm(), a.twist.norm());  // damping shortens the step
+  EXPECT_EQ(data.mode, ServoMode::moments);   // the next frame is the moments'
+}
