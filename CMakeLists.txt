@@ -46,6 +46,7 @@ add_library(phomo_core STATIC
   firmware/core/control.cpp
   firmware/core/moment_features.cpp
   firmware/core/luminance.cpp
+  firmware/core/plane_estimate.cpp
   firmware/core/servo.cpp
   firmware/core/tune.cpp)
 target_include_directories(phomo_core PUBLIC firmware/core)

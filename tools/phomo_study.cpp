@@ -41,6 +41,7 @@ struct MethodSpec {
   std::string name;
   ServoConfig servo;
   double border = 1e-2;
+  bool true_plane = false;  // the current L with the simulator's plane (validation only)
 };
 
 struct Spec {
@@ -151,7 +152,8 @@ Spec load_spec(const std::string& path) {
     ms.name = m["name"].as<std::string>();
     static const std::set<std::string> method_keys{
         "name", "config", "kind", "weight", "border", "features", "lhat", "gain", "luminance_gain", "luminance_L", "law",
-        "mu", "max_linear", "max_angular", "dof", "luminance_scale", "to_luminance", "to_moments", "ssd_growth"};
+        "mu", "max_linear", "max_angular", "dof", "luminance_scale", "to_luminance", "to_moments", "ssd_growth",
+        "plane"};
     std::string known;
     for (const auto& k : method_keys) known += (known.empty() ? "" : ", ") + k;
     for (const auto& kv : m)
@@ -213,6 +215,14 @@ Spec load_spec(const std::string& path) {
     if (m["to_moments"]) c.hybrid.to_moments = m["to_moments"].as<double>();
     if (m["ssd_growth"]) c.hybrid.ssd_growth = m["ssd_growth"].as<double>();
     if (!(c.hybrid.to_moments > c.hybrid.to_luminance)) fail(s, key + "to_moments", "must exceed to_luminance");
+    // the current L's plane: zstar (parallel at Z*), estimated (online, the controller's
+    // estimator), true (the simulator's, to validate the law and the estimate)
+    if (m["plane"]) {
+      const std::string pl = m["plane"].as<std::string>();
+      if (pl != "zstar" && pl != "estimated" && pl != "true") fail(s, key + "plane", "zstar, estimated or true");
+      c.plane_estimator.enabled = pl == "estimated";
+      ms.true_plane = pl == "true";
+    }
     if (m["luminance_scale"]) {
       c.luminance.scale = m["luminance_scale"].as<int>();
       if (c.luminance.scale < 1) fail(s, key + "luminance_scale", "must be >= 1");
@@ -323,10 +333,15 @@ Result run_one(const Spec& s, const MethodSpec& m, const ServoModel& model, sim:
   double best = INFINITY;
   int settled = 0;  // iterations in a row that met every criterion
   const Pose des = pose_from_vector(s.desired);
-  if (trace) *trace << "iteration,mode,status,error,ssd,condition,translation_error_m,rotation_error_deg,vx,vy,vz,wx,wy,wz,e0,e1,e2,e3,e4,e5\n";
+  if (trace)
+    *trace << "iteration,mode,status,error,ssd,condition,translation_error_m,rotation_error_deg,vx,vy,vz,wx,wy,wz,e0,e1,"
+              "e2,e3,e4,e5,plane_A,plane_B,plane_C,true_A,true_B,true_C\n";
   for (int k = 0; k < s.iterations; ++k) {
     w.render(g, k);
-    const StepResult sr = servo_step(model, data, ImageView{g.data, g.cols, g.rows, g.step[0], PixelType::u8}, nullptr);
+    data.dt = s.dt;
+    const Plane truth = plane_from_pose(w.camera());
+    const StepResult sr = servo_step(model, data, ImageView{g.data, g.cols, g.rows, g.step[0], PixelType::u8},
+                                     m.true_plane ? &truth : nullptr);
     if (trace) {
       const auto [te, re] = pose_error(w.camera(), des);
       char b[512];
@@ -335,7 +350,8 @@ Result run_one(const Spec& s, const MethodSpec& m, const ServoModel& model, sim:
       *trace << b;
       for (int i = 0; i < 6; ++i) *trace << "," << sr.twist[i];
       for (int i = 0; i < 6; ++i) *trace << "," << sr.e[i];
-      *trace << "\n";
+      *trace << "," << sr.plane_estimate.A << "," << sr.plane_estimate.B << "," << sr.plane_estimate.C << "," << truth.A
+             << "," << truth.B << "," << truth.C << "\n";
     }
     if (!std::isfinite(sr.error_norm) || sr.status == StepStatus::non_finite) break;
     best = std::min(best, sr.error_norm);

@@ -37,6 +37,9 @@ control:
   max_angular: 0.5    # rad/s
   max_condition: 1.0e6
   max_damped_frames: 50 # damped steps in a row (no conditioned matrix) before the final hold
+  plane: "zstar"        # the current L's plane: zstar (parallel at zstar) | estimated (online,
+                        # from the features' motion under the published twist)
+  plane_forgetting: 0.98
 luminance:
   law: "gauss_newton"   # gauss_newton | levenberg_marquardt
   gain: 1.0
@@ -166,7 +169,13 @@ void apply(const cv::FileNode& root, const Reader& r, ControllerConfig& c) {
   }
   if (const cv::FileNode n = root["control"]; !n.isNone()) {
     r.only(n, "control", {"gain", "lhat", "zstar", "max_linear", "max_angular", "max_condition",
-                         "max_damped_frames"});
+                         "max_damped_frames", "plane", "plane_forgetting"});
+    bool estimated = s.plane_estimator.enabled;
+    r.choice<bool>(n["plane"], "control.plane", {{"zstar", false}, {"estimated", true}}, &estimated);
+    s.plane_estimator.enabled = estimated;
+    r.num(n["plane_forgetting"], "control.plane_forgetting", &s.plane_estimator.forgetting);
+    r.check(s.plane_estimator.forgetting > 0 && s.plane_estimator.forgetting <= 1, "control.plane_forgetting",
+            "must be in (0, 1]");
     r.num(n["gain"], "control.gain", &s.control.gain);
     r.choice<LhatMode>(n["lhat"], "control.lhat",
                        {{"current", LhatMode::current}, {"desired", LhatMode::desired}, {"mean", LhatMode::mean}}, &s.control.lhat);

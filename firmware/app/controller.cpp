@@ -55,6 +55,7 @@ void Controller::fill_twist(const Vector6d& v, std::int32_t code, std::int64_t n
     twist.angular[i] = v[3 + i];
   }
   twist.status = code;
+  data_.plane_est.twist_prev = v;  // the motion the plane estimate's next update answers
   status.utime = now_us;
   status.image_utime = image_utime;
   status.image_seq = seq;
@@ -65,6 +66,7 @@ void Controller::fault(std::int32_t code, std::int64_t now_us, std::int64_t imag
   status.mode = S::MODE_HOLD;
   status.fault = code;
   converged_count_ = 0;
+  data_.plane_est.have_prev = false;  // the next frame's change is not one twist's
   fill_twist(Vector6d::Zero(), twist_fault(code), now_us, image_utime, seq);
 }
 
@@ -218,6 +220,10 @@ void Controller::on_image(const image_t& msg, std::int64_t arrival_us, std::int6
     fault(S::FAULT_EXPOSURE, decoded_us, msg.utime, seq);
     return;
   }
+  // the camera time between the two frames the plane estimate compares (0: none, or odd)
+  const double dt = last_step_utime_ > 0 ? (msg.utime - last_step_utime_) * 1e-6 : 0.0;
+  data_.dt = dt > 0 && dt < 1.0 ? dt : 0.0;
+  last_step_utime_ = msg.utime;
   const StepResult r = servo_step(model_, data_, view, nullptr);
   ++status.iteration;
   for (int i = 0; i < 6; ++i) {

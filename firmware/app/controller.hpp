@@ -49,6 +49,7 @@ class Controller {
   std::vector<std::uint16_t> gray16_;  // byte-swapped big-endian 16-bit images
   int converged_count_ = 0;
   bool converged_ = false;
+  std::int64_t last_step_utime_ = 0;  // the image time of the last frame servo_step ran on
 };
 
 // Checks an encoded bot_core.image_t before it is decoded: the generated decoder resizes

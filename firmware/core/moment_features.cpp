@@ -29,4 +29,19 @@ MomentStatus moment_features(const MomentFeatureModel& model, MomentFeatureData&
   return MomentStatus::ok;
 }
 
+MomentStatus moment_features_basis(const MomentFeatureModel& model, MomentFeatureData& data,
+                                   const ImageView& image, FeatureVector* s, PlaneBasis* basis) {
+  const MomentStatus st = compute_moments(model.moments, data.moments, image);
+  if (st != MomentStatus::ok) return st;
+  const double* m = data.moments.m.data();
+  const Plane planes[4] = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
+  FeatureMatrix* out[4] = {&basis->L0, &basis->LA, &basis->LB, &basis->LC};
+  for (int k = 0; k < 4; ++k) {
+    evaluate_interaction(model.interaction, m, planes[k], data.Lm.data());
+    compute_features_and_interaction(model.features, m, data.Lm.data(), s, out[k]);
+  }
+  for (int k = 1; k < 4; ++k) *out[k] -= basis->L0;
+  return MomentStatus::ok;
+}
+
 }  // namespace phomo

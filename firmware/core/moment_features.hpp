@@ -6,6 +6,7 @@
 #include "features.hpp"
 #include "interaction.hpp"
 #include "moments.hpp"
+#include "plane_estimate.hpp"
 
 namespace phomo {
 
@@ -29,5 +30,15 @@ MomentFeatureData make_moment_feature_data(const MomentFeatureModel& model);
 MomentStatus moment_features(const MomentFeatureModel& model, MomentFeatureData& data,
                              const ImageView& image, const Plane& plane, FeatureVector* s,
                              FeatureMatrix* L);
+
+// s and the plane sensitivities of L_s (L_s = L0 + A LA + B LB + C LC): the moments once,
+// L_m and L_s at four planes; allocation-free.
+MomentStatus moment_features_basis(const MomentFeatureModel& model, MomentFeatureData& data,
+                                   const ImageView& image, FeatureVector* s, PlaneBasis* basis);
+
+// L_s at a plane from the basis.
+inline FeatureMatrix interaction_at(const PlaneBasis& b, const Plane& p) {
+  return b.L0 + p.A * b.LA + p.B * b.LB + p.C * b.LC;
+}
 
 }  // namespace phomo

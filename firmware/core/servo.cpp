@@ -85,6 +85,7 @@ ServoData make_servo_data(const ServoModel& model) {
   ServoData d;
   d.moments = make_moment_feature_data(model.moments);
   if (model.config.method != Method::moments) d.luminance = make_luminance_data(model.luminance);
+  reset_plane_estimator(&d.plane_est, Plane::parallel(model.config.z_star));
   return d;
 }
 
@@ -97,19 +98,37 @@ StepStatus status_of(MomentStatus s) {
 StepResult servo_step(const ServoModel& model, ServoData& data, const ImageView& image, const Plane* plane) {
   StepResult r;
   const ServoConfig& c = model.config;
-  const Plane pl = plane ? *plane : Plane::parallel(c.z_star);
+  const Plane prior = Plane::parallel(c.z_star);
+  Plane pl = plane ? *plane : prior;
   // Moment features run for every method: they drive moments and hybrid, and report
   // ||s - s*|| for luminance too (0.13 ms at 640x480).
-  const MomentStatus ms = moment_features(model.moments, data.moments, image, pl, &r.s, &r.L);
-  if (ms != MomentStatus::ok) {
-    r.status = status_of(ms);
-    return r;
+  if (c.plane_estimator.enabled) {
+    PlaneBasis basis;
+    const MomentStatus ms = moment_features_basis(model.moments, data.moments, image, &r.s, &basis);
+    if (ms != MomentStatus::ok) {
+      data.plane_est.have_prev = false;
+      r.status = status_of(ms);
+      return r;
+    }
+    r.plane_estimate = update_plane_estimator(c.plane_estimator, model.moments.features, prior, r.s, basis, data.dt,
+                                              &data.plane_est);
+    if (!plane) pl = r.plane_estimate;
+    r.L = interaction_at(basis, pl);
+  } else {
+    r.plane_estimate = prior;
+    const MomentStatus ms = moment_features(model.moments, data.moments, image, pl, &r.s, &r.L);
+    if (ms != MomentStatus::ok) {
+      r.status = status_of(ms);
+      return r;
+    }
   }
+  r.plane = pl;
   feature_error(model.moments.features, r.s, model.s_star, &r.e);
   r.error_norm = r.e.norm();
   if (!std::isfinite(r.error_norm)) {  // black image (m00 = 0) or worse
     r.status = StepStatus::non_finite;
     r.e.setZero();
+    data.plane_est.have_prev = false;
     return r;
   }
 
@@ -169,6 +188,8 @@ StepResult servo_step(const ServoModel& model, ServoData& data, const ImageView&
     r.twist.setZero();
   }
   if (data.mode == ServoMode::moments) data.ssd_at_switch = 0;
+  data.plane_est.twist_prev = r.twist;  // what the next frame's change answers (the caller
+                                        // overwrites it when it publishes something else)
   r.mode = mode;
   return r;
 }

@@ -38,6 +38,9 @@ struct ServoConfig {
   // partitioned: the moments drive vx, vy, vz, wz (the tilt is taken up by translation),
   // the luminance phase of the hybrid all six.
   int dof = 0;
+  // The plane of the current L: estimated online from the features' motion under the
+  // commanded twist (plane_estimate.hpp) instead of the parallel plane at Z*.
+  PlaneEstimatorParams plane_estimator;
 };
 
 // Twist columns of the task (see ServoConfig::dof).
@@ -59,6 +62,10 @@ struct ServoData {
   ServoMode mode = ServoMode::moments;  // hybrid state
   double ssd_at_switch = 0;
   int damped_frames = 0;  // damped steps in a row
+  PlaneEstimator plane_est;
+  // Seconds since the previous frame, set by the caller before each step (the core reads
+  // no clock); 0: the plane estimate is not updated this frame.
+  double dt = 0;
 };
 
 // What the law did this frame. Ill-conditioning has a defined way down, never a dead end:
@@ -84,14 +91,17 @@ struct StepResult {
   double condition = 0;    // of the matrix solved this step
   double ssd = -1;         // luminance SSD (0-255 scale) when the luminance ran, else -1
   bool saturated = false;
+  Plane plane;             // the plane the current L used (given, estimated, or Z*)
+  Plane plane_estimate;    // the online estimate (the prior when the estimator is off)
 };
 
 // Builds every static part, including s*, L* and a* from the desired image at Z*.
 ServoModel make_servo_model(const Intrinsics& camera, const ServoConfig& config, const ImageView& desired);
 ServoData make_servo_data(const ServoModel& model);
 
-// One step. `plane` is the depth model for the current L (the true plane in simulation);
-// nullptr uses the parallel plane at Z*.
+// One step. `plane` is the depth model for the current L (the true plane in simulation,
+// for validation); nullptr uses the online estimate when config.plane_estimator.enabled,
+// else the parallel plane at Z*.
 StepResult servo_step(const ServoModel& model, ServoData& data, const ImageView& image, const Plane* plane);
 
 }  // namespace phomo

@@ -429,3 +429,96 @@ TEST(Servo, IllConditionedLuminanceHandsBackToMoments) {
   EXPECT_LT(b.twist.norm(), a.twist.norm());  // damping shortens the step
   EXPECT_EQ(data.mode, ServoMode::moments);   // the next frame is the moments'
 }
+
+// The plane the current L needs, estimated from the image alone (plane_estimate.hpp),
+// against the renderer's ground truth: a camera moved on a known, varied path in front of
+// a plane tilted by ~20 deg. The estimate starts at the prior (parallel at Z*) and must
+// find the tilt and the depth.
+TEST(Servo, PlaneEstimateFindsTheTrueTiltedPlane) {
+  const Intrinsics cam = intrinsics_from_fovy(160, 120, 50.0);
+  ServoConfig cfg;
+  cfg.method = Method::moments;
+  cfg.weight = Weight{WeightKind::quartic, 1.0, weight_a_for_border(WeightKind::quartic, 1.0, 1e-8, cam.r_border())};
+  cfg.features.set = FeatureSet::dof6;
+  cfg.z_star = 1.0;
+  cfg.plane_estimator.enabled = true;
+  const test::Texture tex = test::structured_texture();
+  const ServoModel model = model_for(cam, cfg, above(1.0), tex);
+  ServoData data = make_servo_data(model);
+  Pose pose{rotation_from_theta_u(Eigen::Vector3d(0.3, -0.2, 0.1)), Eigen::Vector3d(0.05, -0.03, 1.3)};
+  std::vector<double> err_c, err_ab;
+  double c_prior_err = 0;
+  for (int k = 0; k < 80; ++k) {
+    const test::Rendered img = test::render_plane(cam, pose, tex);
+    data.dt = kDt;
+    const StepResult r = servo_step(model, data, img.view(), nullptr);
+    ASSERT_EQ(r.status, StepStatus::ok);
+    const Plane truth = plane_from_pose(pose);
+    if (k == 0) c_prior_err = std::fabs(r.plane_estimate.C - truth.C) / truth.C;
+    EXPECT_EQ(r.plane.C, r.plane_estimate.C);  // no plane given: L used the estimate
+    if (k >= 20) {
+      err_c.push_back(std::fabs(r.plane_estimate.C - truth.C) / truth.C);
+      err_ab.push_back(std::hypot(r.plane_estimate.A - truth.A, r.plane_estimate.B - truth.B) / truth.C);
+    }
+    Vector6d v;  // the motion actually applied (not the law's): the caller reports it
+    v << 0.08 * std::sin(0.21 * k), 0.08 * std::cos(0.17 * k), 0.05 * std::sin(0.11 * k), 0.1 * std::cos(0.13 * k),
+        0.1 * std::sin(0.19 * k), 0.05 * std::cos(0.07 * k);
+    data.plane_est.twist_prev = v;
+    pose = move_camera(pose, v, kDt);
+  }
+  std::sort(err_c.begin(), err_c.end());
+  std::sort(err_ab.begin(), err_ab.end());
+  const double tilt = std::acos(plane_from_pose(pose).C / std::sqrt(std::pow(plane_from_pose(pose).A, 2) +
+                                                                       std::pow(plane_from_pose(pose).B, 2) +
+                                                                       std::pow(plane_from_pose(pose).C, 2)));
+  std::printf("[ plane ] prior's depth error %.1f %%; frames 20-79: depth error median %.2f %% max %.2f %%, "
+              "(A, B) error / C median %.3f max %.3f (true tilt at the end %.1f deg)\n",
+              100 * c_prior_err, 100 * err_c[err_c.size() / 2], 100 * err_c.back(), err_ab[err_ab.size() / 2],
+              err_ab.back(), tilt * 180 / M_PI);
+  EXPECT_GT(c_prior_err, 0.15);  // the prior is wrong enough for the check to mean something
+  // measured: depth 1.4 % (the prior: 30 %); the tilt (|(A, B)| / C = 0.42 here) is seen
+  // only through second-order terms: its error 0.23, about half the tilt
+  EXPECT_LT(err_c[err_c.size() / 2], 0.03);
+  EXPECT_LT(err_ab[err_ab.size() / 2], 0.35);
+}
+
+// The closed loop with the estimated plane instead of the true one (thesis 4.5.1's law:
+// current L, lambda 1.5) still decreases exponentially to the goal.
+TEST(Servo, CurrentLWithEstimatedPlaneConverges) {
+  const Intrinsics cam = intrinsics_from_fovy(320, 240, 50.0);
+  ServoConfig cfg;
+  cfg.method = Method::moments;
+  cfg.weight = Weight{WeightKind::quartic, 1.0, weight_a_for_border(WeightKind::quartic, 1.0, 1e-8, cam.r_border())};
+  cfg.features.set = FeatureSet::dof6;
+  cfg.control.gain = 1.5;
+  cfg.control.lhat = LhatMode::current;
+  cfg.z_star = 1.2;
+  cfg.plane_estimator.enabled = true;
+  const Pose desired = above(1.2);
+  const test::Texture tex = test::structured_texture();
+  const ServoModel model = model_for(cam, cfg, desired, tex);
+  ServoData data = make_servo_data(model);
+  Pose pose = start_from(desired, disp(0.05, 0.125, 0.10, 5, 5, 25) / 3.0);
+  std::vector<double> err;
+  double worst_plane = 0;
+  for (int k = 0; k < 200; ++k) {
+    const test::Rendered img = test::render_plane(cam, pose, tex);
+    data.dt = kDt;
+    const StepResult r = servo_step(model, data, img.view(), nullptr);
+    ASSERT_EQ(r.status, StepStatus::ok) << k;
+    err.push_back(r.error_norm);
+    const Plane truth = plane_from_pose(pose);
+    worst_plane = std::max(worst_plane, std::fabs(r.plane.C - truth.C) / truth.C);
+    pose = move_camera(pose, r.twist, kDt);
+  }
+  const double t_err = (pose.inverse().t - desired.inverse().t).norm();
+  // the rate of ln||e|| over the second half (the first mixes in the estimate's transient)
+  const double slope = (std::log(err.back()) - std::log(err[100])) / (err.size() - 1 - 100);
+  const double expected = std::log(1.0 - cfg.control.gain * kDt);
+  std::printf("[ loop ] current L, estimated plane: ||e|| %.2e -> %.2e, slope %.5f per iteration (expected %.5f), "
+              "worst depth error of the estimate %.1f %%, final pose error %.2e m\n",
+              err.front(), err.back(), slope, expected, 100 * worst_plane, t_err);
+  EXPECT_NEAR(slope, expected, 0.05 * std::fabs(expected));
+  EXPECT_LT(err.back(), 1e-5 * err.front());
+  EXPECT_LT(t_err, 1e-5);
+}
