@@ -130,7 +130,8 @@ Scene parse_scene(const std::string& text, const std::string& source, const std:
       c.fail("target.image", "cannot read " + s.target.image);
     const std::set<std::string> generators{"texture", "blocks", "marks"};
     c.range(generators.count(s.target.generator) > 0 || is_natural_texture(s.target.generator), "target.generator",
-            "must be texture, blocks, marks (generated) or gravel, grass, brick, astronaut (natural photographs)");
+            "must be texture, blocks, marks (generated) or gravel, grass, brick, astronaut, coffee, rocket (natural "
+            "photographs)");
     c.range(s.target.width > 0 && s.target.height > 0, "target.width/height", "must be positive (metres)");
     c.range(s.target.pixels >= 64 && s.target.pixels <= 8192, "target.pixels", "must be in [64, 8192]");
   }

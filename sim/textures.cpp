@@ -109,7 +109,8 @@ std::vector<cv::Point2d> mark_positions(const TargetSpec& s) {
 double mark_radius(const TargetSpec& s) { return 0.012 * s.width; }
 
 bool is_natural_texture(const std::string& name) {
-  return name == "gravel" || name == "grass" || name == "brick" || name == "astronaut";
+  return name == "gravel" || name == "grass" || name == "brick" || name == "astronaut" || name == "coffee" ||
+         name == "rocket";
 }
 
 std::string asset_dir() {

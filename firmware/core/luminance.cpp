@@ -42,23 +42,32 @@ void to_unit(const ImageView& img, double* out) {
 
 // Image into [0, 1], averaged over k x k blocks into a (width / k) x (height / k) buffer.
 // k = 1 is to_unit. Fixed work per frame: every full-resolution pixel of the used blocks
-// is read once.
-void to_unit_level(const ImageView& img, int k, double* out, const Intrinsics& level) {
-  if (k == 1) return to_unit(img, out);
-  const double s = pixel_scale(img.type) / (k * k);
-  const int W = level.width, H = level.height;
+// is read once, a row at a time.
+template <typename P>
+void block_average(const ImageView& img, int k, double scale, double* out, int W, int H) {
   for (int v = 0; v < H; ++v) {
     double* o = out + static_cast<std::size_t>(v) * W;
     for (int u = 0; u < W; ++u) o[u] = 0.0;
     for (int j = 0; j < k; ++j) {
-      const int row = k * v + j;
+      const P* r = reinterpret_cast<const P*>(img.row(k * v + j));
       for (int u = 0; u < W; ++u) {
         double acc = 0;
-        for (int i = 0; i < k; ++i) acc += img.at(k * u + i, row);
+        for (int i = 0; i < k; ++i) acc += r[k * u + i];
         o[u] += acc;
       }
     }
-    for (int u = 0; u < W; ++u) o[u] *= s;
+    for (int u = 0; u < W; ++u) o[u] *= scale;
+  }
+}
+
+void to_unit_level(const ImageView& img, int k, double* out, const Intrinsics& level) {
+  if (k == 1) return to_unit(img, out);
+  const double s = pixel_scale(img.type) / (k * k);
+  switch (img.type) {
+    case PixelType::u8: return block_average<std::uint8_t>(img, k, s, out, level.width, level.height);
+    case PixelType::u16: return block_average<std::uint16_t>(img, k, s, out, level.width, level.height);
+    case PixelType::f32: return block_average<float>(img, k, s, out, level.width, level.height);
+    case PixelType::f64: return block_average<double>(img, k, s, out, level.width, level.height);
   }
 }
 

@@ -122,3 +122,51 @@ TEST(Luminance, RejectsMismatchedImages) {
   EXPECT_THROW(make_luminance_model(sc.cam, LuminanceParams{}, ImageView{small.data(), 10, 10, 10, PixelType::u8}, Plane{}),
                std::invalid_argument);
 }
+
+// A pyramid level: the block average against a loop of its own, the coarse camera's pixel
+// centres against a direct rendering at the coarse resolution (a half-pixel error in the
+// principal point shows as a larger difference than the exact one), and the lane-
+// accumulated terms at the level against the per-pixel reference.
+TEST(Luminance, PyramidLevelAveragesBlocksAtTheRightCentres) {
+  const Scene sc;
+  for (int k : {2, 3, 4}) {
+    LuminanceParams p;
+    p.scale = k;
+    const LuminanceModel m = make_luminance_model(sc.cam, p, sc.desired.view(), Plane::parallel(1.0));
+    ASSERT_EQ(m.camera.width, sc.cam.width / k);
+    ASSERT_EQ(m.camera.height, sc.cam.height / k);
+    LuminanceData d = make_luminance_data(m);
+    LuminanceResult fast, ref;
+    const Plane plane{0.05, -0.03, 1.0 / 1.05};
+    ASSERT_EQ(luminance_terms(m, d, sc.current_u8(), plane, &fast), MomentStatus::ok);
+    luminance_terms_reference(m, sc.current_u8(), plane, &ref);
+    EXPECT_LT((fast.H - ref.H).norm(), 1e-11 * ref.H.norm()) << k;
+    EXPECT_LT((fast.gradient - ref.gradient).norm(), 1e-11 * ref.gradient.norm()) << k;
+    // the block average, by hand
+    const ImageView u8 = sc.current_u8();
+    double worst = 0;
+    for (int v = 0; v < m.camera.height; ++v)
+      for (int u = 0; u < m.camera.width; ++u) {
+        double acc = 0;
+        for (int j = 0; j < k; ++j)
+          for (int i = 0; i < k; ++i) acc += u8.data[(k * v + j) * u8.stride + k * u + i];
+        worst = std::max(worst, std::fabs(acc / (k * k * 255.0) - d.current[v * m.camera.width + u]));
+      }
+    EXPECT_LT(worst, 1e-12) << k;
+    // the coarse camera sees what the blocks average: render the desired pose directly at
+    // the coarse intrinsics, and with the principal point half a coarse pixel off
+    const Pose at{Eigen::Matrix3d::Identity(), Eigen::Vector3d(0, 0, 1.0)};
+    auto diff = [&](const Intrinsics& c) {
+      const test::Rendered r = test::render_plane(c, at, test::blob_texture());
+      double s = 0;
+      for (int i = 0; i < c.width * c.height; ++i) s += std::fabs(r.pixels[i] - m.desired[i]);
+      return s / (c.width * c.height);
+    };
+    Intrinsics off = m.camera;
+    off.cx += 0.5;
+    const double exact = diff(m.camera), shifted = diff(off);
+    std::printf("[ level ] k %d: mean |block average - coarse render| %.2e, principal point +0.5 px: %.2e\n", k, exact,
+                shifted);
+    EXPECT_LT(exact, 0.5 * shifted) << k;
+  }
+}

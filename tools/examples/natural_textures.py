@@ -1,11 +1,12 @@
 """Writes the natural dense textures the simulator offers (target.generator: gravel,
-grass, brick, astronaut) into DIR, with a LICENSE.txt naming their sources: scikit-image's
+grass, brick, astronaut, coffee, rocket) into DIR, with a LICENSE.txt naming their sources: scikit-image's
 sample photographs (512 x 512) in gray, as they are. (They were once mirrored 2 x 2 to
 tile without seams; the mirror point then sat at the centre of the view of a camera above
 the target's centre and made the view symmetric, which hides translation from weighted
 moments. A target maps its texture once, so nothing needs the tiling.) The astronaut
 portrait is a picture with structure at every scale, like the painting (Klimt) of the
-thesis's dense-texture study."""
+thesis's dense-texture study. coffee and rocket are held out: no setting was chosen on
+them (docs/results.md)."""
 import sys
 from pathlib import Path
 
@@ -17,6 +18,9 @@ SOURCES = {
     "grass": "DeviantArt, linolafett, Grass 01 (https://www.deviantart.com/linolafett/art/Grass-01-434853879), CC0 1.0",
     "brick": "CC0Textures, Bricks25 (https://cc0textures.com/view.php?tex=Bricks25), CC0 1.0",
     "astronaut": "NASA Great Images, Eileen Collins (STS-93), public domain (no known copyright restrictions)",
+    "coffee": "Pikolo Espresso Bar, coffee cup, by Rachel Michetti, CC0 1.0 (no copyright restrictions)",
+    "rocket": "SpaceX, launch of DSCOVR on Falcon 9 (https://www.flickr.com/photos/spacexphotos/16511594820), "
+              "public domain",
 }
 
 
