@@ -136,19 +136,32 @@ void bench_size(int w, int h, int frames, std::vector<Result>& out, double* sink
     c.control.lhat = LhatMode::current;
     c.luminance.desired_L = desired_L;
     c.z_star = 1.0;
+    // the synthetic frame is a timing input, not a task: its 6-DOF L* is ill-conditioned
+    // (cond ~ 8e6), which the controller would refuse to teach
+    c.control.max_condition = 1e12;
     return c;
   };
   const ServoModel wpm6 = make_servo_model(cam, servo_config(Method::moments, WeightKind::quartic, FeatureSet::dof6, false), view);
   const ServoModel pm4 = make_servo_model(cam, servo_config(Method::moments, WeightKind::none, FeatureSet::dof4, false), view);
   const ServoModel lum = make_servo_model(cam, servo_config(Method::luminance, WeightKind::none, FeatureSet::dof4, false), view);
   const ServoModel lumd = make_servo_model(cam, servo_config(Method::luminance, WeightKind::none, FeatureSet::dof4, true), view);
+  ServoConfig est_cfg = servo_config(Method::moments, WeightKind::quartic, FeatureSet::dof6, false);
+  est_cfg.plane_estimator.enabled = true;  // L_s at four planes, the estimator's 3 x 3 solve
+  const ServoModel wpm6e = make_servo_model(cam, est_cfg, view);
+  ServoConfig lvl_cfg = servo_config(Method::luminance, WeightKind::none, FeatureSet::dof4, false);
+  lvl_cfg.dof = 6;
+  lvl_cfg.luminance.scale = 8;  // the pyramid level the partitioned hybrid's luminance phase uses
+  const ServoModel lum8 = make_servo_model(cam, lvl_cfg, view);
   ServoData d_wpm6 = make_servo_data(wpm6), d_pm4 = make_servo_data(pm4), d_lum = make_servo_data(lum),
-            d_lumd = make_servo_data(lumd);
+            d_lumd = make_servo_data(lumd), d_wpm6e = make_servo_data(wpm6e), d_lum8 = make_servo_data(lum8);
+  d_wpm6e.dt = 0.04;
   std::vector<Case> steps;
   steps.push_back({"frame_wpm_6dof", frames, [&] { return servo_step(wpm6, d_wpm6, cur, nullptr).twist[0]; }, {}});
   steps.push_back({"frame_pm_4dof", frames, [&] { return servo_step(pm4, d_pm4, cur, nullptr).twist[0]; }, {}});
   steps.push_back({"frame_luminance", frames, [&] { return servo_step(lum, d_lum, cur, nullptr).twist[0]; }, {}});
   steps.push_back({"frame_luminance_desired", frames, [&] { return servo_step(lumd, d_lumd, cur, nullptr).twist[0]; }, {}});
+  steps.push_back({"frame_wpm_6dof_plane_estimate", frames, [&] { return servo_step(wpm6e, d_wpm6e, cur, nullptr).twist[0]; }, {}});
+  steps.push_back({"frame_luminance_6dof_level8", frames, [&] { return servo_step(lum8, d_lum8, cur, nullptr).twist[0]; }, {}});
   run_in_turns(steps, sink);
   for (Case& c : steps) cases.push_back(std::move(c));
   for (const Case& c : cases) out.push_back(summarize(c, w, h));
