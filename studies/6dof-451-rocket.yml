@@ -8,14 +8,12 @@ displacement: {translation: [0.05, 0.125, 0.10], rotation_deg: [5, 5, 25]}
 control: {iterations: 300, dt: 0.04}
 criteria: {error: 1.0e-10, ssd: 1.0, pose_m: 1.0e-3, pose_deg: 0.1}
 methods:
-# the shipped controller configuration, exactly as phomo-ctl runs it
+# the shipped controller configuration, exactly as phomo-ctl runs it (partitioned)
   - {name: default, config: default}
+# the default before this study: the hybrid on the six-DOF moment features
+  - {name: previous_default, config: default, features: 6dof, dof: 6, gain: 1.0, luminance_level_width: 0, luminance_scale: 1, to_luminance: 2.0e-3, to_moments: 2.0e-2}
 # the thesis's law for this task: 6-DOF quartic moments, current L (the plane estimated
 # online), lambda 1.5
   - {name: thesis_current, kind: moments, weight: quartic, border: 0.01, features: 6dof, lhat: current, plane: estimated, gain: 1.5}
-# the hybrid on the six-DOF moment features
+# the hybrid on the six-DOF moment features at lambda 2, no speed limit
   - {name: hybrid6, kind: hybrid, weight: quartic, border: 0.01, features: 6dof, lhat: desired, gain: 2.0, luminance_gain: 1.0}
-# partitioned: 4-DOF moments (vx vy vz wz), then the luminance over all six DOF on images
-# averaged over 8 x 8 blocks; the luminance keeps the hand until its SSD grows
-  - {name: partitioned, kind: hybrid, weight: quartic, border: 0.01, features: 4dof, dof: 6, lhat: desired, gain: 2.0, luminance_gain: 1.0, luminance_scale: 8, to_moments: 0.2, max_linear: 0.2, max_angular: 0.5}
-  - {name: partitioned_mean, kind: hybrid, weight: quartic, border: 0.01, features: 4dof, dof: 6, lhat: mean, gain: 2.0, luminance_gain: 1.0, luminance_scale: 8, to_moments: 0.2, max_linear: 0.2, max_angular: 0.5}

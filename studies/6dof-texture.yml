@@ -13,11 +13,13 @@ grid:
   rotation_z_deg: 25
   tilts_deg: [-15, 0, 15]
 control: {iterations: 300, dt: 0.04}
-# converged: the final per-pixel SSD (0-255) below 1 and the pose within 1 mm and 1 deg
+# converged: the final per-pixel SSD (0-255) below 1 and the pose within 1 mm and 0.1 deg
 # (the accuracy the thesis reports for its converged runs); the thesis's 1e-10 feature
 # error is below the 8-bit quantization floor of these images and is not required
-criteria: {error: 1.0e-10, ssd: 1.0, pose_m: 1.0e-3, pose_deg: 1.0}
+criteria: {error: 1.0e-10, ssd: 1.0, pose_m: 1.0e-3, pose_deg: 0.1}
 methods:
+# the shipped controller configuration, exactly as phomo-ctl runs it (partitioned)
+  - {name: default, config: default}
   - {name: plain_moments, kind: moments, weight: none, features: 6dof, lhat: desired, gain: 2.0}
   - {name: gauss_moments, kind: moments, weight: gauss, border: 0.01, features: 6dof, lhat: desired, gain: 2.0}
   - {name: quartic_moments, kind: moments, weight: quartic, border: 0.01, features: 6dof, lhat: desired, gain: 2.0}

@@ -28,8 +28,10 @@ using namespace phomo;
 namespace fs = std::filesystem;
 
 static const char* kUsage =
-    "phomo-study --spec FILE --out DIR [--jobs N] [--limit K] [--trace START]\n"
+    "phomo-study --spec FILE --out DIR [--jobs N] [--limit K] [--methods A,B] [--trace START]\n"
+    "  --jobs N       worker processes (default: the number of cores)\n"
     "  --limit K      the first K starts only\n"
+    "  --methods A,B  only these methods of the spec (by name; DIR then holds only them)\n"
     "  --trace START  run every method from that start only and write DIR/trace_START_<method>.csv\n"
     "                 (one row per iteration: mode, status, feature error, SSD, condition, pose\n"
     "                 error, twist, feature error vector), the start and desired images and each\n"
@@ -63,9 +65,11 @@ struct Spec {
   double disp_t[3] = {0, 0, 0}, disp_r_deg[3] = {0, 0, 0};
   int iterations = 300;
   double dt = 0.04;
-  // a run stops once it has met every criterion (pose and SSD) for `settle` iterations in
-  // a row: its verdict is settled (0: always run every iteration)
+  // a run stops once it has met every criterion (pose and SSD) with the commanded twist
+  // below settle_speed (m/s and rad/s: the camera has all but stopped, so the final pose
+  // no longer changes) for `settle` iterations in a row (0: always run every iteration)
   int settle = 20;
+  double settle_speed = 1e-4;
   double error = 1e-10, ssd = 1.0, pose_m = 1e-3, pose_deg = 0.1;
   std::vector<MethodSpec> methods;
 };
@@ -128,9 +132,10 @@ Spec load_spec(const std::string& path) {
     if (c["iterations"]) s.iterations = c["iterations"].as<int>();
     if (c["dt"]) s.dt = c["dt"].as<double>();
     if (c["settle"]) s.settle = c["settle"].as<int>();
+    if (c["settle_speed"]) s.settle_speed = c["settle_speed"].as<double>();
     for (const auto& kv : c)
-      if (!std::set<std::string>{"iterations", "dt", "settle"}.count(kv.first.as<std::string>()))
-        fail(s, "control." + kv.first.as<std::string>(), "unknown key (iterations, dt, settle)");
+      if (!std::set<std::string>{"iterations", "dt", "settle", "settle_speed"}.count(kv.first.as<std::string>()))
+        fail(s, "control." + kv.first.as<std::string>(), "unknown key (iterations, dt, settle, settle_speed)");
     if (s.settle < 0) fail(s, "control.settle", "must be >= 0");
   }
   if (const YAML::Node c = root["criteria"]) {
@@ -153,7 +158,7 @@ Spec load_spec(const std::string& path) {
     static const std::set<std::string> method_keys{
         "name", "config", "kind", "weight", "border", "features", "lhat", "gain", "luminance_gain", "luminance_L", "law",
         "mu", "max_linear", "max_angular", "dof", "luminance_scale", "to_luminance", "to_moments", "ssd_growth",
-        "plane"};
+        "plane", "luminance_refine", "luminance_level_width"};
     std::string known;
     for (const auto& k : method_keys) known += (known.empty() ? "" : ", ") + k;
     for (const auto& kv : m)
@@ -223,8 +228,11 @@ Spec load_spec(const std::string& path) {
       c.plane_estimator.enabled = pl == "estimated";
       ms.true_plane = pl == "true";
     }
+    if (m["luminance_refine"]) c.luminance_refine = m["luminance_refine"].as<double>();
+    if (m["luminance_level_width"]) c.luminance_level_width = m["luminance_level_width"].as<int>();
     if (m["luminance_scale"]) {
       c.luminance.scale = m["luminance_scale"].as<int>();
+      c.luminance_level_width = 0;  // the scale as given
       if (c.luminance.scale < 1) fail(s, key + "luminance_scale", "must be >= 1");
     }
     if (m["dof"]) {
@@ -345,7 +353,8 @@ Result run_one(const Spec& s, const MethodSpec& m, const ServoModel& model, sim:
     if (trace) {
       const auto [te, re] = pose_error(w.camera(), des);
       char b[512];
-      std::snprintf(b, sizeof b, "%d,%s,%s,%.6e,%.6e,%.6e,%.6e,%.6e", k, sr.mode == ServoMode::moments ? "moments" : "luminance",
+      std::snprintf(b, sizeof b, "%d,%s,%s,%.6e,%.6e,%.6e,%.6e,%.6e", k,
+                    sr.mode == ServoMode::moments ? "moments" : sr.level ? "luminance_fine" : "luminance",
                     step_status_name(sr.status), sr.error_norm, sr.ssd, sr.condition, te, re);
       *trace << b;
       for (int i = 0; i < 6; ++i) *trace << "," << sr.twist[i];
@@ -361,7 +370,8 @@ Result run_one(const Spec& s, const MethodSpec& m, const ServoModel& model, sim:
     }
     if (s.settle > 0) {  // the pose first (free), the SSD of this frame only when it passes
       const auto [te, re] = pose_error(w.camera(), des);
-      bool met = te < s.pose_m && re < s.pose_deg;
+      bool met = te < s.pose_m && re < s.pose_deg && sr.twist.head<3>().norm() < s.settle_speed &&
+                 sr.twist.tail<3>().norm() < s.settle_speed;
       if (met) {
         cv::Mat diff;
         cv::subtract(g, desired_img, diff, cv::noArray(), CV_64F);
@@ -454,11 +464,13 @@ int main(int argc, char** argv) {
     std::string spec_path, out;
     int jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
     int limit = -1, trace = -1;
+    std::string only;
     while (!args.empty()) {
       const std::string a = args.next();
       if (a == "--spec") spec_path = args.value(a);
       else if (a == "--out") out = args.value(a);
       else if (a == "--jobs") jobs = cli::to_int(a, args.value(a));
+      else if (a == "--methods") only = args.value(a);
       else if (a == "--limit") {
         limit = cli::to_int(a, args.value(a));
         if (limit < 1) throw cli::UsageError("--limit must be >= 1 (the first K starts)");
@@ -470,7 +482,17 @@ int main(int argc, char** argv) {
       else throw cli::UsageError("unknown option " + a);
     }
     if (spec_path.empty() || out.empty()) throw cli::UsageError("--spec and --out are required");
-    const Spec spec = load_spec(spec_path);
+    Spec spec = load_spec(spec_path);
+    if (!only.empty()) {
+      std::vector<MethodSpec> kept;
+      std::stringstream ss(only);
+      for (std::string name; std::getline(ss, name, ',');) {
+        const auto it = std::find_if(spec.methods.begin(), spec.methods.end(), [&](const MethodSpec& m) { return m.name == name; });
+        if (it == spec.methods.end()) throw cli::UsageError("--methods: " + spec_path + " has no method " + name);
+        kept.push_back(*it);
+      }
+      spec.methods = kept;
+    }
     std::vector<Start> all = starts(spec);
     if (limit > 0 && limit < static_cast<int>(all.size())) all.resize(limit);
     fs::create_directories(out);
@@ -577,7 +599,7 @@ int main(int argc, char** argv) {
       sum["displacement"] = {{"translation_m", {spec.disp_t[0], spec.disp_t[1], spec.disp_t[2]}},
                              {"rotation_deg", {spec.disp_r_deg[0], spec.disp_r_deg[1], spec.disp_r_deg[2]}}};
     sum["criteria"] = {{"error", spec.error}, {"ssd", spec.ssd}, {"pose_m", spec.pose_m}, {"pose_deg", spec.pose_deg},
-                       {"settle", spec.settle}};
+                       {"settle", spec.settle}, {"settle_speed", spec.settle_speed}};
     {  // the SSD of a black view, for telling "the camera lost the target" from other failures
       // (the parent renders only after its workers are gone: no GL state crosses a fork)
       const Bench b(spec);

@@ -16,6 +16,9 @@ namespace {
 const char* kDefault = R"(%YAML:1.0
 ---
 # phomo-ctl default configuration: matches phomo-sim's default scene (640x480, 45 deg).
+# The six-DOF default is partitioned (docs/results.md): quartic-weighted 4-DOF moments
+# drive vx vy vz wz until their error is small, then the luminance, first on images
+# averaged down to 40 pixels wide, then at full resolution, drives all six DOF.
 camera: ""            # OpenCV calibration file; "" takes the taught directory's camera.yml
 desired: ""           # the taught directory (phomo-ctl --teach DIR, or phomo-sim --snapshot)
 method:
@@ -24,13 +27,13 @@ method:
   K: 1.0
   border: 0.01        # the weight on the image border; it picks a
   a: 0.0              # > 0: use this a instead
-  features: "6dof"    # "4dof" | "6dof" (quoted: OpenCV's YAML reads 6dof as a bad number)
-  dof: 0              # DOF driven: 6, 4 (vx vy vz wz), 0: the features'; 6 with 4dof features:
+  features: "4dof"    # "4dof" | "6dof" (quoted: OpenCV's YAML reads 6dof as a bad number)
+  dof: 6              # DOF driven: 6, 4 (vx vy vz wz), 0: the features'; 6 with 4dof features:
                       # the moments drive vx vy vz wz, the hybrid's luminance phase all six
-  rs: 3               # rs1 | rs2 | rs3 for wx, wy
-  shift: [0.0, 90.0]  # shift angles D1, D2 (degrees), or "auto"
+  rs: 3               # rs1 | rs2 | rs3 for wx, wy (6dof features)
+  shift: [0.0, 90.0]  # shift angles D1, D2 (degrees), or "auto" (6dof features)
 control:
-  gain: 1.0           # lambda
+  gain: 2.0           # lambda of the moments law
   lhat: "desired"       # current | desired | mean
   zstar: 1.2          # desired depth, m
   max_linear: 0.2     # m/s
@@ -45,11 +48,16 @@ luminance:
   gain: 1.0
   mu: 0.01
   step: 1             # every step-th pixel
+  level_width: 40     # coarse level: images averaged down to about this width (pixels);
+                      # 0: use scale
+  scale: 1            # with level_width 0: images averaged over scale x scale blocks
+  refine: 2.0e-3      # a coarse level hands over to full resolution once its step |v| / gain
+                      # (m and rad) is below this; 0: stay coarse
   desired_L: 0        # 1: L from the desired image (constant H)
 hybrid:
-  to_luminance: 2.0e-3
-  to_moments: 2.0e-2
-  ssd_growth: 4.0
+  to_luminance: 1.0e-3  # moments error below which the luminance takes over
+  to_moments: 0.2       # moments error above which the moments take back (hysteresis)
+  ssd_growth: 4.0       # or when the luminance SSD grows this much over its value at the switch
 converged:
   error: 1.0e-6       # moments: ||s - s*||
   ssd: 0.05           # luminance: mean squared intensity error (0-255)
@@ -191,7 +199,13 @@ void apply(const cv::FileNode& root, const Reader& r, ControllerConfig& c) {
     r.check(s.control.max_condition > 1, "control.max_condition", "must be > 1");
   }
   if (const cv::FileNode n = root["luminance"]; !n.isNone()) {
-    r.only(n, "luminance", {"law", "gain", "mu", "step", "desired_L"});
+    r.only(n, "luminance", {"law", "gain", "mu", "step", "desired_L", "scale", "refine", "level_width"});
+    r.integer(n["level_width"], "luminance.level_width", &s.luminance_level_width);
+    r.check(s.luminance_level_width >= 0, "luminance.level_width", "must be >= 0 (0: use scale)");
+    r.integer(n["scale"], "luminance.scale", &s.luminance.scale);
+    r.num(n["refine"], "luminance.refine", &s.luminance_refine);
+    r.check(s.luminance.scale >= 1 && s.luminance.scale <= 32, "luminance.scale", "must be in [1, 32]");
+    r.check(s.luminance_refine >= 0, "luminance.refine", "must be >= 0");
     r.choice<LuminanceLaw>(n["law"], "luminance.law",
                            {{"gauss_newton", LuminanceLaw::gauss_newton}, {"levenberg_marquardt", LuminanceLaw::levenberg_marquardt}},
                            &s.luminance.law);

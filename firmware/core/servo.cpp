@@ -1,5 +1,6 @@
 #include "servo.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 namespace phomo {
@@ -51,6 +52,8 @@ ServoModel make_servo_model(const Intrinsics& camera, const ServoConfig& config,
     throw std::invalid_argument("a 4-DOF task cannot use the 6-DOF features");
   ServoModel m;
   m.config = config;
+  if (config.luminance_level_width > 0)
+    m.config.luminance.scale = std::max(1, camera.width / config.luminance_level_width);
   FeatureParams fp = config.features;
   fp.z_star = config.z_star;
   fp.a_star = 1.0;  // replaced below by the desired image's m00
@@ -77,7 +80,12 @@ ServoModel make_servo_model(const Intrinsics& camera, const ServoConfig& config,
                                   " above control.max_condition): teach another view, or other shift angles");
   }
   if (config.method != Method::moments)
-    m.luminance = make_luminance_model(camera, config.luminance, desired, p_star);
+    m.luminance = make_luminance_model(camera, m.config.luminance, desired, p_star);
+  if (config.method != Method::moments && m.config.luminance.scale > 1 && config.luminance_refine > 0) {
+    LuminanceParams fine = m.config.luminance;
+    fine.scale = 1;
+    m.luminance_fine = make_luminance_model(camera, fine, desired, p_star);
+  }
   return m;
 }
 
@@ -85,6 +93,7 @@ ServoData make_servo_data(const ServoModel& model) {
   ServoData d;
   d.moments = make_moment_feature_data(model.moments);
   if (model.config.method != Method::moments) d.luminance = make_luminance_data(model.luminance);
+  if (!model.luminance_fine.desired.empty()) d.luminance_fine = make_luminance_data(model.luminance_fine);
   reset_plane_estimator(&d.plane_est, Plane::parallel(model.config.z_star));
   return d;
 }
@@ -156,7 +165,10 @@ StepResult servo_step(const ServoModel& model, ServoData& data, const ImageView&
     else if (cr.damped) r.status = StepStatus::damped;
   } else {
     LuminanceResult lr;
-    const MomentStatus ls = luminance_terms(model.luminance, data.luminance, image, pl, &lr);
+    const bool fine = data.level == 1 && !model.luminance_fine.desired.empty();
+    const LuminanceModel& lm = fine ? model.luminance_fine : model.luminance;
+    const MomentStatus ls = luminance_terms(lm, fine ? data.luminance_fine : data.luminance, image, pl, &lr);
+    r.level = fine ? 1 : 0;
     if (ls != MomentStatus::ok) {
       r.status = status_of(ls);
       return r;
@@ -171,7 +183,11 @@ StepResult servo_step(const ServoModel& model, ServoData& data, const ImageView&
     }
     std::array<int, 6> cols;
     const int n = task_columns(c, &cols);  // the task's DOF (4: vx, vy, vz, wz)
-    r.twist = luminance_twist(model.luminance, lr, c.luminance_gain, cols, n, &r.condition, c.control.max_condition);
+    r.twist = luminance_twist(lm, lr, c.luminance_gain, cols, n, &r.condition, c.control.max_condition);
+    if (!fine && !model.luminance_fine.desired.empty() && r.twist.norm() < c.luminance_refine * c.luminance_gain) {
+      data.level = 1;  // the coarse level has settled: full resolution from the next frame
+      data.ssd_at_switch = 0;
+    }
     r.saturated = saturate(&r.twist, c.control.max_linear, c.control.max_angular);
     if (!r.twist.allFinite()) {
       r.twist.setZero();
@@ -187,7 +203,10 @@ StepResult servo_step(const ServoModel& model, ServoData& data, const ImageView&
     r.status = StepStatus::ill_conditioned;
     r.twist.setZero();
   }
-  if (data.mode == ServoMode::moments) data.ssd_at_switch = 0;
+  if (data.mode == ServoMode::moments) {
+    data.ssd_at_switch = 0;
+    if (c.method == Method::hybrid) data.level = 0;  // a new luminance phase starts coarse
+  }
   data.plane_est.twist_prev = r.twist;  // what the next frame's change answers (the caller
                                         // overwrites it when it publishes something else)
   r.mode = mode;

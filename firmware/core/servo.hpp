@@ -31,6 +31,13 @@ struct ServoConfig {
   ControlParams control;
   LuminanceParams luminance;
   double luminance_gain = 1.0;  // lambda of the luminance law (hybrid and luminance)
+  // Coarse to fine: a luminance level coarser than the image (luminance.scale > 1) hands
+  // over to full resolution once its Gauss-Newton step |v| / gain (m and rad together)
+  // falls below this; 0: the coarse level to the end.
+  double luminance_refine = 2e-3;
+  // > 0: the luminance level as a width in pixels (scale = image width / this, at least 1),
+  // so that one configuration means the same blur at every resolution; 0: luminance.scale.
+  int luminance_level_width = 0;
   HybridParams hybrid;
   double z_star = 1.0;      // depth of the desired pose (parallel plane) for L* and Zhat
   // The DOF the task drives: 6, or 4 (vx, vy, vz, wz: the optical axis keeps its
@@ -50,6 +57,7 @@ struct ServoModel {
   ServoConfig config;
   MomentFeatureModel moments;
   LuminanceModel luminance;
+  LuminanceModel luminance_fine;  // full resolution, when the luminance level is coarser
   FeatureVector s_star = FeatureVector::Zero();
   FeatureMatrix L_star = FeatureMatrix::Zero();
 };
@@ -59,6 +67,8 @@ enum class ServoMode { moments = 0, luminance = 1 };
 struct ServoData {
   MomentFeatureData moments;
   LuminanceData luminance;
+  LuminanceData luminance_fine;
+  int level = 0;                        // luminance: 0 the configured level, 1 full resolution
   ServoMode mode = ServoMode::moments;  // hybrid state
   double ssd_at_switch = 0;
   int damped_frames = 0;  // damped steps in a row
@@ -84,6 +94,7 @@ struct StepResult {
   Vector6d twist = Vector6d::Zero();
   StepStatus status = StepStatus::ok;
   ServoMode mode = ServoMode::moments;
+  int level = 0;           // the luminance level that ran (0: configured, 1: full resolution)
   FeatureVector s = FeatureVector::Zero();
   FeatureVector e = FeatureVector::Zero();
   FeatureMatrix L = FeatureMatrix::Zero();

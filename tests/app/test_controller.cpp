@@ -263,7 +263,9 @@ TEST(Controller, WatchdogAndShutdown) {
 TEST(Config, DefaultsAndNamedErrors) {
   const ControllerConfig d = load_config("");
   EXPECT_EQ(d.servo.method, Method::hybrid);
-  EXPECT_EQ(d.servo.features.set, FeatureSet::dof6);
+  EXPECT_EQ(d.servo.features.set, FeatureSet::dof4);  // partitioned: 4-DOF moments,
+  EXPECT_EQ(d.servo.dof, 6);                           // six-DOF luminance
+  EXPECT_EQ(d.servo.luminance_level_width, 40);
   EXPECT_EQ(d.servo.weight.kind, WeightKind::quartic);
   EXPECT_DOUBLE_EQ(d.servo.z_star, 1.2);
   auto error_of = [](const std::string& text) {
@@ -305,7 +307,12 @@ TEST(Controller, IllConditionedCurrentLFallsBackToDesiredAndKeepsMoving) {
   Fixture f;
   f.config.servo.control.lhat = LhatMode::current;
   Controller probe = f.make();
-  const double cond_star = condition_number(probe.model().L_star, probe.model().moments.features.size());
+  std::array<int, 6> cols;
+  const int nf = feature_columns(probe.model().moments.features, &cols);
+  Eigen::Matrix<double, 6, 6> B = Eigen::Matrix<double, 6, 6>::Zero();
+  for (int i = 0; i < nf; ++i)
+    for (int j = 0; j < nf; ++j) B(i, j) = probe.model().L_star(i, cols[j]);
+  const double cond_star = condition_number(B, nf);
   double shift = 0, cond = 0;
   for (double s = 1; s <= 12 && !(cond > 1.2 * cond_star); s += 1) {
     probe.on_image(gray_msg(pattern(s), 1), 0, 1);
