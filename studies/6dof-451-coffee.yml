@@ -10,8 +10,10 @@ criteria: {error: 1.0e-10, ssd: 1.0, pose_m: 1.0e-3, pose_deg: 0.1}
 methods:
 # the shipped controller configuration, exactly as phomo-ctl runs it (partitioned)
   - {name: default, config: default}
+# the default with Lhat = L* instead of the mean
+  - {name: default_lstar, config: default, lhat: desired}
 # the default before this study: the hybrid on the six-DOF moment features
-  - {name: previous_default, config: default, features: 6dof, dof: 6, gain: 1.0, luminance_level_width: 0, luminance_scale: 1, to_luminance: 2.0e-3, to_moments: 2.0e-2}
+  - {name: previous_default, config: default, features: 6dof, dof: 6, lhat: desired, gain: 1.0, luminance_level_width: 0, luminance_scale: 1, to_luminance: 2.0e-3, to_moments: 2.0e-2}
 # the thesis's law for this task: 6-DOF quartic moments, current L (the plane estimated
 # online), lambda 1.5
   - {name: thesis_current, kind: moments, weight: quartic, border: 0.01, features: 6dof, lhat: current, plane: estimated, gain: 1.5}

@@ -63,6 +63,8 @@ struct Spec {
   // shown as an 8 x 8 map (columns: translation signs, rows: rotation signs).
   bool signs = false;
   double disp_t[3] = {0, 0, 0}, disp_r_deg[3] = {0, 0, 0};
+  // Or explicit starting poses cMo [tx, ty, tz, rx, ry, rz] (a scene's start, a demo's)
+  std::vector<Vector6d> explicit_starts;
   int iterations = 300;
   double dt = 0.04;
   // a run stops once it has met every criterion (pose and SSD) with the commanded twist
@@ -93,7 +95,7 @@ Spec load_spec(const std::string& path) {
   } catch (const YAML::Exception& e) {
     throw std::runtime_error(path + ": " + e.what());
   }
-  const std::set<std::string> keys{"scene", "desired", "grid", "displacement", "control", "criteria", "methods"};
+  const std::set<std::string> keys{"scene", "desired", "grid", "displacement", "starts", "control", "criteria", "methods"};
   for (const auto& kv : root)
     if (!keys.count(kv.first.as<std::string>())) fail(s, kv.first.as<std::string>(), "unknown key");
   const std::string base = fs::path(path).parent_path().string();
@@ -125,6 +127,20 @@ Spec load_spec(const std::string& path) {
       s.disp_r_deg[i] = r[i];
     }
     s.lateral = 8;
+    s.depths = {s.desired[2]};
+    s.half_extent = 0;
+  }
+  if (const YAML::Node g = root["starts"]) {
+    if (root["grid"] || root["displacement"]) fail(s, "starts", "a spec has one of grid, displacement, starts");
+    if (!g.IsSequence() || g.size() == 0) fail(s, "starts", "a list of poses cMo [tx, ty, tz, rx, ry, rz]");
+    for (const auto& p : g) {
+      const auto v = p.as<std::vector<double>>();
+      if (v.size() != 6) fail(s, "starts", "each pose is [tx, ty, tz, rx, ry, rz]");
+      Vector6d c;
+      for (int i = 0; i < 6; ++i) c[i] = v[i];
+      s.explicit_starts.push_back(c);
+    }
+    s.lateral = static_cast<int>(s.explicit_starts.size());
     s.depths = {s.desired[2]};
     s.half_extent = 0;
   }
@@ -250,6 +266,15 @@ std::vector<Start> starts(const Spec& s) {
   std::vector<Start> out;
   const Pose desired = pose_from_vector(s.desired);
   int idx = 0;
+  if (!s.explicit_starts.empty()) {
+    for (const Vector6d& c : s.explicit_starts) {
+      const Pose rel = desired * pose_from_vector(c).inverse();  // the start's offset, for the tilt classes
+      const Vector6d d = vector_from_pose(rel);
+      out.push_back({idx, 0, idx, 0, d[3] * 180.0 / M_PI, d[4] * 180.0 / M_PI, c});
+      ++idx;
+    }
+    return out;
+  }
   if (s.signs) {  // bit i of the translation (rotation) code: the sign of axis i
     for (int rc = 0; rc < 8; ++rc)
       for (int tc = 0; tc < 8; ++tc) {

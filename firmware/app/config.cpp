@@ -17,8 +17,9 @@ const char* kDefault = R"(%YAML:1.0
 ---
 # phomo-ctl default configuration: matches phomo-sim's default scene (640x480, 45 deg).
 # The six-DOF default is partitioned (docs/results.md): quartic-weighted 4-DOF moments
-# drive vx vy vz wz until their error is small, then the luminance, first on images
-# averaged down to 40 pixels wide, then at full resolution, drives all six DOF.
+# with Lhat = (L + L*) / 2 drive vx vy vz wz until their error is small, then the
+# luminance, first on images averaged down to 40 pixels wide, then at full resolution,
+# drives all six DOF.
 camera: ""            # OpenCV calibration file; "" takes the taught directory's camera.yml
 desired: ""           # the taught directory (phomo-ctl --teach DIR, or phomo-sim --snapshot)
 method:
@@ -34,7 +35,7 @@ method:
   shift: [0.0, 90.0]  # shift angles D1, D2 (degrees), or "auto" (6dof features)
 control:
   gain: 2.0           # lambda of the moments law
-  lhat: "desired"       # current | desired | mean
+  lhat: "mean"          # current | desired | mean ((L + L*) / 2, L at the plane below)
   zstar: 1.2          # desired depth, m
   max_linear: 0.2     # m/s
   max_angular: 0.5    # rad/s
