@@ -30,7 +30,9 @@ def run(spec, out, *extra):
     return json.loads(res.stdout), res.stderr
 
 
-def write_spec(path, grid_extra="", pose_m=1e-3, control_extra=""):
+# a loose settle speed: runs of this tiny study stop early once settled (the mechanics
+# under test), well inside its 120 iterations
+def write_spec(path, grid_extra="", pose_m=1e-3, control_extra=", settle_speed: 1.0e-2"):
     path.write_text(SPEC.format(scene=ROOT / "studies" / "painting.scene.yml", grid_extra=grid_extra, pose_m=pose_m,
                                 control_extra=control_extra))
     return path
@@ -66,7 +68,7 @@ def test_tiny_study_and_resume(tmp_path):
 
 def test_stopping_once_settled_keeps_every_verdict(tmp_path):
     # the same starts with every iteration run (settle: 0) and with the early stop
-    full, _ = run(write_spec(tmp_path / "full.yml", control_extra=", settle: 0"), tmp_path / "full")
+    full, _ = run(write_spec(tmp_path / "full.yml", control_extra=", settle: 0, settle_speed: 1.0e-2"), tmp_path / "full")
     fast, _ = run(write_spec(tmp_path / "fast.yml"), tmp_path / "fast")
     rows = lambda d: {(r["start"], r["method"]): r for r in csv.DictReader(open(tmp_path / d / "starts.csv"))}
     a, b = rows("full"), rows("fast")
@@ -153,3 +155,42 @@ def test_spec_errors_name_the_key(tmp_path):
         assert r.returncode != 0 and bad[0] in r.stderr, (bad, r.stderr)
     missing = study("--spec", tmp_path / "none.yml", "--out", tmp_path / "o")
     assert missing.returncode != 0 and "none.yml" in missing.stderr
+
+
+def test_displacement_starts_config_methods_and_explicit_starts(tmp_path):
+    # every sign combination of the thesis's 4.5.1 displacement; a method that is the
+    # controller's own configuration; a subset of the methods by name
+    spec = tmp_path / "d.yml"
+    spec.write_text(f"""scene: {ROOT / "studies" / "painting.scene.yml"}
+desired: [0.0, 0.0, 1.2, 0.0, 0.0, 0.0]
+displacement: {{translation: [0.05, 0.125, 0.10], rotation_deg: [5, 5, 25]}}
+control: {{iterations: 3}}
+methods:
+  - {{name: default, config: default}}
+  - {{name: other, kind: moments, weight: quartic, features: 4dof}}
+""")
+    res = study("--spec", spec, "--out", tmp_path / "tr", "--trace", 63, "--methods", "default")
+    assert res.returncode == 0, res.stderr
+    rows = list(csv.DictReader(open(tmp_path / "tr" / "trace_63_default.csv")))
+    # start 63: every sign negative; the camera 16.8 cm and 26 deg from the desired pose
+    assert abs(float(rows[0]["translation_error_m"]) - (0.05**2 + 0.125**2 + 0.1**2) ** 0.5) < 1e-6
+    assert abs(float(rows[0]["rotation_error_deg"]) - 25.98) < 0.02
+    assert not (tmp_path / "tr" / "trace_63_other.csv").exists()
+    summary, _ = run(spec, tmp_path / "out", "--limit", 2, "--methods", "default")
+    assert summary["starts"] == 2 and list(summary["methods"]) == ["default"]
+    assert summary["displacement"]["translation_m"] == [0.05, 0.125, 0.10]
+    assert summary["methods"]["default"]["dof"] == 6 and summary["methods"]["default"]["features"] == 4
+    bad = study("--spec", spec, "--out", tmp_path / "o", "--methods", "nosuch")
+    assert bad.returncode != 0 and "no method nosuch" in bad.stderr
+    # explicit starting poses: the same pose as the desired one is a start at the goal
+    spec.write_text(f"""scene: {ROOT / "studies" / "painting.scene.yml"}
+desired: [0.0, 0.0, 1.2, 0.0, 0.0, 0.0]
+starts: [[0.0, 0.0, 1.2, 0.0, 0.0, 0.0], [0.02, 0.0, 1.2, 0.0, 0.0, 0.0]]
+control: {{iterations: 3}}
+methods:
+  - {{name: other, kind: moments, weight: quartic, features: 4dof}}
+""")
+    res = study("--spec", spec, "--out", tmp_path / "ex", "--trace", 1)
+    assert res.returncode == 0, res.stderr
+    rows = list(csv.DictReader(open(tmp_path / "ex" / "trace_1_other.csv")))
+    assert abs(float(rows[0]["translation_error_m"]) - 0.02) < 1e-9
