@@ -1,5 +1,7 @@
-"""Summarizes a demo run: the simulator's final pose error (its JSON) and the controller's
-per-frame timing and deadline misses (PHOMO_STATUS in the LCM log)."""
+"""Summarizes a demo run: the simulator's final pose error (its JSON), the controller's
+per-frame timing and deadline misses (PHOMO_STATUS in the LCM log), and the camera path
+(PHOMO_POSE): its length, its largest deviation from the straight line from start to end,
+and the area between them (the geodesic-area metric of Gans et al. 2003)."""
 import json
 import sys
 from pathlib import Path
@@ -8,14 +10,17 @@ import lcm
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "build" / "python"))
-from phomo import status_t  # noqa: E402
+from phomo import pose_t, status_t  # noqa: E402
+from phomo_host.plot import camera_positions, geodesic_area  # noqa: E402
 
 
 def main():
     log, sim_json = sys.argv[1], sys.argv[2]
     sim = json.loads(Path(sim_json).read_text())
-    totals, misses, converged_at, modes, allocations = [], 0, None, set(), 0
+    totals, misses, converged_at, modes, allocations, poses = [], 0, None, set(), 0, []
     for ev in lcm.EventLog(log, "r"):
+        if ev.channel == "PHOMO_POSE":
+            poses.append(pose_t.decode(ev.data))
         if ev.channel != "PHOMO_STATUS":
             continue
         s = status_t.decode(ev.data)
@@ -28,6 +33,10 @@ def main():
         if s.mode == status_t.MODE_CONVERGED and converged_at is None:
             converged_at = int(s.iteration)
     t = np.array(totals) if totals else np.array([np.nan])
+    path = camera_positions(poses) if poses else np.zeros((1, 3))
+    line = path[-1] - path[0]
+    u = line / max(np.linalg.norm(line), 1e-12)
+    off = (path - path[0]) - np.outer((path - path[0]) @ u, u)
     out = {
         "converged": bool(sim.get("converged")) and converged_at is not None,
         "iterations": converged_at if converged_at is not None else int(sim["frames"]),
@@ -40,6 +49,10 @@ def main():
         "frames": len(totals),
         "modes_seen": sorted(modes),
         "per_frame_allocations": int(allocations),  # counted by phomo-ctl in its per-frame path
+        "path_length_m": float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1))),
+        "path_straight_m": float(np.linalg.norm(line)),
+        "path_max_deviation_m": float(np.max(np.linalg.norm(off, axis=1))),
+        "path_area_m2": geodesic_area(path) if len(path) > 1 else 0.0,
     }
     print(json.dumps(out, indent=2))
 

@@ -40,9 +40,21 @@ def test_four_dof_plain_moments_on_black_converge(tmp_path):
 
 
 def test_arm_plant_converges_through_its_driver(tmp_path):
-    # the 4-DOF task: the 6-DOF demo's path (weighted moments first wander ~0.8 m) runs the
-    # arm into its stretched-elbow singularity; docs/sim.md says so
+    # the 4-DOF task with plain moments on a small target on black
     s = demo(tmp_path, SCENES / "arm.scene.yml", SCENES / "plain4.ctl.yml", frames=800)
     print(s)
     assert s["converged"]
     assert s["final_translation_error_m"] <= 1e-3 and s["final_rotation_error_deg"] <= 0.1
+
+
+def test_six_dof_demo_on_the_arm_plant_converges_with_the_default(tmp_path):
+    # the default scene's 6-DOF task (tilts of 5 deg, 20 deg about the optical axis) on the
+    # arm, driven through its Jacobian, with the shipped configuration (partitioned)
+    s = demo(tmp_path, SCENES / "arm6.scene.yml", None, frames=1500)
+    print(s)
+    assert s["converged"]
+    assert s["final_translation_error_m"] <= 1e-3 and s["final_rotation_error_deg"] <= 0.1
+    assert s["per_frame_allocations"] == 0
+    # the path is measured (docs/validation.md reports it): longer than the straight line
+    assert s["path_length_m"] >= s["path_straight_m"] > 0.1
+    assert s["path_area_m2"] > 0 and s["path_max_deviation_m"] > 0
