@@ -1,0 +1,21 @@
+# Thesis 4.5.1 in six DOF on the generated texture, seed 5: HELD OUT: no setting was chosen on this texture. Desired pose 1.2 m above the target,
+# parallel; the 64 starts are every sign combination of the displacement [5, 12.5, 10] cm
+# and [5, 5, 25] deg (theta-u) of the camera from the desired pose; 300 iterations of
+# 0.04 s. Converged: final SSD below 1 and the pose within 1 mm and 0.1 deg.
+scene: texture5.scene.yml
+desired: [0.0, 0.0, 1.2, 0.0, 0.0, 0.0]
+displacement: {translation: [0.05, 0.125, 0.10], rotation_deg: [5, 5, 25]}
+control: {iterations: 300, dt: 0.04}
+criteria: {error: 1.0e-10, ssd: 1.0, pose_m: 1.0e-3, pose_deg: 0.1}
+methods:
+# the shipped controller configuration, exactly as phomo-ctl runs it (partitioned)
+  - {name: default, config: default}
+# the default with Lhat = L* instead of the mean
+  - {name: default_lstar, config: default, lhat: desired}
+# the default before this study: the hybrid on the six-DOF moment features
+  - {name: previous_default, config: default, features: 6dof, dof: 6, lhat: desired, gain: 1.0, luminance_level_width: 0, luminance_scale: 1, to_luminance: 2.0e-3, to_moments: 2.0e-2}
+# the thesis's law for this task: 6-DOF quartic moments, current L (the plane estimated
+# online), lambda 1.5
+  - {name: thesis_current, kind: moments, weight: quartic, border: 0.01, features: 6dof, lhat: current, plane: estimated, gain: 1.5}
+# the hybrid on the six-DOF moment features at lambda 2, no speed limit
+  - {name: hybrid6, kind: hybrid, weight: quartic, border: 0.01, features: 6dof, lhat: desired, gain: 2.0, luminance_gain: 1.0}
