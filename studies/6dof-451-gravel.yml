@@ -14,6 +14,8 @@ methods:
   - {name: default_lstar, config: default, lhat: desired}
 # the default before this study: the hybrid on the six-DOF moment features
   - {name: previous_default, config: default, features: 6dof, dof: 6, lhat: desired, gain: 1.0, luminance_level_width: 0, luminance_scale: 1, to_luminance: 2.0e-3, to_moments: 2.0e-2}
+# the previous default with the coarse-to-fine luminance levels
+  - {name: previous_levels, config: default, features: 6dof, dof: 6, lhat: desired, gain: 1.0, to_luminance: 2.0e-3, to_moments: 2.0e-2}
 # the thesis's law for this task: 6-DOF quartic moments, current L (the plane estimated
 # online), lambda 1.5
   - {name: thesis_current, kind: moments, weight: quartic, border: 0.01, features: 6dof, lhat: current, plane: estimated, gain: 1.5}

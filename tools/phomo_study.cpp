@@ -31,7 +31,7 @@ static const char* kUsage =
     "phomo-study --spec FILE --out DIR [--jobs N] [--limit K] [--methods A,B] [--trace START]\n"
     "  --jobs N       worker processes (default: the number of cores)\n"
     "  --limit K      the first K starts only\n"
-    "  --methods A,B  only these methods of the spec (by name; DIR then holds only them)\n"
+    "  --methods A,B  run only these methods of the spec (by name); DIR keeps the rows of the others\n"
     "  --trace START  run every method from that start only and write DIR/trace_START_<method>.csv\n"
     "                 (one row per iteration: mode, status, feature error, SSD, condition, pose\n"
     "                 error, twist, feature error vector), the start and desired images and each\n"
@@ -508,6 +508,7 @@ int main(int argc, char** argv) {
     }
     if (spec_path.empty() || out.empty()) throw cli::UsageError("--spec and --out are required");
     Spec spec = load_spec(spec_path);
+    const std::vector<MethodSpec> every_method = spec.methods;  // the directory keeps them all
     if (!only.empty()) {
       std::vector<MethodSpec> kept;
       std::stringstream ss(only);
@@ -607,16 +608,23 @@ int main(int argc, char** argv) {
         if (!parse_row(line, &r)) continue;
         done[{r.start, r.method}] = r;
       }
-      fs::remove(out + "/.part" + std::to_string(w));
     }
-    {
-      std::ofstream o(csv);
-      o << "start,method,converged,iterations,best_error,final_ssd,final_translation_error_m,final_rotation_error_deg,"
-           "stopped\n";
-      for (const Start& st : all)
-        for (const MethodSpec& m : spec.methods)
-          if (const auto it = done.find({st.index, m.name}); it != done.end()) o << csv_row(it->second) << "\n";
+    // --methods ran a subset: the table, the summary and the maps still cover every method
+    // of the spec (the rows of the others are kept, never dropped)
+    spec.methods = every_method;
+    {  // written aside, then renamed: a kill at any instant leaves the old or the new file
+      const std::string tmp = csv + ".tmp";
+      {
+        std::ofstream o(tmp);
+        o << "start,method,converged,iterations,best_error,final_ssd,final_translation_error_m,final_rotation_error_deg,"
+             "stopped\n";
+        for (const Start& st : all)
+          for (const MethodSpec& m : spec.methods)
+            if (const auto it = done.find({st.index, m.name}); it != done.end()) o << csv_row(it->second) << "\n";
+      }
+      fs::rename(tmp, csv);
     }
+    for (int w = 0; w < jobs; ++w) fs::remove(out + "/.part" + std::to_string(w));
     nlohmann::ordered_json sum;
     sum["spec"] = spec_path;
     sum["starts"] = all.size();
@@ -652,6 +660,7 @@ int main(int argc, char** argv) {
           te.push_back(it->second.t_err);
           literal += it->second.error < spec.error && it->second.ssd < spec.ssd;
         }
+      if (n == 0) continue;  // a method of the spec not run yet in this directory
       for (auto* v : {&its, &te, &re, &ct}) std::sort(v->begin(), v->end());
       nlohmann::ordered_json per_tilt = nlohmann::ordered_json::array();
       for (const auto& [k, v] : tilt)
@@ -683,7 +692,8 @@ int main(int argc, char** argv) {
                                 {"converged_rotation_error_deg", {{"median", re.empty() ? NAN : re[re.size() / 2]},
                                                                   {"max", re.empty() ? NAN : re.back()}}}};
     }
-    std::ofstream(out + "/summary.json") << sum.dump(2) << "\n";
+    std::ofstream(out + "/summary.json.tmp") << sum.dump(2) << "\n";
+    fs::rename(out + "/summary.json.tmp", out + "/summary.json");
     draw_maps(spec, all, done, out);
     std::printf("%s\n", sum.dump(2).c_str());
     return 0;

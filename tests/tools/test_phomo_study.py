@@ -178,6 +178,10 @@ methods:
     assert not (tmp_path / "tr" / "trace_63_other.csv").exists()
     summary, _ = run(spec, tmp_path / "out", "--limit", 2, "--methods", "default")
     assert summary["starts"] == 2 and list(summary["methods"]) == ["default"]
+    # a second subset into the same directory keeps the first one's rows
+    both, err = run(spec, tmp_path / "out", "--limit", 2, "--methods", "other")
+    assert "2 to run (2 done)" in err and list(both["methods"]) == ["default", "other"]
+    assert both["methods"]["default"] == summary["methods"]["default"]
     assert summary["displacement"]["translation_m"] == [0.05, 0.125, 0.10]
     assert summary["methods"]["default"]["dof"] == 6 and summary["methods"]["default"]["features"] == 4
     bad = study("--spec", spec, "--out", tmp_path / "o", "--methods", "nosuch")
