@@ -13,7 +13,7 @@ methods:
   - {name: default, config: default}
 # partitioned: 4-DOF moments (vx vy vz wz) with Lhat mean, then the six-DOF luminance,
 # coarse to fine (chosen on the astronaut and the demo scene; fails on coffee and gravel)
-  - {name: partitioned, config: default, features: 4dof, dof: 6, lhat: mean, to_luminance: 1.0e-3, to_moments: 0.2}
+  - {name: partitioned, config: partitioned.ctl.yml}
 # the same with L*
   - {name: partitioned_lstar, config: default, features: 4dof, dof: 6, lhat: desired, to_luminance: 1.0e-3, to_moments: 0.2}
 # the default before this study: the hybrid on the six-DOF moment features
