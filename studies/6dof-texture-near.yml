@@ -16,6 +16,8 @@ control: {iterations: 300, dt: 0.04}
 # converged: the final per-pixel SSD (0-255) below 1 and the pose within 1 mm and 1 deg
 criteria: {error: 1.0e-10, ssd: 1.0, pose_m: 1.0e-3, pose_deg: 1.0}
 methods:
+# the shipped controller configuration, exactly as phomo-ctl runs it
+  - {name: default, config: default}
   - {name: gauss_moments, kind: moments, weight: gauss, border: 0.01, features: 6dof, lhat: desired, gain: 2.0}
   - {name: quartic_moments, kind: moments, weight: quartic, border: 0.01, features: 6dof, lhat: desired, gain: 2.0}
   - {name: luminance_lm, kind: luminance, law: levenberg_marquardt, mu: 0.01, features: 6dof, gain: 2.0}
