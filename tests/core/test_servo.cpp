@@ -331,15 +331,23 @@ TEST(Servo, BadImagesGiveAZeroTwistAndAStatus) {
                std::invalid_argument);
 }
 
+namespace {
+// Six-DOF quartic-weighted features (weight 1e-8 on the border) for a method.
+ServoConfig quartic6(const Intrinsics& cam, Method method) {
+  ServoConfig cfg;
+  cfg.method = method;
+  cfg.features.set = FeatureSet::dof6;
+  cfg.weight = Weight{WeightKind::quartic, 1.0, weight_a_for_border(WeightKind::quartic, 1.0, 1e-8, cam.r_border())};
+  return cfg;
+}
+}  // namespace
+
 // The law's way down when the matrix it should solve is ill-conditioned: each branch with
 // the fault it exists for. The limits are placed between measured condition numbers, so
 // every branch is reached whatever the texture's exact figures.
 TEST(Servo, IllConditioningHasAWayDownAndABoundedHold) {
   const Intrinsics cam = intrinsics_from_fovy(64, 48, 50.0);
-  ServoConfig cfg;
-  cfg.method = Method::moments;
-  cfg.features.set = FeatureSet::dof6;
-  cfg.weight = Weight{WeightKind::quartic, 1.0, weight_a_for_border(WeightKind::quartic, 1.0, 1e-8, cam.r_border())};
+  ServoConfig cfg = quartic6(cam, Method::moments);
   cfg.control.lhat = LhatMode::current;
   cfg.control.max_damped_frames = 5;
   cfg.z_star = 1.0;
@@ -406,10 +414,7 @@ TEST(Servo, IllConditioningHasAWayDownAndABoundedHold) {
 // The hybrid's luminance phase on an ill-conditioned H: damped, and the moments take over.
 TEST(Servo, IllConditionedLuminanceHandsBackToMoments) {
   const Intrinsics cam = intrinsics_from_fovy(64, 48, 50.0);
-  ServoConfig cfg;
-  cfg.method = Method::hybrid;
-  cfg.features.set = FeatureSet::dof6;
-  cfg.weight = Weight{WeightKind::quartic, 1.0, weight_a_for_border(WeightKind::quartic, 1.0, 1e-8, cam.r_border())};
+  ServoConfig cfg = quartic6(cam, Method::hybrid);
   cfg.hybrid.to_luminance = 1e9;  // straight to the luminance
   cfg.hybrid.to_moments = 2e9;
   const Pose desired = above(1.0);
