@@ -150,7 +150,8 @@ void bench_size(int w, int h, int frames, std::vector<Result>& out, double* sink
   const ServoModel wpm6e = make_servo_model(cam, est_cfg, view);
   ServoConfig lvl_cfg = servo_config(Method::luminance, WeightKind::none, FeatureSet::dof4, false);
   lvl_cfg.dof = 6;
-  lvl_cfg.luminance.scale = 8;  // the pyramid level the partitioned hybrid's luminance phase uses
+  // a coarse pyramid level (8 x 8 blocks, fewer on tiny frames: a level keeps 8 x 8 pixels)
+  lvl_cfg.luminance.scale = std::max(1, std::min({8, w / 8, h / 8}));
   const ServoModel lum8 = make_servo_model(cam, lvl_cfg, view);
   ServoData d_wpm6 = make_servo_data(wpm6), d_pm4 = make_servo_data(pm4), d_lum = make_servo_data(lum),
             d_lumd = make_servo_data(lumd), d_wpm6e = make_servo_data(wpm6e), d_lum8 = make_servo_data(lum8);
