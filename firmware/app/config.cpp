@@ -16,9 +16,10 @@ namespace {
 const char* kDefault = R"(%YAML:1.0
 ---
 # phomo-ctl default configuration: matches phomo-sim's default scene (640x480, 45 deg).
-# The default is the best single configuration of the six-DOF studies (docs/results.md):
-# the hybrid, quartic-weighted six-DOF moments with L* until their error is small, then
-# the luminance, first on images averaged down to 40 pixels wide, then at full resolution.
+# The default is the best single configuration over the six-DOF studies of five textures
+# (docs/results.md): partitioned, the quartic-weighted 4-DOF moments with Lhat = (L + L*)/2
+# drive vx vy vz wz until their error is small, then the luminance, first on images
+# averaged down to 40 pixels wide, then at full resolution, drives all six DOF.
 camera: ""            # OpenCV calibration file; "" takes the taught directory's camera.yml
 desired: ""           # the taught directory (phomo-ctl --teach DIR, or phomo-sim --snapshot)
 method:
@@ -27,14 +28,14 @@ method:
   K: 1.0
   border: 0.01        # the weight on the image border; it picks a
   a: 0.0              # > 0: use this a instead
-  features: "6dof"    # "4dof" | "6dof" (quoted: OpenCV's YAML reads 6dof as a bad number)
+  features: "4dof"    # "4dof" | "6dof" (quoted: OpenCV's YAML reads 6dof as a bad number)
   dof: 6              # DOF driven: 6, 4 (vx vy vz wz), 0: the features'; 6 with 4dof features:
                       # the moments drive vx vy vz wz, the hybrid's luminance phase all six
   rs: 3               # rs1 | rs2 | rs3 for wx, wy (6dof features)
   shift: [0.0, 90.0]  # shift angles D1, D2 (degrees), or "auto" (6dof features)
 control:
   gain: 2.0           # lambda of the moments law
-  lhat: "desired"       # current | desired | mean ((L + L*) / 2, L at the plane below)
+  lhat: "mean"          # current | desired | mean ((L + L*) / 2, L at the plane below)
   zstar: 1.2          # desired depth, m
   max_linear: 0.2     # m/s
   max_angular: 0.5    # rad/s
@@ -56,7 +57,7 @@ luminance:
   desired_L: 0        # 1: L from the desired image (constant H)
 hybrid:
   to_luminance: 1.0e-3  # moments error below which the luminance takes over
-  to_moments: 2.0e-2    # moments error above which the moments take back (hysteresis)
+  to_moments: 0.2       # moments error above which the moments take back (hysteresis)
   ssd_growth: 4.0       # or when the luminance SSD grows this much over its value at the switch
 converged:
   error: 1.0e-6       # moments: ||s - s*||

@@ -263,8 +263,8 @@ TEST(Controller, WatchdogAndShutdown) {
 TEST(Config, DefaultsAndNamedErrors) {
   const ControllerConfig d = load_config("");
   EXPECT_EQ(d.servo.method, Method::hybrid);
-  EXPECT_EQ(d.servo.features.set, FeatureSet::dof6);
-  EXPECT_EQ(d.servo.dof, 6);
+  EXPECT_EQ(d.servo.features.set, FeatureSet::dof4);  // partitioned: 4-DOF moments,
+  EXPECT_EQ(d.servo.dof, 6);                           // six-DOF luminance
   EXPECT_EQ(d.servo.luminance_level_width, 40);
   EXPECT_EQ(d.servo.weight.kind, WeightKind::quartic);
   EXPECT_DOUBLE_EQ(d.servo.z_star, 1.2);
