@@ -47,12 +47,12 @@ def test_arm_plant_converges_through_its_driver(tmp_path):
     assert s["final_translation_error_m"] <= 1e-3 and s["final_rotation_error_deg"] <= 0.1
 
 
-def test_six_dof_demo_on_the_arm_plant_converges_partitioned(tmp_path):
+def test_six_dof_demo_on_the_arm_plant_converges_with_the_default(tmp_path):
     # the default scene's 6-DOF task (tilts of 5 deg, 20 deg about the optical axis) on the
-    # arm, driven through its Jacobian, with the partitioned configuration (the default's
-    # six-DOF moments take the camera on a detour that runs the arm into its elbow
-    # singularity: docs/validation.md)
-    s = demo(tmp_path, SCENES / "arm6.scene.yml", ROOT / "studies" / "partitioned.ctl.yml", frames=1500)
+    # arm, driven through its Jacobian, with the shipped configuration (partitioned; the
+    # six-DOF moments of studies/hybrid6.ctl.yml take the camera on a detour that runs the
+    # arm into its elbow singularity: docs/validation.md)
+    s = demo(tmp_path, SCENES / "arm6.scene.yml", None, frames=1500)
     print(s)
     assert s["converged"]
     assert s["final_translation_error_m"] <= 1e-3 and s["final_rotation_error_deg"] <= 0.1
