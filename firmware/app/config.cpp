@@ -31,6 +31,7 @@ method:
   features: "4dof"    # "4dof" | "6dof" (quoted: OpenCV's YAML reads 6dof as a bad number)
   dof: 6              # DOF driven: 6, 4 (vx vy vz wz), 0: the features'; 6 with 4dof features:
                       # the moments drive vx vy vz wz, the hybrid's luminance phase all six
+                      # (kind moments: always the features' DOF)
   rs: 3               # rs1 | rs2 | rs3 for wx, wy (6dof features)
   shift: [0.0, 90.0]  # shift angles D1, D2 (degrees), or "auto" (6dof features)
 control:

@@ -329,7 +329,7 @@ int run_teach(ControllerConfig c, const std::string& dir) {
   }
   j["features"] = {{"names", names}, {"values", values}, {"a_star", fp.a_star}, {"z_star", fp.z_star},
                    {"shift_deg", {fp.d1 * 180 / M_PI, fp.d2 * 180 / M_PI}}};
-  {  // the shift-angle criteria on the taught image (phomo-tune's), for method.shift: "auto"
+  if (fp.set == FeatureSet::dof6) {  // the shift-angle criteria on the taught image (phomo-tune's), for shift: "auto"
     MomentFeatureData fd = make_moment_feature_data(ctl.model().moments);
     compute_moments(ctl.model().moments.moments, fd.moments, s.desired.view());
     evaluate_interaction(ctl.model().moments.interaction, fd.moments.m.data(), Plane::parallel(fp.z_star), fd.Lm.data());

@@ -52,6 +52,9 @@ ServoModel make_servo_model(const Intrinsics& camera, const ServoConfig& config,
     throw std::invalid_argument("a 4-DOF task cannot use the 6-DOF features");
   ServoModel m;
   m.config = config;
+  // the moments alone drive what their features control: a partitioned task needs the
+  // hybrid's luminance phase for the other DOF
+  if (config.method == Method::moments) m.config.dof = 0;
   if (config.luminance_level_width > 0)
     m.config.luminance.scale = std::max(1, camera.width / config.luminance_level_width);
   FeatureParams fp = config.features;

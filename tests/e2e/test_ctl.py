@@ -27,6 +27,7 @@ poses:
 """
 CONFIG = """method:
   kind: "moments"
+  features: "6dof"
 control:
   zstar: 1.2
 timing:
