@@ -74,6 +74,15 @@ Pose above(double z, double rz = 0.0) {
   return Pose{rotation_from_theta_u(Eigen::Vector3d(0, 0, rz)), Eigen::Vector3d(0, 0, z)};
 }
 
+// Six-DOF quartic-weighted features (weight 1e-8 on the border) for a method.
+ServoConfig quartic6(const Intrinsics& cam, Method method) {
+  ServoConfig cfg;
+  cfg.method = method;
+  cfg.features.set = FeatureSet::dof6;
+  cfg.weight = Weight{WeightKind::quartic, 1.0, weight_a_for_border(WeightKind::quartic, 1.0, 1e-8, cam.r_border())};
+  return cfg;
+}
+
 int first_below(const std::vector<double>& e, double thr) {
   for (std::size_t i = 0; i < e.size(); ++i)
     if (e[i] < thr) return static_cast<int>(i);
@@ -331,17 +340,6 @@ TEST(Servo, BadImagesGiveAZeroTwistAndAStatus) {
                std::invalid_argument);
 }
 
-namespace {
-// Six-DOF quartic-weighted features (weight 1e-8 on the border) for a method.
-ServoConfig quartic6(const Intrinsics& cam, Method method) {
-  ServoConfig cfg;
-  cfg.method = method;
-  cfg.features.set = FeatureSet::dof6;
-  cfg.weight = Weight{WeightKind::quartic, 1.0, weight_a_for_border(WeightKind::quartic, 1.0, 1e-8, cam.r_border())};
-  return cfg;
-}
-}  // namespace
-
 // The law's way down when the matrix it should solve is ill-conditioned: each branch with
 // the fault it exists for. The limits are placed between measured condition numbers, so
 // every branch is reached whatever the texture's exact figures.
@@ -441,10 +439,7 @@ TEST(Servo, IllConditionedLuminanceHandsBackToMoments) {
 // find the tilt and the depth.
 TEST(Servo, PlaneEstimateFindsTheTrueTiltedPlane) {
   const Intrinsics cam = intrinsics_from_fovy(160, 120, 50.0);
-  ServoConfig cfg;
-  cfg.method = Method::moments;
-  cfg.weight = Weight{WeightKind::quartic, 1.0, weight_a_for_border(WeightKind::quartic, 1.0, 1e-8, cam.r_border())};
-  cfg.features.set = FeatureSet::dof6;
+  ServoConfig cfg = quartic6(cam, Method::moments);
   cfg.z_star = 1.0;
   cfg.plane_estimator.enabled = true;
   const test::Texture tex = test::structured_texture();
@@ -491,10 +486,7 @@ TEST(Servo, PlaneEstimateFindsTheTrueTiltedPlane) {
 // current L, lambda 1.5) still decreases exponentially to the goal.
 TEST(Servo, CurrentLWithEstimatedPlaneConverges) {
   const Intrinsics cam = intrinsics_from_fovy(320, 240, 50.0);
-  ServoConfig cfg;
-  cfg.method = Method::moments;
-  cfg.weight = Weight{WeightKind::quartic, 1.0, weight_a_for_border(WeightKind::quartic, 1.0, 1e-8, cam.r_border())};
-  cfg.features.set = FeatureSet::dof6;
+  ServoConfig cfg = quartic6(cam, Method::moments);
   cfg.control.gain = 1.5;
   cfg.control.lhat = LhatMode::current;
   cfg.z_star = 1.2;
