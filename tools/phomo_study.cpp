@@ -674,8 +674,7 @@ int main(int argc, char** argv) {
       std::array<int, 6> task_cols;
       sum["methods"][m.name] = {{"kind", method_name(m.servo.method)},
                                 {"weight", m.servo.method == Method::luminance ? "-" : weight_name(m.servo.weight.kind)},
-                                {"dof", m.servo.method == Method::moments ? m.servo.features.size()
-                                                                          : task_columns(m.servo, &task_cols)},
+                                {"dof", task_columns(m.servo, &task_cols)},
                                 {"features", m.servo.features.size()},
                                 {"border", m.servo.weight.kind == WeightKind::none ? 0.0 : m.border},
                                 {"lhat", m.servo.method == Method::luminance ? "-" : lhat_mode_name(m.servo.control.lhat)},

@@ -247,7 +247,7 @@ void Controller::on_image(const image_t& msg, std::int64_t arrival_us, std::int6
   if (r.status == StepStatus::damped) degraded = S::FAULT_DAMPED;
   // Converged: the active mode's error below its threshold for enough frames in a row.
   // (a coarse luminance level's SSD is of blurred images: only full resolution converges)
-  const bool full = r.level == 1 || model_.luminance_fine.desired.empty();
+  const bool full = r.level == 1 || !model_.has_fine_level();
   const bool small = r.mode == ServoMode::luminance ? (full && r.ssd >= 0 && r.ssd < config_.converged_ssd)
                                                     : r.error_norm < config_.converged_error;
   converged_count_ = small ? converged_count_ + 1 : 0;

@@ -54,6 +54,13 @@ double condition_number(const Mat6& M, int n) {
   return sv[n - 1] > 0 ? sv[0] / sv[n - 1] : INFINITY;
 }
 
+double lhat_condition(const FeatureParams& f, const FeatureMatrix& Lhat) {
+  std::array<int, 6> cols;
+  int n = 0;
+  const Mat6 B = padded_block(f, Lhat, &cols, &n);  // sets n before it is read
+  return condition_number(B, n);
+}
+
 ControlResult control_step(const ControlParams& c, const FeatureParams& f, const FeatureMatrix& Lhat,
                            const FeatureVector& e) {
   ControlResult r;

@@ -45,5 +45,7 @@ bool saturate(Vector6d* v, double max_linear, double max_angular);
 
 // Condition number (largest / smallest singular value) of the n x n block.
 double condition_number(const Eigen::Matrix<double, 6, 6>& M, int n);
+// Condition number of the square block of Lhat that control_step solves for feature set f.
+double lhat_condition(const FeatureParams& f, const FeatureMatrix& Lhat);
 
 }  // namespace phomo

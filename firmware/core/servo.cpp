@@ -37,7 +37,9 @@ const char* step_status_name(StepStatus s) {
 
 int task_columns(const ServoConfig& c, std::array<int, 6>* cols) {
   const int n = feature_columns(c.features, cols);
-  if (c.dof == 0 || c.dof == n) return n;
+  // the moments alone drive what their features control: a partitioned task needs the
+  // hybrid's luminance phase for the other DOF
+  if (c.dof == 0 || c.dof == n || c.method == Method::moments) return n;
   if (c.dof == 6) {
     *cols = {kVx, kVy, kVz, kWx, kWy, kWz};
     return 6;
@@ -52,9 +54,6 @@ ServoModel make_servo_model(const Intrinsics& camera, const ServoConfig& config,
     throw std::invalid_argument("a 4-DOF task cannot use the 6-DOF features");
   ServoModel m;
   m.config = config;
-  // the moments alone drive what their features control: a partitioned task needs the
-  // hybrid's luminance phase for the other DOF
-  if (config.method == Method::moments) m.config.dof = 0;
   if (config.luminance_level_width > 0)
     m.config.luminance.scale = std::max(1, camera.width / config.luminance_level_width);
   FeatureParams fp = config.features;
@@ -72,12 +71,7 @@ ServoModel make_servo_model(const Intrinsics& camera, const ServoConfig& config,
   m.moments.features.alpha_ref = m.s_star[alpha_index(m.moments.features)];
   // L* is the law's way out of an ill-conditioned current L: it must be conditioned itself
   if (config.method != Method::luminance) {
-    Eigen::Matrix<double, 6, 6> B = Eigen::Matrix<double, 6, 6>::Zero();
-    std::array<int, 6> cols;
-    const int n = feature_columns(m.moments.features, &cols);
-    for (int i = 0; i < n; ++i)
-      for (int j = 0; j < n; ++j) B(i, j) = m.L_star(i, cols[j]);
-    const double cs = condition_number(B, n);
+    const double cs = lhat_condition(m.moments.features, m.L_star);
     if (!(cs <= config.control.max_condition))
       throw std::invalid_argument("the desired image's interaction matrix is ill-conditioned (cond " + std::to_string(cs) +
                                   " above control.max_condition): teach another view, or other shift angles");
@@ -96,7 +90,7 @@ ServoData make_servo_data(const ServoModel& model) {
   ServoData d;
   d.moments = make_moment_feature_data(model.moments);
   if (model.config.method != Method::moments) d.luminance = make_luminance_data(model.luminance);
-  if (!model.luminance_fine.desired.empty()) d.luminance_fine = make_luminance_data(model.luminance_fine);
+  if (model.has_fine_level()) d.luminance_fine = make_luminance_data(model.luminance_fine);
   reset_plane_estimator(&d.plane_est, Plane::parallel(model.config.z_star));
   return d;
 }
@@ -168,7 +162,7 @@ StepResult servo_step(const ServoModel& model, ServoData& data, const ImageView&
     else if (cr.damped) r.status = StepStatus::damped;
   } else {
     LuminanceResult lr;
-    const bool fine = data.level == 1 && !model.luminance_fine.desired.empty();
+    const bool fine = data.level == 1 && model.has_fine_level();
     const LuminanceModel& lm = fine ? model.luminance_fine : model.luminance;
     const MomentStatus ls = luminance_terms(lm, fine ? data.luminance_fine : data.luminance, image, pl, &lr);
     r.level = fine ? 1 : 0;
@@ -187,7 +181,7 @@ StepResult servo_step(const ServoModel& model, ServoData& data, const ImageView&
     std::array<int, 6> cols;
     const int n = task_columns(c, &cols);  // the task's DOF (4: vx, vy, vz, wz)
     r.twist = luminance_twist(lm, lr, c.luminance_gain, cols, n, &r.condition, c.control.max_condition);
-    if (!fine && !model.luminance_fine.desired.empty() && r.twist.norm() < c.luminance_refine * c.luminance_gain) {
+    if (!fine && model.has_fine_level() && r.twist.norm() < c.luminance_refine * c.luminance_gain) {
       data.level = 1;  // the coarse level has settled: full resolution from the next frame
       data.ssd_at_switch = 0;
     }

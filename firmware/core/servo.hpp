@@ -58,6 +58,7 @@ struct ServoModel {
   MomentFeatureModel moments;
   LuminanceModel luminance;
   LuminanceModel luminance_fine;  // full resolution, when the luminance level is coarser
+  bool has_fine_level() const { return !luminance_fine.desired.empty(); }
   FeatureVector s_star = FeatureVector::Zero();
   FeatureMatrix L_star = FeatureMatrix::Zero();
 };

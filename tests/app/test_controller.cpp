@@ -307,12 +307,7 @@ TEST(Controller, IllConditionedCurrentLFallsBackToDesiredAndKeepsMoving) {
   Fixture f;
   f.config.servo.control.lhat = LhatMode::current;
   Controller probe = f.make();
-  std::array<int, 6> cols;
-  const int nf = feature_columns(probe.model().moments.features, &cols);
-  Eigen::Matrix<double, 6, 6> B = Eigen::Matrix<double, 6, 6>::Zero();
-  for (int i = 0; i < nf; ++i)
-    for (int j = 0; j < nf; ++j) B(i, j) = probe.model().L_star(i, cols[j]);
-  const double cond_star = condition_number(B, nf);
+  const double cond_star = lhat_condition(probe.model().moments.features, probe.model().L_star);
   double shift = 0, cond = 0;
   for (double s = 1; s <= 12 && !(cond > 1.2 * cond_star); s += 1) {
     probe.on_image(gray_msg(pattern(s), 1), 0, 1);
