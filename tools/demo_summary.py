@@ -6,24 +6,29 @@ import json
 import sys
 from pathlib import Path
 
-import lcm
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "build" / "python"))
-from phomo import pose_t, status_t  # noqa: E402
-from phomo_host.plot import camera_positions, geodesic_area  # noqa: E402
+from phomo_host import logio, types
+from phomo_host.plot import camera_positions, geodesic_area
+
+status_t = types.status_t
 
 
 def main():
     log, sim_json = sys.argv[1], sys.argv[2]
     sim = json.loads(Path(sim_json).read_text())
     totals, misses, converged_at, modes, allocations, poses = [], 0, None, set(), 0, []
-    for ev in lcm.EventLog(log, "r"):
-        if ev.channel == "PHOMO_POSE":
-            poses.append(pose_t.decode(ev.data))
-        if ev.channel != "PHOMO_STATUS":
+    with logio.Reader(log) as reader:  # streamed; damage is skipped and counted
+        events = [(ev.channel, types.decode(ev.data)) for ev in reader
+                  if ev.channel in ("PHOMO_POSE", "PHOMO_STATUS")]
+        damage = [d.as_dict() for d in reader.damage]
+    for channel, m in events:
+        if m is None:
             continue
-        s = status_t.decode(ev.data)
+        if channel == "PHOMO_POSE":
+            poses.append(m)
+            continue
+        s = m
         if s.image_utime == 0:  # watchdog or shutdown: no frame
             continue
         totals.append(s.total_us)
@@ -53,6 +58,7 @@ def main():
         "path_straight_m": float(np.linalg.norm(line)),
         "path_max_deviation_m": float(np.max(np.linalg.norm(off, axis=1))),
         "path_area_m2": geodesic_area(path) if len(path) > 1 else 0.0,
+        "log_damage": damage,
     }
     print(json.dumps(out, indent=2))
 

@@ -21,6 +21,7 @@
 #include "cli.hpp"
 #include "config.hpp"
 #include "controller.hpp"
+#include "event_log.hpp"
 #include "image_file.hpp"
 #include "moment_features.hpp"
 #include "tune.hpp"
@@ -197,47 +198,50 @@ int run_live(const Setup& s, double inject_ms, int inject_every, long inject_cou
 int run_replay(const Setup& s, const std::string& in_path, const std::string& out_path) {
   const ControllerConfig& c = s.config;
   Controller ctl(c, s.camera, s.desired.view());
-  lcm::LogFile in(in_path, "r");
-  if (!in.good()) throw std::runtime_error(in_path + ": cannot read log");
-  lcm::LogFile out(out_path, "w");
-  if (!out.good()) throw std::runtime_error(out_path + ": cannot write log");
+  LogReader in(in_path);  // reads past damage, and says where
+  // written aside and renamed when complete: a killed replay leaves no half log under the name
+  const std::string part = out_path + ".part";
   bot_core::image_t msg;
   long images = 0, recorded = 0, same = 0;
   std::vector<phomo::twist_t> live;  // the recorded twists, to compare with
-  std::vector<std::uint8_t> buf;
-  auto write = [&](const std::string& channel, std::int64_t t, const auto& m) {
-    buf.resize(m.getEncodedSize());
-    m.encode(buf.data(), 0, static_cast<int>(buf.size()));
-    lcm::LogEvent ev{};
-    ev.timestamp = t;
-    ev.channel = channel;
-    ev.datalen = static_cast<std::int32_t>(buf.size());
-    ev.data = buf.data();
-    out.writeEvent(&ev);
-  };
-  for (const lcm::LogEvent* ev = in.readNextEvent(); ev; ev = in.readNextEvent()) {
-    if (ev->channel == c.twist_channel) {
-      phomo::twist_t t;
-      if (t.decode(ev->data, 0, ev->datalen) >= 0) live.push_back(t);
-      continue;
-    }
-    if (ev->channel != c.image_channel) continue;
-    const std::int64_t t = ev->timestamp;
-    const std::int64_t max_data = 8ll * s.camera.width * s.camera.height + 4096;
-    if (!decode_image_message(static_cast<const std::uint8_t*>(ev->data), ev->datalen, max_data, &msg)) ctl.on_decode_error(t);
-    else ctl.on_image(msg, t, t);
-    ++images;
-    write(c.twist_channel, t, ctl.twist);
-    write(c.status_channel, t, ctl.status);
-  }
-  // compare with the recorded twists by the image they answer
-  lcm::LogFile again(out_path, "r");
   std::vector<phomo::twist_t> replayed;
-  for (const lcm::LogEvent* ev = again.readNextEvent(); ev; ev = again.readNextEvent())
-    if (ev->channel == c.twist_channel) {
-      phomo::twist_t t;
-      if (t.decode(ev->data, 0, ev->datalen) >= 0) replayed.push_back(t);
+  {
+    lcm::LogFile out(part, "w");
+    if (!out.good()) throw std::runtime_error(part + ": cannot write log");
+    std::vector<std::uint8_t> buf;
+    auto write = [&](const std::string& channel, std::int64_t t, const auto& m) {
+      buf.resize(m.getEncodedSize());
+      m.encode(buf.data(), 0, static_cast<int>(buf.size()));
+      lcm::LogEvent ev{};
+      ev.timestamp = t;
+      ev.channel = channel;
+      ev.datalen = static_cast<std::int32_t>(buf.size());
+      ev.data = buf.data();
+      if (out.writeEvent(&ev) != 0) throw std::runtime_error(part + ": write failed");
+    };
+    const std::int64_t max_data = 8ll * s.camera.width * s.camera.height + 4096;
+    LogRecord ev;
+    while (in.next(&ev)) {
+      const int n = static_cast<int>(ev.data.size());
+      if (ev.channel == c.twist_channel) {
+        phomo::twist_t t;
+        if (t.decode(ev.data.data(), 0, n) >= 0) live.push_back(t);
+        continue;
+      }
+      if (ev.channel != c.image_channel) continue;
+      const std::int64_t t = ev.timestamp;
+      if (!decode_image_message(ev.data.data(), n, max_data, &msg)) ctl.on_decode_error(t);
+      else ctl.on_image(msg, t, t);
+      ++images;
+      write(c.twist_channel, t, ctl.twist);
+      replayed.push_back(ctl.twist);
+      write(c.status_channel, t, ctl.status);
     }
+  }
+  std::error_code ec;
+  std::filesystem::rename(part, out_path, ec);
+  if (ec) throw std::runtime_error(out_path + ": cannot rename " + part + " (" + ec.message() + ")");
+  // compare with the recorded twists by the image they answer
   std::size_t j = 0;
   for (const auto& r : replayed) {
     while (j < live.size() && live[j].image_utime != r.image_utime) ++j;
@@ -249,9 +253,21 @@ int run_replay(const Setup& s, const std::string& in_path, const std::string& ou
     same += eq;
     ++j;
   }
-  nlohmann::ordered_json o{{"images", images}, {"recorded_twists_matched", recorded}, {"bit_identical", same}};
+  nlohmann::ordered_json dmg = nlohmann::ordered_json::array();
+  for (const auto& d : in.damage()) dmg.push_back({{"offset", d.offset}, {"skipped_bytes", d.skipped}, {"error", d.what}});
+  nlohmann::ordered_json o{{"images", images},
+                           {"recorded_twists_matched", recorded},
+                           {"bit_identical", same},
+                           {"events_read", in.events()},
+                           {"damaged_regions", in.damage().size()},
+                           {"skipped_bytes", in.skipped_bytes()},
+                           {"damage", dmg}};
   std::printf("%s\n", o.dump(2).c_str());
-  return recorded > 0 && same != recorded ? 4 : 0;
+  for (const auto& d : in.damage())
+    std::fprintf(stderr, "phomo-ctl: %s: damaged at byte %lld (%s): skipped %lld bytes\n", in_path.c_str(),
+                 static_cast<long long>(d.offset), d.what.c_str(), static_cast<long long>(d.skipped));
+  if (recorded > 0 && same != recorded) return 4;
+  return in.damage().empty() ? 0 : 3;  // 3: replayed what was readable; the log is damaged
 }
 
 int run_teach(ControllerConfig c, const std::string& dir) {

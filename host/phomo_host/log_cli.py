@@ -2,13 +2,14 @@
 import argparse
 import csv
 import json
+import os
 import sys
 from collections import Counter, defaultdict
 from pathlib import Path
 
 import numpy as np
 
-from . import logio, types
+from . import atomic, logio, types
 
 
 def _seq(msg):
@@ -37,7 +38,7 @@ def summarize(log):
     for e in log.events:
         chans[e.channel].append(e)
     out = {"path": log.path, "bytes": log.size, "events": len(log.events),
-           "damage": None if log.damage_offset < 0 else {"offset": log.damage_offset, "error": log.damage},
+           "damage": [d.as_dict() for d in log.damage], "skipped_bytes": log.skipped_bytes,
            "channels": {}}
     for name, evs in sorted(chans.items()):
         t = np.array([e.timestamp for e in evs], float)
@@ -66,8 +67,8 @@ def summarize(log):
 def print_info(s):
     t0 = min((c["first_s"] for c in s["channels"].values()), default=0.0)
     print(f"{s['path']}: {s['events']} events, {s['bytes'] / 1e6:.1f} MB")
-    if s["damage"]:
-        print(f"  DAMAGED at byte {s['damage']['offset']}: {s['damage']['error']} (everything before it was read)")
+    for d in s["damage"]:
+        print(f"  DAMAGED at byte {d['offset']}: {d['error']}; skipped {d['skipped_bytes']} bytes, read on past it")
     for name, c in s["channels"].items():
         rate = f"{c['rate_hz']:.1f} Hz" if c["rate_hz"] else "-"
         print(f"  {name:<14} {c['type']:<10} {c['count']:>7} msgs {rate:>10}  {c['bytes_mean'] / 1e3:8.1f} kB avg"
@@ -164,8 +165,13 @@ def compare(a, b, channel="PHOMO_TWIST"):
             "only_in_b": len(set(tb) - set(ta))}
 
 
+EXIT_DAMAGED = 3  # the command did its work on what was readable; the log is damaged
+
+
 def main(argv=None):
-    p = argparse.ArgumentParser(prog="phomo-log", description="Inspect, export and compare phomo LCM logs.")
+    p = argparse.ArgumentParser(prog="phomo-log", description="Inspect, export and compare phomo LCM logs.",
+                                epilog="exit status: 0 done; 1 compare found a difference, or a file cannot be read; "
+                                       "2 usage; 3 done, but a log was damaged (the damage was skipped and reported)")
     sub = p.add_subparsers(dest="cmd", required=True)
     i = sub.add_parser("info", help="channels, rates, sizes, gaps; controller modes, faults, timing")
     i.add_argument("log")
@@ -181,15 +187,19 @@ def main(argv=None):
     args = p.parse_args(argv)
     try:
         if args.cmd == "info":
-            s = summarize(logio.read(args.log, progress=not args.json))
+            log = logio.read(args.log, progress=not args.json)
+            s = summarize(log)
             print(json.dumps(s, indent=2)) if args.json else print_info(s)
-            return 0
+            return EXIT_DAMAGED if log.damage else 0
         if args.cmd == "export":
             log = logio.read(args.log, progress=True)
-            counts = export(log, Path(args.out), args.images)
-            print(json.dumps({"csv": counts, "damage_offset": log.damage_offset}))
-            return 0
-        r = compare(logio.read(args.a), logio.read(args.b))
+            with atomic.directory(args.out) as tmp:
+                counts = export(log, tmp, args.images)
+            print(json.dumps({"csv": counts, "damage": [d.as_dict() for d in log.damage]}))
+            return EXIT_DAMAGED if log.damage else 0
+        a, b = logio.read(args.a), logio.read(args.b)
+        r = compare(a, b)
+        r["damage"] = {"a": [d.as_dict() for d in a.damage], "b": [d.as_dict() for d in b.damage]}
         if args.json:
             print(json.dumps(r, indent=2))
         elif r["identical"]:
@@ -197,10 +207,20 @@ def main(argv=None):
         else:
             d = r["first_difference"]
             print(f"differ at image_utime {d['image_utime']} (after {r['compared']} identical): a {d['a']} b {d['b']}")
-        return 0 if r["identical"] else 1
-    except (OSError, IOError) as e:
-        print(f"phomo-log: {e}", file=sys.stderr)
-        return 2
+        for name, log in (("a", a), ("b", b)):
+            for d in log.damage:
+                print(f"phomo-log: {log.path}: damaged at byte {d.offset} ({d.error}), skipped {d.skipped} bytes",
+                      file=sys.stderr)
+        if not r["identical"]:
+            return 1
+        return EXIT_DAMAGED if a.damage or b.damage else 0
+    except BrokenPipeError:  # `phomo-log info LOG | head`: the reader has what it wanted
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 0
+    except OSError as e:
+        print(f"phomo-log: {e.filename or ''}: {e.strerror or e}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

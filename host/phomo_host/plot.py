@@ -11,7 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from . import logio, types  # noqa: E402
+from . import atomic, logio, types  # noqa: E402
 from .log_cli import image_array  # noqa: E402
 
 
@@ -160,8 +160,8 @@ def make(log, out):
             a.axis("off")
         save(fig, "images.png", "The first and last images of the run and their difference (intensity, 0-255).")
     rows = "\n".join(f'<h3>{html.escape(c)}</h3><img src="{n}" style="max-width:100%">' for n, c in figs)
-    damage = (f"<p><b>Log damaged at byte {log.damage_offset}: {html.escape(log.damage)}</b>; everything before it is shown.</p>"
-              if log.damage_offset >= 0 else "")
+    damage = "".join(f"<p><b>Log damaged at byte {d.offset}: {html.escape(d.error)}</b>; {d.skipped} bytes skipped, "
+                     "everything readable around it is shown.</p>" for d in log.damage)
     (out / "index.html").write_text(
         f"<!doctype html><html><head><meta charset='utf-8'><title>phomo run {html.escape(log.path)}</title></head>"
         f"<body><h1>phomo run</h1><p>{html.escape(log.path)}: {len(log.events)} events</p>{damage}"
@@ -170,18 +170,28 @@ def make(log, out):
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(prog="phomo-plot", description="Figures and index.html for a phomo LCM log.")
+    p = argparse.ArgumentParser(prog="phomo-plot", description="Figures and index.html for a phomo LCM log.",
+                                epilog="exit status: 0 done; 1 the log cannot be read or holds no controller frames; "
+                                       "2 usage; 3 done, but the log was damaged (skipped and reported). The report is "
+                                       "built beside OUT and renamed into place: a killed run leaves OUT as it was.")
     p.add_argument("log")
     p.add_argument("--out", required=True)
     args = p.parse_args(argv)
     try:
         log = logio.read(args.log, progress=True)
     except OSError as e:
-        print(f"phomo-plot: {e}", file=sys.stderr)
-        return 2
-    summary, files = make(log, Path(args.out))
+        print(f"phomo-plot: {e.filename or args.log}: {e.strerror or e}", file=sys.stderr)
+        return 1
+    for d in log.damage:
+        print(f"phomo-plot: {log.path}: damaged at byte {d.offset} ({d.error}), skipped {d.skipped} bytes", file=sys.stderr)
+    if not any(e.channel in ("PHOMO_STATUS", "PHOMO_TWIST", "PHOMO_POSE", "PHOMO_IMAGE") for e in log.events):
+        print(f"phomo-plot: {log.path}: no phomo messages in {len(log.events)} readable events: no report written",
+              file=sys.stderr)
+        return 1
+    with atomic.directory(args.out) as tmp:
+        summary, files = make(log, tmp)
     print(json.dumps({"out": str(Path(args.out) / "index.html"), "figures": files, **summary}, indent=2))
-    return 0
+    return 3 if log.damage else 0
 
 
 if __name__ == "__main__":

@@ -134,6 +134,27 @@ def test_replay_reproduces_the_live_twists_bit_for_bit(taught):
     assert out["images"] >= 60  # frame 0 may have been published more than once
     assert out["recorded_twists_matched"] >= 55  # the logger may join a frame or two late
     assert out["bit_identical"] == out["recorded_twists_matched"]
+    assert out["damaged_regions"] == 0 and out["skipped_bytes"] == 0
+
+    # the same log with one image event's data length set to 0x7FFFFFFF halfway (the value
+    # that crashed lcm's reader): that one image is lost, every later one replayed
+    from phomo_host import logio
+    with logio.Reader(log) as r:
+        images = [e for e in r if e.channel == "PHOMO_IMAGE"]
+    hit = images[len(images) // 2]
+    data = bytearray(log.read_bytes())
+    data[hit.offset + 24:hit.offset + 28] = (0x7FFFFFFF).to_bytes(4, "big")
+    bad = taught / "damaged.lcmlog"
+    bad.write_bytes(bytes(data))
+    rep = subprocess.run([BUILD / "bin" / "phomo-ctl", "--config", taught / "ctl.yml", "--desired", taught / "desired",
+                          "--replay", bad, "--out", taught / "replay2.lcmlog"], capture_output=True, text=True, timeout=120)
+    assert rep.returncode == 3, rep.stderr  # replayed what was readable; says the log is damaged
+    dmg = json.loads(rep.stdout)
+    assert dmg["images"] == out["images"] - 1
+    assert dmg["damaged_regions"] == 1 and dmg["damage"][0]["offset"] == hit.offset
+    assert dmg["bit_identical"] == dmg["recorded_twists_matched"] >= out["recorded_twists_matched"] - 1
+    assert f"damaged at byte {hit.offset}" in rep.stderr
+    assert not (taught / "replay2.lcmlog.part").exists() and (taught / "replay2.lcmlog").exists()
 
 
 def test_teach_writes_a_desired_directory(taught):

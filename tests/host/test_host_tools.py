@@ -71,7 +71,7 @@ def handmade(tmp_path):
 def test_info_counts_gaps_unknown_channels_faults_and_timing(handmade):
     s = log_cli.summarize(logio.read(str(handmade)))
     c = s["channels"]
-    assert s["damage"] is None
+    assert s["damage"] == [] and s["skipped_bytes"] == 0
     assert c["PHOMO_IMAGE"]["count"] == 7 and c["PHOMO_IMAGE"]["sequence_gaps"] == 2
     assert c["PHOMO_TWIST"]["sequence_gaps"] == 2
     assert c["SOMETHING_ELSE"]["type"] == "unknown" and c["SOMETHING_ELSE"]["undecodable"] == 1
@@ -86,10 +86,78 @@ def test_truncated_last_event_is_reported_and_the_rest_kept(handmade, tmp_path):
     cut = tmp_path / "cut.lcmlog"
     cut.write_bytes(data[:-10])  # the unknown event loses its tail
     log = logio.read(str(cut))
-    assert log.damage_offset > 0 and "truncated" in log.damage
+    assert len(log.damage) == 1 and "past the end" in log.damage[0].error
+    assert log.damage[0].skipped == len(data) - 10 - log.damage_offset
     assert len(log.events) == 21  # the 21 events before the damage, all kept
     res = subprocess.run([VENV_BIN / "phomo-log", "info", cut], capture_output=True, text=True)
-    assert res.returncode == 0 and f"DAMAGED at byte {log.damage_offset}" in res.stdout
+    assert res.returncode == 3 and f"DAMAGED at byte {log.damage_offset}" in res.stdout
+
+
+def _offsets(path):
+    with logio.Reader(path) as r:
+        return [e.offset for e in r]
+
+
+@pytest.mark.parametrize("where,value", [(24, 0x7FFFFFFF), (24, 0xFFFFFFFF), (24, 5), (20, 0), (20, 0x7FFFFFFF), (0, 0)])
+def test_one_damaged_event_in_the_middle_costs_that_event(handmade, tmp_path, where, value):
+    """A length field (data 24, channel 20) or the sync word (0) of event 10 of 22 damaged:
+    lcm's reader crashed or stopped there; this one loses event 10 only."""
+    off = _offsets(handmade)
+    data = bytearray(handmade.read_bytes())
+    data[off[10] + where:off[10] + where + 4] = value.to_bytes(4, "big")
+    bad = tmp_path / "bad.lcmlog"
+    bad.write_bytes(bytes(data))
+    whole, log = logio.read(str(handmade)), logio.read(str(bad))
+    assert [e.offset for e in log.events] == off[:10] + off[11:]
+    assert [e.data for e in log.events] == [e.data for e in whole.events[:10] + whole.events[11:]]
+    assert len(log.damage) == 1 and log.damage[0].offset == off[10] and log.damage[0].skipped == off[11] - off[10]
+    for cmd in (["info", bad], ["info", bad, "--json"], ["export", bad, "--out", tmp_path / "x"]):
+        res = subprocess.run([VENV_BIN / "phomo-log", *cmd], capture_output=True, text=True)
+        assert res.returncode == 3, res.stderr
+    info = json.loads(subprocess.run([VENV_BIN / "phomo-log", "info", bad, "--json"], capture_output=True, text=True).stdout)
+    assert info["events"] == 21 and info["damage"][0]["offset"] == off[10]
+
+
+def test_random_header_damage_costs_exactly_the_damaged_events(handmade, tmp_path):
+    """Random bytes in the sync word or a length field of random events, adjacent ones
+    included: exactly those events are lost. Random bytes alone are all damage."""
+    rng = np.random.default_rng(7)
+    off = _offsets(handmade)
+    whole = logio.read(str(handmade))
+    for trial in range(20):
+        data = bytearray(handmade.read_bytes())
+        hit = sorted(set(int(k) for k in rng.integers(0, len(off), 4)))
+        for k in hit:
+            field = int(rng.choice([0, 20, 24]))
+            data[off[k] + field:off[k] + field + 4] = rng.integers(0, 256, 4, dtype=np.uint8).tobytes()
+        bad = tmp_path / "rand.lcmlog"
+        bad.write_bytes(bytes(data))
+        log = logio.read(str(bad))
+        keep = [k for k in range(len(off)) if k not in hit]
+        assert [e.offset for e in log.events] == [off[k] for k in keep], (trial, hit)
+        assert [e.data for e in log.events] == [whole.events[k].data for k in keep]
+    noise = tmp_path / "noise.lcmlog"
+    noise.write_bytes(rng.integers(0, 256, 100000, dtype=np.uint8).tobytes())
+    n = logio.read(str(noise))
+    assert n.events == [] and n.skipped_bytes == 100000
+
+
+def test_missing_and_empty_logs_are_named_errors(tmp_path):
+    for tool in (["phomo-log", "info"], ["phomo-plot"]):
+        extra = ["--out", str(tmp_path / "r")] if tool[0] == "phomo-plot" else []
+        res = subprocess.run([VENV_BIN / tool[0], *tool[1:], tmp_path / "nope.lcmlog", *extra], capture_output=True,
+                             text=True)
+        assert res.returncode == 1 and "nope.lcmlog" in res.stderr, res.stderr
+    empty = tmp_path / "empty.lcmlog"
+    empty.write_bytes(b"")
+    res = subprocess.run([VENV_BIN / "phomo-plot", empty, "--out", tmp_path / "r"], capture_output=True, text=True)
+    assert res.returncode == 1 and "no phomo messages" in res.stderr and not (tmp_path / "r").exists()
+
+
+def test_info_into_a_closed_pipe_is_quiet(handmade):
+    res = subprocess.run(f"'{VENV_BIN / 'phomo-log'}' info --json '{handmade}' | head -c 10", shell=True,
+                         capture_output=True, text=True)
+    assert res.returncode == 0 and "Broken pipe" not in res.stderr and "Traceback" not in res.stderr
 
 
 def test_export_writes_one_csv_per_channel_and_images(handmade, tmp_path):
