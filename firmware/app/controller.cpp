@@ -70,8 +70,7 @@ void Controller::fault(std::int32_t code, std::int64_t now_us, std::int64_t imag
   fill_twist(Vector6d::Zero(), twist_fault(code), now_us, image_utime, seq);
 }
 
-bool image_view_of(const image_t& msg, const Intrinsics& camera_, std::vector<std::uint8_t>& gray8_,
-                   std::vector<std::uint16_t>& gray16_, ImageView* view, std::int32_t* code) {
+int image_layout(const image_t& msg, std::int32_t* code) {
   int bpp = 0;
   switch (msg.pixelformat) {
     case image_t::PIXEL_FORMAT_GRAY: bpp = 1; break;
@@ -81,16 +80,36 @@ bool image_view_of(const image_t& msg, const Intrinsics& camera_, std::vector<st
     case image_t::PIXEL_FORMAT_BGRA: bpp = 4; break;
     case image_t::PIXEL_FORMAT_LE_GRAY16:
     case image_t::PIXEL_FORMAT_BE_GRAY16: bpp = 2; break;
-    default: *code = S::FAULT_PIXEL_FORMAT; return false;
+    default: *code = S::FAULT_PIXEL_FORMAT; return 0;
   }
+  if (msg.width <= 0 || msg.height <= 0) {
+    *code = S::FAULT_SIZE;
+    return 0;
+  }
+  const std::int64_t row = static_cast<std::int64_t>(msg.width) * bpp;
+  const std::int64_t need = static_cast<std::int64_t>(msg.row_stride) * (msg.height - 1) + row;
+  if (msg.row_stride < row || msg.size < need || msg.size != static_cast<std::int64_t>(msg.data.size())) {
+    *code = S::FAULT_LAYOUT;
+    return 0;
+  }
+  return bpp;
+}
+
+bool image_view_of(const image_t& msg, const Intrinsics& camera_, std::vector<std::uint8_t>& gray8_,
+                   std::vector<std::uint16_t>& gray16_, ImageView* view, std::int32_t* code) {
   const int W = camera_.width, H = camera_.height;
+  std::int32_t layout_code = S::FAULT_NONE;
+  const int bpp = image_layout(msg, &layout_code);
+  if (layout_code == S::FAULT_PIXEL_FORMAT) {  // the order of the checks: format, size, layout
+    *code = layout_code;
+    return false;
+  }
   if (msg.width != W || msg.height != H) {
     *code = S::FAULT_SIZE;
     return false;
   }
-  const std::int64_t need = static_cast<std::int64_t>(msg.row_stride) * (H - 1) + static_cast<std::int64_t>(W) * bpp;
-  if (msg.row_stride < W * bpp || msg.size < need || msg.size != static_cast<std::int64_t>(msg.data.size())) {
-    *code = S::FAULT_LAYOUT;
+  if (bpp == 0) {
+    *code = layout_code;
     return false;
   }
   const std::uint8_t* base = msg.data.data();
@@ -173,7 +192,6 @@ bool decode_image_message(const std::uint8_t* buf, int len, std::int64_t max_dat
   }
 }
 
-namespace {
 // Exposure check on a fixed 1-in-8 grid of pixels (fixed work per frame): a flat image
 // (black, saturated or uniform: intensity range under 4 % of full scale) or one that is
 // more than 90 % saturated carries nothing to servo on; the moments of a saturated image
@@ -193,7 +211,6 @@ bool well_exposed(const ImageView& v) {
     }
   return n > 0 && hi - lo >= 0.04 * full && saturated <= n * 9 / 10;
 }
-}  // namespace
 
 void Controller::on_image(const image_t& msg, std::int64_t arrival_us, std::int64_t decoded_us) {
   std::int64_t seq = -1;

@@ -61,6 +61,13 @@ bool image_message_plausible(const std::uint8_t* buf, int len, std::int64_t max_
 // failure too): true when msg holds the decoded image.
 bool decode_image_message(const std::uint8_t* buf, int len, std::int64_t max_data, bot_core::image_t* msg);
 
+// The layout of an image message judged on its own fields: bytes per pixel of a known
+// format, positive sizes, a row stride and a data size that hold width x height pixels.
+// 0 when they do not (*fault says why: pixel_format, size or layout); nothing is allocated.
+int image_layout(const bot_core::image_t& msg, std::int32_t* fault);
+// A flat, black or saturated image (fixed 1-in-8 grid): nothing to servo or teach on.
+bool well_exposed(const ImageView& v);
+
 // Validates an image message against the camera and views it as gray (converting colour
 // and big-endian 16-bit into the given buffers). false: *fault says why.
 bool image_view_of(const bot_core::image_t& msg, const Intrinsics& camera, std::vector<std::uint8_t>& gray8,

@@ -1,6 +1,7 @@
 // phomo-ctl: the controller process. Camera frames in (PHOMO_IMAGE), camera twists out
 // (PHOMO_TWIST) within a per-frame deadline, state on PHOMO_STATUS; teach and replay modes.
 #include <sched.h>
+#include <unistd.h>
 #include <sys/mman.h>
 
 #include <atomic>
@@ -270,40 +271,66 @@ int run_replay(const Setup& s, const std::string& in_path, const std::string& ou
   return in.damage().empty() ? 0 : 3;  // 3: replayed what was readable; the log is damaged
 }
 
+// Teach: the average of teach_frames consecutive frames of one size. With a camera file,
+// frames of another size are refused; without one, the size comes from the frames
+// themselves, judged on their own layout before anything is allocated, and a change of
+// size restarts the average (a stray frame does not fix the camera). The directory is
+// built aside and renamed into place: a killed or failed teach leaves the old one whole.
 int run_teach(ControllerConfig c, const std::string& dir) {
   lcm::LCM lc(c.lcm_url);
   if (!lc.good()) throw std::runtime_error("LCM: cannot open " + c.lcm_url);
   Intrinsics cam;
-  bool have_cam = !c.camera_file.empty();
-  if (have_cam) cam = load_camera_file(c.camera_file);
+  const bool fixed_cam = !c.camera_file.empty();
+  bool have_cam = fixed_cam;
+  if (fixed_cam) cam = load_camera_file(c.camera_file);
+  constexpr std::int64_t kMaxTeachPixels = 1ll << 26;  // 8192 x 8192
   std::vector<double> acc;
   PixelType type = PixelType::u8;
-  int got = 0;
+  int got = 0, refused = 0, restarts = 0;
   bot_core::image_t msg;
   std::vector<std::uint8_t> g8;
   std::vector<std::uint16_t> g16;
+  auto refuse = [&](const char* why) {
+    if (refused++ < 10) std::fprintf(stderr, "phomo-ctl: teach: frame refused (%s)\n", why);
+  };
   struct H {
     std::function<void(const lcm::ReceiveBuffer*)> f;
     void on(const lcm::ReceiveBuffer* b, const std::string&) { f(b); }
   } h{[&](const lcm::ReceiveBuffer* b) {
-    if (got >= c.teach_frames ||
-        !decode_image_message(static_cast<const std::uint8_t*>(b->data), static_cast<int>(b->data_size), 1ll << 28, &msg))
-      return;
-    if (!have_cam) {  // the simulator's default optics for the stream's size
-      cam = intrinsics_from_fovy(msg.width, msg.height, 45.0);
+    if (got >= c.teach_frames) return;
+    if (!decode_image_message(static_cast<const std::uint8_t*>(b->data), static_cast<int>(b->data_size), 1ll << 28, &msg))
+      return refuse(fault_name(phomo::status_t::FAULT_DECODE));
+    std::int32_t code = 0;
+    if (image_layout(msg, &code) == 0) return refuse(fault_name(code));
+    if (static_cast<std::int64_t>(msg.width) * msg.height > kMaxTeachPixels) return refuse("size: over 8192 x 8192 pixels");
+    if (!fixed_cam && (!have_cam || msg.width != cam.width || msg.height != cam.height)) {
+      if (have_cam) {
+        std::fprintf(stderr, "phomo-ctl: teach: frame size changed from %d x %d to %d x %d: the average restarts\n",
+                     cam.width, cam.height, msg.width, msg.height);
+        ++restarts;
+      }
+      cam = intrinsics_from_fovy(msg.width, msg.height, 45.0);  // the simulator's default optics
       have_cam = true;
-      std::fprintf(stderr, "phomo-ctl: no camera file: assuming a 45-degree vertical field of view\n");
+      got = 0;
+      acc.assign(static_cast<std::size_t>(cam.width) * cam.height, 0.0);
+      g8.assign(acc.size(), 0);
+      g16.assign(acc.size(), 0);
     }
-    g8.assign(static_cast<std::size_t>(cam.width) * cam.height, 0);
-    g16.assign(g8.size(), 0);
+    if (g8.size() != static_cast<std::size_t>(cam.width) * cam.height) {
+      acc.assign(static_cast<std::size_t>(cam.width) * cam.height, 0.0);
+      g8.assign(acc.size(), 0);
+      g16.assign(acc.size(), 0);
+    }
     ImageView v;
-    std::int32_t code;
-    if (!image_view_of(msg, cam, g8, g16, &v, &code)) {
-      std::fprintf(stderr, "phomo-ctl: teach: frame rejected (%s)\n", fault_name(code));
-      return;
+    if (!image_view_of(msg, cam, g8, g16, &v, &code)) return refuse(fault_name(code));
+    if (!well_exposed(v)) return refuse(fault_name(phomo::status_t::FAULT_EXPOSURE));
+    if (got > 0 && v.type != type) {
+      std::fprintf(stderr, "phomo-ctl: teach: pixel depth changed: the average restarts\n");
+      std::fill(acc.begin(), acc.end(), 0.0);
+      got = 0;
+      ++restarts;
     }
     type = v.type;
-    acc.resize(static_cast<std::size_t>(cam.width) * cam.height, 0.0);
     for (int y = 0; y < cam.height; ++y)
       for (int x = 0; x < cam.width; ++x) acc[static_cast<std::size_t>(y) * cam.width + x] += v.at(x, y);
     ++got;
@@ -316,10 +343,12 @@ int run_teach(ControllerConfig c, const std::string& dir) {
   while (got < c.teach_frames && !g_stop) {
     lc.handleTimeout(200);
     if (std::chrono::steady_clock::now() - start > std::chrono::seconds(30))
-      throw std::runtime_error("teach: fewer than " + std::to_string(c.teach_frames) + " frames in 30 s on " + c.image_channel);
+      throw std::runtime_error("teach: fewer than " + std::to_string(c.teach_frames) + " good frames of one size in 30 s on " +
+                               c.image_channel + " (" + std::to_string(refused) + " refused, " + std::to_string(restarts) +
+                               " restarts)");
   }
   if (got < c.teach_frames) return 1;
-  std::filesystem::create_directories(dir);
+  if (!fixed_cam) std::fprintf(stderr, "phomo-ctl: no camera file: assuming a 45-degree vertical field of view\n");
   cv::Mat out(cam.height, cam.width, type == PixelType::u16 ? CV_16U : CV_8U);
   for (int y = 0; y < cam.height; ++y)
     for (int x = 0; x < cam.width; ++x) {
@@ -327,36 +356,55 @@ int run_teach(ControllerConfig c, const std::string& dir) {
       if (type == PixelType::u16) out.at<std::uint16_t>(y, x) = static_cast<std::uint16_t>(m);
       else out.at<std::uint8_t>(y, x) = static_cast<std::uint8_t>(m);
     }
-  cv::imwrite(dir + "/desired.png", out);
-  save_camera_file(dir + "/camera.yml", cam);
-  c.desired_dir = dir;
-  c.camera_file = dir + "/camera.yml";
-  const Setup s = resolve(c);
-  Controller ctl(s.config, s.camera, s.desired.view());
-  nlohmann::ordered_json j;
-  j["frames_averaged"] = got;
-  j["method"] = method_name(s.config.servo.method);
-  FeatureParams fp = ctl.model().moments.features;
-  std::vector<std::string> names;
-  std::vector<double> values;
-  for (int i = 0; i < fp.size(); ++i) {
-    names.push_back(feature_name(fp, i));
-    values.push_back(ctl.model().s_star[i]);
+  namespace fs = std::filesystem;
+  const fs::path final_dir = fs::absolute(dir);
+  if (final_dir.has_parent_path()) fs::create_directories(final_dir.parent_path());
+  const fs::path tmp = final_dir.parent_path() / ("." + final_dir.filename().string() + ".part-" + std::to_string(getpid()));
+  fs::remove_all(tmp);
+  fs::create_directories(tmp);
+  try {
+    if (!cv::imwrite((tmp / "desired.png").string(), out)) throw std::runtime_error(tmp.string() + "/desired.png: cannot write");
+    save_camera_file((tmp / "camera.yml").string(), cam);
+    c.desired_dir = tmp.string();
+    c.camera_file = (tmp / "camera.yml").string();
+    const Setup s = resolve(c);  // the taught image must make a controller (L* conditioned) before it replaces anything
+    Controller ctl(s.config, s.camera, s.desired.view());
+    nlohmann::ordered_json j;
+    j["frames_averaged"] = got;
+    j["frames_refused"] = refused;
+    j["method"] = method_name(s.config.servo.method);
+    FeatureParams fp = ctl.model().moments.features;
+    std::vector<std::string> names;
+    std::vector<double> values;
+    for (int i = 0; i < fp.size(); ++i) {
+      names.push_back(feature_name(fp, i));
+      values.push_back(ctl.model().s_star[i]);
+    }
+    j["features"] = {{"names", names}, {"values", values}, {"a_star", fp.a_star}, {"z_star", fp.z_star},
+                     {"shift_deg", {fp.d1 * 180 / M_PI, fp.d2 * 180 / M_PI}}};
+    if (fp.set == FeatureSet::dof6) {  // the shift-angle criteria on the taught image (phomo-tune's), for shift: "auto"
+      MomentFeatureData fd = make_moment_feature_data(ctl.model().moments);
+      compute_moments(ctl.model().moments.moments, fd.moments, s.desired.view());
+      evaluate_interaction(ctl.model().moments.interaction, fd.moments.m.data(), Plane::parallel(fp.z_star), fd.Lm.data());
+      const TuneResult t = tune_shift_angles(fp, fd.moments.m.data(), fd.Lm.data(), 360);
+      j["tune"] = {{"responsiveness_d1_deg", t.d1_responsive},
+                   {"orthogonality_d2_deg", t.d2_orthogonal},
+                   {"conditioning_deg", {t.d1_joint, t.d2_joint}},
+                   {"condition_tuned", t.condition_joint},
+                   {"condition_default", t.condition_default}};
+    }
+    std::ofstream f(tmp / "desired.json");
+    f << j.dump(2) << "\n";
+    f.close();
+    if (!f) throw std::runtime_error((tmp / "desired.json").string() + ": cannot write");
+    const fs::path old = final_dir.parent_path() / ("." + final_dir.filename().string() + ".old-" + std::to_string(getpid()));
+    if (fs::exists(final_dir)) fs::rename(final_dir, old);
+    fs::rename(tmp, final_dir);
+    fs::remove_all(old);
+  } catch (...) {
+    fs::remove_all(tmp);
+    throw;
   }
-  j["features"] = {{"names", names}, {"values", values}, {"a_star", fp.a_star}, {"z_star", fp.z_star},
-                   {"shift_deg", {fp.d1 * 180 / M_PI, fp.d2 * 180 / M_PI}}};
-  if (fp.set == FeatureSet::dof6) {  // the shift-angle criteria on the taught image (phomo-tune's), for shift: "auto"
-    MomentFeatureData fd = make_moment_feature_data(ctl.model().moments);
-    compute_moments(ctl.model().moments.moments, fd.moments, s.desired.view());
-    evaluate_interaction(ctl.model().moments.interaction, fd.moments.m.data(), Plane::parallel(fp.z_star), fd.Lm.data());
-    const TuneResult t = tune_shift_angles(fp, fd.moments.m.data(), fd.Lm.data(), 360);
-    j["tune"] = {{"responsiveness_d1_deg", t.d1_responsive},
-                 {"orthogonality_d2_deg", t.d2_orthogonal},
-                 {"conditioning_deg", {t.d1_joint, t.d2_joint}},
-                 {"condition_tuned", t.condition_joint},
-                 {"condition_default", t.condition_default}};
-  }
-  std::ofstream(dir + "/desired.json") << j.dump(2) << "\n";
   std::fprintf(stderr, "phomo-ctl: wrote %s/desired.png, camera.yml, desired.json\n", dir.c_str());
   return 0;
 }

@@ -94,6 +94,23 @@ def main():
         s = wait_answer(5000)
         out["then_good"] = status_json(s) if s else None
         print(json.dumps(out))
+    elif cmd == "teach_bogus":  # frames that must not fix the taught size, then the good one
+        img = read_pgm(sys.argv[3])
+        good = image(img, 9000, 9)
+        m = image_t.decode(good)
+        m.width = m.height = m.row_stride = 46341  # 46341^2 pixels claimed, 1000 bytes sent
+        m.data, m.size = bytes(1000), 1000
+        lc.publish("PHOMO_IMAGE", m.encode())
+        for k in range(10):
+            m.width = m.height = m.row_stride = -1
+            lc.publish("PHOMO_IMAGE", m.encode())
+        small = np.random.default_rng(1).integers(0, 256, (16, 16))
+        lc.publish("PHOMO_IMAGE", image(small, 9500, 95))
+        pump(0.2)
+        for k in range(12):
+            lc.publish("PHOMO_IMAGE", image(img, 10000 + k, 100 + k))
+            pump(0.05)
+        print(json.dumps({"sent": 24}))
     elif cmd == "listen":  # record what arrives for S seconds
         pump(float(sys.argv[3]))
         print(json.dumps([{"status": t.status, "zero": all(v == 0 for v in list(t.linear) + list(t.angular)),

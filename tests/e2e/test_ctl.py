@@ -183,6 +183,36 @@ def test_teach_writes_a_desired_directory(taught):
     assert meta["tune"]["condition_tuned"] <= meta["tune"]["condition_default"]
 
 
+def test_teach_is_not_sized_by_a_bogus_frame(taught):
+    """No camera file: a frame claiming 46341 x 46341 pixels in 1000 bytes, ten -1 x -1
+    frames and one stray 16 x 16 frame come first (issue 12: 6.4 GB asked, an abort, or
+    every real frame refused); under a 3 GB address-space limit the teach then averages
+    the real frames and writes them, the directory built aside and renamed."""
+    import resource
+    out_dir = taught / "taught"
+    limit = lambda: resource.setrlimit(resource.RLIMIT_AS, (3 << 30, 3 << 30))  # noqa: E731
+    with private_network() as prefix:
+        teach = subprocess.Popen([*prefix, BUILD / "bin" / "phomo-ctl", "--config", taught / "ctl.yml", "--lcm-url", URL,
+                                  "--teach", out_dir], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                 preexec_fn=limit)
+        try:
+            client(prefix, "teach_bogus", taught / "desired.pgm")
+            _, err = teach.communicate(timeout=40)
+        finally:
+            if teach.poll() is None:
+                teach.kill()
+    assert teach.returncode == 0, err
+    assert "frame refused (layout)" in err and "frame refused (size)" in err, err
+    assert "from 16 x 16 to 160 x 120: the average restarts" in err, err
+    import matplotlib.image as mpimg
+    a = (mpimg.imread(out_dir / "desired.png") * 255).round()
+    b = (mpimg.imread(taught / "desired" / "desired.png") * 255).round()
+    assert a.shape == b.shape and (a == b).all()
+    meta = json.loads((out_dir / "desired.json").read_text())
+    assert meta["frames_refused"] == 11 and meta["frames_averaged"] >= 5
+    assert [p.name for p in taught.iterdir() if p.name.startswith(".taught")] == []
+
+
 @pytest.mark.parametrize("config, needle", [
     ("control:\n  gian: 2\n", "control.gian: unknown key"),
     ("control:\n  gain: -2\n", "control.gain: must be positive"),
