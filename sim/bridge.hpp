@@ -31,6 +31,12 @@ class Bridge {
   // Handles whatever arrives within timeout_ms; the newest twist is kept.
   void poll(int timeout_ms);
   const std::optional<phomo::twist_t>& latest() const { return latest_; }
+  // The newest twist received since the last take(), if any (then forgotten).
+  std::optional<phomo::twist_t> take() {
+    std::optional<phomo::twist_t> t;
+    t.swap(latest_);
+    return t;
+  }
   long stale_twists() const { return stale_; }
 
  private:

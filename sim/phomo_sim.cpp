@@ -50,7 +50,7 @@ int run_loop(sim::World& world, bool lockstep, long frames, double timeout_s, do
   std::signal(SIGTERM, on_signal);
   cv::Mat gray;
   Vector6d applied = Vector6d::Zero();
-  long k = 0, dropped = 0, nonfinite = 0;
+  long k = 0, dropped = 0, nonfinite = 0, expired = 0;
   const auto t_start = std::chrono::steady_clock::now();
   auto last_twist_time = t_start;
   Vector6d latest = Vector6d::Zero();
@@ -94,27 +94,31 @@ int run_loop(sim::World& world, bool lockstep, long frames, double timeout_s, do
       while (std::chrono::steady_clock::now() < tick && !g_stop) {
         const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(tick - std::chrono::steady_clock::now()).count();
         bridge.poll(static_cast<int>(std::max<long long>(0, left)));
-        if (bridge.latest()) {
+        if (const auto t = bridge.take()) {  // a twist that arrived in this poll, not the last one ever
           for (int i = 0; i < 3; ++i) {
-            latest[i] = bridge.latest()->linear[i];
-            latest[3 + i] = bridge.latest()->angular[i];
+            latest[i] = t->linear[i];
+            latest[3 + i] = t->angular[i];
           }
           last_twist_time = std::chrono::steady_clock::now();
         }
       }
       const double age = std::chrono::duration<double>(std::chrono::steady_clock::now() - last_twist_time).count();
       v = age <= watchdog_s ? latest : Vector6d::Zero();  // a stale twist is not applied
+      if (age > watchdog_s && latest != Vector6d::Zero()) {
+        ++expired;
+        latest.setZero();  // expired for good: only a new twist moves the camera again
+      }
     }
     if (!v.allFinite()) {
       ++nonfinite;
       v.setZero();
     }
-    applied = v;
     if (lockstep && stop_on_converged && bridge.last_status() == 1) {  // the controller is at the goal
+      applied = v;
       ++k;
       break;
     }
-    world.move_camera(v, sc.dt);
+    applied = world.move_camera(v, sc.dt);  // within the plant's speed limits
     world.set_time((k + 1) * sc.dt);
   }
   nlohmann::ordered_json out{{"frames", k},
@@ -122,6 +126,9 @@ int run_loop(sim::World& world, bool lockstep, long frames, double timeout_s, do
                              {"dropped", dropped},
                              {"non_finite_twists", nonfinite},
                              {"stale_twists", bridge.stale_twists()},
+                             {"limited_twists", world.limited_twists()},
+                             {"refused_twists", world.refused_twists()},
+                             {"expired_twists", expired},
                              {"final_translation_error_m", translation_m(world.camera(), desired)},
                              {"final_rotation_error_deg", rotation_deg(world.camera(), desired)},
                              {"final_cMo", std::vector<double>(6)}};
@@ -149,6 +156,7 @@ int main(int argc, char** argv) {
       else if (a == "--pose") {
         const auto v = cli::to_doubles(a, args.value(a), 6);
         for (int i = 0; i < 6; ++i) pose[i] = v[i];
+        if (!pose.allFinite()) throw cli::UsageError("--pose: non-finite value");
         have_pose = true;
       } else if (a == "--render-bench") bench = true;
       else if (a == "--lockstep") lockstep = true;

@@ -30,6 +30,8 @@ target:
 plant:
   type: free
   dt: 0.04
+  max_linear_speed: 1.0
+  max_angular_speed: 2.0
 poses:
   desired: [0.0, 0.0, 1.2, 0.0, 0.0, 0.1745]
   start: [0.05, -0.12, 1.3, 0.0873, -0.0873, 0.5236]
@@ -136,7 +138,8 @@ Scene parse_scene(const std::string& text, const std::string& source, const std:
     c.range(s.target.pixels >= 64 && s.target.pixels <= 8192, "target.pixels", "must be in [64, 8192]");
   }
   if (const YAML::Node n = root["plant"]) {
-    c.only(n, "plant", {"type", "dt", "hand_eye", "physics_dt", "kv", "dls_damping", "max_joint_speed"});
+    c.only(n, "plant", {"type", "dt", "hand_eye", "physics_dt", "kv", "dls_damping", "max_joint_speed",
+                        "max_linear_speed", "max_angular_speed"});
     c.get(n, "plant", "type", &s.plant);
     c.get(n, "plant", "dt", &s.dt);
     c.pose(n, "plant", "hand_eye", &s.hand_eye);
@@ -144,12 +147,16 @@ Scene parse_scene(const std::string& text, const std::string& source, const std:
     c.get(n, "plant", "kv", &s.kv);
     c.get(n, "plant", "dls_damping", &s.dls_damping);
     c.get(n, "plant", "max_joint_speed", &s.max_joint_speed);
+    c.get(n, "plant", "max_linear_speed", &s.max_linear_speed);
+    c.get(n, "plant", "max_angular_speed", &s.max_angular_speed);
     c.range(s.plant == "free" || s.plant == "arm", "plant.type", "must be free or arm");
     c.range(s.dt > 0 && s.dt <= 1, "plant.dt", "must be in (0, 1] s");
     c.range(s.physics_dt > 0 && s.physics_dt <= s.dt, "plant.physics_dt", "must be in (0, dt]");
     c.range(s.kv > 0, "plant.kv", "must be positive");
     c.range(s.dls_damping >= 0, "plant.dls_damping", "must be >= 0");
-    c.range(s.max_joint_speed > 0, "plant.max_joint_speed", "must be positive (rad/s)");
+    c.range(s.max_joint_speed > 0 && std::isfinite(s.max_joint_speed), "plant.max_joint_speed", "must be positive (rad/s)");
+    c.range(s.max_linear_speed > 0 && s.max_linear_speed <= 10, "plant.max_linear_speed", "must be in (0, 10] m/s");
+    c.range(s.max_angular_speed > 0 && s.max_angular_speed <= 10, "plant.max_angular_speed", "must be in (0, 10] rad/s");
   }
   if (const YAML::Node n = root["poses"]) {
     c.only(n, "poses", {"start", "desired"});
@@ -192,7 +199,7 @@ Scene parse_scene(const std::string& text, const std::string& source, const std:
     c.range(s.faults.noise_sigma >= 0, "faults.noise_sigma", "must be >= 0");
     c.range(s.faults.gain >= 0, "faults.gain", "must be >= 0");
     c.range(s.faults.drop_every >= 0, "faults.drop_every", "must be >= 0");
-    c.range(s.faults.latency_ms >= 0, "faults.latency_ms", "must be >= 0");
+    c.range(s.faults.latency_ms >= 0 && s.faults.latency_ms <= 1000, "faults.latency_ms", "must be in [0, 1000] ms");
   }
   for (const auto* p : {&s.start, &s.desired})
     for (double v : *p)
@@ -202,6 +209,8 @@ Scene parse_scene(const std::string& text, const std::string& source, const std:
 
 Scene load_scene(const std::string& path) {
   std::ifstream f(path);
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(path, ec)) throw std::runtime_error(path + ": not a scene file (no such file, or a directory)");
   if (!f.good()) throw std::runtime_error(path + ": cannot read scene file");
   std::stringstream ss;
   ss << f.rdbuf();

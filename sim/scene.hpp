@@ -48,6 +48,9 @@ struct Scene {
   // speed limit
   std::array<double, 6> hand_eye{0.0, 0.03, 0.05, 0.0, 0.0, 0.0};
   double physics_dt = 0.001, kv = 5000.0, dls_damping = 0.01, max_joint_speed = 2.0;
+  // Cartesian speed limits of the camera, as a robot driver enforces them: a twist beyond
+  // either is scaled down whole (its direction kept); a non-finite one is not applied.
+  double max_linear_speed = 1.0, max_angular_speed = 2.0;  // m/s, rad/s
   std::array<double, 6> start{};     // cMo: tx ty tz (m), theta-u (rad)
   std::array<double, 6> desired{};
   bool shadows = false, reflections = false;

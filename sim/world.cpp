@@ -238,11 +238,32 @@ Pose World::camera() const {
   return wMc.inverse() * wMo_;
 }
 
-void World::move_camera(const Vector6d& twist, double dt) {
+Vector6d World::move_camera(const Vector6d& twist_in, double dt) {
+  Vector6d twist = twist_in;
+  if (!twist.allFinite()) {
+    ++refused_;
+    return Vector6d::Zero();
+  }
+  auto norm = [](const Eigen::Vector3d& v) {  // scaled first: no overflow at 1e308
+    const double m = v.cwiseAbs().maxCoeff();
+    return m > 0 ? m * (v / m).norm() : 0.0;
+  };
+  const double lin = norm(twist.head<3>()), ang = norm(twist.tail<3>());
+  const double scale = std::min({1.0, scene_.max_linear_speed / std::max(lin, 1e-300),
+                                 scene_.max_angular_speed / std::max(ang, 1e-300)});
+  if (scale < 1.0) {
+    twist *= scale;
+    ++limited_;
+  }
   if (!arm_) {
-    wMc_ = wMc_ * se3_exp(twist, dt);
+    const Pose next = wMc_ * se3_exp(twist, dt);
+    if (!next.R.allFinite() || !next.t.allFinite()) {
+      ++refused_;
+      return Vector6d::Zero();
+    }
+    wMc_ = next;
     update_camera();
-    return;
+    return twist;
   }
   const int steps = std::max(1, static_cast<int>(std::lround(dt / m_->opt.timestep)));
   for (int s = 0; s < steps; ++s) {
@@ -252,6 +273,7 @@ void World::move_camera(const Vector6d& twist, double dt) {
     mj_step(m_, d_);
   }
   mj_forward(m_, d_);
+  return twist;
 }
 
 void World::solve_arm_ik(const Pose& wMc_goal) {

@@ -39,8 +39,13 @@ class World {
   // moving target the two differ in time.
   void set_camera(const Pose& cMo);
   Pose camera() const;
-  // Moves the camera with a camera-frame twist for dt (T <- T exp(v dt)).
-  void move_camera(const Vector6d& twist, double dt);
+  // Moves the camera with a camera-frame twist for dt (T <- T exp(v dt)), within the
+  // scene's speed limits: a twist beyond them is scaled down whole, a non-finite one is
+  // not applied, and a move that would make the pose non-finite is refused. Returns the
+  // twist applied.
+  Vector6d move_camera(const Vector6d& twist, double dt);
+  long limited_twists() const { return limited_; }
+  long refused_twists() const { return refused_; }
   // Scene time: places the faults that move (occluder, target) at time t (s).
   void set_time(double t);
   double time() const { return time_; }
@@ -68,6 +73,7 @@ class World {
   cv::Mat rgb_;
   int cam_id_ = -1, mocap_ = -1, target_mocap_ = -1, occluder_mocap_ = -1;
   bool arm_ = false;
+  long limited_ = 0, refused_ = 0;
   ArmDriver driver_;
 };
 

@@ -2,7 +2,9 @@
 // and a non-zero exit (2 for usage, 1 for bad input files).
 #pragma once
 
+#include <cerrno>
 #include <cstdio>
+#include <limits>
 #include <opencv2/core/utils/logger.hpp>
 #include <cstdlib>
 #include <stdexcept>
@@ -40,13 +42,17 @@ inline double to_double(const std::string& flag, const std::string& s) {
   char* end = nullptr;
   const double v = std::strtod(s.c_str(), &end);
   if (s.empty() || *end != '\0') throw UsageError(flag + ": not a number: '" + s + "'");
+  if (!std::isfinite(v)) throw UsageError(flag + ": not a finite number: '" + s + "'");
   return v;
 }
 
 inline int to_int(const std::string& flag, const std::string& s) {
   char* end = nullptr;
+  errno = 0;
   const long v = std::strtol(s.c_str(), &end, 10);
   if (s.empty() || *end != '\0') throw UsageError(flag + ": not an integer: '" + s + "'");
+  if (errno == ERANGE || v < std::numeric_limits<int>::min() || v > std::numeric_limits<int>::max())
+    throw UsageError(flag + ": out of range: '" + s + "'");
   return static_cast<int>(v);
 }
 

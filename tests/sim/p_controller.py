@@ -1,6 +1,9 @@
 """A position-based proportional controller on the simulator's ground truth, for testing
-the LCM bridge: for every PHOMO_POSE it answers PHOMO_TWIST = gain * log(cMc*)."""
+the LCM bridge: for every PHOMO_POSE it answers PHOMO_TWIST = gain * log(cMc*).
+Usage: p_controller.py URL GAIN COUNT [FIXED]: answers COUNT poses, then stays silent;
+FIXED ("vx,vy,vz,wx,wy,wz") answers with that twist instead of the law."""
 import sys
+import time
 
 import lcm
 import numpy as np
@@ -32,6 +35,7 @@ def log_se3(R, t):
 
 def main():
     url, gain, count = sys.argv[1], float(sys.argv[2]), int(sys.argv[3])
+    fixed = [float(x) for x in sys.argv[4].split(",")] if len(sys.argv) > 4 else None
     lc = lcm.LCM(url)
     answered = [0]
 
@@ -48,8 +52,8 @@ def main():
         msg.image_utime = p.utime
         msg.image_seq = p.seq
         msg.frame_id = "camera"
-        msg.linear = list(gain * v)
-        msg.angular = list(gain * w)
+        msg.linear = list(gain * v) if fixed is None else fixed[:3]
+        msg.angular = list(gain * w) if fixed is None else fixed[3:]
         msg.status = 0
         lc.publish("PHOMO_TWIST", msg.encode())
         answered[0] += 1
@@ -57,6 +61,7 @@ def main():
     lc.subscribe("PHOMO_POSE", on_pose)
     while answered[0] < count:
         lc.handle_timeout(10000)
+    time.sleep(3600)  # silent, subscribed to nothing more: killed by the test
 
 
 if __name__ == "__main__":

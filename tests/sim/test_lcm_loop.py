@@ -1,6 +1,7 @@
 """The plant closed through LCM: phomo-sim --lockstep and a proportional controller on
 its ground truth, in a private network namespace."""
 import json
+import math
 import os
 import subprocess
 import sys
@@ -23,12 +24,13 @@ poses:
 """
 
 
-def run_loop(tmp_path, frames, controller_frames, timeout=10, plant="free", scene=SCENE):
+def run_loop(tmp_path, frames, controller_frames, timeout=10, plant="free", scene=SCENE, fixed=None):
     (tmp_path / "scene.yml").write_text(scene.replace("PLANT", plant))
     env = dict(os.environ, PYTHONPATH=str(BUILD / "python"))
     with private_network() as prefix:
         ctl = subprocess.Popen([*prefix, sys.executable, str(ROOT / "tests" / "sim" / "p_controller.py"), URL, "2.0",
-                                str(controller_frames)], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                                str(controller_frames), *([fixed] if fixed else [])], env=env, stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)
         try:
             sim = subprocess.run([*prefix, str(BUILD / "bin" / "phomo-sim"), "--scene", str(tmp_path / "scene.yml"),
                                   "--lockstep", "--frames", str(frames), "--timeout", str(timeout), "--lcm-url", URL],
@@ -59,14 +61,15 @@ def test_lockstep_times_out_with_a_clear_error(tmp_path):
     assert "no twist answered frame 5" in sim.stderr
 
 
-def run_realtime(tmp_path, frames, with_controller):
+def run_realtime(tmp_path, frames, with_controller, count=10**9, fixed=None):
     (tmp_path / "scene.yml").write_text(SCENE.replace("PLANT", "free"))
     env = dict(os.environ, PYTHONPATH=str(BUILD / "python"))
     with private_network() as prefix:
         ctl = None
         if with_controller:
             ctl = subprocess.Popen([*prefix, sys.executable, str(ROOT / "tests" / "sim" / "p_controller.py"), URL, "2.0",
-                                    str(10**9)], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                                    str(count), *([fixed] if fixed else [])], env=env, stdout=subprocess.PIPE,
+                                   stderr=subprocess.PIPE)
         try:
             sim = subprocess.run([*prefix, str(BUILD / "bin" / "phomo-sim"), "--scene", str(tmp_path / "scene.yml"),
                                   "--realtime", "--frames", str(frames), "--watchdog", "0.2", "--lcm-url", URL],
@@ -99,3 +102,44 @@ def test_dropped_frames_are_not_published(tmp_path):
     assert sim.returncode == 0, sim.stderr
     out = json.loads(sim.stdout)
     assert out["dropped"] == 10 and out["frames"] == 50
+
+
+def test_realtime_watchdog_expires_one_twist_under_load(tmp_path):
+    """One 0.1 m/s twist, then silence, with both cores busy: the plant applies it for at
+    most the watchdog (0.2 s) plus a frame, not until the next twist (issue 12: 72-87
+    frames, 2.9-3.5 s). The camera moves at most 0.1 m/s x 0.24 s."""
+    burners = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
+    try:
+        out = run_realtime(tmp_path, 50, True, count=1, fixed="0.1,0,0,0,0,0")
+    finally:
+        for b in burners:
+            b.kill()
+            b.wait()
+    start = [0.06, -0.04, 1.15, 0.1, -0.08, 0.4]
+    moved = sum((a - b) ** 2 for a, b in zip(out["final_cMo"][:3], start[:3])) ** 0.5
+    assert out["expired_twists"] == 1, out
+    assert 0.0 < moved <= 0.1 * (0.2 + 0.04) + 1e-9, (moved, out)
+
+
+@pytest.mark.parametrize("twist, limited, refused", [
+    ("1e30,0,0,0,0,0", True, False), ("1e308,1e308,1e308,1e308,1e308,1e308", True, False),
+    ("100,0,0,0,0,0", True, False), ("0,0,0,0,0,50", True, False), ("0.5,0,0,0,0,1.5", False, False)])
+def test_absurd_twists_are_limited_never_integrated(tmp_path, twist, limited, refused):
+    """The plant's speed limits (1 m/s, 2 rad/s by default) scale a twist down whole;
+    the pose stays finite and moves at most the limit x dt per frame (issue 12: 1e30 m/s
+    put the camera at -4e28 m, 1e308 made the pose NaN)."""
+    sim = run_loop(tmp_path, 10, 10, fixed=twist)
+    assert sim.returncode == 0, sim.stderr
+    out = json.loads(sim.stdout)
+    start = [0.06, -0.04, 1.15, 0.1, -0.08, 0.4]
+    assert all(map(math.isfinite, out["final_cMo"])), out
+    assert out["limited_twists"] == (10 if limited else 0) and out["refused_twists"] == 0
+    v = [float(x) for x in twist.split(",")]
+    scale = min(1.0, 1.0 / max(math.hypot(*v[:3]), 1e-300), 2.0 / max(math.hypot(*v[3:]), 1e-300))
+    lin = min(math.hypot(*v[:3]), 1.0) if math.isfinite(math.hypot(*v[:3])) else 1.0
+    # the camera centre moves at most |v| t (a screw motion is no longer than its translation)
+    from phomo_host.plot import rotation
+    import numpy as np
+    c0 = -rotation(start[3:]).T @ np.array(start[:3])
+    c1 = -rotation(out["final_cMo"][3:]).T @ np.array(out["final_cMo"][:3])
+    assert np.linalg.norm(c1 - c0) <= lin * 10 * 0.04 + 1e-9, (np.linalg.norm(c1 - c0), scale)
