@@ -1,11 +1,17 @@
 // phomo-study: convergence studies (thesis 4.4.5) over a grid of starting poses, every
 // method of the spec in one run, in-process (the simulator's renderer and the core, no
 // LCM), N worker processes, resumable, deterministic.
+#include <fcntl.h>
+#include <sys/file.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 #include <yaml-cpp/yaml.h>
 
+#include <cerrno>
 #include <chrono>
+#include <csignal>
+#include <cstring>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -82,11 +88,27 @@ struct Start {
   Vector6d cMo;
 };
 
+volatile std::sig_atomic_t g_stop_requested = 0;
+void on_stop_signal(int) { g_stop_requested = 1; }
+
 [[noreturn]] void fail(const Spec& s, const std::string& key, const std::string& what) {
   throw std::runtime_error(s.path + ": " + key + ": " + what);
 }
 
+Spec parse_spec(const std::string& path);
+
+// yaml-cpp's conversion errors ("bad conversion") name neither the file nor the place:
+// every one is reported with both.
 Spec load_spec(const std::string& path) {
+  try {
+    return parse_spec(path);
+  } catch (const YAML::Exception& e) {
+    throw std::runtime_error(path + ": line " + std::to_string(e.mark.line + 1) + ", column " +
+                             std::to_string(e.mark.column + 1) + ": " + e.msg + " (a value of the wrong type?)");
+  }
+}
+
+Spec parse_spec(const std::string& path) {
   Spec s;
   s.path = path;
   YAML::Node root;
@@ -164,6 +186,24 @@ Spec load_spec(const std::string& path) {
     if (c["pose_deg"]) s.pose_deg = c["pose_deg"].as<double>();
   }
   if (s.lateral < 1 || s.depths.empty() || s.iterations < 1) fail(s, "grid", "needs depths, lateral >= 1, iterations >= 1");
+  auto need = [&](bool ok, const std::string& key, const std::string& what) {
+    if (!ok) fail(s, key, what);
+  };
+  auto finite_pos = [](double v) { return std::isfinite(v) && v > 0; };
+  need(s.lateral <= 1000, "grid.lateral", "must be in [1, 1000]");
+  need(s.iterations <= 100000, "control.iterations", "must be in [1, 100000]");
+  need(std::isfinite(s.dt) && s.dt > 0 && s.dt <= 1, "control.dt", "must be in (0, 1] s");
+  need(std::isfinite(s.settle_speed) && s.settle_speed >= 0, "control.settle_speed", "must be >= 0");
+  need(std::isfinite(s.half_extent) && s.half_extent >= 0, "grid.half_extent", "must be >= 0 (m)");
+  need(std::isfinite(s.rot_z), "grid.rotation_z_deg", "must be finite");
+  for (double z : s.depths) need(finite_pos(z), "grid.depths", "must be positive (m)");
+  for (double t : s.tilts) need(std::isfinite(t) && std::abs(t) < 90, "grid.tilts_deg", "must be in (-90, 90) deg");
+  for (int i = 0; i < 6; ++i) need(std::isfinite(s.desired[i]), "desired", "must be finite");
+  need(s.desired[2] > 0, "desired", "tz must be positive (the target in front of the camera)");
+  need(finite_pos(s.error) && finite_pos(s.ssd) && finite_pos(s.pose_m) && finite_pos(s.pose_deg), "criteria",
+       "error, ssd, pose_m and pose_deg must be positive");
+  need(static_cast<double>(s.lateral) * s.lateral * s.depths.size() <= 1e6, "grid",
+       "more than 10^6 starts");
   if (s.tilts.empty()) fail(s, "grid.tilts_deg", "needs at least one value ([0] for 4 DOF)");
   if (!root["methods"] || !root["methods"].IsSequence()) fail(s, "methods", "must be a list");
   for (YAML::const_iterator mit = root["methods"].begin(); mit != root["methods"].end(); ++mit) {
@@ -256,6 +296,18 @@ Spec load_spec(const std::string& path) {
       if (c.dof != 4 && c.dof != 6) fail(s, key + "dof", "4 or 6");
     }
     if (c.dof == 4 && c.features.set == FeatureSet::dof6) fail(s, key + "dof", "4 with 6dof features");
+    need(finite_pos(c.control.gain), key + "gain", "must be positive");
+    need(finite_pos(c.luminance_gain), key + "luminance_gain", "must be positive");
+    need(c.weight.kind == WeightKind::none || (ms.border > 0 && ms.border < 1), key + "border", "must be in (0, 1)");
+    need(std::isfinite(c.control.max_linear) && c.control.max_linear >= 0, key + "max_linear", "must be >= 0 (0: none)");
+    need(std::isfinite(c.control.max_angular) && c.control.max_angular >= 0, key + "max_angular", "must be >= 0 (0: none)");
+    need(std::isfinite(c.luminance.mu) && c.luminance.mu >= 0, key + "mu", "must be >= 0");
+    need(finite_pos(c.hybrid.to_luminance), key + "to_luminance", "must be positive");
+    need(std::isfinite(c.hybrid.to_moments), key + "to_moments", "must be finite");
+    need(finite_pos(c.hybrid.ssd_growth), key + "ssd_growth", "must be positive");
+    need(std::isfinite(c.luminance_refine) && c.luminance_refine >= 0, key + "luminance_refine", "must be >= 0");
+    need(c.luminance_level_width >= 0 && c.luminance_level_width <= 4096, key + "luminance_level_width", "must be in [0, 4096]");
+    need(c.luminance.scale <= 64, key + "luminance_scale", "must be in [1, 64]");
     c.z_star = s.desired[2];
     s.methods.push_back(ms);
   }
@@ -343,6 +395,26 @@ bool parse_row(const std::string& line, Result* r) {
   r->iterations = static_cast<int>(its);
   r->stopped = static_cast<int>(stopped);
   return true;
+}
+
+// The complete lines of a file: a line a kill cut short (no newline yet) is not one.
+std::vector<std::string> complete_lines(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  std::vector<std::string> out;
+  std::size_t start = 0;
+  for (std::size_t nl; (nl = text.find('\n', start)) != std::string::npos; start = nl + 1)
+    out.push_back(text.substr(start, nl - start));
+  return out;
+}
+
+// Worker part files of this directory (".part<w>"), from this run or a killed one.
+std::vector<std::string> part_files(const std::string& dir) {
+  std::vector<std::string> out;
+  for (const auto& e : fs::directory_iterator(dir))
+    if (e.path().filename().string().rfind(".part", 0) == 0 && e.is_regular_file()) out.push_back(e.path().string());
+  std::sort(out.begin(), out.end());
+  return out;
 }
 
 // Pose error of the camera against the desired pose: position (m) and rotation (deg).
@@ -477,7 +549,8 @@ void draw_maps(const Spec& s, const std::vector<Start>& st, const std::map<std::
       std::snprintf(t, sizeof t, "%s: %d/%d converged (green); x right, y down, +-%.2f m%s", m.name.c_str(), ok, n,
                     s.half_extent, s.tilts.size() > 1 ? "; ticks: tilt" : "");
     cv::putText(img, t, cv::Point(pad, img.rows - 12), cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar(30, 30, 30), 1, cv::LINE_AA);
-    cv::imwrite(dir + "/map_" + m.name + ".png", img);
+    const std::string name = dir + "/map_" + m.name + ".png", tmp = dir + "/.map_" + m.name + ".tmp.png";
+    if (cv::imwrite(tmp, img)) fs::rename(tmp, name);  // aside, then renamed: never a half-written map
   }
 }
 
@@ -541,21 +614,67 @@ int main(int argc, char** argv) {
       }
       return 0;
     }
-    // resumable: rows already in starts.csv are not run again
-    std::map<std::pair<int, std::string>, Result> done;
+    // One study at a time in a directory: a second one would interleave its rows.
+    const int lock_fd = ::open((out + "/.lock").c_str(), O_CREAT | O_RDWR | O_CLOEXEC, 0644);
+    if (lock_fd < 0 || flock(lock_fd, LOCK_EX | LOCK_NB) != 0)
+      throw std::runtime_error(out + ": another phomo-study is running on this directory");
+    // resumable: rows already in starts.csv, and rows a killed run's workers left in their
+    // part files, are not run again (a line cut short by the kill is not a row)
+    std::map<std::pair<int, std::string>, Result> done, rerun;
     const std::string csv = out + "/starts.csv";
-    if (std::ifstream in(csv); in.good()) {
-      std::string line;
-      std::getline(in, line);
-      while (std::getline(in, line)) {
-        Result r;
-        if (!parse_row(line, &r)) continue;
-        r.converged = judge(spec, r);
-        // a run stopped early under other criteria that fails these would maybe have met
-        // them had it gone on: it runs again
-        if (r.stopped >= 0 && !r.converged) continue;
-        done[{r.start, r.method}] = r;
+    auto take = [&](const std::string& line) {
+      Result r;
+      if (!parse_row(line, &r)) return;
+      r.converged = judge(spec, r);
+      // a run stopped early under other criteria that fails these would maybe have met
+      // them had it gone on: it runs again
+      if (r.stopped >= 0 && !r.converged) {
+        rerun[{r.start, r.method}] = r;  // kept in the table until a new row replaces it
+        return;
       }
+      done[{r.start, r.method}] = r;
+    };
+    {
+      const auto lines = complete_lines(csv);
+      for (std::size_t i = 1; i < lines.size(); ++i) take(lines[i]);
+    }
+    std::size_t recovered = 0;
+    const std::vector<std::string> old_parts = part_files(out);
+    for (const auto& p : old_parts)
+      for (const auto& line : complete_lines(p)) {
+        const std::size_t before = done.size();
+        take(line);
+        recovered += done.size() > before;
+      }
+    // the whole table: every method's rows in start order, written aside and renamed (a
+    // kill at any instant leaves the old or the new file), and only then part files go
+    auto write_csv = [&](const std::vector<MethodSpec>& methods) {
+      const std::string tmp = csv + ".tmp";
+      {
+        std::ofstream o(tmp);
+        o << "start,method,converged,iterations,best_error,final_ssd,final_translation_error_m,final_rotation_error_deg,"
+             "stopped\n";
+        std::set<std::pair<int, std::string>> written;
+        for (const Start& st : all)
+          for (const MethodSpec& m : methods)
+            if (const auto it = done.find({st.index, m.name}); it != done.end()) {
+              o << csv_row(it->second) << "\n";
+              written.insert(it->first);
+            }
+        for (const auto& [k, r] : done)  // rows of starts or methods this run does not cover: kept
+          if (!written.count(k)) o << csv_row(r) << "\n";
+        for (const auto& [k, r] : rerun)  // to be run again, not run yet: kept
+          if (!done.count(k)) o << csv_row(r) << "\n";
+        o.flush();
+        if (!o) throw std::runtime_error(tmp + ": write failed");
+      }
+      fs::rename(tmp, csv);
+    };
+    if (!old_parts.empty()) {
+      std::fprintf(stderr, "phomo-study: %zu rows recovered from %zu part files of an interrupted run\n", recovered,
+                   old_parts.size());
+      write_csv(every_method);
+      for (const auto& p : old_parts) fs::remove(p);
     }
     std::vector<std::pair<int, int>> todo;  // (start, method index)
     for (const Start& st : all)
@@ -567,9 +686,18 @@ int main(int argc, char** argv) {
     if (jobs > 1) setenv("LP_NUM_THREADS", "1", 0);
     const auto t0 = std::chrono::steady_clock::now();
     std::vector<pid_t> kids;
+    const pid_t parent = getpid();
+    std::signal(SIGINT, on_stop_signal);
+    std::signal(SIGTERM, on_stop_signal);
     for (int w = 0; w < jobs; ++w) {
       const pid_t pid = fork();
+      if (pid < 0) throw std::runtime_error(std::string("fork: ") + std::strerror(errno));
       if (pid == 0) {
+        // a worker dies with its parent, however the parent dies (SIGKILL included)
+        prctl(PR_SET_PDEATHSIG, SIGKILL);
+        if (getppid() != parent) _exit(1);
+        std::signal(SIGINT, SIG_DFL);
+        std::signal(SIGTERM, SIG_DFL);
         Bench b(spec);
         std::ofstream part(out + "/.part" + std::to_string(w), std::ios::app);
         for (std::size_t i = w; i < todo.size(); i += jobs) {
@@ -586,45 +714,37 @@ int main(int argc, char** argv) {
       int status = 0, running = 0;
       for (pid_t k : kids)
         if (waitpid(k, &status, WNOHANG) == 0) ++running;
-      std::size_t rows = 0;
-      for (int w = 0; w < jobs; ++w) {
-        std::ifstream p(out + "/.part" + std::to_string(w));
-        std::string l;
-        while (std::getline(p, l)) ++rows;
+      if (g_stop_requested) {  // SIGINT/SIGTERM: workers stop, finished rows are merged below
+        for (pid_t k : kids) kill(k, SIGKILL);
+        for (pid_t k : kids) waitpid(k, nullptr, 0);
+        break;
       }
+      std::size_t rows = 0;
+      for (int w = 0; w < jobs; ++w) rows += complete_lines(out + "/.part" + std::to_string(w)).size();
       const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-      std::fprintf(stderr, "\r  %zu/%zu runs, %.0f s", rows, todo.size(), el);
+      if (isatty(STDERR_FILENO)) std::fprintf(stderr, "\r  %zu/%zu runs, %.0f s", rows, todo.size(), el);
       if (!running) break;
-      std::this_thread::sleep_for(std::chrono::seconds(2));
+      std::this_thread::sleep_for(std::chrono::milliseconds(500));
     }
-    std::fprintf(stderr, "\n");
+    if (isatty(STDERR_FILENO)) std::fprintf(stderr, "\n");
     for (pid_t k : kids) waitpid(k, nullptr, 0);
     // merge (deterministic order: start, then method order of the spec)
-    for (int w = 0; w < jobs; ++w) {
-      std::ifstream p(out + "/.part" + std::to_string(w));
-      std::string line;
-      while (std::getline(p, line)) {
+    const std::vector<std::string> parts = part_files(out);
+    for (const auto& p : parts)
+      for (const auto& line : complete_lines(p)) {
         Result r;
-        if (!parse_row(line, &r)) continue;
-        done[{r.start, r.method}] = r;
+        if (parse_row(line, &r)) done[{r.start, r.method}] = r;
       }
-    }
     // --methods ran a subset: the table, the summary and the maps still cover every method
     // of the spec (the rows of the others are kept, never dropped)
     spec.methods = every_method;
-    {  // written aside, then renamed: a kill at any instant leaves the old or the new file
-      const std::string tmp = csv + ".tmp";
-      {
-        std::ofstream o(tmp);
-        o << "start,method,converged,iterations,best_error,final_ssd,final_translation_error_m,final_rotation_error_deg,"
-             "stopped\n";
-        for (const Start& st : all)
-          for (const MethodSpec& m : spec.methods)
-            if (const auto it = done.find({st.index, m.name}); it != done.end()) o << csv_row(it->second) << "\n";
-      }
-      fs::rename(tmp, csv);
+    write_csv(spec.methods);
+    for (const auto& p : parts) fs::remove(p);
+    if (g_stop_requested) {
+      std::fprintf(stderr, "phomo-study: stopped: %zu rows kept in %s; run the same command to go on\n", done.size(),
+                   csv.c_str());
+      return 130;
     }
-    for (int w = 0; w < jobs; ++w) fs::remove(out + "/.part" + std::to_string(w));
     nlohmann::ordered_json sum;
     sum["spec"] = spec_path;
     sum["starts"] = all.size();

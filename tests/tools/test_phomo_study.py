@@ -155,6 +155,59 @@ def test_spec_errors_name_the_key(tmp_path):
         assert r.returncode != 0 and bad[0] in r.stderr, (bad, r.stderr)
     missing = study("--spec", tmp_path / "none.yml", "--out", tmp_path / "o")
     assert missing.returncode != 0 and "none.yml" in missing.stderr
+    # values out of range and of the wrong type name the key (or the file and line)
+    base = SPEC.format(scene=ROOT / "studies" / "painting.scene.yml", grid_extra="", pose_m=1e-3, control_extra="")
+    for old, new, needle in (("iterations: 120", "iterations: 120, dt: 0", "control.dt"),
+                             ("lateral: 2", "lateral: 100000", "grid.lateral"),
+                             ("gain: 2.0}", "gain: -1}", "methods.plain.gain"),
+                             ("lateral: 2", "lateral: two", "bad.yml: line 3"),
+                             ("depths: [1.9]", "depths: [.nan]", "grid.depths")):
+        spec.write_text(base.replace(old, new, 1))
+        r = study("--spec", spec, "--out", tmp_path / "o")
+        assert r.returncode == 1 and needle in r.stderr and "bad_alloc" not in r.stderr, (new, r.stderr)
+
+
+def test_sigkill_at_random_instants_loses_no_row_and_redoes_none(tmp_path):
+    """The parent killed (SIGKILL, the parent only) at random instants, again and again:
+    its workers die with it, starts.csv is whole after every kill, the rows finished
+    before a kill are not run again, and the final table is the uninterrupted run's."""
+    import random
+    import signal
+    import time
+    spec = write_spec(tmp_path / "k.yml")
+    spec.write_text(spec.read_text().replace("lateral: 2", "lateral: 4"))  # 16 starts x 2 methods
+    clean, _ = run(spec, tmp_path / "clean")
+    want = {(r["start"], r["method"]): r for r in csv.DictReader(open(tmp_path / "clean" / "starts.csv"))}
+    assert len(want) == 32
+    out = tmp_path / "killed"
+    rng = random.Random(3)
+    kills, ran = 0, []
+    for attempt in range(9):  # 8 kills at random instants, then a run to the end
+        p = subprocess.Popen([BUILD / "bin" / "phomo-study", "--spec", spec, "--out", out, "--jobs", "2"],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        time.sleep(rng.uniform(0.3, 3.0))
+        if p.poll() is None and attempt < 8:
+            p.send_signal(signal.SIGKILL)
+            kills += 1
+        _, err = p.communicate()
+        todo = [int(line.split(" to run")[0].split()[-1]) for line in err.splitlines() if " to run" in line]
+        ran += todo
+        time.sleep(0.3)
+        # no orphan worker still appending to a part file
+        left = subprocess.run(["pgrep", "-f", f"phomo-study --spec {spec} --out {out}"], capture_output=True, text=True)
+        assert left.stdout.strip() == "", left.stdout
+        if (out / "starts.csv").exists():
+            lines = (out / "starts.csv").read_text().split("\n")
+            assert lines[0].startswith("start,method") and lines[-1] == ""  # whole: header to last newline
+            assert all(len(x.split(",")) == 9 for x in lines[1:-1])
+        if p.returncode == 0:
+            break
+    assert p.returncode == 0 and kills >= 2, (kills, ran)
+    # each run's to-do shrinks (finished rows are kept) and never grows back
+    assert all(b <= a for a, b in zip(ran, ran[1:])) and ran[-1] < ran[0], ran
+    got = {(r["start"], r["method"]): r for r in csv.DictReader(open(out / "starts.csv"))}
+    assert got == want
+    assert [f.name for f in out.iterdir() if f.name.startswith(".part")] == []
 
 
 def test_displacement_starts_config_methods_and_explicit_starts(tmp_path):
@@ -198,3 +251,17 @@ methods:
     assert res.returncode == 0, res.stderr
     rows = list(csv.DictReader(open(tmp_path / "ex" / "trace_1_other.csv")))
     assert abs(float(rows[0]["translation_error_m"]) - 0.02) < 1e-9
+
+
+def test_one_study_at_a_time_in_a_directory(tmp_path):
+    import time
+    spec = write_spec(tmp_path / "s.yml")
+    first = subprocess.Popen([BUILD / "bin" / "phomo-study", "--spec", spec, "--out", tmp_path / "o", "--jobs", "1"],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        time.sleep(0.5)
+        second = study("--spec", spec, "--out", tmp_path / "o", "--jobs", "1")
+        assert second.returncode == 1 and "another phomo-study is running" in second.stderr, second.stderr
+    finally:
+        first.communicate(timeout=300)
+    assert first.returncode == 0
