@@ -14,8 +14,13 @@ void* __libc_memalign(std::size_t, std::size_t);
 namespace {
 std::atomic<bool> g_on{false};
 std::atomic<std::size_t> g_count{0};
+// per thread: a plain counter in static TLS (initial-exec: reading it never allocates)
+thread_local std::size_t t_count __attribute__((tls_model("initial-exec"))) = 0;
 inline void note() {
-  if (g_on.load(std::memory_order_relaxed)) g_count.fetch_add(1, std::memory_order_relaxed);
+  if (g_on.load(std::memory_order_relaxed)) {
+    g_count.fetch_add(1, std::memory_order_relaxed);
+    ++t_count;
+  }
 }
 }  // namespace
 
@@ -50,4 +55,5 @@ int posix_memalign(void** out, std::size_t al, std::size_t n) {
 namespace phomo::test {
 void alloc_counting(bool on) { g_on.store(on); }
 std::size_t alloc_count() { return g_count.load(); }
+std::size_t alloc_count_this_thread() { return t_count; }
 }  // namespace phomo::test

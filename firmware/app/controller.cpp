@@ -153,7 +153,7 @@ bool image_view_of(const image_t& msg, const Intrinsics& camera_, std::vector<st
   }
 }
 
-bool image_message_plausible(const std::uint8_t* buf, int len, std::int64_t max_data) {
+bool image_message_plausible(const std::uint8_t* buf, int len, std::int64_t max_data, std::int32_t* nmetadata) {
   auto be32 = [&](int off) {
     return static_cast<std::int32_t>(static_cast<std::uint32_t>(buf[off]) << 24 | static_cast<std::uint32_t>(buf[off + 1]) << 16 |
                                      static_cast<std::uint32_t>(buf[off + 2]) << 8 | buf[off + 3]);
@@ -180,11 +180,25 @@ bool image_message_plausible(const std::uint8_t* buf, int len, std::int64_t max_
     if (n < 0 || n > len - pos - 4) return false;
     pos += 4 + n;
   }
+  if (nmetadata) *nmetadata = nmeta;
   return pos <= len;
 }
 
-bool decode_image_message(const std::uint8_t* buf, int len, std::int64_t max_data, image_t* msg) {
-  if (!image_message_plausible(buf, len, max_data)) return false;
+bool decode_image_message(const std::uint8_t* buf, int len, std::int64_t max_data, image_t* msg,
+                          std::vector<bot_core::image_metadata_t>* spare) {
+  std::int32_t nmeta = 0;
+  if (!image_message_plausible(buf, len, max_data, &nmeta)) return false;
+  if (spare) {  // the decoder's resize(nmeta) then neither frees nor constructs an entry
+    auto& md = msg->metadata;
+    while (static_cast<std::int32_t>(md.size()) > nmeta && spare->size() < spare->capacity()) {
+      spare->push_back(std::move(md.back()));
+      md.pop_back();
+    }
+    while (static_cast<std::int32_t>(md.size()) < nmeta && !spare->empty() && md.size() < md.capacity()) {
+      md.push_back(std::move(spare->back()));
+      spare->pop_back();
+    }
+  }
   try {
     return msg->decode(buf, 0, len) >= 0;
   } catch (const std::exception&) {

@@ -56,10 +56,16 @@ class Controller {
 // its buffers to the sizes the message states, so a corrupt or hostile size field would
 // make it allocate up to 2 GB. Accepts only a known fingerprint, a data size that fits in
 // the message and does not exceed max_data bytes, and a metadata count that fits too.
-bool image_message_plausible(const std::uint8_t* buf, int len, std::int64_t max_data);
+// *nmetadata (when given) receives the message's metadata count.
+bool image_message_plausible(const std::uint8_t* buf, int len, std::int64_t max_data, std::int32_t* nmetadata = nullptr);
 // The plausibility check, then the generated decoder (any exception it throws is a
-// failure too): true when msg holds the decoded image.
-bool decode_image_message(const std::uint8_t* buf, int len, std::int64_t max_data, bot_core::image_t* msg);
+// failure too): true when msg holds the decoded image. The generated decoder resizes the
+// metadata list to the message's count, freeing entries and constructing new ones when
+// the count changes from frame to frame; with `spare` (capacity reserved by the caller)
+// entries are parked there and brought back instead, so a changing count allocates
+// nothing once each entry's buffers have grown to the largest key and value seen.
+bool decode_image_message(const std::uint8_t* buf, int len, std::int64_t max_data, bot_core::image_t* msg,
+                          std::vector<bot_core::image_metadata_t>* spare = nullptr);
 
 // The layout of an image message judged on its own fields: bytes per pixel of a known
 // format, positive sizes, a row stride and a data size that hold width x height pixels.

@@ -122,6 +122,9 @@ int run_live(const Setup& s, double inject_ms, int inject_every, long inject_cou
   Publisher publish{&lc};
   bot_core::image_t msg;  // decoded into in place: buffers are reused frame to frame
   msg.data.reserve(static_cast<std::size_t>(s.camera.width) * s.camera.height * 4);
+  msg.metadata.reserve(16);
+  std::vector<bot_core::image_metadata_t> spare;
+  spare.reserve(16);
   std::int64_t last_image = now_us(), last_watchdog = 0;
   long frames = 0;
   std::size_t lcm_allocs = 0;
@@ -137,12 +140,16 @@ int run_live(const Setup& s, double inject_ms, int inject_every, long inject_cou
     int inject_every;
     long inject_count;
     std::int64_t max_data;  // the largest image this camera can send: 4 bytes a pixel, padded rows
+    std::vector<bot_core::image_metadata_t>* spare;  // metadata entries kept across frames
     long injected = 0;
     void on(const lcm::ReceiveBuffer* rbuf, const std::string&) {
       const std::int64_t arrival = now_us();
-      const std::size_t a0 = test::alloc_count();
-      const int n =
-          decode_image_message(static_cast<const std::uint8_t*>(rbuf->data), static_cast<int>(rbuf->data_size), max_data, msg) ? 0 : -1;
+      // this thread's allocations only: LCM's receive thread allocates on its own
+      const std::size_t a0 = test::alloc_count_this_thread();
+      const int n = decode_image_message(static_cast<const std::uint8_t*>(rbuf->data), static_cast<int>(rbuf->data_size),
+                                         max_data, msg, spare)
+                        ? 0
+                        : -1;
       if (n >= 0) *last_image = arrival;  // a corrupt stream does not feed the watchdog
       const std::int64_t decoded = now_us();
       if (n < 0) {
@@ -153,7 +160,7 @@ int run_live(const Setup& s, double inject_ms, int inject_every, long inject_cou
       }
       ++*frames;
       // warm-up frames may grow buffers; from the 3rd frame on, count what the path allocates
-      if (*frames > 2) ctl->allocations += static_cast<std::int64_t>(test::alloc_count() - a0);
+      if (*frames > 2) ctl->allocations += static_cast<std::int64_t>(test::alloc_count_this_thread() - a0);
       // debug: a delay inside the per-frame path, on every n-th frame (and only the first
       // inject_count of those when given), to test the deadline logic
       const bool pick = inject_every <= 1 || *frames % inject_every == 0;
@@ -161,15 +168,15 @@ int run_live(const Setup& s, double inject_ms, int inject_every, long inject_cou
         ++injected;
         std::this_thread::sleep_for(std::chrono::duration<double, std::milli>(inject_ms));
       }
-      const std::size_t b0 = test::alloc_count();
+      const std::size_t b0 = test::alloc_count_this_thread();
       (*publish)(c->twist_channel, ctl->twist);
       const std::int64_t sent = now_us();
       ctl->published(arrival, sent);
       (*publish)(c->status_channel, ctl->status);
-      if (*frames > 2) *lcm_allocs += test::alloc_count() - b0;
+      if (*frames > 2) *lcm_allocs += test::alloc_count_this_thread() - b0;
     }
   } handler{&ctl, &publish, &c, &msg, &last_image, &frames, &lcm_allocs, inject_ms, inject_every, inject_count,
-            8ll * s.camera.width * s.camera.height + 4096};
+            8ll * s.camera.width * s.camera.height + 4096, &spare};
   lc.subscribe(c.image_channel, &Handler::on, &handler);
   realtime_setup(c);
   test::alloc_counting(true);

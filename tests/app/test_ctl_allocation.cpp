@@ -1,0 +1,126 @@
+// The controller's whole per-frame path (decode, validate, servo_step with the shipped
+// default: coarse and fine luminance levels; and with the plane estimated online) makes no
+// heap allocation on its thread, while another thread allocates all the time (as LCM's
+// receive thread does), and while the metadata count of the frames changes (issue 12:
+// alternating `seq` and none made 15 allocations in 30 frames).
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cmath>
+#include <memory>
+#include <thread>
+#include <vector>
+
+#include "alloc_counter.hpp"
+#include "config.hpp"
+#include "controller.hpp"
+
+using namespace phomo;
+using bot_core::image_t;
+
+namespace {
+
+constexpr int W = 160, H = 120;
+
+std::vector<std::uint8_t> pattern(double shift) {
+  std::vector<std::uint8_t> p(W * H);
+  for (int v = 0; v < H; ++v)
+    for (int u = 0; u < W; ++u)
+      p[v * W + u] = static_cast<std::uint8_t>(
+          std::lround(120 + 60 * std::sin(0.19 * (u + shift)) * std::cos(0.13 * v) + 40 * std::cos(0.07 * (u + v + shift))));
+  return p;
+}
+
+std::vector<std::uint8_t> encoded(const std::vector<std::uint8_t>& p, std::int64_t utime, int nmeta) {
+  image_t m;
+  m.utime = utime;
+  m.width = W;
+  m.height = H;
+  m.row_stride = W;
+  m.pixelformat = image_t::PIXEL_FORMAT_GRAY;
+  m.data = p;
+  m.size = static_cast<std::int32_t>(p.size());
+  for (int i = 0; i < nmeta; ++i) {
+    bot_core::image_metadata_t md;
+    md.key = i == 0 ? "seq" : "exposure_us";
+    md.n = 8;
+    md.value.assign(8, static_cast<std::uint8_t>(utime));
+    m.metadata.push_back(md);
+  }
+  m.nmetadata = nmeta;
+  std::vector<std::uint8_t> b(m.getEncodedSize());
+  m.encode(b.data(), 0, static_cast<int>(b.size()));
+  return b;
+}
+
+// frames: {images of a camera moving back and forth} x {0, 1, 2, 0, 2, 1 metadata entries}
+std::size_t run(ControllerConfig cfg, int frames, bool* served) {
+  const Intrinsics cam = intrinsics_from_fovy(W, H, 45.0);
+  const std::vector<std::uint8_t> desired = pattern(0);
+  Controller ctl(cfg, cam, ImageView{desired.data(), W, H, W, PixelType::u8});
+  std::vector<std::vector<std::uint8_t>> msgs;
+  const int counts[] = {0, 1, 2, 0, 2, 1};
+  for (int k = 0; k < frames; ++k) msgs.push_back(encoded(pattern(3.0 * std::sin(0.2 * k)), 40000 * (k + 1), counts[k % 6]));
+  image_t msg;
+  msg.data.reserve(W * H * 4);
+  msg.metadata.reserve(16);
+  std::vector<bot_core::image_metadata_t> spare;
+  spare.reserve(16);
+  std::atomic<bool> stop{false};
+  std::thread noisy([&] {  // another thread of the process allocating all the time
+    while (!stop) std::make_unique<std::vector<double>>(64).reset();
+  });
+  test::alloc_counting(true);
+  std::size_t n = 0;
+  *served = true;
+  for (int k = 0; k < frames; ++k) {
+    const std::size_t a0 = test::alloc_count_this_thread();
+    const auto& b = msgs[k];
+    if (decode_image_message(b.data(), static_cast<int>(b.size()), 8ll * W * H + 4096, &msg, &spare))
+      ctl.on_image(msg, 1000 * k, 1000 * k);
+    else
+      *served = false;
+    ctl.published(1000 * k, 1000 * k + 100);
+    if (k >= 6) n += test::alloc_count_this_thread() - a0;  // the first cycle of metadata counts grows the buffers
+    *served = *served && ctl.status.fault == 0;
+  }
+  const std::size_t global = test::alloc_count();
+  test::alloc_counting(false);
+  stop = true;
+  noisy.join();
+  EXPECT_GT(global, 1000u) << "the other thread's allocations are seen by the global count";
+  return n;
+}
+
+}  // namespace
+
+TEST(ControllerAllocation, DefaultConfigurationAllocatesNothingPerFrame) {
+  ControllerConfig cfg = load_config("");
+  cfg.servo.hybrid.to_luminance = 1e9;  // every frame takes the luminance branch too (levels)
+  bool served = false;
+  EXPECT_EQ(run(cfg, 120, &served), 0u);
+  EXPECT_TRUE(served);
+}
+
+TEST(ControllerAllocation, PlaneEstimateAllocatesNothingPerFrame) {
+  ControllerConfig cfg = load_config("");
+  cfg.servo.plane_estimator.enabled = true;
+  bool served = false;
+  EXPECT_EQ(run(cfg, 120, &served), 0u);
+  EXPECT_TRUE(served);
+}
+
+TEST(ControllerAllocation, WithoutTheSpareListAChangingMetadataCountAllocates) {
+  // the generated decoder alone: the failure the spare list exists to prevent
+  std::vector<std::vector<std::uint8_t>> msgs;
+  for (int k = 0; k < 30; ++k) msgs.push_back(encoded(pattern(0), k + 1, k % 2));
+  image_t msg;
+  msg.data.reserve(W * H * 4);
+  msg.metadata.reserve(16);
+  test::alloc_counting(true);
+  const std::size_t a0 = test::alloc_count_this_thread();
+  for (const auto& b : msgs) ASSERT_TRUE(decode_image_message(b.data(), static_cast<int>(b.size()), 1 << 20, &msg));
+  const std::size_t n = test::alloc_count_this_thread() - a0;
+  test::alloc_counting(false);
+  EXPECT_GT(n, 0u);
+}
