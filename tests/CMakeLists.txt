@@ -39,7 +39,7 @@ if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
 endif()
 
 add_executable(test_world sim/test_world.cpp)
-target_link_libraries(test_world PRIVATE phomo_sim GTest::gtest GTest::gtest_main)
+target_link_libraries(test_world PRIVATE phomo_sim phomo_app GTest::gtest GTest::gtest_main)
 add_test(NAME test_world COMMAND test_world)
 add_executable(test_arm sim/test_arm.cpp)
 target_link_libraries(test_arm PRIVATE phomo_sim GTest::gtest GTest::gtest_main)

@@ -24,6 +24,8 @@ const char* fault_name(std::int32_t f) {
     case S::FAULT_EXPOSURE: return "exposure";
     case S::FAULT_FALLBACK_DESIRED: return "fallback_desired";
     case S::FAULT_DAMPED: return "damped";
+    case S::FAULT_STALE_FRAME: return "stale_frame";
+    case S::FAULT_NO_STRUCTURE: return "no_structure";
   }
   return "?";
 }
@@ -210,21 +212,39 @@ bool decode_image_message(const std::uint8_t* buf, int len, std::int64_t max_dat
 // (black, saturated or uniform: intensity range under 4 % of full scale) or one that is
 // more than 90 % saturated carries nothing to servo on; the moments of a saturated image
 // are finite (those of the weight alone) and would command a motion. A target on black
-// is fine: black is the background plain moments want.
-bool well_exposed(const ImageView& v) {
+// is fine: black is the background plain moments want. Structure: on the same grid, the
+// mean difference between a pixel and its right and lower neighbours against the mean
+// deviation from the grid's mean. Independent noise gives 2/sqrt(pi) / sqrt(2/pi) = 1.41
+// (Gaussian; 1.33 uniform); optics blur neighbours together, and every scene rendered or
+// photographed for the tests stays under 0.6: above 1.0 the frame is noise.
+std::int32_t exposure_fault(const ImageView& v) {
   const double full = v.type == PixelType::u16 ? 65535.0 : 255.0;
-  double lo = full, hi = 0;
-  int n = 0, saturated = 0;
+  double lo = full, hi = 0, sum = 0, diff = 0;
+  int n = 0, saturated = 0, nd = 0;
   for (int y = 4; y < v.height; y += 8)
     for (int x = 4; x < v.width; x += 8) {
       const double p = v.at(x, y);
       lo = std::min(lo, p);
       hi = std::max(hi, p);
       saturated += p >= full * 254.0 / 255.0;
+      sum += p;
       ++n;
+      if (x + 1 < v.width && y + 1 < v.height) {
+        diff += std::abs(p - v.at(x + 1, y)) + std::abs(p - v.at(x, y + 1));
+        nd += 2;
+      }
     }
-  return n > 0 && hi - lo >= 0.04 * full && saturated <= n * 9 / 10;
+  if (n == 0 || hi - lo < 0.04 * full || saturated > n * 9 / 10) return S::FAULT_EXPOSURE;
+  const double mean = sum / n;
+  double dev = 0;
+  for (int y = 4; y < v.height; y += 8)
+    for (int x = 4; x < v.width; x += 8) dev += std::abs(v.at(x, y) - mean);
+  dev /= n;
+  if (nd > 0 && diff / nd > 1.0 * dev) return S::FAULT_NO_STRUCTURE;
+  return S::FAULT_NONE;
 }
+
+bool well_exposed(const ImageView& v) { return exposure_fault(v) == S::FAULT_NONE; }
 
 void Controller::on_image(const image_t& msg, std::int64_t arrival_us, std::int64_t decoded_us) {
   std::int64_t seq = -1;
@@ -234,6 +254,7 @@ void Controller::on_image(const image_t& msg, std::int64_t arrival_us, std::int6
       for (int i = 0; i < 8; ++i) seq |= static_cast<std::int64_t>(md.value[i]) << (8 * i);
     }
   status.decode_us = static_cast<float>(decoded_us - arrival_us);
+  twist_due = true;
   // A run of deadline misses holds a zero twist until a frame is on time again.
   if (status.misses_in_row >= config_.max_misses) {
     fault(S::FAULT_DEADLINE, decoded_us, msg.utime, seq);
@@ -246,11 +267,28 @@ void Controller::on_image(const image_t& msg, std::int64_t arrival_us, std::int6
     fault(code, decoded_us, msg.utime, seq);
     return;
   }
-  if (!well_exposed(view)) {
+  if (const std::int32_t e = exposure_fault(view); e != S::FAULT_NONE) {
     ++status.images_rejected;
-    fault(S::FAULT_EXPOSURE, decoded_us, msg.utime, seq);
+    fault(e, decoded_us, msg.utime, seq);
     return;
   }
+  // A frame not newer than the last one served (a duplicate, or out of order) is stale: it
+  // is not answered (the twist of the newer frame stands; the watchdog bounds it). A jump
+  // back by more than kStreamRestartUs is a restarted camera stream, served afresh.
+  if (last_frame_utime_ != 0 && msg.utime <= last_frame_utime_) {
+    if (last_frame_utime_ - msg.utime < kStreamRestartUs) {
+      twist_due = false;
+      ++status.images_rejected;
+      status.fault = S::FAULT_STALE_FRAME;
+      status.utime = decoded_us;
+      status.image_utime = msg.utime;
+      status.image_seq = seq;
+      return;
+    }
+    last_step_utime_ = 0;  // a new stream: no frame-to-frame change to learn the plane from
+    data_.plane_est.have_prev = false;
+  }
+  last_frame_utime_ = msg.utime;
   // the camera time between the two frames the plane estimate compares (0: none, or odd)
   const double dt = last_step_utime_ > 0 ? (msg.utime - last_step_utime_) * 1e-6 : 0.0;
   data_.dt = dt > 0 && dt < 1.0 ? dt : 0.0;

@@ -36,6 +36,9 @@ class Controller {
   const ServoModel& model() const { return model_; }
   const ControllerConfig& config() const { return config_; }
   std::int64_t allocations = 0;  // set by the process (counted in its per-frame path)
+  // false after a frame that gets no twist (stale: FAULT_STALE_FRAME); status is still due
+  bool twist_due = true;
+  static constexpr std::int64_t kStreamRestartUs = 1000000;
 
  private:
   void fault(std::int32_t code, std::int64_t now_us, std::int64_t image_utime, std::int64_t seq);
@@ -50,6 +53,7 @@ class Controller {
   int converged_count_ = 0;
   bool converged_ = false;
   std::int64_t last_step_utime_ = 0;  // the image time of the last frame servo_step ran on
+  std::int64_t last_frame_utime_ = 0;  // the image time of the last valid frame
 };
 
 // Checks an encoded bot_core.image_t before it is decoded: the generated decoder resizes
@@ -71,7 +75,9 @@ bool decode_image_message(const std::uint8_t* buf, int len, std::int64_t max_dat
 // format, positive sizes, a row stride and a data size that hold width x height pixels.
 // 0 when they do not (*fault says why: pixel_format, size or layout); nothing is allocated.
 int image_layout(const bot_core::image_t& msg, std::int32_t* fault);
-// A flat, black or saturated image (fixed 1-in-8 grid): nothing to servo or teach on.
+// A flat, black or saturated image (FAULT_EXPOSURE) or noise (FAULT_NO_STRUCTURE), judged
+// on a fixed 1-in-8 grid: nothing to servo or teach on. 0 (FAULT_NONE) when fine.
+std::int32_t exposure_fault(const ImageView& v);
 bool well_exposed(const ImageView& v);
 
 // Validates an image message against the camera and views it as gray (converting colour

@@ -169,9 +169,10 @@ int run_live(const Setup& s, double inject_ms, int inject_every, long inject_cou
         std::this_thread::sleep_for(std::chrono::duration<double, std::milli>(inject_ms));
       }
       const std::size_t b0 = test::alloc_count_this_thread();
-      (*publish)(c->twist_channel, ctl->twist);
-      const std::int64_t sent = now_us();
-      ctl->published(arrival, sent);
+      if (ctl->twist_due) {  // a stale frame gets its status only
+        (*publish)(c->twist_channel, ctl->twist);
+        ctl->published(arrival, now_us());
+      }
       (*publish)(c->status_channel, ctl->status);
       if (*frames > 2) *lcm_allocs += test::alloc_count_this_thread() - b0;
     }
@@ -241,8 +242,10 @@ int run_replay(const Setup& s, const std::string& in_path, const std::string& ou
       if (!decode_image_message(ev.data.data(), n, max_data, &msg)) ctl.on_decode_error(t);
       else ctl.on_image(msg, t, t);
       ++images;
-      write(c.twist_channel, t, ctl.twist);
-      replayed.push_back(ctl.twist);
+      if (ctl.twist_due) {
+        write(c.twist_channel, t, ctl.twist);
+        replayed.push_back(ctl.twist);
+      }
       write(c.status_channel, t, ctl.status);
     }
   }
@@ -330,7 +333,7 @@ int run_teach(ControllerConfig c, const std::string& dir) {
     }
     ImageView v;
     if (!image_view_of(msg, cam, g8, g16, &v, &code)) return refuse(fault_name(code));
-    if (!well_exposed(v)) return refuse(fault_name(phomo::status_t::FAULT_EXPOSURE));
+    if (const std::int32_t e = exposure_fault(v); e != 0) return refuse(fault_name(e));
     if (got > 0 && v.type != type) {
       std::fprintf(stderr, "phomo-ctl: teach: pixel depth changed: the average restarts\n");
       std::fill(acc.begin(), acc.end(), 0.0);

@@ -104,6 +104,10 @@ TEST(Controller, BadInputSuiteGivesFaultZeroTwistAndKeepsRunning) {
   cases.push_back({"black image", gray_msg(std::vector<std::uint8_t>(W * H, 0), 7), +S::FAULT_EXPOSURE, true});
   cases.push_back({"saturated image", gray_msg(std::vector<std::uint8_t>(W * H, 255), 8), +S::FAULT_EXPOSURE, true});
   cases.push_back({"flat grey image", gray_msg(std::vector<std::uint8_t>(W * H, 128), 9), +S::FAULT_EXPOSURE, true});
+  std::vector<std::uint8_t> noise(W * H);
+  std::uint32_t x = 5;
+  for (auto& p : noise) p = static_cast<std::uint8_t>((x = x * 1664525u + 1013904223u) >> 24);
+  cases.push_back({"pure noise", gray_msg(noise, 10), +S::FAULT_NO_STRUCTURE, true});
   for (const Case& k : cases) {
     const std::int64_t rejected = c.status.images_rejected;
     c.on_image(k.msg, 0, 1);
@@ -113,12 +117,44 @@ TEST(Controller, BadInputSuiteGivesFaultZeroTwistAndKeepsRunning) {
     expect_zero_twist(c);
     EXPECT_EQ(c.status.images_rejected, rejected + (k.rejected ? 1 : 0)) << k.name;
     // and the next good frame is served normally
-    c.on_image(gray_msg(pattern(2.0), 100), 0, 1);
+    c.on_image(gray_msg(pattern(2.0), 100 + c.status.images_rejected), 0, 1);
     EXPECT_EQ(c.status.fault, +S::FAULT_NONE) << "after " << k.name;
   }
   c.on_decode_error(5);
   EXPECT_EQ(c.status.fault, +S::FAULT_DECODE);
   expect_zero_twist(c);
+}
+
+// Duplicated and out-of-order frames are not answered (no twist: the newer frame's command
+// stands); a jump back of more than a second is a restarted stream, served afresh.
+TEST(Controller, StaleFramesAreNotAnswered) {
+  Fixture f;
+  Controller c = f.make();
+  c.on_image(gray_msg(pattern(1.0), 500000), 0, 1);
+  ASSERT_TRUE(c.twist_due);
+  ASSERT_EQ(c.status.fault, +S::FAULT_NONE);
+  const double vx = c.twist.linear[0];
+  const std::int64_t it = c.status.iteration;
+  for (std::int64_t t : {500000, 499999, 460000}) {  // the same utime, then older ones
+    c.on_image(gray_msg(pattern(2.0), t), 0, 1);
+    EXPECT_FALSE(c.twist_due) << t;
+    EXPECT_EQ(c.status.fault, +S::FAULT_STALE_FRAME) << t;
+    EXPECT_EQ(c.status.image_utime, t);
+    EXPECT_EQ(c.twist.image_utime, 500000) << "the twist of the newer frame is untouched";
+    EXPECT_EQ(c.twist.linear[0], vx);
+  }
+  EXPECT_EQ(c.status.iteration, it);
+  EXPECT_EQ(c.status.images_rejected, 3);
+  c.on_image(gray_msg(pattern(2.0), 540000), 0, 1);  // newer: served
+  EXPECT_TRUE(c.twist_due);
+  EXPECT_EQ(c.status.fault, +S::FAULT_NONE);
+  EXPECT_EQ(c.twist.image_utime, 540000);
+  c.on_image(gray_msg(pattern(2.0), 40000), 0, 1);  // 0.5 s back: still stale
+  EXPECT_FALSE(c.twist_due);
+  c.on_image(gray_msg(pattern(2.0), 540000 - Controller::kStreamRestartUs - 1), 0, 1);  // a restarted stream
+  EXPECT_TRUE(c.twist_due);
+  EXPECT_EQ(c.status.fault, +S::FAULT_NONE);
+  EXPECT_EQ(c.status.iteration, it + 2);
 }
 
 TEST(Controller, MessagesThatDoNotDecode) {
@@ -310,7 +346,7 @@ TEST(Controller, IllConditionedCurrentLFallsBackToDesiredAndKeepsMoving) {
   const double cond_star = lhat_condition(probe.model().moments.features, probe.model().L_star);
   double shift = 0, cond = 0;
   for (double s = 1; s <= 12 && !(cond > 1.2 * cond_star); s += 1) {
-    probe.on_image(gray_msg(pattern(s), 1), 0, 1);
+    probe.on_image(gray_msg(pattern(s), static_cast<std::int64_t>(1000 * s)), 0, 1);
     cond = probe.status.condition;
     shift = s;
   }

@@ -104,7 +104,7 @@ def main():
         for k in range(10):
             m.width = m.height = m.row_stride = -1
             lc.publish("PHOMO_IMAGE", m.encode())
-        small = np.random.default_rng(1).integers(0, 256, (16, 16))
+        small = np.add.outer(np.arange(16), np.arange(16)) * 8  # a smooth stray view (noise is refused)
         lc.publish("PHOMO_IMAGE", image(small, 9500, 95))
         pump(0.2)
         for k in range(12):

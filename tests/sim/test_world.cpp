@@ -8,6 +8,7 @@
 #include "interaction.hpp"
 #include "scene.hpp"
 #include "textures.hpp"
+#include "controller.hpp"
 #include "world.hpp"
 
 using namespace phomo;
@@ -281,4 +282,23 @@ TEST(World, NaturalTexturesLoad) {
     EXPECT_GT(sd[0], 15.0) << name;  // dense detail, not a flat fill
     EXPECT_GT(mean[0], 40.0) << name;
   }
+}
+
+// The controller's exposure and structure checks pass every texture the project renders
+// (the noise check must not refuse a real view, however fine its detail), at the sizes
+// the studies and the demo use; additive noise of sigma 10 too.
+TEST(World, EveryTexturePassesTheControllersImageChecks) {
+  for (const char* name : {"texture", "blocks", "marks", "gravel", "grass", "brick", "astronaut", "coffee", "rocket"})
+    for (int width : {160, 640}) {
+      Scene s = small_scene();
+      s.target.generator = name;
+      s.width = width;
+      s.height = width * 3 / 4;
+      s.faults.noise_sigma = width == 640 ? 10.0 : 0.0;
+      World w(s);
+      cv::Mat g;
+      w.render(g);
+      const phomo::ImageView v{g.data, g.cols, g.rows, g.step[0], phomo::PixelType::u8};
+      EXPECT_EQ(phomo::exposure_fault(v), 0) << name << " " << width;
+    }
 }
