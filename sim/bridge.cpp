@@ -1,6 +1,7 @@
 #include "bridge.hpp"
 
 #include <chrono>
+#include <cstdio>
 #include <cstring>
 #include <stdexcept>
 
@@ -44,7 +45,24 @@ void Bridge::publish(const unsigned char* gray, int stride, std::int64_t utime, 
   lcm_.publish(ch_.image, &image_);
 }
 
-void Bridge::on_twist(const lcm::ReceiveBuffer*, const std::string&, const phomo::twist_t* msg) { latest_ = *msg; }
+void Bridge::on_twist(const lcm::ReceiveBuffer*, const std::string&, const phomo::twist_t* msg) {
+  const auto now = std::chrono::steady_clock::now();
+  if (instance_ != 0 && msg->instance != instance_) {
+    if (now - last_from_instance_ < std::chrono::seconds(1)) {
+      if (foreign_++ == 0)
+        std::fprintf(stderr, "phomo-sim: twists from a second controller (instance %016llx) ignored: the plant follows "
+                             "instance %016llx\n",
+                     static_cast<unsigned long long>(msg->instance), static_cast<unsigned long long>(instance_));
+      return;
+    }
+    ++instance_changes_;
+    std::fprintf(stderr, "phomo-sim: the controller changed: instance %016llx after %016llx\n",
+                 static_cast<unsigned long long>(msg->instance), static_cast<unsigned long long>(instance_));
+  }
+  instance_ = msg->instance;
+  last_from_instance_ = now;
+  latest_ = *msg;
+}
 
 void Bridge::poll(int timeout_ms) {
   while (lcm_.handleTimeout(timeout_ms) > 0) timeout_ms = 0;

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <lcm/lcm-cpp.hpp>
+#include <chrono>
 #include <optional>
 #include <string>
 
@@ -38,6 +39,10 @@ class Bridge {
     return t;
   }
   long stale_twists() const { return stale_; }
+  // One controller drives the plant: twists from another instance are ignored and counted;
+  // after 1 s without a twist from the current one, a new instance takes over (counted).
+  long foreign_twists() const { return foreign_; }
+  long instance_changes() const { return instance_changes_; }
 
  private:
   void on_twist(const lcm::ReceiveBuffer*, const std::string&, const phomo::twist_t* msg);
@@ -45,7 +50,9 @@ class Bridge {
   Channels ch_;
   bot_core::image_t image_;  // preallocated message
   std::optional<phomo::twist_t> latest_;
-  long stale_ = 0;
+  long stale_ = 0, foreign_ = 0, instance_changes_ = 0;
+  std::int64_t instance_ = 0;
+  std::chrono::steady_clock::time_point last_from_instance_{};
   std::int32_t last_status_ = 0;
 };
 

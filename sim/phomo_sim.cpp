@@ -126,6 +126,8 @@ int run_loop(sim::World& world, bool lockstep, long frames, double timeout_s, do
                              {"dropped", dropped},
                              {"non_finite_twists", nonfinite},
                              {"stale_twists", bridge.stale_twists()},
+                             {"foreign_twists", bridge.foreign_twists()},
+                             {"instance_changes", bridge.instance_changes()},
                              {"limited_twists", world.limited_twists()},
                              {"refused_twists", world.refused_twists()},
                              {"expired_twists", expired},

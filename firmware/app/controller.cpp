@@ -26,6 +26,7 @@ const char* fault_name(std::int32_t f) {
     case S::FAULT_DAMPED: return "damped";
     case S::FAULT_STALE_FRAME: return "stale_frame";
     case S::FAULT_NO_STRUCTURE: return "no_structure";
+    case S::FAULT_FOREIGN_PUBLISHER: return "foreign_publisher";
   }
   return "?";
 }
@@ -40,6 +41,7 @@ Controller::Controller(const ControllerConfig& config, const Intrinsics& camera,
   gray8_.assign(static_cast<std::size_t>(camera.width) * camera.height, 0);
   gray16_.assign(static_cast<std::size_t>(camera.width) * camera.height, 0);
   twist.frame_id = "camera";
+  twist.instance = 1;
   status.method = method_name(sc.method);
   status.nfeatures = static_cast<std::int8_t>(model_.moments.features.size());
   status.deadline_us = static_cast<float>(config.deadline_ms * 1e3);
@@ -57,6 +59,7 @@ void Controller::fill_twist(const Vector6d& v, std::int32_t code, std::int64_t n
     twist.angular[i] = v[3 + i];
   }
   twist.status = code;
+  twist.seq = next_seq_++;  // every twist filled is published once
   data_.plane_est.twist_prev = v;  // the motion the plane estimate's next update answers
   status.utime = now_us;
   status.image_utime = image_utime;
@@ -255,6 +258,11 @@ void Controller::on_image(const image_t& msg, std::int64_t arrival_us, std::int6
     }
   status.decode_us = static_cast<float>(decoded_us - arrival_us);
   twist_due = true;
+  // Another controller publishes on this one's output: neither may drive the robot.
+  if (last_foreign_us_ >= 0 && arrival_us - last_foreign_us_ < kForeignQuietUs) {
+    fault(S::FAULT_FOREIGN_PUBLISHER, decoded_us, msg.utime, seq);
+    return;
+  }
   // A run of deadline misses holds a zero twist until a frame is on time again.
   if (status.misses_in_row >= config_.max_misses) {
     fault(S::FAULT_DEADLINE, decoded_us, msg.utime, seq);
@@ -341,6 +349,12 @@ void Controller::on_watchdog(std::int64_t now_us) { fault(S::FAULT_WATCHDOG, now
 void Controller::on_shutdown(std::int64_t now_us) {
   fill_twist(Vector6d::Zero(), 0, now_us, 0, -1);
   status.mode = S::MODE_STOPPED;
+}
+
+void Controller::on_output_twist(const phomo::twist_t& t, std::int64_t now_us) {
+  if (t.instance == twist.instance) return;  // our own, looped back
+  ++foreign_twists;
+  last_foreign_us_ = now_us;
 }
 
 void Controller::published(std::int64_t arrival_us, std::int64_t publish_us) {

@@ -28,8 +28,17 @@ class Controller {
   void on_watchdog(std::int64_t now_us);
   // Shutting down: the last zero twist.
   void on_shutdown(std::int64_t now_us);
+  // The instance id stamped on every twist (the process draws a random one; replay and
+  // tests may set their own). Never 0.
+  void set_instance(std::int64_t id) { twist.instance = id != 0 ? id : 1; }
   // After the twist of the current frame went out: deadline bookkeeping.
   void published(std::int64_t arrival_us, std::int64_t publish_us);
+  // A twist on this controller's own output channel: from another instance, it is a
+  // foreign publisher, and every frame is answered with a zero twist and
+  // FAULT_FOREIGN_PUBLISHER until none has been seen for kForeignQuietUs.
+  void on_output_twist(const phomo::twist_t& t, std::int64_t now_us);
+  std::int64_t instance() const { return twist.instance; }
+  std::int64_t foreign_twists = 0;
 
   phomo::twist_t twist{};    // value-initialized: the generated types have no constructors
   phomo::status_t status{};
@@ -39,6 +48,7 @@ class Controller {
   // false after a frame that gets no twist (stale: FAULT_STALE_FRAME); status is still due
   bool twist_due = true;
   static constexpr std::int64_t kStreamRestartUs = 1000000;
+  static constexpr std::int64_t kForeignQuietUs = 1000000;
 
  private:
   void fault(std::int32_t code, std::int64_t now_us, std::int64_t image_utime, std::int64_t seq);
@@ -54,6 +64,8 @@ class Controller {
   bool converged_ = false;
   std::int64_t last_step_utime_ = 0;  // the image time of the last frame servo_step ran on
   std::int64_t last_frame_utime_ = 0;  // the image time of the last valid frame
+  std::int64_t next_seq_ = 0;
+  std::int64_t last_foreign_us_ = -1;  // when a foreign twist was last seen (-1: never)
 };
 
 // Checks an encoded bot_core.image_t before it is decoded: the generated decoder resizes

@@ -9,6 +9,7 @@
 #include <csignal>
 #include <cstring>
 #include <functional>
+#include <random>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -76,6 +77,16 @@ void realtime_setup(const ControllerConfig& c) {
   }
 }
 
+// LCM gives no authentication: any process that reaches the multicast group may publish.
+// A ttl above 0 lets datagrams leave the host; say so at start.
+void warn_if_routed(const std::string& url) {
+  const auto at = url.find("ttl=");
+  if (at == std::string::npos) return;  // LCM's default ttl is 0
+  if (std::atoi(url.c_str() + at + 4) > 0)
+    std::fprintf(stderr, "phomo-ctl: warning: %s has ttl > 0: commands and images leave this host, and any host on the "
+                         "network can publish twists (docs/deployment.md, threat model)\n", url.c_str());
+}
+
 struct Setup {
   ControllerConfig config;
   Intrinsics camera;
@@ -117,8 +128,11 @@ Setup resolve(ControllerConfig config) {
 int run_live(const Setup& s, double inject_ms, int inject_every, long inject_count) {
   const ControllerConfig& c = s.config;
   Controller ctl(c, s.camera, s.desired.view());
+  const std::int64_t instance = static_cast<std::int64_t>((std::uint64_t{std::random_device{}()} << 32) ^ std::random_device{}());
+  ctl.set_instance(instance);
   lcm::LCM lc(c.lcm_url);
   if (!lc.good()) throw std::runtime_error("LCM: cannot open " + c.lcm_url);
+  warn_if_routed(c.lcm_url);
   Publisher publish{&lc};
   bot_core::image_t msg;  // decoded into in place: buffers are reused frame to frame
   msg.data.reserve(static_cast<std::size_t>(s.camera.width) * s.camera.height * 4);
@@ -179,12 +193,30 @@ int run_live(const Setup& s, double inject_ms, int inject_every, long inject_cou
   } handler{&ctl, &publish, &c, &msg, &last_image, &frames, &lcm_allocs, inject_ms, inject_every, inject_count,
             8ll * s.camera.width * s.camera.height + 4096, &spare};
   lc.subscribe(c.image_channel, &Handler::on, &handler);
+  // our own output channel: a twist there from another instance is a second controller
+  struct Output {
+    Controller* ctl;
+    phomo::twist_t t{};
+    void on(const lcm::ReceiveBuffer* rbuf, const std::string&) {
+      if (t.decode(rbuf->data, 0, static_cast<int>(rbuf->data_size)) >= 0) {
+        const std::int64_t before = ctl->foreign_twists;
+        ctl->on_output_twist(t, now_us());
+        if (ctl->foreign_twists == 1 && before == 0)
+          std::fprintf(stderr, "phomo-ctl: another publisher (instance %016llx) on the twist channel: holding zero twists "
+                               "(FAULT_FOREIGN_PUBLISHER) until it stops\n",
+                       static_cast<unsigned long long>(t.instance));
+      }
+    }
+  } output{&ctl};
+  output.t.frame_id.reserve(32);
+  lc.subscribe(c.twist_channel, &Output::on, &output);
   realtime_setup(c);
   test::alloc_counting(true);
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
-  std::fprintf(stderr, "phomo-ctl: %s, %d DOF, listening on %s (%s)\n", method_name(c.servo.method),
-               ctl.model().moments.features.size(), c.image_channel.c_str(), c.lcm_url.c_str());
+  std::fprintf(stderr, "phomo-ctl: %s, %d DOF, listening on %s (%s), instance %016llx\n", method_name(c.servo.method),
+               ctl.model().moments.features.size(), c.image_channel.c_str(), c.lcm_url.c_str(),
+               static_cast<unsigned long long>(instance));
   const int wd_ms = static_cast<int>(c.watchdog_ms);
   while (!g_stop) {
     lc.handleTimeout(wd_ms);
@@ -199,8 +231,10 @@ int run_live(const Setup& s, double inject_ms, int inject_every, long inject_cou
   ctl.on_shutdown(now_us());
   publish(c.twist_channel, ctl.twist);
   publish(c.status_channel, ctl.status);
-  std::fprintf(stderr, "phomo-ctl: stopped after %ld frames; per-frame path allocations %lld, LCM publish allocations %zu\n",
-               frames, static_cast<long long>(ctl.allocations), lcm_allocs);
+  std::fprintf(stderr,
+               "phomo-ctl: stopped after %ld frames; per-frame path allocations %lld, LCM publish allocations %zu, foreign "
+               "twists %lld\n",
+               frames, static_cast<long long>(ctl.allocations), lcm_allocs, static_cast<long long>(ctl.foreign_twists));
   return 0;
 }
 

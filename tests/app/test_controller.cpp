@@ -157,6 +157,38 @@ TEST(Controller, StaleFramesAreNotAnswered) {
   EXPECT_EQ(c.status.iteration, it + 2);
 }
 
+// A second controller publishing on this one's output channel: every frame gets a zero
+// twist and FAULT_FOREIGN_PUBLISHER until it has been quiet for a second; the
+// controller's own twists (looped back by LCM) do not count. Sequence numbers count twists.
+TEST(Controller, ForeignPublisherHoldsUntilQuiet) {
+  Fixture f;
+  Controller c = f.make();
+  c.set_instance(42);
+  c.on_image(gray_msg(pattern(1.0), 40000), 0, 1);
+  ASSERT_EQ(c.status.fault, +S::FAULT_NONE);
+  EXPECT_EQ(c.twist.instance, 42);
+  EXPECT_EQ(c.twist.seq, 0);
+  phomo::twist_t own = c.twist;
+  c.on_output_twist(own, 10);
+  c.on_image(gray_msg(pattern(1.0), 80000), 20, 21);
+  EXPECT_EQ(c.status.fault, +S::FAULT_NONE) << "our own twist looped back is not foreign";
+  EXPECT_EQ(c.twist.seq, 1);
+  phomo::twist_t other = own;
+  other.instance = 7;
+  c.on_output_twist(other, 100);
+  EXPECT_EQ(c.foreign_twists, 1);
+  c.on_image(gray_msg(pattern(1.0), 120000), 200, 201);
+  EXPECT_EQ(c.status.fault, +S::FAULT_FOREIGN_PUBLISHER);
+  EXPECT_EQ(c.twist.status, twist_fault(S::FAULT_FOREIGN_PUBLISHER));
+  expect_zero_twist(c);
+  EXPECT_EQ(c.twist.seq, 2);
+  c.on_image(gray_msg(pattern(1.0), 160000), 100 + Controller::kForeignQuietUs - 1, 100 + Controller::kForeignQuietUs);
+  EXPECT_EQ(c.status.fault, +S::FAULT_FOREIGN_PUBLISHER) << "still within the quiet time";
+  c.on_image(gray_msg(pattern(1.0), 200000), 100 + Controller::kForeignQuietUs, 100 + Controller::kForeignQuietUs + 1);
+  EXPECT_EQ(c.status.fault, +S::FAULT_NONE) << "quiet for a second: served again";
+  EXPECT_EQ(c.twist.seq, 4);
+}
+
 TEST(Controller, MessagesThatDoNotDecode) {
   // truncated bytes and a wrong fingerprint are refused by the generated decoder
   image_t m = gray_msg(pattern(0), 9);

@@ -157,6 +157,31 @@ def test_replay_reproduces_the_live_twists_bit_for_bit(taught):
     assert not (taught / "replay2.lcmlog.part").exists() and (taught / "replay2.lcmlog").exists()
 
 
+def test_two_controllers_on_one_url_both_hold(taught):
+    """Two phomo-ctl on one URL in lockstep with the simulator (issue 12: both answered
+    every frame, neither noticed): each sees the other's twists on its output channel and
+    answers with zero twists and FAULT_FOREIGN_PUBLISHER; the plant follows one instance."""
+    with private_network() as prefix:
+        a = start_ctl(prefix, taught)
+        b = start_ctl(prefix, taught)
+        time.sleep(0.5)
+        try:
+            sim = subprocess.run([*prefix, BUILD / "bin" / "phomo-sim", "--scene", taught / "scene.yml", "--lockstep",
+                                  "--frames", "20", "--lcm-url", URL], capture_output=True, text=True, timeout=120)
+        finally:
+            (rca, erra), (rcb, errb) = stop(a), stop(b)
+    assert sim.returncode == 0, sim.stderr
+    out = json.loads(sim.stdout)
+    assert out["foreign_twists"] >= 15, out
+    for rc, err in ((rca, erra), (rcb, errb)):
+        assert rc == 0 and "another publisher" in err, err
+        foreign = int(err.split("foreign twists ")[1].split()[0])
+        assert foreign >= 15, err
+    # held: at most the first frame or two moved the camera before each heard the other
+    start = [0.01, -0.02, 1.23, 0.02, -0.02, 0.25]
+    assert sum((x - y) ** 2 for x, y in zip(out["final_cMo"][:3], start[:3])) ** 0.5 < 0.01, out
+
+
 def test_teach_writes_a_desired_directory(taught):
     # the simulator streams in real time from its desired pose; the controller averages 5 frames
     (taught / "still.yml").write_text(SCENE.replace("start: [0.01, -0.02, 1.23, 0.02, -0.02, 0.25]",

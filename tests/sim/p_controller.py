@@ -36,6 +36,7 @@ def log_se3(R, t):
 def main():
     url, gain, count = sys.argv[1], float(sys.argv[2]), int(sys.argv[3])
     fixed = [float(x) for x in sys.argv[4].split(",")] if len(sys.argv) > 4 else None
+    instance = int(sys.argv[5]) if len(sys.argv) > 5 else 0x7E57
     lc = lcm.LCM(url)
     answered = [0]
 
@@ -55,6 +56,7 @@ def main():
         msg.linear = list(gain * v) if fixed is None else fixed[:3]
         msg.angular = list(gain * w) if fixed is None else fixed[3:]
         msg.status = 0
+        msg.instance, msg.seq = instance, answered[0]
         lc.publish("PHOMO_TWIST", msg.encode())
         answered[0] += 1
 

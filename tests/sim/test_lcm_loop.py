@@ -5,6 +5,7 @@ import math
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -143,3 +144,38 @@ def test_absurd_twists_are_limited_never_integrated(tmp_path, twist, limited, re
     c0 = -rotation(start[3:]).T @ np.array(start[:3])
     c1 = -rotation(out["final_cMo"][3:]).T @ np.array(out["final_cMo"][:3])
     assert np.linalg.norm(c1 - c0) <= lin * 10 * 0.04 + 1e-9, (np.linalg.norm(c1 - c0), scale)
+
+
+def test_the_plant_follows_one_controller_of_two(tmp_path):
+    """Two controllers answer every frame (different instances, opposite twists): the plant
+    follows the first one heard and ignores the other, and says so (issue 12: it took
+    whichever answer came first, frame by frame)."""
+    (tmp_path / "scene.yml").write_text(SCENE.replace("PLANT", "free"))
+    env = dict(os.environ, PYTHONPATH=str(BUILD / "python"))
+    script = str(ROOT / "tests" / "sim" / "p_controller.py")
+    with private_network() as prefix:
+        a = subprocess.Popen([*prefix, sys.executable, script, URL, "2.0", str(10**9), "0.01,0,0,0,0,0", "1"], env=env,
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        time.sleep(0.5)  # the first controller is subscribed first
+        b = subprocess.Popen([*prefix, sys.executable, script, URL, "2.0", str(10**9), "-0.01,0,0,0,0,0", "2"], env=env,
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        time.sleep(0.5)
+        try:
+            sim = subprocess.run([*prefix, str(BUILD / "bin" / "phomo-sim"), "--scene", str(tmp_path / "scene.yml"),
+                                  "--lockstep", "--frames", "30", "--lcm-url", URL], capture_output=True, text=True,
+                                 timeout=120)
+        finally:
+            for p in (a, b):
+                p.kill()
+                p.wait()
+    assert sim.returncode == 0, sim.stderr
+    out = json.loads(sim.stdout)
+    assert out["foreign_twists"] >= 25 and out["instance_changes"] == 0, out
+    assert "twists from a second controller" in sim.stderr
+    # one instance only drove it: 30 frames at 0.01 m/s one way, not a random walk
+    start = [0.06, -0.04, 1.15, 0.1, -0.08, 0.4]
+    from phomo_host.plot import rotation
+    import numpy as np
+    c0 = -rotation(start[3:]).T @ np.array(start[:3])
+    c1 = -rotation(out["final_cMo"][3:]).T @ np.array(out["final_cMo"][:3])
+    assert abs(np.linalg.norm(c1 - c0) - 30 * 0.04 * 0.01) < 1e-6, np.linalg.norm(c1 - c0)
