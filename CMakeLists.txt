@@ -28,6 +28,12 @@ if(PHOMO_FUZZ)
   add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
 endif()
+# make test-sanitize: the C++ tests under AddressSanitizer and UndefinedBehaviorSanitizer
+option(PHOMO_SANITIZE "Build with -fsanitize=address,undefined" OFF)
+if(PHOMO_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 # Release flags: -O3 without -ffast-math, so results are reproducible bit for bit.
 set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG")
 
@@ -64,6 +70,9 @@ target_link_libraries(phomo_io PUBLIC phomo_core ${OpenCV_LIBS})
 # Counts heap allocations by replacing malloc for a whole executable (phomo-ctl, tests).
 add_library(phomo_alloccount STATIC firmware/app/alloc_counter.cpp)
 target_include_directories(phomo_alloccount PUBLIC firmware/app)
+if(PHOMO_SANITIZE OR PHOMO_FUZZ)  # the sanitizers own malloc: no replacement, no counts
+  target_compile_definitions(phomo_alloccount PRIVATE PHOMO_NO_MALLOC_HOOK)
+endif()
 
 add_executable(phomo-moments tools/phomo_moments.cpp)
 target_link_libraries(phomo-moments PRIVATE phomo_io)
@@ -124,6 +133,9 @@ if(PHOMO_FUZZ)
   add_executable(fuzz_image tests/fuzz/fuzz_image.cpp)
   target_link_libraries(fuzz_image PRIVATE phomo_app)
   target_link_options(fuzz_image PRIVATE -fsanitize=fuzzer)
+  add_executable(fuzz_log tests/fuzz/fuzz_log.cpp)
+  target_link_libraries(fuzz_log PRIVATE phomo_io)
+  target_link_options(fuzz_log PRIVATE -fsanitize=fuzzer)
 endif()
 
 enable_testing()

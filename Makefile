@@ -15,7 +15,7 @@ APT_PACKAGES := build-essential cmake ninja-build pkg-config git \
   libmujoco-dev libosmesa6-dev libgtest-dev nlohmann-json3-dev libyaml-cpp-dev \
   python3 python3-venv python3-pip iproute2 clang libclang-rt-14-dev
 
-.PHONY: all build setup setup-apt setup-venv test test-cpp test-py bench clean demo tune-example fuzz study
+.PHONY: all build setup setup-apt setup-venv test test-cpp test-py test-sanitize bench clean demo tune-example fuzz study
 
 all: build
 
@@ -76,14 +76,25 @@ study: build
 	  $(BUILD)/bin/phomo-study --spec studies/$$s.yml --out out/study/$$s --jobs $(STUDY_JOBS) || exit 1; done
 	python3 tools/study_table.py $(addprefix out/study/,$(STUDIES)) | tee out/study/tables.md
 
-# libFuzzer on message decode and validation (the controller's per-frame path), bounded time
+# The C++ tests under AddressSanitizer + UndefinedBehaviorSanitizer (own build directory)
+SAN_BUILD ?= build-asan
+test-sanitize:
+	cmake -S . -B $(SAN_BUILD) -G Ninja -DPHOMO_SANITIZE=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo -DPHOMO_WERROR=$(WERROR) > /dev/null
+	cmake --build $(SAN_BUILD) -j $(JOBS)
+	@[ -f $(SAN_BUILD)/assets/LICENSE.txt ] || $(VENV)/bin/python tools/examples/natural_textures.py $(SAN_BUILD)/assets
+	cd $(SAN_BUILD) && ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 LSAN_OPTIONS=suppressions=$(abspath tests/lsan.supp) \
+	  UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 ctest --output-on-failure -j $(JOBS)
+
+# libFuzzer, bounded time each: image messages through the controller's per-frame path,
+# and LCM logs through the log reader
 FUZZ_SECONDS ?= 60
 fuzz:
 	cmake -S . -B build-fuzz -G Ninja -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++ -DPHOMO_FUZZ=ON \
 	  -DCMAKE_BUILD_TYPE=RelWithDebInfo > /dev/null
-	cmake --build build-fuzz --target fuzz_image
-	$(VENV)/bin/python tests/fuzz/make_corpus.py build-fuzz/corpus build-fuzz/python
+	cmake --build build-fuzz --target fuzz_image fuzz_log
+	$(VENV)/bin/python tests/fuzz/make_corpus.py build-fuzz/corpus build-fuzz/python build-fuzz/corpus-log
 	build-fuzz/bin/fuzz_image -max_total_time=$(FUZZ_SECONDS) -rss_limit_mb=4096 build-fuzz/corpus
+	build-fuzz/bin/fuzz_log -max_total_time=$(FUZZ_SECONDS) -rss_limit_mb=4096 -timeout=10 build-fuzz/corpus-log
 
 clean:
-	rm -rf $(BUILD) build-fuzz
+	rm -rf $(BUILD) build-fuzz $(SAN_BUILD)

@@ -24,6 +24,7 @@ inline void note() {
 }
 }  // namespace
 
+#ifndef PHOMO_NO_MALLOC_HOOK
 extern "C" {
 void* malloc(std::size_t n) {
   note();
@@ -51,6 +52,7 @@ int posix_memalign(void** out, std::size_t al, std::size_t n) {
   return *out ? 0 : 12;
 }
 }
+#endif
 
 namespace phomo::test {
 void alloc_counting(bool on) { g_on.store(on); }

@@ -28,6 +28,15 @@ LogReader::LogReader(const std::string& path) : path_(path) {
   scan_.resize(1 << 16);
 }
 
+LogReader::LogReader(std::FILE* f, const std::string& name) : f_(f), path_(name) {
+  if (!f_ || fseeko(f_, 0, SEEK_END) != 0 || (size_ = ftello(f_)) < 0) {
+    if (f_) std::fclose(f_);
+    f_ = nullptr;
+    throw std::runtime_error(name + ": not a seekable stream");
+  }
+  scan_.resize(1 << 16);
+}
+
 LogReader::~LogReader() {
   if (f_) std::fclose(f_);
 }

@@ -35,6 +35,7 @@ inline constexpr int kLogMaxChannel = 1024;  // longer channel lengths are damag
 class LogReader {
  public:
   explicit LogReader(const std::string& path);  // throws std::runtime_error naming the file
+  LogReader(std::FILE* f, const std::string& name);  // takes a seekable stream (fmemopen: the fuzzer)
   ~LogReader();
   LogReader(const LogReader&) = delete;
   LogReader& operator=(const LogReader&) = delete;

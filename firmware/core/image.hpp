@@ -28,9 +28,12 @@ struct ImageView {
   PixelType type = PixelType::u8;
 
   const std::uint8_t* row(int v) const { return data + static_cast<std::size_t>(v) * stride; }
+  // Rows are read as arrays of the pixel type: the data and the stride must be aligned to
+  // it (a 16-bit stream with odd row padding is converted first, as the controller does).
   bool consistent() const {
-    return data != nullptr && width > 0 && height > 0 &&
-           stride >= static_cast<std::size_t>(width) * pixel_bytes(type);
+    const std::size_t pb = pixel_bytes(type);
+    return data != nullptr && width > 0 && height > 0 && stride >= static_cast<std::size_t>(width) * pb &&
+           stride % pb == 0 && reinterpret_cast<std::uintptr_t>(data) % pb == 0;
   }
   // Stored value at (u, v), not normalized. For tests and tools, not for hot loops.
   double at(int u, int v) const {

@@ -94,7 +94,7 @@ TEST(Moments, FastEqualsReferenceAllWeightsOrdersTypesStrides) {
       for (int order : {0, 1, 3, 8, 10, kMaxOrder}) {
         expect_matches_reference(cam, wt, order, r.view(), Roi{0, 0, w, h}, "f64");
         for (PixelType t : {PixelType::u8, PixelType::u16}) {
-          const std::size_t stride = w * pixel_bytes(t) + 13;  // odd padding
+          const std::size_t stride = w * pixel_bytes(t) + 13 * pixel_bytes(t);  // an odd number of padding pixels
           const auto buf = test::quantize(r, t, stride);
           const ImageView v{buf.data(), w, h, stride, t};
           expect_matches_reference(cam, wt, order, v, Roi{0, 0, w, h},
@@ -195,4 +195,13 @@ TEST(Camera, FovyIntrinsicsUsePixelCentres) {
   EXPECT_NEAR(k.fy, 240.0 / std::tan(22.5 * M_PI / 180.0), 1e-12);
   EXPECT_DOUBLE_EQ(k.fx, k.fy);
   EXPECT_DOUBLE_EQ(k.x_of_u(k.u_of_x(0.123)), 0.123);
+}
+
+// Rows are read as arrays of the pixel type: a view whose data or stride is not aligned to
+// it is refused (UndefinedBehaviorSanitizer found the misaligned 16-bit loads).
+TEST(Moments, MisalignedSixteenBitViewsAreRefused) {
+  std::vector<std::uint8_t> buf(2 * 16 * 8 + 64);
+  EXPECT_TRUE((ImageView{buf.data(), 16, 8, 32, PixelType::u16}.consistent()));
+  EXPECT_FALSE((ImageView{buf.data(), 16, 8, 33, PixelType::u16}.consistent()));
+  EXPECT_FALSE((ImageView{buf.data() + 1, 16, 8, 32, PixelType::u16}.consistent()));
 }

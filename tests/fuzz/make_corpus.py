@@ -22,3 +22,17 @@ for name, fmt, data, stride in [("gray", image_t.PIXEL_FORMAT_GRAY, g.tobytes(),
     b = m.encode()
     (out / f"{name}.bin").write_bytes(b)
     (out / f"{name}_truncated.bin").write_bytes(b[: len(b) // 3])
+
+
+# seed logs for fuzz_log: a few events on phomo's channels, one torn at the end
+if len(sys.argv) > 3:
+    import lcm
+    logs = Path(sys.argv[3])
+    logs.mkdir(parents=True, exist_ok=True)
+    path = logs / "small.lcmlog"
+    f = lcm.EventLog(str(path), "w", overwrite=True)
+    for k in range(4):
+        f.write_event(1000 * k, "PHOMO_IMAGE" if k % 2 == 0 else "PHOMO_TWIST", (out / "gray.bin").read_bytes()[: 200 + k])
+    f.close()
+    data = path.read_bytes()
+    (logs / "torn.lcmlog").write_bytes(data[:-7])
