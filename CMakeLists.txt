@@ -63,6 +63,7 @@ add_library(phomo_io STATIC
   firmware/app/camera_file.cpp
   firmware/app/image_file.cpp
   firmware/app/event_log.cpp
+  firmware/app/atomic_file.cpp
   firmware/app/config.cpp)
 target_include_directories(phomo_io PUBLIC firmware/app)
 target_link_libraries(phomo_io PUBLIC phomo_core ${OpenCV_LIBS})

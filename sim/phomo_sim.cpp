@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "atomic_file.hpp"
 #include "camera_file.hpp"
 #include "cli.hpp"
 #include "scene.hpp"
@@ -195,8 +196,12 @@ int main(int argc, char** argv) {
       if (have_pose) world.set_camera(pose_from_vector(pose));
       if (at == "desired") world.set_camera(pose_of(scene.desired));
       world.render(gray);
-      if (!cv::imwrite(snapshot, gray)) throw std::runtime_error(snapshot + ": cannot write image");
-      save_camera_file(snapshot + ".yml", world.intrinsics());
+      // aside, then renamed: a killed run never leaves a half-written image or calibration
+      write_atomically(snapshot, [&](const std::string& tmp) { return cv::imwrite(tmp, gray); });
+      write_atomically(snapshot + ".yml", [&](const std::string& tmp) {
+        save_camera_file(tmp, world.intrinsics());
+        return true;
+      });
       std::fprintf(stderr, "phomo-sim: wrote %s and %s.yml\n", snapshot.c_str(), snapshot.c_str());
     }
     if (loop) return run_loop(world, lockstep, frames, timeout_s, watchdog_s, url, stop_conv);

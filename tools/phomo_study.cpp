@@ -24,6 +24,7 @@
 #include <sstream>
 #include <thread>
 
+#include "atomic_file.hpp"
 #include "cli.hpp"
 #include "config.hpp"
 #include "scene.hpp"
@@ -549,8 +550,7 @@ void draw_maps(const Spec& s, const std::vector<Start>& st, const std::map<std::
       std::snprintf(t, sizeof t, "%s: %d/%d converged (green); x right, y down, +-%.2f m%s", m.name.c_str(), ok, n,
                     s.half_extent, s.tilts.size() > 1 ? "; ticks: tilt" : "");
     cv::putText(img, t, cv::Point(pad, img.rows - 12), cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar(30, 30, 30), 1, cv::LINE_AA);
-    const std::string name = dir + "/map_" + m.name + ".png", tmp = dir + "/.map_" + m.name + ".tmp.png";
-    if (cv::imwrite(tmp, img)) fs::rename(tmp, name);  // aside, then renamed: never a half-written map
+    write_atomically(dir + "/map_" + m.name + ".png", [&](const std::string& tmp) { return cv::imwrite(tmp, img); });
   }
 }
 
@@ -606,8 +606,12 @@ int main(int argc, char** argv) {
       cv::imwrite(stem + "_desired.png", b.desired_img);
       for (std::size_t mi = 0; mi < spec.methods.size(); ++mi) {
         const std::string path = stem + "_" + spec.methods[mi].name + ".csv";
-        std::ofstream t(path);
-        const Result r = run_one(spec, spec.methods[mi], b.models[mi], b.world, all[trace], b.desired_img, &t, &img);
+        Result r;
+        write_atomically(path, [&](const std::string& tmp) {
+          std::ofstream t(tmp);
+          r = run_one(spec, spec.methods[mi], b.models[mi], b.world, all[trace], b.desired_img, &t, &img);
+          return static_cast<bool>(t.flush());
+        });
         cv::imwrite(stem + "_" + spec.methods[mi].name + "_final.png", img);
         std::printf("%s: %s, %d iterations, final SSD %.3g, pose error %.3g m %.3g deg -> %s\n", spec.methods[mi].name.c_str(),
                     r.converged ? "converged" : "not converged", r.iterations, r.ssd, r.t_err, r.r_err_deg, path.c_str());
@@ -812,8 +816,7 @@ int main(int argc, char** argv) {
                                 {"converged_rotation_error_deg", {{"median", re.empty() ? NAN : re[re.size() / 2]},
                                                                   {"max", re.empty() ? NAN : re.back()}}}};
     }
-    std::ofstream(out + "/summary.json.tmp") << sum.dump(2) << "\n";
-    fs::rename(out + "/summary.json.tmp", out + "/summary.json");
+    write_text_atomically(out + "/summary.json", sum.dump(2) + "\n");
     draw_maps(spec, all, done, out);
     std::printf("%s\n", sum.dump(2).c_str());
     return 0;

@@ -19,6 +19,7 @@
 #include <thread>
 
 #include "alloc_counter.hpp"
+#include "atomic_file.hpp"
 #include "camera_file.hpp"
 #include "cli.hpp"
 #include "config.hpp"
@@ -400,17 +401,11 @@ int run_teach(ControllerConfig c, const std::string& dir) {
       if (type == PixelType::u16) out.at<std::uint16_t>(y, x) = static_cast<std::uint16_t>(m);
       else out.at<std::uint8_t>(y, x) = static_cast<std::uint8_t>(m);
     }
-  namespace fs = std::filesystem;
-  const fs::path final_dir = fs::absolute(dir);
-  if (final_dir.has_parent_path()) fs::create_directories(final_dir.parent_path());
-  const fs::path tmp = final_dir.parent_path() / ("." + final_dir.filename().string() + ".part-" + std::to_string(getpid()));
-  fs::remove_all(tmp);
-  fs::create_directories(tmp);
-  try {
-    if (!cv::imwrite((tmp / "desired.png").string(), out)) throw std::runtime_error(tmp.string() + "/desired.png: cannot write");
-    save_camera_file((tmp / "camera.yml").string(), cam);
-    c.desired_dir = tmp.string();
-    c.camera_file = (tmp / "camera.yml").string();
+  write_directory_atomically(dir, [&](const std::string& tmp) {
+    if (!cv::imwrite(tmp + "/desired.png", out)) throw std::runtime_error(tmp + "/desired.png: cannot write");
+    save_camera_file(tmp + "/camera.yml", cam);
+    c.desired_dir = tmp;
+    c.camera_file = tmp + "/camera.yml";
     const Setup s = resolve(c);  // the taught image must make a controller (L* conditioned) before it replaces anything
     Controller ctl(s.config, s.camera, s.desired.view());
     nlohmann::ordered_json j;
@@ -437,18 +432,11 @@ int run_teach(ControllerConfig c, const std::string& dir) {
                    {"condition_tuned", t.condition_joint},
                    {"condition_default", t.condition_default}};
     }
-    std::ofstream f(tmp / "desired.json");
+    std::ofstream f(tmp + "/desired.json");
     f << j.dump(2) << "\n";
     f.close();
-    if (!f) throw std::runtime_error((tmp / "desired.json").string() + ": cannot write");
-    const fs::path old = final_dir.parent_path() / ("." + final_dir.filename().string() + ".old-" + std::to_string(getpid()));
-    if (fs::exists(final_dir)) fs::rename(final_dir, old);
-    fs::rename(tmp, final_dir);
-    fs::remove_all(old);
-  } catch (...) {
-    fs::remove_all(tmp);
-    throw;
-  }
+    if (!f) throw std::runtime_error(tmp + "/desired.json: cannot write");
+  });
   std::fprintf(stderr, "phomo-ctl: wrote %s/desired.png, camera.yml, desired.json\n", dir.c_str());
   return 0;
 }

@@ -2,7 +2,6 @@
 the new complete one under its name, never a half-written one: build aside, then rename."""
 import os
 import shutil
-import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -14,7 +13,10 @@ def directory(final):
     removed and `final` is left as it was."""
     final = Path(final)
     final.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}.part-", dir=final.parent))
+    _remove_dead_parts(final)
+    tmp = final.parent / f".{final.name}.part-{os.getpid()}"
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir()
     try:
         yield tmp
     except BaseException:
@@ -27,6 +29,18 @@ def directory(final):
     os.replace(tmp, final)
     if old is not None:
         shutil.rmtree(old, ignore_errors=True)
+
+
+def _remove_dead_parts(final):
+    """Parts and old copies left by killed runs (their process is gone) are removed."""
+    for p in final.parent.glob(f".{final.name}.part-*"):
+        pid = p.name.rsplit("-", 1)[-1]
+        if pid.isdigit() and not Path(f"/proc/{pid}").exists():
+            shutil.rmtree(p, ignore_errors=True)
+    for p in final.parent.glob(f".{final.name}.old-*"):
+        pid = p.name.rsplit("-", 1)[-1]
+        if pid.isdigit() and not Path(f"/proc/{pid}").exists():
+            shutil.rmtree(p, ignore_errors=True)
 
 
 def write_text(path, text):

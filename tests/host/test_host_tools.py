@@ -216,3 +216,32 @@ def test_plot_of_a_closed_loop_run(run_log, tmp_path):
     info = json.loads(subprocess.run([VENV_BIN / "phomo-log", "info", run_log / "run.lcmlog", "--json"], capture_output=True,
                                      text=True).stdout)
     assert info["channels"]["PHOMO_STATUS"]["modes"]["converged"] >= 1
+
+
+def test_report_killed_at_random_instants_is_old_or_new_never_broken(run_log, tmp_path):
+    """phomo-plot into an existing report, SIGKILLed at random instants: after every kill
+    the report is whole (every figure index.html names exists and is not empty), and a run
+    to the end replaces it (issue 12: 0-byte PNGs beside the old index.html)."""
+    import random
+    import signal
+    import time
+    out = tmp_path / "report"
+    cmd = [VENV_BIN / "phomo-plot", run_log / "run.lcmlog", "--out", out]
+    assert subprocess.run(cmd, capture_output=True).returncode == 0
+    (out / "index.html").write_text((out / "index.html").read_text() + "<!-- old -->")
+    rng = random.Random(5)
+
+    def whole():
+        page = (out / "index.html").read_text()
+        figs = [x.split('"')[0] for x in page.split('src="')[1:]]
+        return len(figs) == 6 and all((out / f).stat().st_size > 0 for f in figs)
+
+    for _ in range(5):
+        p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        time.sleep(rng.uniform(0.3, 2.5))
+        p.send_signal(signal.SIGKILL)
+        p.wait()
+        assert whole()
+    assert subprocess.run(cmd, capture_output=True).returncode == 0
+    assert whole() and "<!-- old -->" not in (out / "index.html").read_text()
+    assert [f.name for f in tmp_path.iterdir() if f.name.startswith(".report")] == []  # the killed runs' parts removed
