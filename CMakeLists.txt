@@ -77,7 +77,7 @@ endif()
 
 add_executable(phomo-moments tools/phomo_moments.cpp)
 target_link_libraries(phomo-moments PRIVATE phomo_io)
-add_executable(phomo-tune tools/phomo_tune.cpp tools/figure.cpp)
+add_executable(phomo-tune tools/phomo_tune.cpp)
 target_link_libraries(phomo-tune PRIVATE phomo_io)
 add_executable(phomo-bench tools/phomo_bench.cpp)
 target_link_libraries(phomo-bench PRIVATE phomo_io)

@@ -61,6 +61,7 @@ tune-example: build
 	$(VENV)/bin/python tools/examples/rectangle.py out/tune-rect
 	for rs in 1 2 3; do $(BUILD)/bin/phomo-tune out/tune-rect/rect.pgm --camera out/tune-rect/cam.yml \
 	  --rs $$rs --out out/tune-rect/rs$$rs > /dev/null; done
+	$(VENV)/bin/phomo-plot tune out/tune-rect/rs1 out/tune-rect/rs2 out/tune-rect/rs3 > /dev/null
 	@echo "figures and tune.json in out/tune-rect/rs{1,2,3}/"
 
 # The main job: simulator + controller + logger in lockstep until convergence (out/demo/).
@@ -73,7 +74,8 @@ STUDIES ?= thesis-4dof-texture thesis-4dof-blocks 6dof-texture 6dof-texture-near
   6dof-451-astronaut 6dof-451-gravel 6dof-451-coffee 6dof-451-rocket 6dof-451-texture5
 study: build
 	for s in $(STUDIES); do \
-	  $(BUILD)/bin/phomo-study --spec studies/$$s.yml --out out/study/$$s --jobs $(STUDY_JOBS) || exit 1; done
+	  $(BUILD)/bin/phomo-study --spec studies/$$s.yml --out out/study/$$s --jobs $(STUDY_JOBS) || exit 1; \
+	  $(VENV)/bin/phomo-plot study out/study/$$s > /dev/null || exit 1; done
 	python3 tools/study_table.py $(addprefix out/study/,$(STUDIES)) | tee out/study/tables.md
 
 # The C++ tests under AddressSanitizer + UndefinedBehaviorSanitizer (own build directory)

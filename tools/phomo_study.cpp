@@ -513,45 +513,12 @@ struct Bench {
   }
 };
 
-void draw_maps(const Spec& s, const std::vector<Start>& st, const std::map<std::pair<int, std::string>, Result>& res,
-               const std::string& dir) {
-  const int cell = 28, pad = 40;
-  for (const MethodSpec& m : s.methods) {
-    const int panels = static_cast<int>(s.depths.size());
-    cv::Mat img(pad * 2 + s.lateral * cell + 20, pad + panels * (s.lateral * cell + pad), CV_8UC3, cv::Scalar(255, 255, 255));
-    int ok = 0, n = 0;
-    for (const Start& a : st) {
-      const auto it = res.find({a.index, m.name});
-      if (it == res.end()) continue;
-      const int panel = a.depth_i;
-      const cv::Point tl(pad + panel * (s.lateral * cell + pad) + a.gx * cell, pad + a.gy * cell);
-      cv::rectangle(img, cv::Rect(tl, cv::Size(cell - 2, cell - 2)),
-                    it->second.converged ? cv::Scalar(60, 170, 60) : cv::Scalar(50, 50, 210), -1);
-      if (a.rx_deg != 0 || a.ry_deg != 0) {  // tilted start: a tick toward the tilt (ry right, rx down)
-        const cv::Point c = tl + cv::Point(cell / 2 - 1, cell / 2 - 1);
-        const double k = 0.4 * cell / std::max(1.0, std::hypot(a.rx_deg, a.ry_deg));
-        cv::line(img, c, c + cv::Point(static_cast<int>(a.ry_deg * k), static_cast<int>(a.rx_deg * k)), cv::Scalar(255, 255, 255), 2,
-                 cv::LINE_AA);
-      }
-      ok += it->second.converged;
-      ++n;
-    }
-    for (int p = 0; p < panels; ++p) {
-      char t[96];
-      std::snprintf(t, sizeof t, "depth %.2f m", s.depths[p]);
-      cv::putText(img, t, cv::Point(pad + p * (s.lateral * cell + pad), pad - 12), cv::FONT_HERSHEY_SIMPLEX, 0.45,
-                  cv::Scalar(30, 30, 30), 1, cv::LINE_AA);
-    }
-    char t[160];
-    if (s.signs)
-      std::snprintf(t, sizeof t, "%s: %d/%d converged (green); column: signs of tx ty tz, row: of rx ry rz (bit set: -)",
-                    m.name.c_str(), ok, n);
-    else
-      std::snprintf(t, sizeof t, "%s: %d/%d converged (green); x right, y down, +-%.2f m%s", m.name.c_str(), ok, n,
-                    s.half_extent, s.tilts.size() > 1 ? "; ticks: tilt" : "");
-    cv::putText(img, t, cv::Point(pad, img.rows - 12), cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar(30, 30, 30), 1, cv::LINE_AA);
-    write_atomically(dir + "/map_" + m.name + ".png", [&](const std::string& tmp) { return cv::imwrite(tmp, img); });
-  }
+// The grid position of every start, for the maps `phomo-plot study DIR` draws.
+void write_grid(const std::vector<Start>& st, const std::string& dir) {
+  std::ostringstream o;
+  o << "start,depth_index,gx,gy,rx_deg,ry_deg\n";
+  for (const Start& a : st) o << a.index << "," << a.depth_i << "," << a.gx << "," << a.gy << "," << a.rx_deg << "," << a.ry_deg << "\n";
+  write_text_atomically(dir + "/grid.csv", o.str());
 }
 
 }  // namespace
@@ -752,6 +719,8 @@ int main(int argc, char** argv) {
     nlohmann::ordered_json sum;
     sum["spec"] = spec_path;
     sum["starts"] = all.size();
+    sum["grid"] = {{"lateral", spec.lateral}, {"half_extent_m", spec.half_extent}, {"depths_m", spec.depths},
+                   {"signs", spec.signs}, {"tilts_deg", spec.tilts}};
     if (spec.signs)
       sum["displacement"] = {{"translation_m", {spec.disp_t[0], spec.disp_t[1], spec.disp_t[2]}},
                              {"rotation_deg", {spec.disp_r_deg[0], spec.disp_r_deg[1], spec.disp_r_deg[2]}}};
@@ -817,7 +786,7 @@ int main(int argc, char** argv) {
                                                                   {"max", re.empty() ? NAN : re.back()}}}};
     }
     write_text_atomically(out + "/summary.json", sum.dump(2) + "\n");
-    draw_maps(spec, all, done, out);
+    write_grid(all, out);
     std::printf("%s\n", sum.dump(2).c_str());
     return 0;
   });

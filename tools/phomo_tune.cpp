@@ -1,6 +1,6 @@
 // phomo-tune: shift-angle maps and choices for the 6-DOF features on a desired image
 // (thesis 2.4.3): responsiveness against D1, orthogonality against D2, and 1/cond(L_s)
-// over (D1, D2); writes tune.json, the curves as CSV and the figures as PNG.
+// over (D1, D2); writes tune.json and the curves as CSV (`phomo-plot tune DIR` draws the figures).
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -10,7 +10,6 @@
 #include "camera_file.hpp"
 #include "atomic_file.hpp"
 #include "cli.hpp"
-#include "figure.hpp"
 #include "image_file.hpp"
 #include "moment_features.hpp"
 #include "tune.hpp"
@@ -71,7 +70,6 @@ int main(int argc, char** argv) {
     nlohmann::ordered_json out;
     // the whole directory is built aside and renamed: a killed run leaves the old one whole
     write_directory_atomically(out_dir, [&](const std::string& dir) {
-      const std::string rs = "rs" + std::to_string(fp.rs);
       auto deg = [&](int i) { return i * t.step_deg; };
       {
         std::ofstream c(dir + "/responsiveness.csv");
@@ -87,29 +85,6 @@ int main(int argc, char** argv) {
           j << "\n";
         }
       }
-      std::vector<double> xs(steps);
-      for (int i = 0; i < steps; ++i) xs[i] = deg(i);
-      std::vector<std::pair<double, std::string>> m1;
-      for (int i : t.responsiveness_maxima) m1.push_back({deg(i), "max " + std::to_string(static_cast<int>(deg(i)))});
-      fig::save(dir + "/responsiveness.png",
-                fig::line_plot("Responsiveness of " + rs + " at P1 to wx, wy (thesis 2.123)", "D1 (deg)",
-                               "||(L_wx, L_wy)|| of " + rs + "_p1", {{xs, t.responsiveness, {180, 90, 20}}}, m1));
-      std::vector<std::pair<double, std::string>> m2;
-      for (int z : t.orthogonal_zeros) m2.push_back({deg(z), std::to_string(static_cast<int>(deg(z)))});
-      fig::save(dir + "/orthogonality.png",
-                fig::line_plot("Orthogonality of the P1 and P2 rows, D1 = " + std::to_string(static_cast<int>(deg(t.d1_responsive))) +
-                                   " deg (thesis 2.127)",
-                               "D2 (deg)", "L_p1 . L_p2 / ||L_p2|| (wx, wy parts)", {{xs, t.orthogonality, {40, 140, 40}}}, m2));
-      cv::Mat J(steps, steps, CV_64F);
-      for (int i = 0; i < steps; ++i)
-        for (int k = 0; k < steps; ++k) J.at<double>(k, i) = t.inv_condition[static_cast<std::size_t>(i) * steps + k];
-      fig::save(dir + "/conditioning.png",
-                fig::heat_map("1 / cond(L_s) over the shift angles (thesis 2.128), " + rs, "D1 (deg)", "D2 (deg)", J, 0,
-                              360, 0, 360,
-                              {{cv::Point2d(deg(t.d1_joint), deg(t.d2_joint)), "best"},
-                               {cv::Point2d(0, 90), "default"},
-                               {cv::Point2d(deg(t.d1_responsive), deg(t.d2_orthogonal)), "2.123+2.127"}}));
-
       out["desired"] = desired_path;
       out["weight"] = {{"kind", weight_name(weight.kind)}, {"K", weight.K}, {"a", weight.a}};
       out["rs"] = fp.rs;
@@ -124,8 +99,8 @@ int main(int argc, char** argv) {
                              {"condition", t.condition_orthogonal}}},
           {"conditioning", {{"d1_deg", deg(t.d1_joint)}, {"d2_deg", deg(t.d2_joint)}, {"condition", t.condition_joint}}},
           {"default", {{"d1_deg", 0.0}, {"d2_deg", 90.0}, {"condition", t.condition_default}}}};
-      out["files"] = {"responsiveness.png", "orthogonality.png", "conditioning.png", "responsiveness.csv",
-                      "orthogonality.csv", "conditioning.csv"};
+      out["files"] = {"responsiveness.csv", "orthogonality.csv", "conditioning.csv"};
+      out["figures"] = "phomo-plot tune DIR draws responsiveness.png, orthogonality.png, conditioning.png";
       std::ofstream(dir + "/tune.json") << out.dump(2) << "\n";
     });
     std::printf("%s\n", out["criteria"].dump(2).c_str());

@@ -4,6 +4,7 @@
 #include <fstream>
 #include <functional>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 #include <set>
 #include <sstream>
@@ -295,8 +296,39 @@ ControllerConfig load_config(const std::string& path) {
   std::stringstream ss;
   ss << f.rdbuf();
   c.source = path;
-  parse_into(ss.str(), path, c);
+  c.text = ss.str();
+  parse_into(c.text, path, c);
   return c;
+}
+
+std::string settings_json(const ControllerConfig& c) {
+  const ServoConfig& s = c.servo;
+  std::array<int, 6> cols{};
+  nlohmann::ordered_json j;
+  j["method"] = method_name(s.method);
+  j["features"] = s.features.set == FeatureSet::dof6 ? "6dof" : "4dof";
+  j["dof"] = task_columns(s, &cols);
+  j["weight"] = weight_name(s.weight.kind);
+  j["border"] = c.border;
+  j["lhat"] = lhat_mode_name(s.control.lhat);
+  j["gain"] = s.control.gain;
+  j["max_linear_m_s"] = s.control.max_linear;
+  j["max_angular_rad_s"] = s.control.max_angular;
+  j["max_condition"] = s.control.max_condition;
+  j["plane"] = s.plane_estimator.enabled ? "estimated" : "zstar";
+  j["zstar_m"] = s.z_star;
+  j["shift_deg"] = {s.features.d1 * 180 / M_PI, s.features.d2 * 180 / M_PI};
+  j["luminance_gain"] = s.luminance_gain;
+  j["luminance_level_width"] = s.luminance_level_width;
+  j["luminance_refine"] = s.luminance_refine;
+  j["hybrid"] = {{"to_luminance", s.hybrid.to_luminance}, {"to_moments", s.hybrid.to_moments},
+                 {"ssd_growth", s.hybrid.ssd_growth}};
+  j["converged"] = {{"error", c.converged_error}, {"ssd", c.converged_ssd}, {"frames", c.converged_frames}};
+  j["deadline_ms"] = c.deadline_ms;
+  j["watchdog_ms"] = c.watchdog_ms;
+  j["max_misses"] = c.max_misses;
+  j["channels"] = {{"image", c.image_channel}, {"twist", c.twist_channel}, {"status", c.status_channel}};
+  return j.dump();
 }
 
 }  // namespace phomo

@@ -13,6 +13,7 @@ namespace phomo {
 
 struct ControllerConfig {
   std::string source = "<default>";
+  std::string text;          // the file's text as read ("" for the embedded default)
   std::string camera_file;   // "" : the taught directory's camera.yml
   std::string desired_dir;   // taught directory: desired.png (+ camera.yml)
   ServoConfig servo;
@@ -34,5 +35,9 @@ struct ControllerConfig {
 // path empty: the embedded default. Throws std::runtime_error("FILE: key: problem").
 ControllerConfig load_config(const std::string& path);
 const char* default_config_yaml();
+// The settings that decide the law and the safety (method, features, weight, gains,
+// limits, hybrid thresholds, timing, channels) as one JSON object: what a report or a
+// monitor shows of a run's configuration.
+std::string settings_json(const ControllerConfig& c);
 
 }  // namespace phomo

@@ -25,6 +25,7 @@
 #include "config.hpp"
 #include "controller.hpp"
 #include "event_log.hpp"
+#include "phomo/config_t.hpp"
 #include "image_file.hpp"
 #include "moment_features.hpp"
 #include "tune.hpp"
@@ -53,6 +54,8 @@ struct Publisher {
 };
 
 std::atomic<bool> g_stop{false};
+constexpr const char* kConfigChannel = "PHOMO_CONFIG";
+constexpr const char* kDesiredChannel = "PHOMO_DESIRED";
 void on_signal(int) { g_stop = true; }
 
 std::int64_t now_us() {
@@ -218,10 +221,48 @@ int run_live(const Setup& s, double inject_ms, int inject_every, long inject_cou
   std::fprintf(stderr, "phomo-ctl: %s, %d DOF, listening on %s (%s), instance %016llx\n", method_name(c.servo.method),
                ctl.model().moments.features.size(), c.image_channel.c_str(), c.lcm_url.c_str(),
                static_cast<unsigned long long>(instance));
+  // The configuration and the taught image for loggers and monitors, at start and at a
+  // low rate after (0, 0.5, 1, 2 s, then every 5 s), between frames, never inside one.
+  phomo::config_t cfg_msg{};
+  cfg_msg.instance = instance;
+  cfg_msg.source = c.source;
+  cfg_msg.text = c.text;
+  cfg_msg.settings_json = settings_json(c);
+  cfg_msg.desired_dir = c.desired_dir;
+  cfg_msg.camera_file = c.camera_file;
+  bot_core::image_t desired_msg{};
+  {
+    const ImageView v = s.desired.view();
+    const int bpp = v.type == PixelType::u16 ? 2 : 1;
+    desired_msg.width = v.width;
+    desired_msg.height = v.height;
+    desired_msg.row_stride = v.width * bpp;
+    desired_msg.pixelformat = bpp == 2 ? static_cast<std::int32_t>(bot_core::image_t::PIXEL_FORMAT_LE_GRAY16)
+                                       : static_cast<std::int32_t>(bot_core::image_t::PIXEL_FORMAT_GRAY);
+    desired_msg.data.resize(static_cast<std::size_t>(desired_msg.row_stride) * v.height);
+    for (int y = 0; y < v.height; ++y)
+      std::memcpy(desired_msg.data.data() + static_cast<std::size_t>(y) * desired_msg.row_stride, v.row(y),
+                  static_cast<std::size_t>(desired_msg.row_stride));
+    desired_msg.size = static_cast<std::int32_t>(desired_msg.data.size());
+    desired_msg.nmetadata = 0;
+  }
+  const std::int64_t t_start = now_us();
+  int announced = 0;
+  auto announce = [&](std::int64_t t) {
+    static const std::int64_t at_us[] = {0, 500000, 1000000, 2000000};
+    const std::int64_t due = announced < 4 ? at_us[announced] : 2000000 + 5000000ll * (announced - 3);
+    if (t - t_start < due) return;
+    cfg_msg.utime = t;
+    desired_msg.utime = t;
+    publish(kConfigChannel, cfg_msg);
+    publish(kDesiredChannel, desired_msg);
+    ++announced;
+  };
   const int wd_ms = static_cast<int>(c.watchdog_ms);
   while (!g_stop) {
-    lc.handleTimeout(wd_ms);
+    lc.handleTimeout(std::min(wd_ms, 500));
     const std::int64_t t = now_us();
+    announce(t);
     if (t - last_image > c.watchdog_ms * 1e3 && t - last_watchdog > c.watchdog_ms * 1e3) {
       ctl.on_watchdog(t);
       publish(c.twist_channel, ctl.twist);

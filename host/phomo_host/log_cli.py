@@ -5,7 +5,6 @@ import json
 import os
 import sys
 from collections import Counter, defaultdict
-from pathlib import Path
 
 import numpy as np
 
@@ -33,33 +32,59 @@ def _pct(values):
     return {"p50": float(np.percentile(a, 50)), "p99": float(np.percentile(a, 99)), "max": float(a.max())}
 
 
-def summarize(log):
-    chans = defaultdict(list)
-    for e in log.events:
-        chans[e.channel].append(e)
-    out = {"path": log.path, "bytes": log.size, "events": len(log.events),
-           "damage": [d.as_dict() for d in log.damage], "skipped_bytes": log.skipped_bytes,
+def summarize(path):
+    """Per channel: type, count, rate, sizes, times, sequence gaps, undecodable messages;
+    for PHOMO_STATUS the modes, faults, misses and timing. Streamed: one pass, only
+    per-message numbers are kept, never the messages."""
+    chans = {}
+    with logio.Reader(path) as r:
+        size = r.size
+        for e in r:
+            c = chans.setdefault(e.channel, {"t": [], "sizes": [], "kind": None, "seqs": [], "undecodable": 0,
+                                             "modes": Counter(), "faults": Counter(), "misses": 0, "rejected": 0,
+                                             "timing": {"decode_us": [], "step_us": [], "total_us": []},
+                                             "status": False})
+            c["t"].append(e.timestamp)
+            c["sizes"].append(len(e.data))
+            m = types.decode(e.data)
+            if m is None:
+                c["undecodable"] += 1
+                continue
+            c["kind"] = c["kind"] or type(m).__name__
+            q = _seq(m)
+            if q is not None:
+                c["seqs"].append(q)
+            if isinstance(m, types.status_t):
+                c["status"] = True
+                c["modes"][types.MODES.get(m.mode, str(m.mode))] += 1
+                if m.fault:
+                    c["faults"][types.FAULTS.get(m.fault, str(m.fault))] += 1
+                c["misses"] = max(c["misses"], m.deadline_misses)
+                c["rejected"] = max(c["rejected"], m.images_rejected)
+                if m.image_utime != 0:
+                    for k in c["timing"]:
+                        c["timing"][k].append(getattr(m, k))
+        damage = list(r.damage)
+        events = r.events
+    out = {"path": str(path), "bytes": size, "events": events,
+           "damage": [d.as_dict() for d in damage], "skipped_bytes": sum(d.skipped for d in damage),
            "channels": {}}
-    for name, evs in sorted(chans.items()):
-        t = np.array([e.timestamp for e in evs], float)
-        sizes = np.array([len(e.data) for e in evs], float)
-        decoded = [types.decode(e.data) for e in evs]
-        kind = type(decoded[0]).__name__ if decoded and decoded[0] is not None else "unknown"
-        seqs = [s for s in (_seq(m) for m in decoded if m is not None) if s is not None]
+    for name, c in sorted(chans.items()):
+        t = np.array(c["t"], float)
+        sizes = np.array(c["sizes"], float)
+        seqs = c["seqs"]
         gaps = sum(1 for a, b in zip(seqs, seqs[1:]) if b > a + 1)
         span = (t[-1] - t[0]) / 1e6 if len(t) > 1 else 0.0
-        info = {"type": kind, "count": len(evs), "rate_hz": (len(evs) - 1) / span if span > 0 else None,
+        info = {"type": c["kind"] or "unknown", "count": len(t), "rate_hz": (len(t) - 1) / span if span > 0 else None,
                 "bytes_mean": float(sizes.mean()), "bytes_max": int(sizes.max()),
                 "first_s": t[0] / 1e6, "last_s": t[-1] / 1e6, "sequence_gaps": gaps,
-                "undecodable": sum(1 for m in decoded if m is None)}
-        if kind == "status_t":
-            st = [m for m in decoded if m is not None]
-            frames = [m for m in st if m.image_utime != 0]
-            info["modes"] = dict(Counter(types.MODES.get(m.mode, str(m.mode)) for m in st))
-            info["faults"] = dict(Counter(types.FAULTS.get(m.fault, str(m.fault)) for m in st if m.fault))
-            info["deadline_misses"] = max((m.deadline_misses for m in st), default=0)
-            info["images_rejected"] = max((m.images_rejected for m in st), default=0)
-            info["timing_us"] = {k: _pct([getattr(m, k) for m in frames]) for k in ("decode_us", "step_us", "total_us")}
+                "undecodable": c["undecodable"]}
+        if c["status"]:
+            info["modes"] = dict(c["modes"])
+            info["faults"] = dict(c["faults"])
+            info["deadline_misses"] = c["misses"]
+            info["images_rejected"] = c["rejected"]
+            info["timing_us"] = {k: _pct(v) for k, v in c["timing"].items()}
         out["channels"][name] = info
     return out
 
@@ -82,43 +107,75 @@ def print_info(s):
                     print(f"      {k:<9} p50 {v['p50']:8.1f}  p99 {v['p99']:8.1f}  max {v['max']:8.1f} us")
 
 
-def _flat(msg):
+def _value(v):
+    """A CSV cell: numbers and strings as they are, bytes as hex (short) or a size."""
+    if isinstance(v, (bytes, bytearray)):
+        return v.hex() if len(v) <= 16 else f"<{len(v)} bytes>"
+    return v
+
+
+def _flat(msg, prefix=""):
+    """Every field of a message as a column; arrays flattened as name_0, name_1, ...;
+    nested structs as name_0_field (an image's metadata: metadata_0_key, metadata_0_value,
+    and for an 8-byte `seq` its integer value)."""
     row = {}
     for name in msg.__slots__:
         v = getattr(msg, name)
-        if isinstance(v, (list, tuple)) and name != "data":
+        key = prefix + name
+        if name == "data" and isinstance(v, (bytes, bytearray, list)) and len(v) > 16:
+            row[key] = f"<{len(v)} bytes>"
+        elif isinstance(v, (list, tuple)):
             for i, x in enumerate(v):
-                row[f"{name}_{i}"] = x if not hasattr(x, "__slots__") else str(x)
-        elif isinstance(v, bytes):
-            row[name] = f"<{len(v)} bytes>"
+                if hasattr(x, "__slots__"):
+                    row.update(_flat(x, f"{key}_{i}_"))
+                else:
+                    row[f"{key}_{i}"] = _value(x)
+        elif hasattr(v, "__slots__"):
+            row.update(_flat(v, key + "_"))
         else:
-            row[name] = v
+            row[key] = _value(v)
+    if isinstance(msg, types.image_metadata_t) and msg.key == "seq" and msg.n == 8:
+        row[prefix + "seq"] = int.from_bytes(bytes(msg.value), "little")
     return row
 
 
-def export(log, out, images=False):
+def export(path, out, images=False):
+    """One CSV per channel, streamed in two passes over the log (the columns of a channel
+    first, then the rows), so the log is never held in memory. Returns the row counts and
+    the damage skipped."""
     out.mkdir(parents=True, exist_ok=True)
-    rows = defaultdict(list)
-    for i, e in enumerate(log.events):
-        m = types.decode(e.data)
-        row = {"log_timestamp_us": e.timestamp}
-        if m is None:
-            row["bytes"] = len(e.data)
-        else:
-            row.update(_flat(m))
-            if images and isinstance(m, types.image_t):
-                _save_image(m, out / "images" / f"{m.utime}.png")
-        rows[e.channel].append(row)
-        if i % 500 == 0:
-            print(f"\rexporting: {100 * (i + 1) // max(1, len(log.events))}%", end="", file=sys.stderr, flush=True)
-    print(file=sys.stderr)
-    for name, rs in rows.items():
-        keys = list(dict.fromkeys(k for r in rs for k in r))
-        with open(out / f"{name}.csv", "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=keys)
-            w.writeheader()
-            w.writerows(rs)
-    return {name: len(rs) for name, rs in rows.items()}
+    keys = defaultdict(dict)  # channel -> ordered set of columns
+    with logio.Reader(path) as r:
+        for e in r:
+            m = types.decode(e.data)
+            row = {"log_timestamp_us": None, **(_flat(m) if m is not None else {"bytes": None})}
+            keys[e.channel].update(dict.fromkeys(row))
+        damage = list(r.damage)
+    files = {name: open(out / f"{name}.csv", "w", newline="") for name in keys}
+    writers = {name: csv.DictWriter(f, fieldnames=list(keys[name])) for name, f in files.items()}
+    for w in writers.values():
+        w.writeheader()
+    counts = defaultdict(int)
+    show = sys.stderr.isatty()
+    with logio.Reader(path) as r:
+        for i, e in enumerate(r):
+            m = types.decode(e.data)
+            row = {"log_timestamp_us": e.timestamp}
+            if m is None:
+                row["bytes"] = len(e.data)
+            else:
+                row.update(_flat(m))
+                if images and isinstance(m, types.image_t):
+                    _save_image(m, out / "images" / f"{m.utime}.png")
+            writers[e.channel].writerow(row)
+            counts[e.channel] += 1
+            if show and i % 500 == 0 and r.size:
+                print(f"\rexporting: {100 * r.pos // r.size}%", end="", file=sys.stderr, flush=True)
+    if show:
+        print(file=sys.stderr)
+    for f in files.values():
+        f.close()
+    return dict(counts), damage
 
 
 def image_array(m):
@@ -187,16 +244,14 @@ def main(argv=None):
     args = p.parse_args(argv)
     try:
         if args.cmd == "info":
-            log = logio.read(args.log, progress=not args.json)
-            s = summarize(log)
+            s = summarize(args.log)
             print(json.dumps(s, indent=2)) if args.json else print_info(s)
-            return EXIT_DAMAGED if log.damage else 0
+            return EXIT_DAMAGED if s["damage"] else 0
         if args.cmd == "export":
-            log = logio.read(args.log, progress=True)
             with atomic.directory(args.out) as tmp:
-                counts = export(log, tmp, args.images)
-            print(json.dumps({"csv": counts, "damage": [d.as_dict() for d in log.damage]}))
-            return EXIT_DAMAGED if log.damage else 0
+                counts, damage = export(args.log, tmp, args.images)
+            print(json.dumps({"csv": counts, "damage": [d.as_dict() for d in damage]}))
+            return EXIT_DAMAGED if damage else 0
         a, b = logio.read(args.a), logio.read(args.b)
         r = compare(a, b)
         r["damage"] = {"a": [d.as_dict() for d in a.damage], "b": [d.as_dict() for d in b.damage]}

@@ -9,12 +9,12 @@ if str(_BUILD / "python") not in sys.path:
     sys.path.insert(0, str(_BUILD / "python"))
 
 try:
-    from bot_core import image_t  # noqa: E402
-    from phomo import pose_t, status_t, twist_t  # noqa: E402
+    from bot_core import image_metadata_t, image_t  # noqa: E402,F401  (image_metadata_t: for log_cli)
+    from phomo import config_t, pose_t, status_t, twist_t  # noqa: E402
 except ImportError as e:  # pragma: no cover - a clear message instead of a traceback
     raise SystemExit(f"phomo-host: generated LCM types not found in {_BUILD / 'python'} (run make): {e}")
 
-TYPES = [image_t, twist_t, status_t, pose_t]
+TYPES = [image_t, twist_t, status_t, pose_t, config_t]
 BY_FINGERPRINT = {t._get_packed_fingerprint(): t for t in TYPES}
 MODES = {status_t.MODE_MOMENTS: "moments", status_t.MODE_LUMINANCE: "luminance", status_t.MODE_HOLD: "hold",
          status_t.MODE_STOPPED: "stopped", status_t.MODE_CONVERGED: "converged"}

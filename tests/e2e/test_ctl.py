@@ -182,6 +182,38 @@ def test_two_controllers_on_one_url_both_hold(taught):
     assert sum((x - y) ** 2 for x, y in zip(out["final_cMo"][:3], start[:3])) ** 0.5 < 0.01, out
 
 
+def test_monitor_shows_a_running_servo_live(taught):
+    """phomo-monitor attached to a lockstep run in a private network namespace: it shows
+    the servo as it runs (mode, errors, frame time against the deadline, the twist, the
+    configuration, one publisher), then the watchdog hold once the plant stops; the
+    controller misses no deadline with it attached."""
+    mon_cmd = [ROOT / ".venv" / "bin" / "phomo-monitor", "--lcm-url", URL, "--duration", "7", "--json", "--rate", "5"]
+    with private_network() as prefix:
+        ctl = start_ctl(prefix, taught)
+        mon = subprocess.Popen([*prefix, *mon_cmd], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        time.sleep(1.0)
+        try:
+            sim = subprocess.run([*prefix, BUILD / "bin" / "phomo-sim", "--scene", taught / "scene.yml", "--lockstep",
+                                  "--frames", "80", "--lcm-url", URL], capture_output=True, text=True, timeout=120)
+            out, err = mon.communicate(timeout=30)
+        finally:
+            rc, cerr = stop(ctl)
+            if mon.poll() is None:
+                mon.kill()
+    assert sim.returncode == 0 and mon.returncode == 0, (sim.stderr, err)
+    lines = [json.loads(x) for x in out.splitlines()]
+    final = lines[-1]["final"]
+    live = [x for x in lines[:-1] if x.get("mode") in ("moments", "luminance", "converged")]
+    assert len(live) >= 2, lines  # refreshed while the servo ran
+    x = live[-1]
+    assert x["verdict"].startswith(("servoing", "converged")) and len(x["errors"]) == 6
+    assert x["frame_ms_p50"] > 0 and x["deadline_ms"] == 10.0 and x["config"]["method"] == "moments"
+    assert len(x["twist_instances"]) == 1
+    assert final["statuses"] >= 80 and final["verdict"] == "holding: watchdog", final
+    assert final["deadline_misses"] == 0 and final["allocations"] == 0
+    assert len(lines) - 1 <= 7 * 5 + 2  # the refresh rate is bounded
+
+
 def test_teach_writes_a_desired_directory(taught):
     # the simulator streams in real time from its desired pose; the controller averages 5 frames
     (taught / "still.yml").write_text(SCENE.replace("start: [0.01, -0.02, 1.23, 0.02, -0.02, 0.25]",

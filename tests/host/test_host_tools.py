@@ -69,7 +69,7 @@ def handmade(tmp_path):
 
 
 def test_info_counts_gaps_unknown_channels_faults_and_timing(handmade):
-    s = log_cli.summarize(logio.read(str(handmade)))
+    s = log_cli.summarize(str(handmade))
     c = s["channels"]
     assert s["damage"] == [] and s["skipped_bytes"] == 0
     assert c["PHOMO_IMAGE"]["count"] == 7 and c["PHOMO_IMAGE"]["sequence_gaps"] == 2
@@ -161,8 +161,14 @@ def test_info_into_a_closed_pipe_is_quiet(handmade):
 
 
 def test_export_writes_one_csv_per_channel_and_images(handmade, tmp_path):
-    counts = log_cli.export(logio.read(str(handmade)), tmp_path / "x", images=True)
-    assert counts["PHOMO_TWIST"] == 7
+    counts, damage = log_cli.export(str(handmade), tmp_path / "x", images=True)
+    assert counts["PHOMO_TWIST"] == 7 and damage == []
+    # nested fields exported as columns (issue 13: the metadata column held Python reprs)
+    head = (tmp_path / "x" / "PHOMO_IMAGE.csv").read_text().splitlines()
+    cols = head[0].split(",")
+    assert {"metadata_0_key", "metadata_0_value", "metadata_0_seq"} <= set(cols) and "object at" not in "".join(head)
+    first = dict(zip(cols, head[1].split(",")))
+    assert first["metadata_0_key"] == "seq" and first["metadata_0_seq"] == "1" and first["data"] == "<768 bytes>"
     rows = (tmp_path / "x" / "PHOMO_TWIST.csv").read_text().splitlines()
     assert rows[0].startswith("log_timestamp_us,utime,image_utime") and len(rows) == 8
     assert "linear_0" in rows[0]
@@ -208,9 +214,15 @@ def test_plot_of_a_closed_loop_run(run_log, tmp_path):
     assert res.returncode == 0, res.stderr
     out = json.loads(res.stdout)
     assert set(out["figures"]) == {"errors.png", "latency.png", "condition_modes.png", "velocities.png", "path.png", "images.png"}
-    assert out["final_position_error_m"] < 1e-3 and out["deadline_misses"] == 0
+    assert out["final_translation_error_m"] < 1e-3 and out["deadline_misses"] == 0 and out["converged"]
     html = (tmp_path / "r" / "index.html").read_text()
     assert all(f'src="{f}"' in html for f in out["figures"])
+    # the verdict opens the page; the configuration recorded by the controller is shown
+    body = html.split("<body>")[1]
+    assert body.startswith("<h1 style='color:#1b7f1b'>CONVERGED</h1>")
+    assert "final pose error" in body.split("<h2>")[0] and "deadline misses" in body.split("<h2>")[0]
+    assert "<h2>Configuration</h2>" in body and "not in the log" not in body and "&quot;moments&quot;" in body
+    assert json.loads((tmp_path / "r" / "summary.json").read_text())["converged"] is True
     # the demo script writes the same report
     assert (run_log / "report" / "index.html").exists()
     info = json.loads(subprocess.run([VENV_BIN / "phomo-log", "info", run_log / "run.lcmlog", "--json"], capture_output=True,

@@ -48,7 +48,12 @@ def test_tiny_study_and_resume(tmp_path):
     assert m["hybrid"]["rate"] == m["hybrid"]["converged"] / 4
     rows = list(csv.DictReader(open(tmp_path / "out" / "starts.csv")))
     assert len(rows) == 8 and {r["method"] for r in rows} == {"hybrid", "plain"}
-    assert (tmp_path / "out" / "map_hybrid.png").exists()
+    # the maps: drawn by the host package from the data phomo-study wrote (grid.csv)
+    plot = subprocess.run([ROOT / ".venv" / "bin" / "phomo-plot", "study", tmp_path / "out"], capture_output=True, text=True)
+    assert plot.returncode == 0, plot.stderr
+    assert sorted(json.loads(plot.stdout)[str(tmp_path / "out")]) == ["map_hybrid.png", "map_plain.png"]
+    import matplotlib.image as mpimg
+    assert mpimg.imread(tmp_path / "out" / "map_hybrid.png").shape[1] >= 400
     again, err = run(spec, tmp_path / "out")  # resumable: nothing left to run, same result
     assert "0 to run" in err
     assert again["methods"] == summary["methods"]

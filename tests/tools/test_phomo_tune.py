@@ -26,6 +26,9 @@ def test_rectangle_maxima_and_outputs(tmp_path):
     assert c["orthogonality"]["zeros_deg"] == [30.0, 90.0, 150.0, 210.0, 270.0, 330.0]
     assert c["conditioning"]["condition"] <= c["default"]["condition"]
     assert c["conditioning"]["d1_deg"] != c["conditioning"]["d2_deg"]
+    # the figures: drawn by the host package from the data phomo-tune wrote
+    plot = subprocess.run([ROOT / ".venv" / "bin" / "phomo-plot", "tune", tmp_path / "t"], capture_output=True, text=True)
+    assert plot.returncode == 0, plot.stderr
     for name in ["responsiveness.png", "orthogonality.png", "conditioning.png"]:
         img = mpimg.imread(tmp_path / "t" / name)
         assert img.shape[0] > 400 and img.shape[1] > 600
