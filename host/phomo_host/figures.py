@@ -73,12 +73,12 @@ def tune(d):
     im = ax.imshow(J.T, origin="lower", extent=(0, 360, 0, 360), aspect="equal", cmap="viridis")
     cb = fig.colorbar(im, ax=ax, fraction=0.046, pad=0.04)
     cb.set_label("1 / cond(L_s)")
-    marks = [(c["conditioning"]["d1_deg"], c["conditioning"]["d2_deg"], "o", "best 1/cond"),
-             (0.0, 90.0, "s", "default (0, 90)"),
-             (c["responsiveness"]["d1_deg"], c["orthogonality"]["d2_deg"], "^", "2.123 then 2.127")]
-    for x0, y0, mk, label in marks:
-        ax.plot(x0 + step / 2, y0 + step / 2, mk, ms=9, mfc="none", mec="w", mew=2,
-                label=f"{label}: ({x0:g}, {y0:g}) deg")
+    marks = [(c["conditioning"]["d1_deg"], c["conditioning"]["d2_deg"], "o", "tab:red", "best 1/cond"),
+             (0.0, 90.0, "s", "tab:cyan", "default"),
+             (c["responsiveness"]["d1_deg"], c["orthogonality"]["d2_deg"], "^", "tab:pink", "2.123 then 2.127")]
+    for x0, y0, mk, col, label in marks:
+        ax.plot(x0 + step / 2, y0 + step / 2, mk, ms=10, mfc="none", mec=col, mew=2.5,
+                label=f"{label}: ({x0:g}, {y0:g}) deg", clip_on=False)
     ax.set(title=f"1 / cond(L_s) over the shift angles, {rs} (thesis 2.128)", xlabel="D1 (deg)", ylabel="D2 (deg)")
     ax.set_xticks(range(0, 361, 90))
     ax.set_yticks(range(0, 361, 90))
@@ -130,6 +130,6 @@ def study(d):
         fig.legend(handles=legend, loc="lower center", ncol=2, fontsize=8, frameon=False)
         fig.suptitle(f"{name}: {m['converged']}/{m['total']} converged ({100 * m['rate']:.1f} %)"
                      + ("; white ticks: the start's tilt" if len(g.get("tilts_deg", [0])) > 1 else ""), fontsize=10)
-        fig.tight_layout(rect=(0, 0.06, 1, 0.95))
+        fig.tight_layout(rect=(0, 0.1, 1, 0.94))
         out.append(save(fig, d / f"map_{name}.png", tight=False))
     return out
