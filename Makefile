@@ -95,8 +95,8 @@ fuzz:
 	  -DCMAKE_BUILD_TYPE=RelWithDebInfo > /dev/null
 	cmake --build build-fuzz --target fuzz_image fuzz_log
 	$(VENV)/bin/python tests/fuzz/make_corpus.py build-fuzz/corpus build-fuzz/python build-fuzz/corpus-log
-	build-fuzz/bin/fuzz_image -max_total_time=$(FUZZ_SECONDS) -rss_limit_mb=4096 build-fuzz/corpus
-	build-fuzz/bin/fuzz_log -max_total_time=$(FUZZ_SECONDS) -rss_limit_mb=4096 -timeout=10 build-fuzz/corpus-log
+	build-fuzz/bin/fuzz_image -max_total_time=$(FUZZ_SECONDS) -rss_limit_mb=4096 -artifact_prefix=build-fuzz/ build-fuzz/corpus
+	build-fuzz/bin/fuzz_log -max_total_time=$(FUZZ_SECONDS) -rss_limit_mb=4096 -timeout=10 -artifact_prefix=build-fuzz/ build-fuzz/corpus-log
 
 clean:
 	rm -rf $(BUILD) build-fuzz $(SAN_BUILD)

@@ -252,7 +252,7 @@ def main(argv=None):
                 counts, damage = export(args.log, tmp, args.images)
             print(json.dumps({"csv": counts, "damage": [d.as_dict() for d in damage]}))
             return EXIT_DAMAGED if damage else 0
-        a, b = logio.read(args.a), logio.read(args.b)
+        a, b = (logio.read(x, channels={"PHOMO_TWIST"}) for x in (args.a, args.b))  # only twists kept
         r = compare(a, b)
         r["damage"] = {"a": [d.as_dict() for d in a.damage], "b": [d.as_dict() for d in b.damage]}
         if args.json:

@@ -20,7 +20,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   while (r.next(&ev)) {
     const std::int64_t end = ev.offset + 28 + static_cast<std::int64_t>(ev.channel.size() + ev.data.size());
     if (ev.offset < last_end || end > static_cast<std::int64_t>(size)) std::abort();
-    if (std::memcmp(data + ev.offset + 28 + ev.channel.size(), ev.data.data(), ev.data.size()) != 0) std::abort();
+    if (!ev.data.empty() && std::memcmp(data + ev.offset + 28 + ev.channel.size(), ev.data.data(), ev.data.size()) != 0)
+      std::abort();
     covered += end - ev.offset;
     last_end = end;
   }
