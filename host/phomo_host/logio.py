@@ -9,7 +9,6 @@ sync word alone is damaged (up to four in a row); past a damaged event it scans 
 event checks out. One damaged event costs that event; every skipped region is reported.
 The same rules as firmware/app/event_log.cpp (phomo-ctl --replay).
 """
-import mmap
 import struct
 import sys
 from dataclasses import dataclass, field
@@ -45,17 +44,29 @@ class Reader:
 
     def __init__(self, path):
         self.path = str(path)
-        self._f = open(self.path, "rb")  # OSError names the file
+        self._f = open(self.path, "rb", buffering=1 << 16)  # OSError names the file
         self.size = self._f.seek(0, 2)
-        self._m = mmap.mmap(self._f.fileno(), 0, access=mmap.ACCESS_READ) if self.size else b""
         self.pos = 0
         self.damage = []
         self.events = 0
 
     def close(self):
-        if isinstance(self._m, mmap.mmap):
-            self._m.close()
         self._f.close()
+
+    def _read(self, at, n):
+        self._f.seek(at)
+        return self._f.read(n)
+
+    def _find(self, pattern, start):
+        """Offset of the next `pattern` at or after `start`, -1 if none (read in 1 MB chunks)."""
+        chunk = 1 << 20
+        while start < self.size:
+            b = self._read(start, chunk + len(pattern) - 1)
+            i = b.find(pattern)
+            if i >= 0:
+                return start + i
+            start += chunk
+        return -1
 
     def __enter__(self):
         return self
@@ -69,11 +80,11 @@ class Reader:
 
     def _check(self, at, depth=0):
         """(None, header) when the event at `at` can be read, else (why, None)."""
-        m, size = self._m, self.size
+        size = self.size
         left = size - at
         if left < _HEADER.size:
             return f"truncated header ({left} bytes left)", None
-        sync, num, ts, clen, dlen = _HEADER.unpack_from(m, at)
+        sync, num, ts, clen, dlen = _HEADER.unpack(self._read(at, _HEADER.size))
         if depth == 0 and sync != SYNC:
             return "no sync word", None
         if clen <= 0 or clen > MAX_CHANNEL:
@@ -83,13 +94,13 @@ class Reader:
         end = at + _HEADER.size + clen + dlen
         if end > size:
             return f"event of {end - at} bytes runs past the end ({left} bytes left)", None
-        ch = m[at + _HEADER.size: at + _HEADER.size + clen]
+        ch = self._read(at + _HEADER.size, clen)
         if any(c < 0x20 or c == 0x7F for c in ch):
             return "channel name not printable", None
         if end == size:
             return None, (num, ts, clen, dlen)
         n = min(4, size - end)
-        if m[end:end + n] == _SYNC_BYTES[:n]:
+        if self._read(end, n) == _SYNC_BYTES[:n]:
             return None, (num, ts, clen, dlen)
         if depth < _MAX_CHAIN and self._check(end, depth + 1)[0] is None:
             return None, (num, ts, clen, dlen)
@@ -99,20 +110,20 @@ class Reader:
         return self
 
     def __next__(self):
-        m = self._m
         while self.pos < self.size:
             at = self.pos
             why, h = self._check(at)
             if why is None:
                 num, ts, clen, dlen = h
                 c0 = at + _HEADER.size
-                ev = Event(num, ts, m[c0:c0 + clen].decode("latin-1"), bytes(m[c0 + clen:c0 + clen + dlen]), at)
+                body = self._read(c0, clen + dlen)
+                ev = Event(num, ts, body[:clen].decode("latin-1"), body[clen:], at)
                 self.pos = c0 + clen + dlen
                 self.events += 1
                 return ev
-            nxt = m.find(_SYNC_BYTES, at + 1)
+            nxt = self._find(_SYNC_BYTES, at + 1)
             while nxt >= 0 and self._check(nxt)[0] is not None:
-                nxt = m.find(_SYNC_BYTES, nxt + 1)
+                nxt = self._find(_SYNC_BYTES, nxt + 1)
             nxt = self.size if nxt < 0 else nxt
             self.damage.append(Damage(at, nxt - at, why))
             self.pos = nxt
