@@ -8,6 +8,7 @@
 
 #include "config.hpp"
 #include "controller.hpp"
+#include "test_pattern.hpp"
 
 using namespace phomo;
 using S = phomo::status_t;
@@ -17,14 +18,7 @@ namespace {
 
 constexpr int W = 96, H = 72;
 
-std::vector<std::uint8_t> pattern(double shift) {
-  std::vector<std::uint8_t> p(W * H);
-  for (int v = 0; v < H; ++v)
-    for (int u = 0; u < W; ++u)
-      p[v * W + u] = static_cast<std::uint8_t>(
-          std::lround(120 + 60 * std::sin(0.19 * (u + shift)) * std::cos(0.13 * v) + 40 * std::cos(0.07 * (u + v + shift))));
-  return p;
-}
+std::vector<std::uint8_t> pattern(double shift) { return test::pattern(W, H, shift); }
 
 image_t gray_msg(const std::vector<std::uint8_t>& p, std::int64_t utime) {
   image_t m;

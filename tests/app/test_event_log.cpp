@@ -98,34 +98,30 @@ TEST(EventLog, ReadsAnUndamagedLogWhole) {
   EXPECT_EQ(r.skipped_bytes(), 0);
 }
 
+// One length field (data at byte 24 of the header, channel at 20) of event k set to len:
+// that event is lost, every other one read, one damaged region of exactly its bytes.
+void expect_one_event_lost(int field, std::uint32_t len, int k) {
+  const std::string p = tmp("one.lcmlog");
+  const Written w = write_log(p, 30);
+  auto b = slurp(p);
+  put_be32(b, w.offsets[static_cast<std::size_t>(k)] + field, len);
+  spit(p, b);
+  LogReader r(p);
+  expect_all_but(read_all(r), w, {k});
+  ASSERT_EQ(r.damage().size(), 1u) << len;
+  EXPECT_EQ(r.damage()[0].offset, w.offsets[static_cast<std::size_t>(k)]);
+  EXPECT_EQ(r.damage()[0].skipped, w.offsets[static_cast<std::size_t>(k) + 1] - w.offsets[static_cast<std::size_t>(k)]);
+}
+
 // The length that crashed lcm's reader (issue 12), and its neighbours: the event is lost,
 // the next ones are not.
 TEST(EventLog, HugeDataLengthCostsOneEvent) {
-  for (std::uint32_t len : {0x7FFFFFFFu, 0x7FFFFFFEu, 0x40000000u, 0x80000000u, 0xFFFFFFFFu, 5u}) {
-    const std::string p = tmp("huge.lcmlog");
-    const Written w = write_log(p, 30);
-    auto b = slurp(p);
-    put_be32(b, w.offsets[12] + 24, len);
-    spit(p, b);
-    LogReader r(p);
-    expect_all_but(read_all(r), w, {12});
-    ASSERT_EQ(r.damage().size(), 1u) << len;
-    EXPECT_EQ(r.damage()[0].offset, w.offsets[12]);
-    EXPECT_EQ(r.damage()[0].skipped, w.offsets[13] - w.offsets[12]);
-  }
+  for (std::uint32_t len : {0x7FFFFFFFu, 0x7FFFFFFEu, 0x40000000u, 0x80000000u, 0xFFFFFFFFu, 5u})
+    expect_one_event_lost(24, len, 12);
 }
 
 TEST(EventLog, BadChannelLengthsAndNamesCostOneEvent) {
-  for (std::uint32_t len : {0u, 0x7FFFFFFFu, 0xFFFFFFFFu, 3u}) {
-    const std::string p = tmp("chan.lcmlog");
-    const Written w = write_log(p, 30);
-    auto b = slurp(p);
-    put_be32(b, w.offsets[5] + 20, len);
-    spit(p, b);
-    LogReader r(p);
-    expect_all_but(read_all(r), w, {5});
-    EXPECT_EQ(r.damage().size(), 1u) << len;
-  }
+  for (std::uint32_t len : {0u, 0x7FFFFFFFu, 0xFFFFFFFFu, 3u}) expect_one_event_lost(20, len, 5);
   const std::string p = tmp("name.lcmlog");
   const Written w = write_log(p, 30);
   auto b = slurp(p);
