@@ -20,18 +20,7 @@ constexpr int W = 96, H = 72;
 
 std::vector<std::uint8_t> pattern(double shift) { return test::pattern(W, H, shift); }
 
-image_t gray_msg(const std::vector<std::uint8_t>& p, std::int64_t utime) {
-  image_t m;
-  m.utime = utime;
-  m.width = W;
-  m.height = H;
-  m.row_stride = W;
-  m.pixelformat = image_t::PIXEL_FORMAT_GRAY;
-  m.data = p;
-  m.size = static_cast<std::int32_t>(p.size());
-  m.nmetadata = 0;
-  return m;
-}
+image_t gray_msg(const std::vector<std::uint8_t>& p, std::int64_t utime) { return test::gray_message(W, H, p, utime); }
 
 struct Fixture {
   ControllerConfig config = load_config("");

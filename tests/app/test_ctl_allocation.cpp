@@ -26,14 +26,7 @@ constexpr int W = 160, H = 120;
 std::vector<std::uint8_t> pattern(double shift) { return test::pattern(W, H, shift); }
 
 std::vector<std::uint8_t> encoded(const std::vector<std::uint8_t>& p, std::int64_t utime, int nmeta) {
-  image_t m;
-  m.utime = utime;
-  m.width = W;
-  m.height = H;
-  m.row_stride = W;
-  m.pixelformat = image_t::PIXEL_FORMAT_GRAY;
-  m.data = p;
-  m.size = static_cast<std::int32_t>(p.size());
+  image_t m = test::gray_message(W, H, p, utime);
   for (int i = 0; i < nmeta; ++i) {
     bot_core::image_metadata_t md;
     md.key = i == 0 ? "seq" : "exposure_us";

@@ -1,11 +1,28 @@
-// A smooth, non-periodic gray pattern shifted by `shift` pixels, for the controller's tests.
+// Images for the controller's tests: a smooth, non-periodic gray pattern shifted by
+// `shift` pixels, and the GRAY8 message that carries it.
 #pragma once
 
 #include <cmath>
 #include <cstdint>
 #include <vector>
 
+#include "bot_core/image_t.hpp"
+
 namespace phomo::test {
+
+// A GRAY8 image message of W x H pixels, unpadded, no metadata.
+inline bot_core::image_t gray_message(int W, int H, const std::vector<std::uint8_t>& p, std::int64_t utime) {
+  bot_core::image_t m;
+  m.utime = utime;
+  m.width = W;
+  m.height = H;
+  m.row_stride = W;
+  m.pixelformat = bot_core::image_t::PIXEL_FORMAT_GRAY;
+  m.data = p;
+  m.size = static_cast<std::int32_t>(p.size());
+  m.nmetadata = 0;
+  return m;
+}
 
 inline std::vector<std::uint8_t> pattern(int W, int H, double shift) {
   std::vector<std::uint8_t> p(static_cast<std::size_t>(W) * H);
