@@ -45,7 +45,13 @@ Pose pose_of(const std::array<double, 6>& a) {
 int run_loop(sim::World& world, bool lockstep, long frames, double timeout_s, double watchdog_s, const std::string& url,
              bool stop_on_converged) {
   const sim::Scene& sc = world.scene();
-  sim::Bridge bridge(url, sim::Channels{}, sc.width, sc.height);
+  sim::Channels channels;
+  const bool by_flange = sc.command == "flange";
+  if (by_flange) channels.twist = "PHOMO_FLANGE_TWIST";
+  sim::Bridge bridge(url, channels, sc.width, sc.height);
+  // a flange command moves the camera through the hand-eye transform (the same library
+  // function the controller maps with, inverted)
+  const Pose cMe = pose_of(sc.hand_eye).inverse();
   const Pose desired = pose_of(sc.desired);
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
@@ -114,6 +120,7 @@ int run_loop(sim::World& world, bool lockstep, long frames, double timeout_s, do
       ++nonfinite;
       v.setZero();
     }
+    if (by_flange) v = twist_in_frame(cMe, v);
     if (lockstep && stop_on_converged && bridge.last_status() == 1) {  // the controller is at the goal
       applied = v;
       ++k;

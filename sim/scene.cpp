@@ -139,7 +139,9 @@ Scene parse_scene(const std::string& text, const std::string& source, const std:
   }
   if (const YAML::Node n = root["plant"]) {
     c.only(n, "plant", {"type", "dt", "hand_eye", "physics_dt", "kv", "dls_damping", "max_joint_speed",
-                        "max_linear_speed", "max_angular_speed"});
+                        "max_linear_speed", "max_angular_speed", "command"});
+    c.get(n, "plant", "command", &s.command);
+    c.range(s.command == "camera" || s.command == "flange", "plant.command", "must be camera or flange");
     c.get(n, "plant", "type", &s.plant);
     c.get(n, "plant", "dt", &s.dt);
     c.pose(n, "plant", "hand_eye", &s.hand_eye);

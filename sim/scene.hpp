@@ -51,6 +51,10 @@ struct Scene {
   // Cartesian speed limits of the camera, as a robot driver enforces them: a twist beyond
   // either is scaled down whole (its direction kept); a non-finite one is not applied.
   double max_linear_speed = 1.0, max_angular_speed = 2.0;  // m/s, rad/s
+  // What the plant is commanded with: "camera" (PHOMO_TWIST, the camera frame) or "flange"
+  // (PHOMO_FLANGE_TWIST, the flange frame, mapped to the camera through hand_eye), as a
+  // driver that commands its end effector is.
+  std::string command = "camera";
   std::array<double, 6> start{};     // cMo: tx ty tz (m), theta-u (rad)
   std::array<double, 6> desired{};
   bool shadows = false, reflections = false;

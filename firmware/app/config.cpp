@@ -43,6 +43,8 @@ control:
   max_angular: 0.5    # rad/s
   max_condition: 1.0e6
   max_damped_frames: 50 # damped steps in a row (no conditioned matrix) before the final hold
+  max_linear_accel: 0.0   # m/s^2 on the published twist, the change scaled whole; 0: none
+  max_angular_accel: 0.0  # rad/s^2; 0: none
   plane: "zstar"        # the current L's plane: zstar (parallel at zstar) | estimated (online,
                         # from the features' motion under the published twist)
   plane_forgetting: 0.98
@@ -74,6 +76,9 @@ lcm:
   image: "PHOMO_IMAGE"
   twist: "PHOMO_TWIST"
   status: "PHOMO_STATUS"
+  flange_twist: ""      # with robot.hand_eye: the flange twist too, on this channel ("": not published)
+# robot:
+#   hand_eye: [0.0, 0.03, 0.05, 0.0, 0.0, 0.0]  # eMc: the camera in the flange frame (m, theta-u rad)
 realtime:
   mlockall: 1
   priority: 0         # SCHED_FIFO priority (needs CAP_SYS_NICE); 0: normal scheduling
@@ -138,7 +143,7 @@ struct Reader {
 };
 
 void apply(const cv::FileNode& root, const Reader& r, ControllerConfig& c) {
-  r.only(root, "", {"camera", "desired", "method", "control", "luminance", "hybrid", "converged", "timing", "lcm",
+  r.only(root, "", {"camera", "desired", "method", "control", "luminance", "hybrid", "converged", "timing", "lcm", "robot",
                     "realtime", "teach"});
   r.str(root["camera"], "camera", &c.camera_file);
   r.str(root["desired"], "desired", &c.desired_dir);
@@ -180,7 +185,12 @@ void apply(const cv::FileNode& root, const Reader& r, ControllerConfig& c) {
   }
   if (const cv::FileNode n = root["control"]; !n.isNone()) {
     r.only(n, "control", {"gain", "lhat", "zstar", "max_linear", "max_angular", "max_condition",
-                         "max_damped_frames", "plane", "plane_forgetting"});
+                         "max_damped_frames", "plane", "plane_forgetting", "max_linear_accel", "max_angular_accel"});
+    r.num(n["max_linear_accel"], "control.max_linear_accel", &c.max_linear_accel);
+    r.num(n["max_angular_accel"], "control.max_angular_accel", &c.max_angular_accel);
+    r.check(c.max_linear_accel >= 0 && std::isfinite(c.max_linear_accel), "control.max_linear_accel", "must be >= 0 (0: none)");
+    r.check(c.max_angular_accel >= 0 && std::isfinite(c.max_angular_accel), "control.max_angular_accel",
+            "must be >= 0 (0: none)");
     bool estimated = s.plane_estimator.enabled;
     r.choice<bool>(n["plane"], "control.plane", {{"zstar", false}, {"estimated", true}}, &estimated);
     s.plane_estimator.enabled = estimated;
@@ -247,7 +257,8 @@ void apply(const cv::FileNode& root, const Reader& r, ControllerConfig& c) {
     r.check(c.max_misses >= 1, "timing.max_misses", "must be >= 1");
   }
   if (const cv::FileNode n = root["lcm"]; !n.isNone()) {
-    r.only(n, "lcm", {"url", "image", "twist", "status"});
+    r.only(n, "lcm", {"url", "image", "twist", "status", "flange_twist"});
+    r.str(n["flange_twist"], "lcm.flange_twist", &c.flange_twist_channel);
     r.str(n["url"], "lcm.url", &c.lcm_url);
     r.str(n["image"], "lcm.image", &c.image_channel);
     r.str(n["twist"], "lcm.twist", &c.twist_channel);
@@ -261,6 +272,18 @@ void apply(const cv::FileNode& root, const Reader& r, ControllerConfig& c) {
     r.integer(n["priority"], "realtime.priority", &c.rt_priority);
     r.integer(n["cpu"], "realtime.cpu", &c.cpu);
     r.check(c.rt_priority >= 0 && c.rt_priority <= 99, "realtime.priority", "must be in [0, 99]");
+  }
+  if (const cv::FileNode n = root["robot"]; !n.isNone()) {
+    r.only(n, "robot", {"hand_eye"});
+    const cv::FileNode he = n["hand_eye"];
+    if (!he.isNone()) {
+      if (!he.isSeq() || he.size() != 6) r.fail("robot.hand_eye", "must be [tx, ty, tz, rx, ry, rz] (m, theta-u rad): eMc");
+      for (int i = 0; i < 6; ++i) {
+        r.num(he[i], "robot.hand_eye", &c.hand_eye[i]);
+        r.check(std::isfinite(c.hand_eye[i]), "robot.hand_eye", "must be finite");
+      }
+      c.has_hand_eye = true;
+    }
   }
   if (const cv::FileNode n = root["teach"]; !n.isNone()) {
     r.only(n, "teach", {"frames"});
@@ -324,6 +347,10 @@ std::string settings_json(const ControllerConfig& c) {
   j["hybrid"] = {{"to_luminance", s.hybrid.to_luminance}, {"to_moments", s.hybrid.to_moments},
                  {"ssd_growth", s.hybrid.ssd_growth}};
   j["converged"] = {{"error", c.converged_error}, {"ssd", c.converged_ssd}, {"frames", c.converged_frames}};
+  j["max_linear_accel"] = c.max_linear_accel;
+  j["max_angular_accel"] = c.max_angular_accel;
+  if (c.has_hand_eye) j["hand_eye"] = c.hand_eye;
+  j["flange_twist"] = c.flange_twist_channel;
   j["deadline_ms"] = c.deadline_ms;
   j["watchdog_ms"] = c.watchdog_ms;
   j["max_misses"] = c.max_misses;

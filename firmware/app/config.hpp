@@ -4,6 +4,7 @@
 // anything moves. An embedded default matches the simulator's default scene.
 #pragma once
 
+#include <array>
 #include <string>
 
 #include "camera.hpp"
@@ -30,6 +31,16 @@ struct ControllerConfig {
   int rt_priority = 0;       // SCHED_FIFO priority, 0: normal scheduling
   int cpu = -1;              // pin to this CPU, -1: any
   int teach_frames = 10;
+  // Acceleration limits on the published twist (m/s^2, rad/s^2; 0: none): each frame's
+  // change from the last twist is scaled down whole. A fault's zero twist is not limited
+  // (a safe stop is the driver's deceleration profile).
+  double max_linear_accel = 0.0, max_angular_accel = 0.0;
+  // The flange twist for a driver that commands its end effector: with robot.hand_eye
+  // (eMc, the camera in the flange frame: tx ty tz, theta-u) and lcm.flange_twist set, each
+  // twist is also published on that channel mapped to the flange (frame_id "flange").
+  bool has_hand_eye = false;
+  std::array<double, 6> hand_eye{};
+  std::string flange_twist_channel;
 };
 
 // path empty: the embedded default. Throws std::runtime_error("FILE: key: problem").

@@ -42,6 +42,12 @@ Controller::Controller(const ControllerConfig& config, const Intrinsics& camera,
   gray16_.assign(static_cast<std::size_t>(camera.width) * camera.height, 0);
   twist.frame_id = "camera";
   twist.instance = 1;
+  flange_twist.frame_id = "flange";
+  if (config.has_hand_eye) {
+    Vector6d he;
+    for (int i = 0; i < 6; ++i) he[i] = config.hand_eye[i];
+    eMc_ = pose_from_vector(he);
+  }
   status.method = method_name(sc.method);
   status.nfeatures = static_cast<std::int8_t>(model_.moments.features.size());
   status.deadline_us = static_cast<float>(config.deadline_ms * 1e3);
@@ -60,6 +66,19 @@ void Controller::fill_twist(const Vector6d& v, std::int32_t code, std::int64_t n
   }
   twist.status = code;
   twist.seq = next_seq_++;  // every twist filled is published once
+  if (config_.has_hand_eye) {  // the same motion as the flange's twist, in the flange frame
+    const Vector6d ve = twist_in_frame(eMc_, v);
+    flange_twist.utime = now_us;
+    flange_twist.image_utime = image_utime;
+    flange_twist.image_seq = seq;
+    for (int i = 0; i < 3; ++i) {
+      flange_twist.linear[i] = ve[i];
+      flange_twist.angular[i] = ve[3 + i];
+    }
+    flange_twist.status = code;
+    flange_twist.instance = twist.instance;
+    flange_twist.seq = twist.seq;
+  }
   data_.plane_est.twist_prev = v;  // the motion the plane estimate's next update answers
   status.utime = now_us;
   status.image_utime = image_utime;
@@ -335,7 +354,18 @@ void Controller::on_image(const image_t& msg, std::int64_t arrival_us, std::int6
     fill_twist(Vector6d::Zero(), kTwistConverged, decoded_us, msg.utime, seq);
   } else {
     status.mode = r.mode == ServoMode::luminance ? S::MODE_LUMINANCE : S::MODE_MOMENTS;
-    fill_twist(r.twist, degraded ? kTwistDegraded : 0, decoded_us, msg.utime, seq);
+    Vector6d v = r.twist;
+    if (config_.max_linear_accel > 0 || config_.max_angular_accel > 0) {
+      // from the twist last published (zero after a hold), over the camera's frame time
+      if (data_.dt > 0) frame_dt_ = data_.dt;
+      Vector6d prev;
+      for (int i = 0; i < 3; ++i) {
+        prev[i] = twist.linear[i];
+        prev[3 + i] = twist.angular[i];
+      }
+      limit_acceleration(prev, &v, frame_dt_, config_.max_linear_accel, config_.max_angular_accel);
+    }
+    fill_twist(v, degraded ? kTwistDegraded : 0, decoded_us, msg.utime, seq);
   }
 }
 

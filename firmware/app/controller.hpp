@@ -30,7 +30,7 @@ class Controller {
   void on_shutdown(std::int64_t now_us);
   // The instance id stamped on every twist (the process draws a random one; replay and
   // tests may set their own). Never 0.
-  void set_instance(std::int64_t id) { twist.instance = id != 0 ? id : 1; }
+  void set_instance(std::int64_t id) { twist.instance = flange_twist.instance = id != 0 ? id : 1; }
   // After the twist of the current frame went out: deadline bookkeeping.
   void published(std::int64_t arrival_us, std::int64_t publish_us);
   // A twist on this controller's own output channel: from another instance, it is a
@@ -42,6 +42,7 @@ class Controller {
 
   phomo::twist_t twist{};    // value-initialized: the generated types have no constructors
   phomo::status_t status{};
+  phomo::twist_t flange_twist{};  // with robot.hand_eye: the same command for the flange
   const ServoModel& model() const { return model_; }
   const ControllerConfig& config() const { return config_; }
   std::int64_t allocations = 0;  // set by the process (counted in its per-frame path)
@@ -65,6 +66,8 @@ class Controller {
   std::int64_t last_step_utime_ = 0;  // the image time of the last frame servo_step ran on
   std::int64_t last_frame_utime_ = 0;  // the image time of the last valid frame
   std::int64_t next_seq_ = 0;
+  Pose eMc_;                   // robot.hand_eye
+  double frame_dt_ = 1.0 / 30; // the camera's frame time for the acceleration limit (measured)
   std::int64_t last_foreign_us_ = -1;  // when a foreign twist was last seen (-1: never)
 };
 

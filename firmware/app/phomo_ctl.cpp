@@ -159,6 +159,7 @@ int run_live(const Setup& s, double inject_ms, int inject_every, long inject_cou
     long inject_count;
     std::int64_t max_data;  // the largest image this camera can send: 4 bytes a pixel, padded rows
     std::vector<bot_core::image_metadata_t>* spare;  // metadata entries kept across frames
+    bool flange;  // also publish the flange twist
     long injected = 0;
     void on(const lcm::ReceiveBuffer* rbuf, const std::string&) {
       const std::int64_t arrival = now_us();
@@ -190,12 +191,14 @@ int run_live(const Setup& s, double inject_ms, int inject_every, long inject_cou
       if (ctl->twist_due) {  // a stale frame gets its status only
         (*publish)(c->twist_channel, ctl->twist);
         ctl->published(arrival, now_us());
+        if (flange) (*publish)(c->flange_twist_channel, ctl->flange_twist);
       }
       (*publish)(c->status_channel, ctl->status);
       if (*frames > 2) *lcm_allocs += test::alloc_count_this_thread() - b0;
     }
   } handler{&ctl, &publish, &c, &msg, &last_image, &frames, &lcm_allocs, inject_ms, inject_every, inject_count,
-            8ll * s.camera.width * s.camera.height + 4096, &spare};
+            8ll * s.camera.width * s.camera.height + 4096, &spare,
+            c.has_hand_eye && !c.flange_twist_channel.empty()};
   lc.subscribe(c.image_channel, &Handler::on, &handler);
   // our own output channel: a twist there from another instance is a second controller
   struct Output {
@@ -266,12 +269,14 @@ int run_live(const Setup& s, double inject_ms, int inject_every, long inject_cou
     if (t - last_image > c.watchdog_ms * 1e3 && t - last_watchdog > c.watchdog_ms * 1e3) {
       ctl.on_watchdog(t);
       publish(c.twist_channel, ctl.twist);
+      if (handler.flange) publish(c.flange_twist_channel, ctl.flange_twist);
       publish(c.status_channel, ctl.status);
       last_watchdog = t;
     }
   }
   ctl.on_shutdown(now_us());
   publish(c.twist_channel, ctl.twist);
+  if (handler.flange) publish(c.flange_twist_channel, ctl.flange_twist);
   publish(c.status_channel, ctl.status);
   std::fprintf(stderr,
                "phomo-ctl: stopped after %ld frames; per-frame path allocations %lld, LCM publish allocations %zu, foreign "

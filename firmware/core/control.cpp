@@ -102,4 +102,17 @@ bool saturate(Vector6d* v, double max_linear, double max_angular) {
   return k < 1.0;
 }
 
+bool limit_acceleration(const Vector6d& previous, Vector6d* next, double dt, double max_linear_accel,
+                        double max_angular_accel) {
+  if (!(dt > 0)) return false;
+  const Vector6d d = *next - previous;
+  double k = 1.0;
+  const double dl = d.head<3>().norm(), da = d.tail<3>().norm();
+  if (max_linear_accel > 0 && dl > max_linear_accel * dt) k = std::min(k, max_linear_accel * dt / dl);
+  if (max_angular_accel > 0 && da > max_angular_accel * dt) k = std::min(k, max_angular_accel * dt / da);
+  if (k >= 1.0) return false;
+  *next = previous + k * d;
+  return true;
+}
+
 }  // namespace phomo

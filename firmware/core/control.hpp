@@ -42,6 +42,11 @@ ControlResult control_step(const ControlParams& c, const FeatureParams& f, const
 
 // Scale v so that |v_lin| <= max_linear and |w| <= max_angular (0 = unlimited).
 bool saturate(Vector6d* v, double max_linear, double max_angular);
+// Acceleration limits a robot driver expects: the change from the previous twist to the
+// next over dt is scaled down whole (its direction kept) so that |dv|/dt <= max_linear_accel
+// and |dw|/dt <= max_angular_accel (0: no limit). Returns true when it limited.
+bool limit_acceleration(const Vector6d& previous, Vector6d* next, double dt, double max_linear_accel,
+                        double max_angular_accel);
 
 // Condition number (largest / smallest singular value) of the n x n block.
 double condition_number(const Eigen::Matrix<double, 6, 6>& M, int n);

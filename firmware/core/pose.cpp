@@ -73,4 +73,12 @@ Plane plane_from_pose(const Pose& cMo) {
   return Plane{n.x() / d, n.y() / d, n.z() / d};
 }
 
+Vector6d twist_in_frame(const Pose& aMb, const Vector6d& twist_b) {
+  Vector6d out;
+  const Eigen::Vector3d w = aMb.R * twist_b.tail<3>();
+  out.head<3>() = aMb.R * twist_b.head<3>() + aMb.t.cross(w);
+  out.tail<3>() = w;
+  return out;
+}
+
 }  // namespace phomo

@@ -34,6 +34,15 @@ Pose se3_exp(const Vector6d& twist, double dt);
 // Camera pose after moving with the camera-frame twist for dt: cMo' = (oMc exp)^-1.
 Pose move_camera(const Pose& cMo, const Vector6d& twist, double dt);
 
+// A twist expressed in another frame of the same rigid body: with aMb the pose of frame b
+// in frame a (X_a = R X_b + t), the twist (v_b, w_b) of b is, in a,
+//   w_a = R w_b,   v_a = R v_b + t x (R w_b)
+// (the adjoint of aMb). The hand-eye mapping: the flange twist from the camera twist is
+// twist_in_frame(eMc, v_c); the camera twist from the flange twist is
+// twist_in_frame(eMc.inverse(), v_e). Moving b with (v_b, w_b) and a with (v_a, w_a) is
+// then the same rigid motion: a' = a exp(v_a dt), b' = a' aMb = b exp(v_b dt).
+Vector6d twist_in_frame(const Pose& aMb, const Vector6d& twist_b);
+
 // The target plane z_o = 0 in the camera frame as 1/Z = A x + B y + C.
 Plane plane_from_pose(const Pose& cMo);
 

@@ -380,3 +380,44 @@ TEST(Controller, IllConditionedCurrentLFallsBackToDesiredAndKeepsMoving) {
   EXPECT_EQ(c.status.fault, +S::FAULT_NONE);
   EXPECT_EQ(c.twist.status, 0);
 }
+
+// The acceleration limit and the flange twist inside the controller: each servo twist
+// differs from the last by at most the limits times the camera's frame time, and the
+// flange twist is the same motion (pose.hpp's twist_in_frame, checked there against the
+// motion itself) with the configured eMc.
+TEST(Controller, AccelerationLimitAndFlangeTwist) {
+  Fixture f;
+  f.config.max_linear_accel = 0.05;
+  f.config.max_angular_accel = 0.2;
+  f.config.has_hand_eye = true;
+  f.config.hand_eye = {0.01, 0.03, 0.05, 0.1, -0.2, 0.5};
+  Controller c = f.make();
+  Vector6d he;
+  for (int i = 0; i < 6; ++i) he[i] = f.config.hand_eye[i];
+  const Pose eMc = pose_from_vector(he);
+  Vector6d prev = Vector6d::Zero();
+  int limited = 0;
+  for (int k = 1; k <= 30; ++k) {
+    c.on_image(gray_msg(pattern(6.0), 40000 * k), 0, 1);  // a fixed offset: the law asks for a step
+    ASSERT_EQ(c.status.fault, +S::FAULT_NONE) << k;
+    Vector6d v;
+    for (int i = 0; i < 3; ++i) {
+      v[i] = c.twist.linear[i];
+      v[3 + i] = c.twist.angular[i];
+    }
+    const double dt = k == 1 ? 1.0 / 30 : 0.04;  // the first frame: the default frame time
+    EXPECT_LE((v - prev).head<3>().norm(), 0.05 * dt + 1e-12) << k;
+    EXPECT_LE((v - prev).tail<3>().norm(), 0.2 * dt + 1e-12) << k;
+    limited += (v - prev).head<3>().norm() > 0.05 * dt * 0.999 || (v - prev).tail<3>().norm() > 0.2 * dt * 0.999;
+    Vector6d ve;
+    for (int i = 0; i < 3; ++i) {
+      ve[i] = c.flange_twist.linear[i];
+      ve[3 + i] = c.flange_twist.angular[i];
+    }
+    EXPECT_LT((ve - twist_in_frame(eMc, v)).norm(), 1e-15);
+    EXPECT_EQ(c.flange_twist.frame_id, "flange");
+    EXPECT_EQ(c.flange_twist.seq, c.twist.seq);
+    prev = v;
+  }
+  EXPECT_GT(limited, 5) << "the limit must have bound on some frames for this test to mean anything";
+}

@@ -71,3 +71,30 @@ TEST(Control, SaturationKeepsTheDirection) {
   EXPECT_FALSE(saturate(&s, 10.0, 1.0));
   EXPECT_EQ(s, v);
 }
+
+// A step to a large twist ramps at the limits, direction kept; a small change passes.
+TEST(Control, AccelerationLimitRampsAStepWholeAndKeepsItsDirection) {
+  Vector6d prev = Vector6d::Zero(), target;
+  target << 0.3, -0.4, 0.0, 0.0, 0.0, 1.0;  // |dv| 0.5 m/s, |dw| 1 rad/s
+  Vector6d v = prev;
+  int frames = 0;
+  const double dt = 0.04, a_lin = 0.5, a_ang = 4.0;  // linear binds: 0.02 m/s a frame
+  while ((v - target).norm() > 1e-12 && frames < 1000) {
+    Vector6d next = target;
+    const Vector6d before = v;
+    limit_acceleration(before, &next, dt, a_lin, a_ang);
+    EXPECT_LE((next - before).head<3>().norm(), a_lin * dt + 1e-12);
+    EXPECT_LE((next - before).tail<3>().norm(), a_ang * dt + 1e-12);
+    // the change points at the target: the ramp goes straight there
+    const Vector6d d = next - before, full = target - before;
+    EXPECT_LT((d - full * (d.norm() / full.norm())).norm(), 1e-12);
+    v = next;
+    ++frames;
+  }
+  EXPECT_EQ(frames, 25);  // 0.5 m/s at 0.5 m/s^2 = 1 s = 25 frames of 0.04 s
+  Vector6d small = target + Vector6d::Constant(1e-3);
+  EXPECT_FALSE(limit_acceleration(target, &small, dt, a_lin, a_ang));
+  Vector6d any = -target;
+  EXPECT_FALSE(limit_acceleration(target, &any, dt, 0.0, 0.0));  // 0: no limit
+  EXPECT_FALSE(limit_acceleration(target, &any, 0.0, a_lin, a_ang));  // no time: nothing to limit against
+}

@@ -35,3 +35,28 @@ TEST(Pose, ExpMatchesManySmallSteps) {
   EXPECT_LT((T.t - exact.t).norm(), 1e-5);
   EXPECT_LT((T.R - exact.R).norm(), 1e-5);
 }
+
+// The hand-eye mapping against the motion itself: the flange moved with the mapped twist
+// carries the camera exactly where the camera twist takes it (exp maps composed, not a
+// first-order check), for a generic eMc; and the inverse mapping returns the twist.
+TEST(Pose, TwistInAnotherFrameIsTheSameRigidMotion) {
+  Pose eMc;
+  eMc.R = rotation_from_theta_u(Eigen::Vector3d(0.3, -0.5, 1.1));
+  eMc.t = Eigen::Vector3d(0.02, -0.07, 0.11);
+  Pose wMe;
+  wMe.R = rotation_from_theta_u(Eigen::Vector3d(-0.2, 0.4, 0.1));
+  wMe.t = Eigen::Vector3d(0.5, 0.1, 0.9);
+  Vector6d vc;
+  vc << 0.03, -0.05, 0.02, 0.2, -0.1, 0.35;
+  const Vector6d ve = twist_in_frame(eMc, vc);
+  for (double dt : {0.04, 0.5, 2.0}) {
+    const Pose cam_by_camera = (wMe * eMc) * se3_exp(vc, dt);
+    const Pose cam_by_flange = (wMe * se3_exp(ve, dt)) * eMc;
+    EXPECT_LT((cam_by_camera.t - cam_by_flange.t).norm(), 1e-12) << dt;
+    EXPECT_LT((cam_by_camera.R - cam_by_flange.R).norm(), 1e-12) << dt;
+  }
+  EXPECT_LT((twist_in_frame(eMc.inverse(), ve) - vc).norm(), 1e-14);
+  // the documented formula, written out: w_e = R w_c, v_e = R v_c + t x (R w_c)
+  const Eigen::Vector3d w = eMc.R * vc.tail<3>();
+  EXPECT_LT((ve.head<3>() - (eMc.R * vc.head<3>() + eMc.t.cross(w))).norm(), 1e-15);
+}

@@ -47,6 +47,29 @@ def test_arm_plant_converges_through_its_driver(tmp_path):
     assert s["final_translation_error_m"] <= 1e-3 and s["final_rotation_error_deg"] <= 0.1
 
 
+def test_arm_plant_commanded_at_the_flange_converges(tmp_path):
+    """The controller publishes the flange twist (robot.hand_eye, lcm.flange_twist) under
+    acceleration limits; the arm plant takes only that channel (plant.command: flange)
+    and maps it back through its own hand-eye transform, a rotated one."""
+    s = demo(tmp_path, SCENES / "arm_flange.scene.yml", SCENES / "arm_flange.ctl.yml", frames=800)
+    print(s)
+    assert s["converged"]
+    assert s["final_translation_error_m"] <= 1e-3 and s["final_rotation_error_deg"] <= 0.1
+    from phomo_host import logio, types
+    log = logio.read(tmp_path / "demo" / "run.lcmlog", channels={"PHOMO_FLANGE_TWIST", "PHOMO_TWIST"})
+    fl = [types.decode(e.data) for e in log.channel("PHOMO_FLANGE_TWIST")]
+    cam = [types.decode(e.data) for e in log.channel("PHOMO_TWIST")]
+    assert len(fl) == len(cam) > 100 and all(f.frame_id == "flange" for f in fl)
+    # the acceleration limit held on every servo frame (twist status 0 or 2)
+    import numpy as np
+    served = [t for t in cam if t.image_utime and t.status in (0, 2)]
+    for a, b in zip(served, served[1:]):
+        dt = (b.image_utime - a.image_utime) / 1e6
+        if 0 < dt < 0.1:
+            assert np.linalg.norm(np.subtract(b.linear, a.linear)) <= 0.5 * dt + 1e-9
+            assert np.linalg.norm(np.subtract(b.angular, a.angular)) <= 2.0 * dt + 1e-9
+
+
 def test_six_dof_demo_on_the_arm_plant_converges_with_the_default(tmp_path):
     # the default scene's 6-DOF task (tilts of 5 deg, 20 deg about the optical axis) on the
     # arm, driven through its Jacobian, with the shipped configuration (partitioned; the
