@@ -40,6 +40,7 @@ set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG")
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(OpenCV REQUIRED COMPONENTS core imgcodecs imgproc)
 find_package(GTest REQUIRED)
+find_package(yaml-cpp REQUIRED)
 
 # Pure computation: no I/O, no clocks, no allocation after init.
 add_library(phomo_core STATIC
@@ -66,7 +67,7 @@ add_library(phomo_io STATIC
   firmware/app/atomic_file.cpp
   firmware/app/config.cpp)
 target_include_directories(phomo_io PUBLIC firmware/app)
-target_link_libraries(phomo_io PUBLIC phomo_core ${OpenCV_LIBS})
+target_link_libraries(phomo_io PUBLIC phomo_core ${OpenCV_LIBS} yaml-cpp)
 
 # Counts heap allocations by replacing malloc for a whole executable (phomo-ctl, tests).
 add_library(phomo_alloccount STATIC firmware/app/alloc_counter.cpp)
@@ -118,7 +119,6 @@ target_include_directories(phomo-ctl PRIVATE tools)
 target_link_libraries(phomo-ctl PRIVATE phomo_app phomo_alloccount)
 
 # The plant: MuJoCo 2.2 (Debian's libmujoco-dev), offscreen through OSMesa.
-find_package(yaml-cpp REQUIRED)
 add_library(phomo_sim STATIC sim/scene.cpp sim/textures.cpp sim/world.cpp sim/arm.cpp)
 target_include_directories(phomo_sim PUBLIC sim)
 target_link_libraries(phomo_sim PUBLIC phomo_io yaml-cpp mujoco OSMesa GL)

@@ -4,6 +4,9 @@
 #include <fstream>
 #include <opencv2/core.hpp>
 #include <stdexcept>
+#include <string>
+#include <vector>
+#include <yaml-cpp/yaml.h>
 
 namespace phomo {
 
@@ -13,21 +16,28 @@ namespace {
 }
 }  // namespace
 
-Intrinsics load_camera_file(const std::string& path) {
-  if (!std::ifstream(path).good()) fail(path, "cannot open camera file");
+namespace {
+
+struct Raw {
+  int width = 0, height = 0;
+  std::vector<double> K, dist;
+};
+
+// OpenCV's calibration files (YAML with %YAML:1.0, or XML), read with cv::FileStorage.
+Raw read_opencv(const std::string& path) {
   cv::FileStorage fs;
   try {
     if (!fs.open(path, cv::FileStorage::READ)) fail(path, "cannot open camera file");
   } catch (const cv::Exception& e) {
-    fail(path, "not a readable OpenCV YAML/XML file");
+    fail(path, "not a readable OpenCV YAML/XML file (nor a ROS camera_info YAML)");
   }
-  Intrinsics k;
+  Raw r;
   const cv::FileNode w = fs["image_width"], h = fs["image_height"], K = fs["camera_matrix"];
   if (w.empty() || !w.isInt()) fail(path, "missing or non-integer image_width");
   if (h.empty() || !h.isInt()) fail(path, "missing or non-integer image_height");
   if (K.empty()) fail(path, "missing camera_matrix");
-  k.width = static_cast<int>(w);
-  k.height = static_cast<int>(h);
+  r.width = static_cast<int>(w);
+  r.height = static_cast<int>(h);
   cv::Mat M;
   try {
     K >> M;
@@ -36,11 +46,7 @@ Intrinsics load_camera_file(const std::string& path) {
   }
   if (M.rows != 3 || M.cols != 3) fail(path, "camera_matrix must be 3x3");
   M.convertTo(M, CV_64F);
-  k.fx = M.at<double>(0, 0);
-  k.fy = M.at<double>(1, 1);
-  k.cx = M.at<double>(0, 2);
-  k.cy = M.at<double>(1, 2);
-  if (M.at<double>(0, 1) != 0.0) fail(path, "skewed camera_matrix is not supported");
+  r.K.assign(M.begin<double>(), M.end<double>());
   const cv::FileNode dn = fs["distortion_coefficients"];
   if (!dn.empty()) {
     cv::Mat dist;
@@ -50,10 +56,64 @@ Intrinsics load_camera_file(const std::string& path) {
       fail(path, "distortion_coefficients is not a matrix");
     }
     dist.convertTo(dist, CV_64F);
-    for (int i = 0; i < static_cast<int>(dist.total()); ++i)
-      if (dist.at<double>(i) != 0.0)
-        fail(path, "non-zero distortion_coefficients: undistort the images first");
+    r.dist.assign(dist.begin<double>(), dist.end<double>());
   }
+  return r;
+}
+
+// ROS camera_info YAML (camera_calibration_parsers): image_width, image_height,
+// camera_matrix {rows, cols, data}, distortion_model, distortion_coefficients {.., data}.
+Raw read_ros(const std::string& path) {
+  YAML::Node root;
+  try {
+    root = YAML::LoadFile(path);
+  } catch (const YAML::Exception& e) {
+    fail(path, std::string("not a readable OpenCV or ROS camera_info file (") + e.what() + ")");
+  }
+  Raw r;
+  try {
+    if (!root.IsMap() || !root["image_width"] || !root["image_height"]) fail(path, "missing image_width or image_height");
+    r.width = root["image_width"].as<int>();
+    r.height = root["image_height"].as<int>();
+    const YAML::Node K = root["camera_matrix"];
+    if (!K || !K["data"]) fail(path, "missing camera_matrix.data");
+    if ((K["rows"] && K["rows"].as<int>() != 3) || (K["cols"] && K["cols"].as<int>() != 3))
+      fail(path, "camera_matrix must be 3x3");
+    r.K = K["data"].as<std::vector<double>>();
+    if (r.K.size() != 9) fail(path, "camera_matrix must be 3x3 (9 values in data)");
+    if (const YAML::Node d = root["distortion_coefficients"]; d && d["data"]) r.dist = d["data"].as<std::vector<double>>();
+    if (const YAML::Node m = root["distortion_model"]; m && !r.dist.empty()) {
+      const std::string model = m.as<std::string>();
+      if (model != "plumb_bob" && model != "rational_polynomial")
+        fail(path, "distortion_model " + model + " is not supported (plumb_bob, rational_polynomial)");
+    }
+  } catch (const YAML::Exception& e) {
+    fail(path, std::string("wrong type in a camera_info field (") + e.what() + ")");
+  }
+  return r;
+}
+
+}  // namespace
+
+Intrinsics load_camera_file(const std::string& path) {
+  std::ifstream f(path);
+  if (!f.good()) fail(path, "cannot open camera file");
+  std::string first;
+  std::getline(f, first);
+  // OpenCV writes "%YAML:1.0" first (or XML); anything else is read as ROS camera_info
+  const bool opencv = first.rfind("%YAML", 0) == 0 || first.rfind("<?xml", 0) == 0;
+  const Raw r = opencv ? read_opencv(path) : read_ros(path);
+  Intrinsics k;
+  k.width = r.width;
+  k.height = r.height;
+  k.fx = r.K[0];
+  k.fy = r.K[4];
+  k.cx = r.K[2];
+  k.cy = r.K[5];
+  if (r.K[1] != 0.0) fail(path, "skewed camera_matrix is not supported");
+  if (r.K[3] != 0.0 || r.K[6] != 0.0 || r.K[7] != 0.0 || r.K[8] != 1.0) fail(path, "camera_matrix is not [fx 0 cx; 0 fy cy; 0 0 1]");
+  for (double d : r.dist)
+    if (d != 0.0) fail(path, "non-zero distortion_coefficients: undistort the images first");
   if (!k.valid() || !std::isfinite(k.fx) || !std::isfinite(k.fy) || !std::isfinite(k.cx) ||
       !std::isfinite(k.cy))
     fail(path, "image size and focal lengths must be positive and finite");

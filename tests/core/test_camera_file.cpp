@@ -70,3 +70,47 @@ TEST(CameraFile, BadFilesGiveNamedErrors) {
   EXPECT_NE(error_of(write_tmp("neg.yml", neg)).find("positive"), std::string::npos);
   EXPECT_FALSE(error_of(write_tmp("garbage.yml", "this: [is: not")).empty());
 }
+
+// A ROS camera_info YAML as camera_calibration_parsers writes it (issue 14: it was refused
+// as "not a readable OpenCV YAML/XML file"): the same intrinsics as the OpenCV file.
+TEST(CameraFile, ReadsRosCameraInfo) {
+  const char* ros = R"(image_width: 640
+image_height: 480
+camera_name: head_camera
+camera_matrix:
+  rows: 3
+  cols: 3
+  data: [579.4, 0, 319.5, 0, 579.4, 239.5, 0, 0, 1]
+distortion_model: plumb_bob
+distortion_coefficients:
+  rows: 1
+  cols: 5
+  data: [0, 0, 0, 0, 0]
+rectification_matrix:
+  rows: 3
+  cols: 3
+  data: [1, 0, 0, 0, 1, 0, 0, 0, 1]
+projection_matrix:
+  rows: 3
+  cols: 4
+  data: [579.4, 0, 319.5, 0, 0, 579.4, 239.5, 0, 0, 0, 1, 0]
+)";
+  const Intrinsics a = load_camera_file(write_tmp("ros.yaml", ros));
+  const Intrinsics b = load_camera_file(write_tmp("good2.yml", kGood));
+  EXPECT_EQ(a.width, b.width);
+  EXPECT_EQ(a.height, b.height);
+  EXPECT_EQ(a.fx, b.fx);
+  EXPECT_EQ(a.fy, b.fy);
+  EXPECT_EQ(a.cx, b.cx);
+  EXPECT_EQ(a.cy, b.cy);
+  std::string bad = ros;
+  bad.replace(bad.find("data: [579.4"), 12, "data: [579.4, 1");  // 10 values
+  EXPECT_NE(error_of(write_tmp("ros_bad.yaml", bad)).find("3x3"), std::string::npos);
+  std::string fisheye = ros;
+  fisheye.replace(fisheye.find("data: [0, 0, 0, 0, 0]"), 21, "data: [0.1, 0, 0, 0, 0]");
+  fisheye.replace(fisheye.find("plumb_bob"), 9, "equidistant");
+  EXPECT_NE(error_of(write_tmp("ros_fish.yaml", fisheye)).find("equidistant"), std::string::npos);
+  std::string typo = ros;
+  typo.replace(typo.find("image_width: 640"), 16, "image_width: abc");
+  EXPECT_NE(error_of(write_tmp("ros_type.yaml", typo)).find("wrong type"), std::string::npos);
+}
