@@ -1,5 +1,6 @@
 cmake_minimum_required(VERSION 3.20)
-project(phomo CXX C)
+project(phomo VERSION 0.4.0 LANGUAGES CXX C)
+add_compile_definitions(PHOMO_VERSION="${PROJECT_VERSION}")
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -38,7 +39,7 @@ endif()
 set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG")
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
-find_package(OpenCV REQUIRED COMPONENTS core imgcodecs imgproc)
+find_package(OpenCV REQUIRED COMPONENTS core imgcodecs imgproc videoio)
 find_package(GTest REQUIRED)
 find_package(yaml-cpp REQUIRED)
 
@@ -114,6 +115,10 @@ target_include_directories(phomo_app PUBLIC firmware/app)
 target_link_libraries(phomo_app PUBLIC phomo_io phomo_lcmtypes)
 add_executable(phomo-latency tools/phomo_latency.cpp)
 target_link_libraries(phomo-latency PRIVATE phomo_io phomo_lcmtypes)
+# A camera (V4L2, GStreamer, a video file or an image directory) to PHOMO_IMAGE.
+add_executable(phomo-camera tools/phomo_camera.cpp)
+target_include_directories(phomo-camera PRIVATE tools)
+target_link_libraries(phomo-camera PRIVATE phomo_io phomo_lcmtypes opencv_videoio)
 add_executable(phomo-ctl firmware/app/phomo_ctl.cpp)
 target_include_directories(phomo-ctl PRIVATE tools)
 target_link_libraries(phomo-ctl PRIVATE phomo_app phomo_alloccount)

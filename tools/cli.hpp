@@ -22,9 +22,25 @@ struct UsageError : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+#ifndef PHOMO_VERSION
+#define PHOMO_VERSION "unknown"
+#endif
+
+inline const char*& tool_name() {
+  static const char* name = "phomo";
+  return name;
+}
+
 class Args {
  public:
-  Args(int argc, char** argv) : args_(argv + 1, argv + argc) {}
+  // --version anywhere: the tool's name and phomo's version, exit 0 (every tool, one place)
+  Args(int argc, char** argv) : args_(argv + 1, argv + argc) {
+    for (const auto& a : args_)
+      if (a == "--version") {
+        std::printf("%s %s\n", tool_name(), PHOMO_VERSION);
+        std::exit(0);
+      }
+  }
   bool empty() const { return pos_ >= args_.size(); }
   std::string next() { return args_.at(pos_++); }
   const std::string& peek() const { return args_.at(pos_); }
@@ -110,6 +126,7 @@ template <typename F>
 int run(const char* tool, const char* usage, F body) {
   // Errors are ours to report, one line each; OpenCV's own log lines would interleave.
   cv::utils::logging::setLogLevel(cv::utils::logging::LOG_LEVEL_SILENT);
+  tool_name() = tool;
   try {
     return body();
   } catch (const UsageError& e) {

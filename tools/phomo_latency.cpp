@@ -29,7 +29,10 @@ int main(int argc, char** argv) {
       if (a == "--frames") frames = cli::to_int(a, args.value(a));
       else if (a == "--lcm-url") url = args.value(a);
       else if (a == "--label") label = args.value(a);
-      else if (!a.empty() && a[0] == '-') throw cli::UsageError("unknown option " + a);
+      else if (a == "-h" || a == "--help") {
+        std::printf("usage: %s\n", kUsage);
+        return 0;
+      } else if (!a.empty() && a[0] == '-') throw cli::UsageError("unknown option " + a);
       else path = a;
     }
     if (path.empty()) throw cli::UsageError("missing IMAGE");

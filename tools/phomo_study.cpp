@@ -544,7 +544,10 @@ int main(int argc, char** argv) {
         trace = cli::to_int(a, args.value(a));
         if (trace < 0) throw cli::UsageError("--trace takes a start index (0, 1, ...)");
       }
-      else throw cli::UsageError("unknown option " + a);
+      else if (a == "-h" || a == "--help") {
+        std::printf("usage: %s\n", kUsage);
+        return 0;
+      } else throw cli::UsageError("unknown option " + a);
     }
     if (spec_path.empty() || out.empty()) throw cli::UsageError("--spec and --out are required");
     Spec spec = load_spec(spec_path);

@@ -8,7 +8,7 @@ from collections import Counter, defaultdict
 
 import numpy as np
 
-from . import atomic, logio, types
+from . import __version__, atomic, logio, types
 
 
 def _seq(msg):
@@ -229,6 +229,7 @@ def main(argv=None):
     p = argparse.ArgumentParser(prog="phomo-log", description="Inspect, export and compare phomo LCM logs.",
                                 epilog="exit status: 0 done; 1 compare found a difference, or a file cannot be read; "
                                        "2 usage; 3 done, but a log was damaged (the damage was skipped and reported)")
+    p.add_argument("--version", action="version", version=f"phomo-log {__version__}")
     sub = p.add_subparsers(dest="cmd", required=True)
     i = sub.add_parser("info", help="channels, rates, sizes, gaps; controller modes, faults, timing")
     i.add_argument("log")

@@ -16,7 +16,7 @@ from collections import Counter, deque
 import lcm
 import numpy as np
 
-from . import types
+from . import __version__, types
 
 URL = "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304"
 NAMES = {4: ["xn", "yn", "an", "alpha"], 6: ["xn", "yn", "an", "rs_p1", "rs_p2", "alpha"]}
@@ -130,6 +130,7 @@ def main(argv=None):
     p = argparse.ArgumentParser(prog="phomo-monitor", description=__doc__.splitlines()[0],
                                 epilog="Without a terminal (or with --json) it prints one line (or JSON object) per "
                                        "refresh. Exit status 0; 2 usage.")
+    p.add_argument("--version", action="version", version=f"phomo-monitor {__version__}")
     p.add_argument("--lcm-url", default=URL, help=f"LCM URL (default {URL})")
     p.add_argument("--rate", type=float, default=4.0, help="refreshes per second, at most (default 4)")
     p.add_argument("--duration", type=float, default=0.0, help="stop after S seconds (default: until Ctrl-C)")

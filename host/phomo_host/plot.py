@@ -11,7 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from . import atomic, logio, types  # noqa: E402
+from . import __version__, atomic, logio, types  # noqa: E402
 from .log_cli import image_array  # noqa: E402
 
 
@@ -370,6 +370,9 @@ def make(run, out):
 
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
+    if argv == ["--version"]:
+        print(f"phomo-plot {__version__}")
+        return 0
     if argv and argv[0] in ("tune", "study"):
         p = argparse.ArgumentParser(prog=f"phomo-plot {argv[0]}",
                                     description="The figures of phomo-tune (tune DIR) or phomo-study (study DIR...), "

@@ -53,3 +53,13 @@ def test_bad_value_is_a_named_error(i, snap, tmp_path):
     assert res.returncode == code and needle in res.stderr, (args, res.returncode, res.stderr)
     assert "null" not in res.stdout and "Traceback" not in res.stderr
     assert not (tmp_path / "x.png").exists(), "nothing written on a refused input"
+
+
+@pytest.mark.parametrize("tool", ["phomo-ctl", "phomo-sim", "phomo-study", "phomo-camera", "phomo-moments", "phomo-tune",
+                                  "phomo-bench", "phomo-latency", "phomo-log", "phomo-plot", "phomo-monitor"])
+def test_every_tool_has_version_and_help(tool):
+    path = BIN / tool if (BIN / tool).exists() else ROOT / ".venv" / "bin" / tool
+    v = subprocess.run([path, "--version"], capture_output=True, text=True, timeout=20)
+    assert v.returncode == 0 and v.stdout.strip() == f"{tool} 0.4.0", (v.stdout, v.stderr)
+    h = subprocess.run([path, "--help"], capture_output=True, text=True, timeout=20)
+    assert h.returncode == 0 and "usage" in h.stdout.lower(), h.stdout

@@ -1,0 +1,117 @@
+"""phomo-camera from the outside, in a private network namespace: an image directory and
+a video file it records itself go out on PHOMO_IMAGE as bot_core.image_t, pixel for pixel,
+with sequence numbers, monotonic capture times and the rate asked; bad sources are named."""
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "sim"))
+from netns import private_network  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]
+BUILD = Path(os.environ.get("PHOMO_BUILD", ROOT / "build"))
+URL = "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304"
+TOOL = BUILD / "bin" / "phomo-camera"
+
+LISTEN = """
+import json, select, sys, time, hashlib
+import lcm
+from bot_core import image_t
+lc = lcm.LCM(sys.argv[1])
+got = []
+def on(c, d):
+    m = image_t.decode(d)
+    seq = int.from_bytes(bytes(m.metadata[0].value), "little") if m.nmetadata else None
+    got.append({"w": m.width, "h": m.height, "fmt": m.pixelformat, "stride": m.row_stride, "seq": seq,
+                "utime": m.utime, "data": bytes(m.data).hex()})
+lc.subscribe("PHOMO_IMAGE", on)
+end = time.time() + float(sys.argv[2])
+print("ready", flush=True)
+while time.time() < end:
+    if select.select([lc.fileno()], [], [], 0.05)[0]:
+        lc.handle()
+print(json.dumps(got))
+"""
+
+
+def frames(n=6, w=64, h=48, depth=np.uint8):
+    v, u = np.mgrid[0:h, 0:w]
+    full = 255 if depth == np.uint8 else 65535
+    return [((np.sin(0.2 * u + k) * np.cos(0.15 * v) + 1) * 0.5 * full).astype(depth) for k in range(n)]
+
+
+def publish_and_listen(tmp_path, args, seconds=4.0):
+    script = tmp_path / "listen.py"
+    script.write_text(LISTEN)
+    env = dict(os.environ, PYTHONPATH=str(BUILD / "python"))
+    with private_network() as prefix:
+        sub = subprocess.Popen([*prefix, sys.executable, script, URL, str(seconds)], stdout=subprocess.PIPE, text=True,
+                               env=env)
+        assert sub.stdout.readline().strip() == "ready"
+        time.sleep(0.2)
+        cam = subprocess.run([*prefix, TOOL, *map(str, args), "--lcm-url", URL], capture_output=True, text=True,
+                             timeout=60)
+        out, _ = sub.communicate(timeout=30)
+    assert cam.returncode == 0, cam.stderr
+    return json.loads(cam.stdout), json.loads(out)
+
+
+def test_image_directory_then_the_video_it_recorded(tmp_path):
+    d = tmp_path / "imgs"
+    d.mkdir()
+    imgs = frames()
+    for k, a in enumerate(imgs):
+        Image.fromarray(a).save(d / f"f{k:03d}.png")
+    (d / "notes.txt").write_text("not an image")
+    summary, got = publish_and_listen(tmp_path, ["--images", d, "--rate", "25", "--save-video", tmp_path / "v.avi"])
+    assert summary["frames_read"] == 6 and summary["frames_published"] == 6 and summary["frames_dropped"] == 0
+    assert [g["seq"] for g in got] == list(range(6))
+    assert all(g["w"] == 64 and g["h"] == 48 and g["fmt"] == 1497715271 and g["stride"] == 64 for g in got)  # GRAY
+    for g, a in zip(got, imgs):
+        assert bytes.fromhex(g["data"]) == a.tobytes()  # pixel for pixel
+    dt = np.diff([g["utime"] for g in got]) / 1e6
+    assert (dt > 0).all() and abs(np.median(dt) - 0.04) < 0.01, dt  # monotonic, at the rate asked
+    assert (tmp_path / "v.avi").stat().st_size > 1000
+    # the recorded video, played back
+    summary, got = publish_and_listen(tmp_path, ["--video", tmp_path / "v.avi", "--rate", "50"])
+    assert summary["frames_published"] == 6 and len(got) == 6
+    assert all(g["w"] == 64 and g["h"] == 48 for g in got)
+    first = np.frombuffer(bytes.fromhex(got[0]["data"]), np.uint8)
+    gray = first.reshape(48, -1)[:, ::3] if got[0]["fmt"] != 1497715271 else first.reshape(48, 64)
+    assert np.abs(gray.astype(int) - imgs[0].astype(int)).mean() < 8  # MJPG: lossy, but the same picture
+
+
+def test_sixteen_bit_and_colour_frames_keep_their_format(tmp_path):
+    d = tmp_path / "imgs16"
+    d.mkdir()
+    a16 = frames(2, depth=np.uint16)
+    for k, a in enumerate(a16):
+        Image.fromarray(a).save(d / f"a{k}.png")
+    rgb = np.stack([frames(1)[0]] * 3, axis=-1)
+    rgb[..., 0] = 0
+    Image.fromarray(rgb).save(d / "b0.png")
+    summary, got = publish_and_listen(tmp_path, ["--images", d, "--rate", "20"])
+    assert summary["frames_published"] == 3
+    le16 = [g for g in got if g["fmt"] == 909199180]
+    bgr = [g for g in got if g["stride"] == 3 * 64]
+    assert len(le16) == 2 and bytes.fromhex(le16[0]["data"]) == a16[0].astype("<u2").tobytes()
+    assert len(bgr) == 1 and np.frombuffer(bytes.fromhex(bgr[0]["data"]), np.uint8).reshape(48, 64, 3)[..., 2].max() == 0
+
+
+@pytest.mark.parametrize("args, needle", [
+    ([], "give one source"),
+    (["--images", "/nonexistent"], "not a directory"),
+    (["--video", "/nonexistent.avi"], "no such video file"),
+    (["--images", "/tmp", "--video", "x"], "give one source"),
+    (["--images", "/tmp", "--rate", "-3"], "--rate"),
+])
+def test_bad_sources_are_named(args, needle, tmp_path):
+    res = subprocess.run([TOOL, *args], capture_output=True, text=True, timeout=20)
+    assert res.returncode in (1, 2) and needle in res.stderr, res.stderr
