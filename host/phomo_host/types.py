@@ -4,15 +4,20 @@ import os
 import sys
 from pathlib import Path
 
+# the types packaged with the tools (pip install ./host), else those of the build tree
+# (an editable install: make setup; PHOMO_BUILD names another build tree)
+_PACKAGED = Path(__file__).resolve().parent / "_lcmtypes"
 _BUILD = Path(os.environ.get("PHOMO_BUILD", Path(__file__).resolve().parents[2] / "build"))
-if str(_BUILD / "python") not in sys.path:
-    sys.path.insert(0, str(_BUILD / "python"))
+_TYPES_DIR = (_BUILD / "python" if "PHOMO_BUILD" in os.environ or (_BUILD / "python" / "phomo").is_dir() or
+              not (_PACKAGED / "phomo").is_dir() else _PACKAGED)
+if str(_TYPES_DIR) not in sys.path:
+    sys.path.insert(0, str(_TYPES_DIR))
 
 try:
     from bot_core import image_metadata_t, image_t  # noqa: E402,F401  (image_metadata_t: for log_cli)
     from phomo import config_t, pose_t, status_t, twist_t  # noqa: E402
 except ImportError as e:  # pragma: no cover - a clear message instead of a traceback
-    raise SystemExit(f"phomo-host: generated LCM types not found in {_BUILD / 'python'} (run make): {e}")
+    raise SystemExit(f"phomo-host: generated LCM types not found in {_TYPES_DIR} (run make, or pip install ./host): {e}")
 
 TYPES = [image_t, twist_t, status_t, pose_t, config_t]
 BY_FINGERPRINT = {t._get_packed_fingerprint(): t for t in TYPES}
