@@ -266,8 +266,6 @@ std::int32_t exposure_fault(const ImageView& v) {
   return S::FAULT_NONE;
 }
 
-bool well_exposed(const ImageView& v) { return exposure_fault(v) == S::FAULT_NONE; }
-
 void Controller::on_image(const image_t& msg, std::int64_t arrival_us, std::int64_t decoded_us) {
   std::int64_t seq = -1;
   for (const auto& md : msg.metadata)

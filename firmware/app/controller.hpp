@@ -93,7 +93,6 @@ int image_layout(const bot_core::image_t& msg, std::int32_t* fault);
 // A flat, black or saturated image (FAULT_EXPOSURE) or noise (FAULT_NO_STRUCTURE), judged
 // on a fixed 1-in-8 grid: nothing to servo or teach on. 0 (FAULT_NONE) when fine.
 std::int32_t exposure_fault(const ImageView& v);
-bool well_exposed(const ImageView& v);
 
 // Validates an image message against the camera and views it as gray (converting colour
 // and big-endian 16-bit into the given buffers). false: *fault says why.
