@@ -41,7 +41,7 @@ Controller::Controller(const ControllerConfig& config, const Intrinsics& camera,
   gray8_.assign(static_cast<std::size_t>(camera.width) * camera.height, 0);
   gray16_.assign(static_cast<std::size_t>(camera.width) * camera.height, 0);
   twist.frame_id = "camera";
-  twist.instance = 1;
+  twist.instance = flange_twist.instance = 1;
   flange_twist.frame_id = "flange";
   if (config.has_hand_eye) {
     Vector6d he;
@@ -55,30 +55,37 @@ Controller::Controller(const ControllerConfig& config, const Intrinsics& camera,
   for (int i = 0; i < 6; ++i) status.desired[i] = model_.s_star[i];
 }
 
+namespace {
+// One twist message, camera or flange: the same fields from the same command.
+void set_twist(phomo::twist_t& t, const Vector6d& v, std::int32_t code, std::int64_t now_us, std::int64_t image_utime,
+               std::int64_t image_seq, std::int64_t seq) {
+  t.utime = now_us;
+  t.image_utime = image_utime;
+  t.image_seq = image_seq;
+  for (int i = 0; i < 3; ++i) {
+    t.linear[i] = v[i];
+    t.angular[i] = v[3 + i];
+  }
+  t.status = code;
+  t.seq = seq;
+}
+
+Vector6d twist_vector(const phomo::twist_t& t) {
+  Vector6d v;
+  for (int i = 0; i < 3; ++i) {
+    v[i] = t.linear[i];
+    v[3 + i] = t.angular[i];
+  }
+  return v;
+}
+}  // namespace
+
 void Controller::fill_twist(const Vector6d& v, std::int32_t code, std::int64_t now_us, std::int64_t image_utime,
                             std::int64_t seq) {
-  twist.utime = now_us;
-  twist.image_utime = image_utime;
-  twist.image_seq = seq;
-  for (int i = 0; i < 3; ++i) {
-    twist.linear[i] = v[i];
-    twist.angular[i] = v[3 + i];
-  }
-  twist.status = code;
-  twist.seq = next_seq_++;  // every twist filled is published once
-  if (config_.has_hand_eye) {  // the same motion as the flange's twist, in the flange frame
-    const Vector6d ve = twist_in_frame(eMc_, v);
-    flange_twist.utime = now_us;
-    flange_twist.image_utime = image_utime;
-    flange_twist.image_seq = seq;
-    for (int i = 0; i < 3; ++i) {
-      flange_twist.linear[i] = ve[i];
-      flange_twist.angular[i] = ve[3 + i];
-    }
-    flange_twist.status = code;
-    flange_twist.instance = twist.instance;
-    flange_twist.seq = twist.seq;
-  }
+  const std::int64_t n = next_seq_++;  // every twist filled is published once
+  set_twist(twist, v, code, now_us, image_utime, seq, n);
+  // with a hand-eye transform, the same motion as the flange's twist, in the flange frame
+  if (config_.has_hand_eye) set_twist(flange_twist, twist_in_frame(eMc_, v), code, now_us, image_utime, seq, n);
   data_.plane_est.twist_prev = v;  // the motion the plane estimate's next update answers
   status.utime = now_us;
   status.image_utime = image_utime;
@@ -356,12 +363,7 @@ void Controller::on_image(const image_t& msg, std::int64_t arrival_us, std::int6
     if (config_.max_linear_accel > 0 || config_.max_angular_accel > 0) {
       // from the twist last published (zero after a hold), over the camera's frame time
       if (data_.dt > 0) frame_dt_ = data_.dt;
-      Vector6d prev;
-      for (int i = 0; i < 3; ++i) {
-        prev[i] = twist.linear[i];
-        prev[3 + i] = twist.angular[i];
-      }
-      limit_acceleration(prev, &v, frame_dt_, config_.max_linear_accel, config_.max_angular_accel);
+      limit_acceleration(twist_vector(twist), &v, frame_dt_, config_.max_linear_accel, config_.max_angular_accel);
     }
     fill_twist(v, degraded ? kTwistDegraded : 0, decoded_us, msg.utime, seq);
   }
