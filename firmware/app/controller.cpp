@@ -308,7 +308,8 @@ void Controller::on_image(const image_t& msg, std::int64_t arrival_us, std::int6
   // is not answered (the twist of the newer frame stands; the watchdog bounds it). A jump
   // back by more than kStreamRestartUs is a restarted camera stream, served afresh.
   if (last_frame_utime_ != 0 && msg.utime <= last_frame_utime_) {
-    if (last_frame_utime_ - msg.utime < kStreamRestartUs) {
+    // in 128 bits: any two int64 times (fuzzing found the overflow at -2^63)
+    if (static_cast<__int128>(last_frame_utime_) - msg.utime < kStreamRestartUs) {
       twist_due = false;
       ++status.images_rejected;
       status.fault = S::FAULT_STALE_FRAME;
@@ -322,7 +323,7 @@ void Controller::on_image(const image_t& msg, std::int64_t arrival_us, std::int6
   }
   last_frame_utime_ = msg.utime;
   // the camera time between the two frames the plane estimate compares (0: none, or odd)
-  const double dt = last_step_utime_ > 0 ? (msg.utime - last_step_utime_) * 1e-6 : 0.0;
+  const double dt = last_step_utime_ > 0 ? (static_cast<double>(msg.utime) - static_cast<double>(last_step_utime_)) * 1e-6 : 0.0;
   data_.dt = dt > 0 && dt < 1.0 ? dt : 0.0;
   last_step_utime_ = msg.utime;
   const StepResult r = servo_step(model_, data_, view, nullptr);

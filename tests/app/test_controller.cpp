@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <vector>
 
 #include "config.hpp"
@@ -420,4 +421,19 @@ TEST(Controller, AccelerationLimitAndFlangeTwist) {
     prev = v;
   }
   EXPECT_GT(limited, 5) << "the limit must have bound on some frames for this test to mean anything";
+}
+
+// Image times at the ends of int64 (fuzzing found the staleness test overflowing): a jump
+// back to -2^63 + 1 is a restarted stream, served, with no undefined arithmetic (UBSan runs
+// this suite in CI).
+TEST(Controller, ExtremeImageTimesDoNotOverflow) {
+  Fixture f;
+  Controller c = f.make();
+  c.on_image(gray_msg(pattern(1.0), 1000), 0, 1);
+  c.on_image(gray_msg(pattern(1.0), std::numeric_limits<std::int64_t>::min() + 1), 0, 1);
+  EXPECT_TRUE(c.twist_due);
+  EXPECT_EQ(c.status.fault, +S::FAULT_NONE);
+  c.on_image(gray_msg(pattern(1.0), std::numeric_limits<std::int64_t>::max()), 0, 1);
+  EXPECT_TRUE(c.twist_due);
+  EXPECT_EQ(c.status.fault, +S::FAULT_NONE);
 }
