@@ -54,6 +54,7 @@ add_library(phomo_core STATIC
   firmware/core/control.cpp
   firmware/core/moment_features.cpp
   firmware/core/luminance.cpp
+  firmware/core/homography.cpp
   firmware/core/plane_estimate.cpp
   firmware/core/servo.cpp
   firmware/core/tune.cpp)

@@ -10,6 +10,7 @@ const char* method_name(Method m) {
     case Method::moments: return "moments";
     case Method::luminance: return "luminance";
     case Method::hybrid: return "hybrid";
+    case Method::homography: return "homography";
   }
   return "?";
 }
@@ -18,6 +19,7 @@ bool parse_method(const std::string& s, Method* out) {
   if (s == "moments") *out = Method::moments;
   else if (s == "luminance") *out = Method::luminance;
   else if (s == "hybrid") *out = Method::hybrid;
+  else if (s == "homography") *out = Method::homography;
   else return false;
   return true;
 }
@@ -31,6 +33,7 @@ const char* step_status_name(StepStatus s) {
     case StepStatus::ill_conditioned: return "ill_conditioned";
     case StepStatus::fallback_desired: return "fallback_desired";
     case StepStatus::damped: return "damped";
+    case StepStatus::not_aligned: return "not_aligned";
   }
   return "?";
 }
@@ -70,15 +73,18 @@ ServoModel make_servo_model(const Intrinsics& camera, const ServoConfig& config,
   // alpha's branch from now on: the one nearest alpha* (continuous features)
   m.moments.features.alpha_ref = m.s_star[alpha_index(m.moments.features)];
   // L* is the law's way out of an ill-conditioned current L: it must be conditioned itself
-  if (config.method != Method::luminance) {
+  const bool uses_moments = config.method == Method::moments || config.method == Method::hybrid;
+  const bool uses_luminance = config.method == Method::luminance || config.method == Method::hybrid;
+  if (uses_moments) {
     const double cs = lhat_condition(m.moments.features, m.L_star);
     if (!(cs <= config.control.max_condition))
       throw std::invalid_argument("the desired image's interaction matrix is ill-conditioned (cond " + std::to_string(cs) +
                                   " above control.max_condition): teach another view, or other shift angles");
   }
-  if (config.method != Method::moments)
-    m.luminance = make_luminance_model(camera, m.config.luminance, desired, p_star);
-  if (config.method != Method::moments && m.config.luminance.scale > 1 && config.luminance_refine > 0) {
+  if (config.method == Method::homography)
+    m.homography = make_homography_model(camera, config.homography, desired, config.z_star);
+  if (uses_luminance) m.luminance = make_luminance_model(camera, m.config.luminance, desired, p_star);
+  if (uses_luminance && m.config.luminance.scale > 1 && config.luminance_refine > 0) {
     LuminanceParams fine = m.config.luminance;
     fine.scale = 1;
     m.luminance_fine = make_luminance_model(camera, fine, desired, p_star);
@@ -89,7 +95,9 @@ ServoModel make_servo_model(const Intrinsics& camera, const ServoConfig& config,
 ServoData make_servo_data(const ServoModel& model) {
   ServoData d;
   d.moments = make_moment_feature_data(model.moments);
-  if (model.config.method != Method::moments) d.luminance = make_luminance_data(model.luminance);
+  if (model.config.method == Method::luminance || model.config.method == Method::hybrid)
+    d.luminance = make_luminance_data(model.luminance);
+  if (model.config.method == Method::homography) d.homography = make_homography_data(model.homography);
   if (model.has_fine_level()) d.luminance_fine = make_luminance_data(model.luminance_fine);
   reset_plane_estimator(&d.plane_est, Plane::parallel(model.config.z_star));
   return d;
@@ -99,9 +107,73 @@ namespace {
 StepStatus status_of(MomentStatus s) {
   return s == MomentStatus::size_mismatch ? StepStatus::size_mismatch : StepStatus::bad_image;
 }
+// Method::homography: align, decompose, the position-based law (servo.hpp).
+StepResult homography_step(const ServoModel& model, ServoData& data, const ImageView& image) {
+  StepResult r;
+  const ServoConfig& c = model.config;
+  r.plane = r.plane_estimate = Plane::parallel(c.z_star);
+  const MomentStatus ms = align_homography(model.homography, data.homography, image, &r.alignment);
+  if (ms != MomentStatus::ok) {
+    r.status = status_of(ms);
+    return r;
+  }
+  r.ssd = r.alignment.ok ? r.alignment.residual * r.alignment.residual : -1;
+  if (!r.alignment.ok) {
+    r.status = StepStatus::not_aligned;
+    r.error_norm = INFINITY;
+    return r;
+  }
+  const Pose cMcs = decompose_homography(r.alignment.G, c.z_star);
+  const Pose csMc = cMcs.inverse();
+  const Eigen::Vector3d tu = theta_u_from_rotation(csMc.R);
+  r.s.head<3>() = csMc.t / c.z_star;
+  r.s.segment<3>(3) = tu;
+  r.e = r.s;  // s* = 0
+  r.error_norm = r.e.norm();
+  // L: d(c*t_c / Z*)/dt = c*R_c v / Z*; d(theta u)/dt = L_tu w
+  r.L.setZero();
+  r.L.block<3, 3>(0, 0) = csMc.R / c.z_star;
+  const double th = tu.norm();
+  Eigen::Matrix3d Lw = Eigen::Matrix3d::Identity();
+  if (th > 1e-12) {
+    const Eigen::Vector3d u = tu / th;
+    Eigen::Matrix3d ux;
+    ux << 0, -u.z(), u.y(), u.z(), 0, -u.x(), -u.y(), u.x(), 0;
+    const double sinc = std::sin(th) / th, sinc2 = std::sin(th / 2) / (th / 2);
+    Lw += -0.5 * th * ux + (1.0 - sinc / (sinc2 * sinc2)) * ux * ux;
+  }
+  r.L.block<3, 3>(3, 3) = Lw;
+  r.condition = 1.0;  // the law inverts no matrix (R is orthonormal, L_tu u = u)
+  if (!r.s.allFinite()) {
+    r.status = StepStatus::non_finite;
+    r.e.setZero();
+    data.homography.valid = false;
+    return r;
+  }
+  r.twist.head<3>() = -c.control.gain * (csMc.R.transpose() * csMc.t);
+  r.twist.tail<3>() = -c.control.gain * tu;
+  std::array<int, 6> cols;
+  const int n = c.dof == 4 ? 4 : 6;
+  cols = n == 4 ? std::array<int, 6>{kVx, kVy, kVz, kWz, -1, -1} : std::array<int, 6>{kVx, kVy, kVz, kWx, kWy, kWz};
+  Vector6d masked = Vector6d::Zero();
+  for (int i = 0; i < n; ++i) masked[cols[i]] = r.twist[cols[i]];
+  r.twist = masked;
+  r.saturated = saturate(&r.twist, c.control.max_linear, c.control.max_angular);
+  if (!r.twist.allFinite()) {
+    r.twist.setZero();
+    r.status = StepStatus::non_finite;
+  }
+  return r;
+}
+
 }  // namespace
 
 StepResult servo_step(const ServoModel& model, ServoData& data, const ImageView& image, const Plane* plane) {
+  if (model.config.method == Method::homography) {
+    StepResult r = homography_step(model, data, image);
+    data.plane_est.twist_prev = r.twist;
+    return r;
+  }
   StepResult r;
   const ServoConfig& c = model.config;
   const Plane prior = Plane::parallel(c.z_star);

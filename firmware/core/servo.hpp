@@ -5,12 +5,13 @@
 #pragma once
 
 #include "control.hpp"
+#include "homography.hpp"
 #include "luminance.hpp"
 #include "moment_features.hpp"
 
 namespace phomo {
 
-enum class Method { moments = 0, luminance = 1, hybrid = 2 };
+enum class Method { moments = 0, luminance = 1, hybrid = 2, homography = 3 };
 const char* method_name(Method m);
 bool parse_method(const std::string& s, Method* out);
 
@@ -48,6 +49,13 @@ struct ServoConfig {
   // The plane of the current L: estimated online from the features' motion under the
   // commanded twist (plane_estimate.hpp) instead of the parallel plane at Z*.
   PlaneEstimatorParams plane_estimator;
+  // Method::homography: the taught image aligned to the current one by the plane's
+  // homography (homography.hpp), decomposed into the displacement cMc*, and the
+  // position-based law on s = (c*t_c / Z*, theta-u of c*R_c), s* = 0:
+  //   v = -gain c*R_c^T c*t_c,  w = -gain theta-u(c*R_c)
+  // (the camera centre on the straight line to the goal, the rotation decreasing about a
+  // fixed axis, both exponentially), control.max_linear / max_angular applied.
+  HomographyParams homography;
 };
 
 // Twist columns of the task (see ServoConfig::dof).
@@ -58,6 +66,7 @@ struct ServoModel {
   MomentFeatureModel moments;
   LuminanceModel luminance;
   LuminanceModel luminance_fine;  // full resolution, when the luminance level is coarser
+  HomographyModel homography;     // Method::homography
   bool has_fine_level() const { return !luminance_fine.desired.empty(); }
   FeatureVector s_star = FeatureVector::Zero();
   FeatureMatrix L_star = FeatureMatrix::Zero();
@@ -74,6 +83,7 @@ struct ServoData {
   double ssd_at_switch = 0;
   int damped_frames = 0;  // damped steps in a row
   PlaneEstimator plane_est;
+  HomographyData homography;
   // Seconds since the previous frame, set by the caller before each step (the core reads
   // no clock); 0: the plane estimate is not updated this frame.
   double dt = 0;
@@ -88,7 +98,9 @@ struct ServoData {
 //   ill_conditioned  damped for longer than that: the final hold (zero twist) until a
 //                    conditioned frame; the hybrid also hands back to moments
 // The other statuses are bad input: the twist is zero.
-enum class StepStatus { ok = 0, bad_image, size_mismatch, non_finite, ill_conditioned, fallback_desired, damped };
+//   not_aligned      (homography) the taught image was not found in this frame (overlap or
+//                    residual out of bounds): zero twist, the next frame searches afresh
+enum class StepStatus { ok = 0, bad_image, size_mismatch, non_finite, ill_conditioned, fallback_desired, damped, not_aligned };
 const char* step_status_name(StepStatus s);
 
 struct StepResult {
@@ -105,6 +117,7 @@ struct StepResult {
   bool saturated = false;
   Plane plane;             // the plane the current L used (given, estimated, or Z*)
   Plane plane_estimate;    // the online estimate (the prior when the estimator is off)
+  HomographyResult alignment;  // Method::homography
 };
 
 // Builds every static part, including s*, L* and a* from the desired image at Z*.

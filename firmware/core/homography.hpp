@@ -1,0 +1,98 @@
+// Dense alignment of the taught image to the current one by the homography of the target
+// plane, and the camera displacement it implies: a direct method (every pixel of the
+// taught image, no feature detected, matched or tracked) whose result is a pose, so that
+// the law can be position-based and its basin is that of the image registration, not of a
+// linearized image error.
+//
+// With X_c = R X_c* + t (the desired camera frame c* seen from the current one) and the
+// target plane n*^T X_c* = d* in the desired frame, a point of the plane satisfies
+//   X_c = (R + t n*^T / d*) X_c*,   so   x_c ~ G x_c*,   G = R + t n*^T / d*
+// in normalized coordinates. phomo teaches a parallel plane at Z* (n* = e3, d* = Z*):
+// G's first two columns are those of R, the third R e3 + t / Z* (decompose_homography).
+//
+// The registration (inverse compositional Gauss-Newton, Baker & Matthews 2004, on the
+// eight parameters of G - I with G(2,2) fixed) runs coarse to fine on a pyramid of 2 x 2
+// block averages smoothed by a [1 2 1] filter, over the taught pixels that land inside the
+// current image. The steepest-descent images of the taught image are built once; the
+// Hessian is summed over the pixels in view each iteration. Each frame starts from the
+// previous frame's G; a first frame (or one after a failure) is acquired by starting the
+// coarsest level from rotations about the optical axis all around the circle and keeping
+// the start with the smallest residual.
+#pragma once
+
+#include <Eigen/Core>
+#include <vector>
+
+#include "camera.hpp"
+#include "image.hpp"
+#include "moments.hpp"
+#include "pose.hpp"
+
+namespace phomo {
+
+struct HomographyParams {
+  int coarsest_width = 80;    // the coarsest level is the first at most this wide
+  int finest_width = 0;       // the finest level used: the first at most this wide (0: full resolution)
+  int iterations = 15;        // Gauss-Newton iterations per level, at most
+  double tolerance = 1e-6;    // a level stops once the largest parameter update is below this
+  int acquisition_starts = 18;  // rotations about the optical axis tried on acquisition (360 / n apart)
+  int acquisition_shift = 6;    // with shifts of up to this many coarsest-level pixels in x and y
+  double min_overlap = 0.3;   // fraction of the taught pixels in view below which the alignment fails
+  // An alignment whose residual (RMS, 0-255) at the finest level exceeds this is not
+  // trusted: the next frame is acquired afresh.
+  double max_residual = 40.0;
+  // On acquisition, the coarsest level's best starts are refined in turn until one ends
+  // with a residual (RMS, 0-255) below this at the finest level.
+  double accept_residual = 3.0;
+};
+
+struct HomographyLevel {
+  Intrinsics camera;   // the camera of the level
+  int k = 1;           // block size relative to full resolution
+  std::vector<double> desired;  // T, smoothed, in [0, 1]
+  std::vector<double> x, y;     // normalized coordinates of columns and rows
+  std::vector<double> sd;       // steepest-descent images, 8 per interior pixel (row-major)
+};
+
+struct HomographyModel {
+  Intrinsics full;
+  HomographyParams params;
+  double z_star = 1.0;
+  std::vector<HomographyLevel> levels;  // finest first
+};
+
+struct HomographyData {
+  std::vector<std::vector<double>> current;  // per level, smoothed
+  std::vector<double> scratch;               // the finest level before smoothing
+  Eigen::Matrix3d G = Eigen::Matrix3d::Identity();  // the last alignment (desired -> current)
+  bool valid = false;                        // G is a trusted start for the next frame
+};
+
+struct HomographyResult {
+  Eigen::Matrix3d G = Eigen::Matrix3d::Identity();
+  double residual = 0;   // RMS of I(G x) - T(x) over the pixels in view at the finest level, 0-255 scale
+  double overlap = 0;    // fraction of the finest level's taught pixels in view
+  int iterations = 0;    // Gauss-Newton iterations over all levels (acquisition included)
+  bool acquired = false; // this frame started from the acquisition search
+  bool ok = false;
+};
+
+// Levels from the desired image (any pixel type). Throws on a size mismatch or an image
+// too small for one level of 8 x 8 pixels.
+HomographyModel make_homography_model(const Intrinsics& camera, const HomographyParams& params,
+                                      const ImageView& desired, double z_star);
+HomographyData make_homography_data(const HomographyModel& model);
+
+// The alignment of the current image. Allocation-free. On failure (overlap, residual,
+// non-finite) ok is false and the next frame is acquired afresh.
+MomentStatus align_homography(const HomographyModel& model, HomographyData& data, const ImageView& image,
+                              HomographyResult* out);
+
+// cMc* from G = lambda (R + t e3^T / z_star): R's first two columns from the polar
+// factor of G's first two, lambda their mean singular value with the sign that puts the
+// desired image centre in front of the camera, t = z_star (G e3 / lambda - R e3).
+Pose decompose_homography(const Eigen::Matrix3d& G, double z_star);
+// The homography of a displacement cMc* for the parallel plane at z_star (tests, tools).
+Eigen::Matrix3d homography_of(const Pose& cMc_star, double z_star);
+
+}  // namespace phomo
