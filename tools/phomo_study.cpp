@@ -215,7 +215,8 @@ Spec parse_spec(const std::string& path) {
     static const std::set<std::string> method_keys{
         "name", "config", "kind", "weight", "border", "features", "lhat", "gain", "luminance_gain", "luminance_L", "law",
         "mu", "max_linear", "max_angular", "dof", "luminance_scale", "to_luminance", "to_moments", "ssd_growth",
-        "plane", "luminance_refine", "luminance_level_width"};
+        "plane", "luminance_refine", "luminance_level_width", "homography_coarsest_width", "homography_finest_width",
+        "homography_shift", "homography_starts"};
     std::string known;
     for (const auto& k : method_keys) known += (known.empty() ? "" : ", ") + k;
     for (const auto& kv : m)
@@ -244,7 +245,7 @@ Spec parse_spec(const std::string& path) {
       c.control.max_linear = c.control.max_angular = 0.0;
     }
     if (m["kind"] && !parse_method(m["kind"].as<std::string>(), &c.method))
-      fail(s, key + "kind", "moments, luminance or hybrid");
+      fail(s, key + "kind", "moments, luminance, hybrid or homography");
     if (m["weight"] && !parse_weight_kind(m["weight"].as<std::string>(), &c.weight.kind))
       fail(s, key + "weight", "none, gauss or quartic");
     if (m["weight"] || m["border"]) c.weight.a = 0.0;  // picked from the border below
@@ -292,6 +293,18 @@ Spec parse_spec(const std::string& path) {
       c.luminance_level_width = 0;  // the scale as given
       if (c.luminance.scale < 1) fail(s, key + "luminance_scale", "must be >= 1");
     }
+    if (m["homography_coarsest_width"]) c.homography.coarsest_width = m["homography_coarsest_width"].as<int>();
+    if (m["homography_finest_width"]) c.homography.finest_width = m["homography_finest_width"].as<int>();
+    if (m["homography_shift"]) c.homography.acquisition_shift = m["homography_shift"].as<int>();
+    if (m["homography_starts"]) c.homography.acquisition_starts = m["homography_starts"].as<int>();
+    need(c.homography.coarsest_width >= 8 && c.homography.coarsest_width <= 4096, key + "homography_coarsest_width",
+         "must be in [8, 4096] (pixels)");
+    need(c.homography.finest_width >= 0 && c.homography.finest_width <= 16384, key + "homography_finest_width",
+         "must be in [0, 16384] (0: full resolution)");
+    need(c.homography.acquisition_shift >= 0 && c.homography.acquisition_shift <= 32, key + "homography_shift",
+         "must be in [0, 32] (pixels)");
+    need(c.homography.acquisition_starts >= 1 && c.homography.acquisition_starts <= 360, key + "homography_starts",
+         "must be in [1, 360]");
     if (m["dof"]) {
       c.dof = m["dof"].as<int>();
       if (c.dof != 4 && c.dof != 6) fail(s, key + "dof", "4 or 6");

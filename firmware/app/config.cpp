@@ -63,9 +63,19 @@ hybrid:
   to_luminance: 1.0e-3  # moments error below which the luminance takes over
   to_moments: 0.2       # moments error above which the moments take back (hysteresis)
   ssd_growth: 4.0       # or when the luminance SSD grows this much over its value at the switch
+homography:             # kind homography: the taught image aligned by the plane's homography
+  coarsest_width: 24    # pixels: the coarsest pyramid level is the first at most this wide
+  finest_width: 0       # pixels: the finest level used (0: full resolution)
+  iterations: 15        # Gauss-Newton iterations per level, at most
+  tolerance: 1.0e-6     # a level stops once the largest parameter update is below this
+  acquisition_starts: 18  # first frame: rotations about the optical axis tried (360 / n apart)
+  acquisition_shift: 6    # with shifts of up to this many coarsest-level pixels in x and y
+  min_overlap: 0.3      # fraction of the taught pixels in view below which the frame is not aligned
+  max_residual: 40.0    # RMS intensity error (0-255) above which the frame is not aligned
+  accept_residual: 3.0  # acquisition: a candidate fitting the finest level this well is kept
 converged:
   error: 1.0e-6       # moments: ||s - s*||
-  ssd: 0.05           # luminance: mean squared intensity error (0-255)
+  ssd: 0.05           # luminance and homography: mean squared intensity error (0-255)
   frames: 10
 timing:
   deadline_ms: 25.0
@@ -143,15 +153,16 @@ struct Reader {
 };
 
 void apply(const cv::FileNode& root, const Reader& r, ControllerConfig& c) {
-  r.only(root, "", {"camera", "desired", "method", "control", "luminance", "hybrid", "converged", "timing", "lcm", "robot",
-                    "realtime", "teach"});
+  r.only(root, "", {"camera", "desired", "method", "control", "luminance", "hybrid", "homography", "converged", "timing",
+                    "lcm", "robot", "realtime", "teach"});
   r.str(root["camera"], "camera", &c.camera_file);
   r.str(root["desired"], "desired", &c.desired_dir);
   ServoConfig& s = c.servo;
   if (const cv::FileNode m = root["method"]; !m.isNone()) {
     r.only(m, "method", {"kind", "weight", "K", "border", "a", "features", "rs", "shift", "dof"});
     r.integer(m["dof"], "method.dof", &s.dof);
-    r.choice<Method>(m["kind"], "method.kind", {{"moments", Method::moments}, {"luminance", Method::luminance}, {"hybrid", Method::hybrid}},
+    r.choice<Method>(m["kind"], "method.kind", {{"moments", Method::moments}, {"luminance", Method::luminance}, {"hybrid", Method::hybrid},
+                      {"homography", Method::homography}},
                      &s.method);
     r.choice<WeightKind>(m["weight"], "method.weight",
                          {{"none", WeightKind::none}, {"gauss", WeightKind::gauss}, {"quartic", WeightKind::quartic}},
@@ -239,6 +250,29 @@ void apply(const cv::FileNode& root, const Reader& r, ControllerConfig& c) {
     r.num(n["ssd_growth"], "hybrid.ssd_growth", &s.hybrid.ssd_growth);
     r.check(s.hybrid.to_moments > s.hybrid.to_luminance, "hybrid.to_moments", "must exceed hybrid.to_luminance (hysteresis)");
     r.check(s.hybrid.ssd_growth > 1, "hybrid.ssd_growth", "must be > 1");
+  }
+  if (const cv::FileNode n = root["homography"]; !n.isNone()) {
+    HomographyParams& h = s.homography;
+    r.only(n, "homography", {"coarsest_width", "finest_width", "iterations", "tolerance", "acquisition_starts",
+                             "acquisition_shift", "min_overlap", "max_residual", "accept_residual"});
+    r.integer(n["coarsest_width"], "homography.coarsest_width", &h.coarsest_width);
+    r.integer(n["finest_width"], "homography.finest_width", &h.finest_width);
+    r.integer(n["iterations"], "homography.iterations", &h.iterations);
+    r.num(n["tolerance"], "homography.tolerance", &h.tolerance);
+    r.integer(n["acquisition_starts"], "homography.acquisition_starts", &h.acquisition_starts);
+    r.integer(n["acquisition_shift"], "homography.acquisition_shift", &h.acquisition_shift);
+    r.num(n["min_overlap"], "homography.min_overlap", &h.min_overlap);
+    r.num(n["max_residual"], "homography.max_residual", &h.max_residual);
+    r.num(n["accept_residual"], "homography.accept_residual", &h.accept_residual);
+    r.check(h.coarsest_width >= 8 && h.coarsest_width <= 4096, "homography.coarsest_width", "must be in [8, 4096] (pixels)");
+    r.check(h.finest_width >= 0 && h.finest_width <= 16384, "homography.finest_width", "must be in [0, 16384] (0: full resolution)");
+    r.check(h.iterations >= 1 && h.iterations <= 1000, "homography.iterations", "must be in [1, 1000]");
+    r.check(h.tolerance > 0, "homography.tolerance", "must be positive");
+    r.check(h.acquisition_starts >= 1 && h.acquisition_starts <= 360, "homography.acquisition_starts", "must be in [1, 360]");
+    r.check(h.acquisition_shift >= 0 && h.acquisition_shift <= 32, "homography.acquisition_shift", "must be in [0, 32] (pixels)");
+    r.check(h.min_overlap > 0 && h.min_overlap <= 1, "homography.min_overlap", "must be in (0, 1]");
+    r.check(h.max_residual > 0, "homography.max_residual", "must be positive (0-255 scale)");
+    r.check(h.accept_residual > 0, "homography.accept_residual", "must be positive (0-255 scale)");
   }
   if (const cv::FileNode n = root["converged"]; !n.isNone()) {
     r.only(n, "converged", {"error", "ssd", "frames"});
@@ -346,6 +380,11 @@ std::string settings_json(const ControllerConfig& c) {
   j["luminance_refine"] = s.luminance_refine;
   j["hybrid"] = {{"to_luminance", s.hybrid.to_luminance}, {"to_moments", s.hybrid.to_moments},
                  {"ssd_growth", s.hybrid.ssd_growth}};
+  if (s.method == Method::homography)
+    j["homography"] = {{"coarsest_width", s.homography.coarsest_width}, {"finest_width", s.homography.finest_width},
+                       {"iterations", s.homography.iterations}, {"acquisition_starts", s.homography.acquisition_starts},
+                       {"acquisition_shift", s.homography.acquisition_shift}, {"min_overlap", s.homography.min_overlap},
+                       {"max_residual", s.homography.max_residual}, {"accept_residual", s.homography.accept_residual}};
   j["converged"] = {{"error", c.converged_error}, {"ssd", c.converged_ssd}, {"frames", c.converged_frames}};
   j["max_linear_accel"] = c.max_linear_accel;
   j["max_angular_accel"] = c.max_angular_accel;

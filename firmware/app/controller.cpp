@@ -49,7 +49,7 @@ Controller::Controller(const ControllerConfig& config, const Intrinsics& camera,
     eMc_ = pose_from_vector(he);
   }
   status.method = method_name(sc.method);
-  status.nfeatures = static_cast<std::int8_t>(model_.moments.features.size());
+  status.nfeatures = static_cast<std::int8_t>(model_.config.method == Method::homography ? 6 : model_.moments.features.size());
   status.deadline_us = static_cast<float>(config.deadline_ms * 1e3);
   status.mode = S::MODE_HOLD;
   for (int i = 0; i < 6; ++i) status.desired[i] = model_.s_star[i];
@@ -341,6 +341,7 @@ void Controller::on_image(const image_t& msg, std::int64_t arrival_us, std::int6
     case StepStatus::size_mismatch: fault(S::FAULT_SIZE, decoded_us, msg.utime, seq); return;
     case StepStatus::non_finite: fault(S::FAULT_NON_FINITE, decoded_us, msg.utime, seq); return;
     case StepStatus::ill_conditioned: fault(S::FAULT_ILL_CONDITIONED, decoded_us, msg.utime, seq); return;
+    case StepStatus::not_aligned: fault(S::FAULT_NOT_ALIGNED, decoded_us, msg.utime, seq); return;
     case StepStatus::fallback_desired:
     case StepStatus::damped: break;  // degraded but defined: the twist is published below
   }
@@ -350,8 +351,9 @@ void Controller::on_image(const image_t& msg, std::int64_t arrival_us, std::int6
   // Converged: the active mode's error below its threshold for enough frames in a row.
   // (a coarse luminance level's SSD is of blurred images: only full resolution converges)
   const bool full = r.level == 1 || !model_.has_fine_level();
-  const bool small = r.mode == ServoMode::luminance ? (full && r.ssd >= 0 && r.ssd < config_.converged_ssd)
-                                                    : r.error_norm < config_.converged_error;
+  const bool image_based = r.mode == ServoMode::luminance || model_.config.method == Method::homography;
+  const bool small = image_based ? (full && r.ssd >= 0 && r.ssd < config_.converged_ssd)
+                                 : r.error_norm < config_.converged_error;
   converged_count_ = small ? converged_count_ + 1 : 0;
   converged_ = converged_count_ >= config_.converged_frames;
   status.fault = degraded;
@@ -359,7 +361,9 @@ void Controller::on_image(const image_t& msg, std::int64_t arrival_us, std::int6
     status.mode = S::MODE_CONVERGED;
     fill_twist(Vector6d::Zero(), kTwistConverged, decoded_us, msg.utime, seq);
   } else {
-    status.mode = r.mode == ServoMode::luminance ? S::MODE_LUMINANCE : S::MODE_MOMENTS;
+    status.mode = model_.config.method == Method::homography ? S::MODE_HOMOGRAPHY
+                  : r.mode == ServoMode::luminance              ? S::MODE_LUMINANCE
+                                                                : S::MODE_MOMENTS;
     Vector6d v = r.twist;
     if (config_.max_linear_accel > 0 || config_.max_angular_accel > 0) {
       // from the twist last published (zero after a hold), over the camera's frame time

@@ -31,7 +31,7 @@
 namespace phomo {
 
 struct HomographyParams {
-  int coarsest_width = 80;    // the coarsest level is the first at most this wide
+  int coarsest_width = 24;    // the coarsest level is the first at most this wide
   int finest_width = 0;       // the finest level used: the first at most this wide (0: full resolution)
   int iterations = 15;        // Gauss-Newton iterations per level, at most
   double tolerance = 1e-6;    // a level stops once the largest parameter update is below this

@@ -53,7 +53,7 @@ int task_columns(const ServoConfig& c, std::array<int, 6>* cols) {
 
 ServoModel make_servo_model(const Intrinsics& camera, const ServoConfig& config, const ImageView& desired) {
   if (config.dof != 0 && config.dof != 4 && config.dof != 6) throw std::invalid_argument("dof must be 4 or 6");
-  if (config.dof == 4 && config.features.set == FeatureSet::dof6)
+  if (config.dof == 4 && config.features.set == FeatureSet::dof6 && config.method != Method::homography)
     throw std::invalid_argument("a 4-DOF task cannot use the 6-DOF features");
   ServoModel m;
   m.config = config;

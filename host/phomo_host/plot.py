@@ -48,7 +48,7 @@ def geodesic_area(path):
     return float(area)
 
 
-MODE_COLOURS = {"luminance": "#cfe3ff", "hold": "#ffd0d0", "converged": "#d4f5d4", "stopped": "#e0e0e0"}
+MODE_COLOURS = {"homography": "#fff3c4", "luminance": "#cfe3ff", "hold": "#ffd0d0", "converged": "#d4f5d4", "stopped": "#e0e0e0"}
 
 
 class Run:

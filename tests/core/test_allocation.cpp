@@ -81,3 +81,36 @@ TEST(Allocation, ServoStepAllocatesNothingForEveryMethod) {
       EXPECT_TRUE(std::isfinite(sink));
     }
 }
+
+// The homography's three paths: acquisition (first frame, and after a frame it could not
+// align), the warm start, and the refusal.
+TEST(Allocation, HomographyStepAllocatesNothingOnAnyPath) {
+  const Intrinsics cam = intrinsics_from_fovy(160, 120, 50.0);
+  std::vector<std::uint8_t> desired(160 * 120), img(160 * 120), black(160 * 120, 0);
+  for (std::size_t i = 0; i < desired.size(); ++i) {
+    const int u = i % 160, v = i / 160;
+    desired[i] = static_cast<std::uint8_t>(128 + 60 * std::sin(0.11 * u + 0.05 * v) + 40 * std::cos(0.07 * v));
+    img[i] = static_cast<std::uint8_t>(128 + 60 * std::sin(0.11 * u + 0.3 + 0.05 * v) + 40 * std::cos(0.07 * v + 0.2));
+  }
+  const ImageView dv{desired.data(), 160, 120, 160, PixelType::u8}, iv{img.data(), 160, 120, 160, PixelType::u8},
+      bv{black.data(), 160, 120, 160, PixelType::u8};
+  ServoConfig cfg;
+  cfg.method = Method::homography;
+  const ServoModel model = make_servo_model(cam, cfg, dv);
+  ServoData data = make_servo_data(model);
+  int refused = 0, acquired = 0, warm = 0;
+  test::alloc_counting(true);
+  const std::size_t before = test::alloc_count();
+  for (int frame = 0; frame < 30; ++frame) {
+    const StepResult r = servo_step(model, data, frame % 7 == 3 ? bv : iv, nullptr);
+    refused += r.status == StepStatus::not_aligned;
+    acquired += r.status == StepStatus::ok && r.alignment.acquired;
+    warm += r.status == StepStatus::ok && !r.alignment.acquired;
+  }
+  const std::size_t n = test::alloc_count() - before;
+  test::alloc_counting(false);
+  EXPECT_EQ(n, 0u);
+  EXPECT_GT(refused, 0);
+  EXPECT_GT(acquired, 1);
+  EXPECT_GT(warm, 0);
+}

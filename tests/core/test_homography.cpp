@@ -123,4 +123,83 @@ TEST(Homography, AlignmentRefusesAnotherScene) {
   EXPECT_EQ(align_homography(m, d, s, &r), MomentStatus::size_mismatch);
 }
 
+// Closed loop in pure kinematics (the camera integrated exactly): from the thesis's 4.5.1
+// displacement the pose error decreases exponentially at the gain (1 - lambda dt per
+// frame once no speed limit acts), the camera centre stays on the straight line to the
+// goal, and the camera ends home.
+TEST(Homography, ClosedLoopDecreasesExponentiallyOnAStraightLine) {
+  Scene sc;
+  const test::Rendered des = test::render_plane(sc.cam, sc.desired, sc.tex);
+  ServoConfig cfg;
+  cfg.method = Method::homography;
+  cfg.control.gain = 2.0;
+  cfg.control.max_linear = cfg.control.max_angular = 0.0;  // no limit: the law's own decrease
+  cfg.z_star = sc.z;
+  const ServoModel model = make_servo_model(sc.cam, cfg, des.view());
+  ServoData data = make_servo_data(model);
+  constexpr double dt = 0.04;
+  Pose pose = start_from(sc.desired, disp(0.05, -0.125, 0.10, -5, 5, 25));
+  const Eigen::Vector3d c0 = (sc.desired * pose.inverse()).t;  // the camera centre in the desired frame
+  std::vector<double> err;
+  double max_dev = 0;
+  for (int k = 0; k < 120; ++k) {
+    const test::Rendered img = test::render_plane(sc.cam, pose, sc.tex);
+    const StepResult r = servo_step(model, data, img.view(), nullptr);
+    ASSERT_EQ(r.status, StepStatus::ok) << k;
+    // the pose error measured on the poses, not on the estimate
+    const Pose csMc = sc.desired * pose.inverse();
+    err.push_back(std::hypot(csMc.t.norm() / sc.z, angle_of(csMc.R)));
+    const Eigen::Vector3d c = csMc.t;
+    max_dev = std::max(max_dev, (c - c0.dot(c) / c0.squaredNorm() * c0).norm());
+    pose = move_camera(pose, r.twist, dt);
+  }
+  // the exact decrease of the continuous law over one frame is exp(-lambda dt) = 0.923;
+  // the alignment is not exact, so the ratio is checked where the error is still large
+  for (int k = 1; k < 40; ++k) {
+    const double ratio = err[k] / err[k - 1];
+    EXPECT_NEAR(ratio, std::exp(-2.0 * dt), 0.01) << "frame " << k;
+  }
+  EXPECT_LT(max_dev, 0.01 * c0.norm());
+  const Pose final_ = sc.desired * pose.inverse();
+  EXPECT_LT(final_.t.norm(), 1e-4);
+  EXPECT_LT(angle_of(final_.R), 0.01 * kDeg);
+}
+
+// A frame without the taught image (black) is refused with a zero twist; the next good
+// frame is acquired afresh and the servo goes on: no dead end.
+TEST(Homography, ALostFrameHoldsThenTheServoResumes) {
+  Scene sc;
+  const test::Rendered des = test::render_plane(sc.cam, sc.desired, sc.tex);
+  ServoConfig cfg;
+  cfg.method = Method::homography;
+  cfg.z_star = sc.z;
+  const ServoModel model = make_servo_model(sc.cam, cfg, des.view());
+  ServoData data = make_servo_data(model);
+  const Pose pose = start_from(sc.desired, disp(0.03, 0.02, 0.05, 2, -3, 10));
+  const test::Rendered img = test::render_plane(sc.cam, pose, sc.tex);
+  test::Rendered black = img;
+  std::fill(black.pixels.begin(), black.pixels.end(), 0.0);
+  StepResult r = servo_step(model, data, img.view(), nullptr);
+  ASSERT_EQ(r.status, StepStatus::ok);
+  EXPECT_TRUE(r.alignment.acquired);
+  const Vector6d twist = r.twist;
+  r = servo_step(model, data, black.view(), nullptr);
+  EXPECT_EQ(r.status, StepStatus::not_aligned);
+  EXPECT_EQ(r.twist.norm(), 0.0);
+  r = servo_step(model, data, img.view(), nullptr);
+  ASSERT_EQ(r.status, StepStatus::ok);
+  EXPECT_TRUE(r.alignment.acquired);
+  EXPECT_LT((r.twist - twist).norm(), 1e-6 * twist.norm());
+  // a 4-DOF task drives vx vy vz wz only
+  ServoConfig c4 = cfg;
+  c4.dof = 4;
+  const ServoModel m4 = make_servo_model(sc.cam, c4, des.view());
+  ServoData d4 = make_servo_data(m4);
+  r = servo_step(m4, d4, img.view(), nullptr);
+  ASSERT_EQ(r.status, StepStatus::ok);
+  EXPECT_EQ(r.twist[kWx], 0.0);
+  EXPECT_EQ(r.twist[kWy], 0.0);
+  EXPECT_NEAR(r.twist[kWz], twist[kWz], 1e-9);
+}
+
 }  // namespace
