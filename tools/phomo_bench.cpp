@@ -156,7 +156,20 @@ void bench_size(int w, int h, int frames, std::vector<Result>& out, double* sink
   ServoData d_wpm6 = make_servo_data(wpm6), d_pm4 = make_servo_data(pm4), d_lum = make_servo_data(lum),
             d_lumd = make_servo_data(lumd), d_wpm6e = make_servo_data(wpm6e), d_lum8 = make_servo_data(lum8);
   d_wpm6e.dt = 0.04;
+  // the homography: warm started (each frame from the last alignment) at full resolution
+  // and with the finest level at most 160 wide, and the acquisition of a first frame
+  ServoConfig hom_cfg = servo_config(Method::homography, WeightKind::none, FeatureSet::dof4, false);
+  const ServoModel hom = make_servo_model(cam, hom_cfg, view);
+  hom_cfg.homography.finest_width = 160;
+  const ServoModel hom160 = make_servo_model(cam, hom_cfg, view);
+  ServoData d_hom = make_servo_data(hom), d_hom160 = make_servo_data(hom160), d_homa = make_servo_data(hom);
   std::vector<Case> steps;
+  steps.push_back({"frame_homography", frames, [&] { return servo_step(hom, d_hom, cur, nullptr).twist[0]; }, {}});
+  steps.push_back({"frame_homography_finest160", frames, [&] { return servo_step(hom160, d_hom160, cur, nullptr).twist[0]; }, {}});
+  steps.push_back({"frame_homography_acquisition", few, [&] {
+                     d_homa.homography.valid = false;
+                     return servo_step(hom, d_homa, cur, nullptr).twist[0];
+                   }, {}});
   steps.push_back({"frame_wpm_6dof", frames, [&] { return servo_step(wpm6, d_wpm6, cur, nullptr).twist[0]; }, {}});
   steps.push_back({"frame_pm_4dof", frames, [&] { return servo_step(pm4, d_pm4, cur, nullptr).twist[0]; }, {}});
   steps.push_back({"frame_luminance", frames, [&] { return servo_step(lum, d_lum, cur, nullptr).twist[0]; }, {}});

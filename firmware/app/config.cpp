@@ -67,7 +67,7 @@ homography:             # kind homography: the taught image aligned by the plane
   coarsest_width: 24    # pixels: the coarsest pyramid level is the first at most this wide
   finest_width: 0       # pixels: the finest level used (0: full resolution)
   iterations: 15        # Gauss-Newton iterations per level, at most
-  tolerance: 1.0e-6     # a level stops once the largest parameter update is below this
+  tolerance: 0.01       # a level stops once an update moves no image corner more than this (level pixels)
   acquisition_starts: 18  # first frame: rotations about the optical axis tried (360 / n apart)
   acquisition_shift: 6    # with shifts of up to this many coarsest-level pixels in x and y
   min_overlap: 0.3      # fraction of the taught pixels in view below which the frame is not aligned

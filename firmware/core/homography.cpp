@@ -167,22 +167,39 @@ Eigen::Matrix3d normalized(const Eigen::Matrix3d& G) {
   return d > 0 ? Eigen::Matrix3d(G / std::cbrt(d)) : G;
 }
 
-// Gauss-Newton at one level from G; returns the iterations run. a: the last pass.
+// The largest motion (level pixels) of the level's image corners under the update
+// D = I + [p0 p1 p2; p3 p4 p5; p6 p7 0], to first order.
+double corner_motion(const Intrinsics& c, const Vector8d& p) {
+  double m = 0;
+  for (double x : {c.x_of_u(0), c.x_of_u(c.width - 1)})
+    for (double y : {c.y_of_v(0), c.y_of_v(c.height - 1)}) {
+      const double q = p[6] * x + p[7] * y;
+      m = std::max(m, c.fx * std::abs(p[0] * x + p[1] * y + p[2] - x * q));
+      m = std::max(m, c.fy * std::abs(p[3] * x + p[4] * y + p[5] - y * q));
+    }
+  return m;
+}
+
+// Gauss-Newton at one level from G; returns the iterations run. a: the last pass. The
+// Hessian of the pixels in view is summed on the first iteration and kept for the others
+// (the set in view barely changes once the steps are small; the residual is exact).
 int align_level(const HomographyModel& m, const HomographyLevel& L, const double* I, int iterations,
                 Eigen::Matrix3d* G, Accum* a) {
   const long interior = static_cast<long>(L.camera.width - 2) * (L.camera.height - 2);
   int it = 0;
+  Eigen::LDLT<Matrix8d> solver;
   for (; it < iterations; ++it) {
-    accumulate(L, I, *G, true, a);
+    accumulate(L, I, *G, it == 0, a);
     if (a->count < 16 || a->count < m.params.min_overlap * interior) return it + 1;
-    const Vector8d dp = a->H.ldlt().solve(a->b);
+    if (it == 0) solver.compute(a->H);
+    const Vector8d dp = solver.solve(a->b);
     if (!dp.allFinite()) return it + 1;
     Eigen::Matrix3d D;
     D << 1 + dp[0], dp[1], dp[2], dp[3], 1 + dp[4], dp[5], dp[6], dp[7], 1;
     const Eigen::Matrix3d Gn = normalized(*G * D.inverse());
     if (!Gn.allFinite()) return it + 1;
     *G = Gn;
-    if (dp.cwiseAbs().maxCoeff() < m.params.tolerance) return it + 1;
+    if (corner_motion(L.camera, dp) < m.params.tolerance) return it + 1;
   }
   return it;
 }

@@ -34,7 +34,7 @@ struct HomographyParams {
   int coarsest_width = 24;    // the coarsest level is the first at most this wide
   int finest_width = 0;       // the finest level used: the first at most this wide (0: full resolution)
   int iterations = 15;        // Gauss-Newton iterations per level, at most
-  double tolerance = 1e-6;    // a level stops once the largest parameter update is below this
+  double tolerance = 0.01;    // a level stops once an update moves no image corner by more than this (level pixels)
   int acquisition_starts = 18;  // rotations about the optical axis tried on acquisition (360 / n apart)
   int acquisition_shift = 6;    // with shifts of up to this many coarsest-level pixels in x and y
   double min_overlap = 0.3;   // fraction of the taught pixels in view below which the alignment fails

@@ -437,3 +437,39 @@ TEST(Controller, ExtremeImageTimesDoNotOverflow) {
   EXPECT_TRUE(c.twist_due);
   EXPECT_EQ(c.status.fault, +S::FAULT_NONE);
 }
+
+// kind homography: a shifted view is aligned and servoed (MODE_HOMOGRAPHY); a view of
+// something else is refused with FAULT_NOT_ALIGNED and a zero twist; the taught view
+// again is served afresh; it converges on the taught view by the image's residual.
+TEST(Controller, HomographyServoesRefusesAnotherSceneAndResumes) {
+  Fixture f;
+  ControllerConfig cfg = f.config;
+  cfg.servo.method = Method::homography;
+  cfg.converged_frames = 2;
+  Controller c(cfg, f.cam, ImageView{f.desired.data(), W, H, W, PixelType::u8});
+  EXPECT_EQ(c.status.method, "homography");
+  c.on_image(gray_msg(pattern(3.0), 1000), 0, 10);
+  EXPECT_EQ(c.status.fault, +S::FAULT_NONE);
+  EXPECT_EQ(c.status.mode, +S::MODE_HOMOGRAPHY);
+  EXPECT_EQ(c.status.nfeatures, 6);
+  // the content moved 3 pixels to -u (the camera moved along +x): back along -x
+  EXPECT_LT(c.twist.linear[0], 0.0);
+  double n = 0;
+  for (int i = 0; i < 3; ++i) n += std::fabs(c.twist.linear[i]) + std::fabs(c.twist.angular[i]);
+  EXPECT_GT(n, 0.0);
+  // another scene: a pattern of other frequencies
+  std::vector<std::uint8_t> other(static_cast<std::size_t>(W) * H);
+  for (int v = 0; v < H; ++v)
+    for (int u = 0; u < W; ++u)
+      other[static_cast<std::size_t>(v) * W + u] =
+          static_cast<std::uint8_t>(128 + 100 * std::sin(0.9 * u + 0.3 * v) * std::cos(0.55 * v - 0.2 * u));
+  c.on_image(gray_msg(other, 1040), 0, 10);
+  EXPECT_EQ(c.status.fault, +S::FAULT_NOT_ALIGNED);
+  EXPECT_EQ(c.status.mode, +S::MODE_HOLD);
+  expect_zero_twist(c);
+  c.on_image(gray_msg(pattern(0.0), 1080), 0, 10);
+  EXPECT_EQ(c.status.fault, +S::FAULT_NONE);
+  c.on_image(gray_msg(pattern(0.0), 1120), 0, 10);
+  EXPECT_EQ(c.status.mode, +S::MODE_CONVERGED);
+  expect_zero_twist(c);
+}
