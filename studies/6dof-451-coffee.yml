@@ -8,15 +8,20 @@ displacement: {translation: [0.05, 0.125, 0.10], rotation_deg: [5, 5, 25]}
 control: {iterations: 300, dt: 0.04}
 criteria: {error: 1.0e-10, ssd: 1.0, pose_m: 1.0e-3, pose_deg: 0.1}
 methods:
-# the shipped controller configuration, exactly as phomo-ctl runs it (partitioned: 4-DOF
-# moments on vx vy vz wz with Lhat mean, then the six-DOF luminance, coarse to fine)
+# the shipped controller configuration, exactly as phomo-ctl runs it: the taught image
+# aligned by the plane's homography (finest level 160 pixels wide), the position-based law
   - {name: default, config: default}
+# the same aligned at full resolution
+  - {name: homography_full, config: default, homography_finest_width: 0}
+# the default before (partitioned: 4-DOF moments on vx vy vz wz with Lhat mean, then the
+# six-DOF luminance, coarse to fine)
+  - {name: partitioned, config: default, kind: hybrid}
 # the same with L*
-  - {name: partitioned_lstar, config: default, lhat: desired}
+  - {name: partitioned_lstar, config: default, kind: hybrid, lhat: desired}
 # the six-DOF hybrid with the speed limits and the coarse-to-fine luminance
   - {name: hybrid6_levels, config: hybrid6.ctl.yml}
 # the default before this study: the hybrid on the six-DOF moment features
-  - {name: previous_default, config: default, features: 6dof, dof: 6, lhat: desired, gain: 1.0, luminance_level_width: 0, luminance_scale: 1, to_luminance: 2.0e-3, to_moments: 2.0e-2}
+  - {name: previous_default, config: default, kind: hybrid, features: 6dof, dof: 6, lhat: desired, gain: 1.0, luminance_level_width: 0, luminance_scale: 1, to_luminance: 2.0e-3, to_moments: 2.0e-2}
 # the previous default with the coarse-to-fine luminance levels
   - {name: previous_levels, config: hybrid6.ctl.yml, gain: 1.0, to_luminance: 2.0e-3}
 # the thesis's law for this task: 6-DOF quartic moments, current L (the plane estimated

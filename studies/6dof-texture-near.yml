@@ -18,6 +18,8 @@ criteria: {error: 1.0e-10, ssd: 1.0, pose_m: 1.0e-3, pose_deg: 1.0}
 methods:
 # the shipped controller configuration, exactly as phomo-ctl runs it
   - {name: default, config: default}
+# the default before (the partitioned hybrid)
+  - {name: partitioned, config: default, kind: hybrid}
   - {name: gauss_moments, kind: moments, weight: gauss, border: 0.01, features: 6dof, lhat: desired, gain: 2.0}
   - {name: quartic_moments, kind: moments, weight: quartic, border: 0.01, features: 6dof, lhat: desired, gain: 2.0}
   - {name: luminance_lm, kind: luminance, law: levenberg_marquardt, mu: 0.01, features: 6dof, gain: 2.0}

@@ -18,8 +18,10 @@ control: {iterations: 300, dt: 0.04}
 # error is below the 8-bit quantization floor of these images and is not required
 criteria: {error: 1.0e-10, ssd: 1.0, pose_m: 1.0e-3, pose_deg: 0.1}
 methods:
-# the shipped controller configuration, exactly as phomo-ctl runs it (partitioned)
+# the shipped controller configuration, exactly as phomo-ctl runs it (homography)
   - {name: default, config: default}
+# the default before (the partitioned hybrid)
+  - {name: partitioned, config: default, kind: hybrid}
   - {name: plain_moments, kind: moments, weight: none, features: 6dof, lhat: desired, gain: 2.0}
   - {name: gauss_moments, kind: moments, weight: gauss, border: 0.01, features: 6dof, lhat: desired, gain: 2.0}
   - {name: quartic_moments, kind: moments, weight: quartic, border: 0.01, features: 6dof, lhat: desired, gain: 2.0}

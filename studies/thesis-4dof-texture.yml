@@ -16,8 +16,10 @@ control: {iterations: 300, dt: 0.04}
 # error is below the 8-bit quantization floor of these images and is not required
 criteria: {error: 1.0e-10, ssd: 1.0, pose_m: 1.0e-3, pose_deg: 1.0}
 methods:
-# the shipped controller configuration restricted to 4 DOF (the 4-DOF features on vx, vy, vz, wz)
-  - {name: default, config: default, features: 4dof, dof: 4}
+# the shipped controller configuration (homography) restricted to 4 DOF
+  - {name: default, config: default, dof: 4}
+# the default before (the partitioned hybrid) restricted to 4 DOF
+  - {name: partitioned, config: default, kind: hybrid, features: 4dof, dof: 4}
   - {name: plain_moments, kind: moments, weight: none, features: 4dof, lhat: desired, gain: 2.0}
   - {name: gauss_moments, kind: moments, weight: gauss, border: 0.01, features: 4dof, lhat: desired, gain: 2.0}
   - {name: quartic_moments, kind: moments, weight: quartic, border: 0.01, features: 4dof, lhat: desired, gain: 2.0}

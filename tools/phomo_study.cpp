@@ -216,7 +216,7 @@ Spec parse_spec(const std::string& path) {
         "name", "config", "kind", "weight", "border", "features", "lhat", "gain", "luminance_gain", "luminance_L", "law",
         "mu", "max_linear", "max_angular", "dof", "luminance_scale", "to_luminance", "to_moments", "ssd_growth",
         "plane", "luminance_refine", "luminance_level_width", "homography_coarsest_width", "homography_finest_width",
-        "homography_shift", "homography_starts"};
+        "homography_range", "homography_starts"};
     std::string known;
     for (const auto& k : method_keys) known += (known.empty() ? "" : ", ") + k;
     for (const auto& kv : m)
@@ -295,14 +295,14 @@ Spec parse_spec(const std::string& path) {
     }
     if (m["homography_coarsest_width"]) c.homography.coarsest_width = m["homography_coarsest_width"].as<int>();
     if (m["homography_finest_width"]) c.homography.finest_width = m["homography_finest_width"].as<int>();
-    if (m["homography_shift"]) c.homography.acquisition_shift = m["homography_shift"].as<int>();
+    if (m["homography_range"]) c.homography.acquisition_range = m["homography_range"].as<double>();
     if (m["homography_starts"]) c.homography.acquisition_starts = m["homography_starts"].as<int>();
     need(c.homography.coarsest_width >= 8 && c.homography.coarsest_width <= 4096, key + "homography_coarsest_width",
          "must be in [8, 4096] (pixels)");
     need(c.homography.finest_width >= 0 && c.homography.finest_width <= 16384, key + "homography_finest_width",
          "must be in [0, 16384] (0: full resolution)");
-    need(c.homography.acquisition_shift >= 0 && c.homography.acquisition_shift <= 32, key + "homography_shift",
-         "must be in [0, 32] (pixels)");
+    need(c.homography.acquisition_range >= 0 && c.homography.acquisition_range <= 2, key + "homography_range",
+         "must be in [0, 2] (normalized units)");
     need(c.homography.acquisition_starts >= 1 && c.homography.acquisition_starts <= 360, key + "homography_starts",
          "must be in [1, 360]");
     if (m["dof"]) {

@@ -17,14 +17,14 @@ namespace {
 const char* kDefault = R"(%YAML:1.0
 ---
 # phomo-ctl default configuration: matches phomo-sim's default scene (640x480, 45 deg).
-# The default is the best single configuration over the six-DOF studies of five textures
-# (docs/results.md): partitioned, the quartic-weighted 4-DOF moments with Lhat = (L + L*)/2
-# drive vx vy vz wz until their error is small, then the luminance, first on images
-# averaged down to 40 pixels wide, then at full resolution, drives all six DOF.
+# The default is the best single configuration over every shipped study (docs/results.md):
+# the taught image aligned to each frame by the target plane's homography, coarse to fine,
+# and the position-based law on the displacement it gives (kind homography). The other
+# sections configure the other kinds (weighted moments, luminance, their hybrid).
 camera: ""            # OpenCV calibration file; "" takes the taught directory's camera.yml
 desired: ""           # the taught directory (phomo-ctl --teach DIR, or phomo-sim --snapshot)
 method:
-  kind: "hybrid"        # moments | luminance | hybrid (weighted moments, then luminance)
+  kind: "homography"    # homography | moments | luminance | hybrid (weighted moments, then luminance)
   weight: "quartic"     # none | gauss | quartic
   K: 1.0
   border: 0.01        # the weight on the image border; it picks a
@@ -36,7 +36,7 @@ method:
   rs: 3               # rs1 | rs2 | rs3 for wx, wy (6dof features)
   shift: [0.0, 90.0]  # shift angles D1, D2 (degrees), or "auto" (6dof features)
 control:
-  gain: 2.0           # lambda of the moments law
+  gain: 2.0           # lambda of the moments and homography laws
   lhat: "mean"          # current | desired | mean ((L + L*) / 2, L at the plane below)
   zstar: 1.2          # desired depth, m
   max_linear: 0.2     # m/s
@@ -65,11 +65,11 @@ hybrid:
   ssd_growth: 4.0       # or when the luminance SSD grows this much over its value at the switch
 homography:             # kind homography: the taught image aligned by the plane's homography
   coarsest_width: 24    # pixels: the coarsest pyramid level is the first at most this wide
-  finest_width: 0       # pixels: the finest level used (0: full resolution)
+  finest_width: 160     # pixels: the finest level used (0: full resolution)
   iterations: 15        # Gauss-Newton iterations per level, at most
   tolerance: 0.01       # a level stops once an update moves no image corner more than this (level pixels)
   acquisition_starts: 18  # first frame: rotations about the optical axis tried (360 / n apart)
-  acquisition_shift: 6    # with shifts of up to this many coarsest-level pixels in x and y
+  acquisition_range: 0.4  # with shifts in x and y up to this (normalized: 0.4 is 22 deg of view)
   min_overlap: 0.3      # fraction of the taught pixels in view below which the frame is not aligned
   max_residual: 40.0    # RMS intensity error (0-255) above which the frame is not aligned
   accept_residual: 3.0  # acquisition: a candidate fitting the finest level this well is kept
@@ -254,13 +254,13 @@ void apply(const cv::FileNode& root, const Reader& r, ControllerConfig& c) {
   if (const cv::FileNode n = root["homography"]; !n.isNone()) {
     HomographyParams& h = s.homography;
     r.only(n, "homography", {"coarsest_width", "finest_width", "iterations", "tolerance", "acquisition_starts",
-                             "acquisition_shift", "min_overlap", "max_residual", "accept_residual"});
+                             "acquisition_range", "min_overlap", "max_residual", "accept_residual"});
     r.integer(n["coarsest_width"], "homography.coarsest_width", &h.coarsest_width);
     r.integer(n["finest_width"], "homography.finest_width", &h.finest_width);
     r.integer(n["iterations"], "homography.iterations", &h.iterations);
     r.num(n["tolerance"], "homography.tolerance", &h.tolerance);
     r.integer(n["acquisition_starts"], "homography.acquisition_starts", &h.acquisition_starts);
-    r.integer(n["acquisition_shift"], "homography.acquisition_shift", &h.acquisition_shift);
+    r.num(n["acquisition_range"], "homography.acquisition_range", &h.acquisition_range);
     r.num(n["min_overlap"], "homography.min_overlap", &h.min_overlap);
     r.num(n["max_residual"], "homography.max_residual", &h.max_residual);
     r.num(n["accept_residual"], "homography.accept_residual", &h.accept_residual);
@@ -269,7 +269,8 @@ void apply(const cv::FileNode& root, const Reader& r, ControllerConfig& c) {
     r.check(h.iterations >= 1 && h.iterations <= 1000, "homography.iterations", "must be in [1, 1000]");
     r.check(h.tolerance > 0, "homography.tolerance", "must be positive");
     r.check(h.acquisition_starts >= 1 && h.acquisition_starts <= 360, "homography.acquisition_starts", "must be in [1, 360]");
-    r.check(h.acquisition_shift >= 0 && h.acquisition_shift <= 32, "homography.acquisition_shift", "must be in [0, 32] (pixels)");
+    r.check(h.acquisition_range >= 0 && h.acquisition_range <= 2, "homography.acquisition_range",
+            "must be in [0, 2] (normalized units)");
     r.check(h.min_overlap > 0 && h.min_overlap <= 1, "homography.min_overlap", "must be in (0, 1]");
     r.check(h.max_residual > 0, "homography.max_residual", "must be positive (0-255 scale)");
     r.check(h.accept_residual > 0, "homography.accept_residual", "must be positive (0-255 scale)");
@@ -383,7 +384,7 @@ std::string settings_json(const ControllerConfig& c) {
   if (s.method == Method::homography)
     j["homography"] = {{"coarsest_width", s.homography.coarsest_width}, {"finest_width", s.homography.finest_width},
                        {"iterations", s.homography.iterations}, {"acquisition_starts", s.homography.acquisition_starts},
-                       {"acquisition_shift", s.homography.acquisition_shift}, {"min_overlap", s.homography.min_overlap},
+                       {"acquisition_range", s.homography.acquisition_range}, {"min_overlap", s.homography.min_overlap},
                        {"max_residual", s.homography.max_residual}, {"accept_residual", s.homography.accept_residual}};
   j["converged"] = {{"error", c.converged_error}, {"ssd", c.converged_ssd}, {"frames", c.converged_frames}};
   j["max_linear_accel"] = c.max_linear_accel;

@@ -213,7 +213,7 @@ HomographyModel make_homography_model(const Intrinsics& camera, const Homography
     throw std::invalid_argument("homography: the desired image does not match the camera");
   if (camera.width < 8 || camera.height < 8) throw std::invalid_argument("homography: image smaller than 8 x 8");
   if (!(params.coarsest_width >= 8) || params.finest_width < 0 || params.iterations < 1 || params.acquisition_starts < 1 ||
-      !(params.tolerance > 0) || !(params.min_overlap > 0 && params.min_overlap <= 1) || !(params.max_residual > 0))
+      !(params.tolerance > 0) || !(params.acquisition_range >= 0 && params.acquisition_range <= 2) || !(params.min_overlap > 0 && params.min_overlap <= 1) || !(params.max_residual > 0))
     throw std::invalid_argument("homography: parameters out of range");
   if (!(z_star > 0)) throw std::invalid_argument("homography: z_star must be positive");
   HomographyModel m;
@@ -311,11 +311,12 @@ MomentStatus align_homography(const HomographyModel& m, HomographyData& d, const
         cres[pos] = r;
       }
     };
-    const int sh = m.params.acquisition_shift;
+    const int shu = static_cast<int>(std::ceil(m.params.acquisition_range * L.camera.fx));
+    const int shv = static_cast<int>(std::ceil(m.params.acquisition_range * L.camera.fy));
     for (int s = 0; s < m.params.acquisition_starts; ++s) {
       const double th = 2.0 * M_PI * s / m.params.acquisition_starts;
-      for (int j = -sh; j <= sh; ++j)
-        for (int i = -sh; i <= sh; ++i) {
+      for (int j = -shv; j <= shv; ++j)
+        for (int i = -shu; i <= shu; ++i) {
           Eigen::Matrix3d Gs;
           Gs << std::cos(th), -std::sin(th), i / L.camera.fx, std::sin(th), std::cos(th), j / L.camera.fy, 0, 0, 1;
           accumulate(L, d.current[top].data(), Gs, false, &a);

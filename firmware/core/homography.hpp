@@ -36,7 +36,9 @@ struct HomographyParams {
   int iterations = 15;        // Gauss-Newton iterations per level, at most
   double tolerance = 0.01;    // a level stops once an update moves no image corner by more than this (level pixels)
   int acquisition_starts = 18;  // rotations about the optical axis tried on acquisition (360 / n apart)
-  int acquisition_shift = 6;    // with shifts of up to this many coarsest-level pixels in x and y
+  // with shifts in x and y of up to this (normalized units: 0.4 is 22 deg of view), one
+  // coarsest-level pixel apart
+  double acquisition_range = 0.4;
   double min_overlap = 0.3;   // fraction of the taught pixels in view below which the alignment fails
   // An alignment whose residual (RMS, 0-255) at the finest level exceeds this is not
   // trusted: the next frame is acquired afresh.

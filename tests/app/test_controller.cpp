@@ -314,9 +314,11 @@ TEST(Controller, WatchdogAndShutdown) {
 
 TEST(Config, DefaultsAndNamedErrors) {
   const ControllerConfig d = load_config("");
-  EXPECT_EQ(d.servo.method, Method::hybrid);
-  EXPECT_EQ(d.servo.features.set, FeatureSet::dof4);  // partitioned: 4-DOF moments,
-  EXPECT_EQ(d.servo.dof, 6);                           // six-DOF luminance
+  EXPECT_EQ(d.servo.method, Method::homography);
+  EXPECT_EQ(d.servo.homography.finest_width, 160);
+  EXPECT_EQ(d.servo.dof, 6);
+  // the other kinds' sections keep the partitioned hybrid (4-DOF moments, then luminance)
+  EXPECT_EQ(d.servo.features.set, FeatureSet::dof4);
   EXPECT_EQ(d.servo.luminance_level_width, 40);
   EXPECT_EQ(d.servo.weight.kind, WeightKind::quartic);
   EXPECT_DOUBLE_EQ(d.servo.z_star, 1.2);
@@ -345,6 +347,11 @@ TEST(Config, DefaultsAndNamedErrors) {
   EXPECT_NE(error_of("method:\n  kind: moments   # plain comment\n"), std::string("x"));
   EXPECT_EQ(error_of("method:\n  kind: moments   # plain comment\n"), "");
   EXPECT_NE(error_of("speed: 3\n").find("speed: unknown key"), std::string::npos);
+  EXPECT_NE(error_of("homography:\n  finest: 80\n").find("homography.finest: unknown key"), std::string::npos);
+  EXPECT_NE(error_of("homography:\n  min_overlap: 0\n").find("homography.min_overlap: must be in (0, 1]"),
+            std::string::npos);
+  EXPECT_NE(error_of("homography:\n  acquisition_range: 3\n").find("homography.acquisition_range"), std::string::npos);
+  EXPECT_EQ(error_of("homography:\n  finest_width: 0\n"), "");
   try {
     load_config("/nonexistent/phomo.yml");
     FAIL();

@@ -1,0 +1,19 @@
+# Held out (issue 11): no setting was chosen on this texture.
+# Thesis 4.5.1 in six DOF: desired pose 1.2 m above the target,
+# parallel; the 64 starts are every sign combination of the displacement [5, 12.5, 10] cm
+# and [5, 5, 25] deg (theta-u) of the camera from the desired pose; 300 iterations of
+# 0.04 s. Converged: final SSD below 1 and the pose within 1 mm and 0.1 deg.
+scene: texture9.scene.yml
+desired: [0.0, 0.0, 1.2, 0.0, 0.0, 0.0]
+displacement: {translation: [0.05, 0.125, 0.10], rotation_deg: [5, 5, 25]}
+control: {iterations: 300, dt: 0.04}
+criteria: {error: 1.0e-10, ssd: 1.0, pose_m: 1.0e-3, pose_deg: 0.1}
+methods:
+# the shipped controller configuration, exactly as phomo-ctl runs it: the taught image
+# aligned by the plane's homography (finest level 160 pixels wide), the position-based law
+  - {name: default, config: default}
+# the same aligned at full resolution
+  - {name: homography_full, config: default, homography_finest_width: 0}
+# the default before (partitioned: 4-DOF moments on vx vy vz wz with Lhat mean, then the
+# six-DOF luminance, coarse to fine)
+  - {name: partitioned, config: default, kind: hybrid}
