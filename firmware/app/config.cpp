@@ -75,7 +75,11 @@ homography:             # kind homography: the taught image aligned by the plane
   accept_residual: 3.0  # acquisition: a candidate fitting the finest level this well is kept
 converged:
   error: 1.0e-6       # moments: ||s - s*||
-  ssd: 0.05           # luminance and homography: mean squared intensity error (0-255)
+  ssd: 0.05           # luminance: mean squared intensity error (0-255)
+  pose_m: 2.0e-5      # homography: the estimated distance of the camera centre from the goal, m
+  pose_deg: 0.002     # ... and the estimated rotation angle, degrees (both well below the
+                      # accuracy sought: a lateral shift and the tilt that hides it are seen
+                      # late, docs/method.md)
   frames: 10
 timing:
   deadline_ms: 25.0
@@ -276,8 +280,11 @@ void apply(const cv::FileNode& root, const Reader& r, ControllerConfig& c) {
     r.check(h.accept_residual > 0, "homography.accept_residual", "must be positive (0-255 scale)");
   }
   if (const cv::FileNode n = root["converged"]; !n.isNone()) {
-    r.only(n, "converged", {"error", "ssd", "frames"});
+    r.only(n, "converged", {"error", "ssd", "pose_m", "pose_deg", "frames"});
     r.num(n["error"], "converged.error", &c.converged_error);
+    r.num(n["pose_m"], "converged.pose_m", &c.converged_pose_m);
+    r.num(n["pose_deg"], "converged.pose_deg", &c.converged_pose_deg);
+    r.check(c.converged_pose_m > 0 && c.converged_pose_deg > 0, "converged.pose_m/pose_deg", "must be positive");
     r.num(n["ssd"], "converged.ssd", &c.converged_ssd);
     r.integer(n["frames"], "converged.frames", &c.converged_frames);
     r.check(c.converged_frames >= 1, "converged.frames", "must be >= 1");
@@ -386,7 +393,8 @@ std::string settings_json(const ControllerConfig& c) {
                        {"iterations", s.homography.iterations}, {"acquisition_starts", s.homography.acquisition_starts},
                        {"acquisition_range", s.homography.acquisition_range}, {"min_overlap", s.homography.min_overlap},
                        {"max_residual", s.homography.max_residual}, {"accept_residual", s.homography.accept_residual}};
-  j["converged"] = {{"error", c.converged_error}, {"ssd", c.converged_ssd}, {"frames", c.converged_frames}};
+  j["converged"] = {{"error", c.converged_error}, {"ssd", c.converged_ssd}, {"pose_m", c.converged_pose_m},
+                    {"pose_deg", c.converged_pose_deg}, {"frames", c.converged_frames}};
   j["max_linear_accel"] = c.max_linear_accel;
   j["max_angular_accel"] = c.max_angular_accel;
   if (c.has_hand_eye) j["hand_eye"] = c.hand_eye;

@@ -22,6 +22,8 @@ struct ControllerConfig {
   bool auto_shift = false;   // shift angles from phomo-tune's conditioning criterion
   // converged: the active mode's error below these for `converged_frames` frames
   double converged_error = 1e-6, converged_ssd = 0.05;
+  // homography: the estimated displacement from the goal (camera centre, rotation angle)
+  double converged_pose_m = 2e-5, converged_pose_deg = 0.002;
   int converged_frames = 10;
   double deadline_ms = 25.0, watchdog_ms = 200.0;
   int max_misses = 3;        // deadline misses in a row before holding
