@@ -1,5 +1,5 @@
 """End to end in the simulator through LCM (private network namespace when root): the
-demo task (weighted moments then luminance, 6 DOF, parts of the scene entering and
+demo task (the default: the plane's homography, 6 DOF, parts of the scene entering and
 leaving the view), a 4-DOF task with plain moments on black, and the demo task on the
 arm plant through its driver."""
 import json
@@ -22,14 +22,18 @@ def demo(tmp_path, scene=None, config=None, frames=1500):
     return json.loads((tmp_path / "demo" / "summary.json").read_text())
 
 
-def test_demo_task_converges_to_a_millimetre_and_a_tenth_of_a_degree(tmp_path):
+def test_demo_task_converges_to_a_tenth_of_a_millimetre_on_a_straight_line(tmp_path):
     s = demo(tmp_path)
     print(s)
     assert s["converged"]
-    assert s["final_translation_error_m"] <= 1e-3 and s["final_rotation_error_deg"] <= 0.1
+    # issue 11's accuracy goal, and the position-based law's straight line (the camera
+    # centre's largest deviation from the segment start-goal)
+    assert s["final_translation_error_m"] <= 1e-4 and s["final_rotation_error_deg"] <= 0.01
+    assert s["path_max_deviation_m"] <= 0.01 * s["path_straight_m"]
+    assert s["path_length_m"] <= 1.02 * s["path_straight_m"]
     assert s["deadline_misses"] == 0
     assert s["per_frame_allocations"] == 0  # counted inside the running controller
-    assert 1 in s["modes_seen"]  # the luminance finished what the weighted moments began
+    assert 5 in s["modes_seen"]  # MODE_HOMOGRAPHY
 
 
 def test_four_dof_plain_moments_on_black_converge(tmp_path):
@@ -72,14 +76,14 @@ def test_arm_plant_commanded_at_the_flange_converges(tmp_path):
 
 def test_six_dof_demo_on_the_arm_plant_converges_with_the_default(tmp_path):
     # the default scene's 6-DOF task (tilts of 5 deg, 20 deg about the optical axis) on the
-    # arm, driven through its Jacobian, with the shipped configuration (partitioned; the
-    # six-DOF moments of studies/hybrid6.ctl.yml take the camera on a detour that runs the
-    # arm into its elbow singularity: docs/validation.md)
+    # arm, driven through its Jacobian, with the shipped configuration (homography)
     s = demo(tmp_path, SCENES / "arm6.scene.yml", None, frames=1500)
     print(s)
     assert s["converged"]
-    assert s["final_translation_error_m"] <= 1e-3 and s["final_rotation_error_deg"] <= 0.1
+    assert s["final_translation_error_m"] <= 1e-4 and s["final_rotation_error_deg"] <= 0.01
     assert s["per_frame_allocations"] == 0
-    # the path is measured (docs/validation.md reports it): longer than the straight line
-    assert s["path_length_m"] >= s["path_straight_m"] > 0.1
-    assert s["path_area_m2"] > 0 and s["path_max_deviation_m"] > 0
+    # the path is measured (docs/validation.md reports it): near the straight line (the
+    # partitioned default before went 0.62 m for 0.16 m)
+    assert s["path_straight_m"] > 0.1
+    assert s["path_length_m"] <= 1.05 * s["path_straight_m"]
+    assert s["path_max_deviation_m"] <= 0.02 * s["path_straight_m"]
