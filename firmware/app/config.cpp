@@ -70,6 +70,8 @@ homography:             # kind homography: the taught image aligned by the plane
   tolerance: 0.01       # a level stops once an update moves no image corner more than this (level pixels)
   acquisition_starts: 18  # first frame: rotations about the optical axis tried (360 / n apart)
   acquisition_range: 0.4  # with shifts in x and y up to this (normalized: 0.4 is 22 deg of view)
+  acquisition_max_rotation: 90.0  # degrees about the optical axis from the taught view, at most
+                                  # (a texture symmetric under a half turn aligns both ways)
   min_overlap: 0.3      # fraction of the taught pixels in view below which the frame is not aligned
   max_residual: 40.0    # RMS intensity error (0-255) above which the frame is not aligned
   accept_residual: 3.0  # acquisition: a candidate fitting the finest level this well is kept
@@ -258,13 +260,17 @@ void apply(const cv::FileNode& root, const Reader& r, ControllerConfig& c) {
   if (const cv::FileNode n = root["homography"]; !n.isNone()) {
     HomographyParams& h = s.homography;
     r.only(n, "homography", {"coarsest_width", "finest_width", "iterations", "tolerance", "acquisition_starts",
-                             "acquisition_range", "min_overlap", "max_residual", "accept_residual"});
+                             "acquisition_range", "acquisition_max_rotation", "min_overlap", "max_residual", "accept_residual"});
     r.integer(n["coarsest_width"], "homography.coarsest_width", &h.coarsest_width);
     r.integer(n["finest_width"], "homography.finest_width", &h.finest_width);
     r.integer(n["iterations"], "homography.iterations", &h.iterations);
     r.num(n["tolerance"], "homography.tolerance", &h.tolerance);
     r.integer(n["acquisition_starts"], "homography.acquisition_starts", &h.acquisition_starts);
     r.num(n["acquisition_range"], "homography.acquisition_range", &h.acquisition_range);
+    double max_rot_deg = h.acquisition_max_rotation * 180.0 / M_PI;
+    r.num(n["acquisition_max_rotation"], "homography.acquisition_max_rotation", &max_rot_deg);
+    r.check(max_rot_deg >= 0 && max_rot_deg <= 180, "homography.acquisition_max_rotation", "must be in [0, 180] (degrees)");
+    h.acquisition_max_rotation = max_rot_deg * M_PI / 180.0;
     r.num(n["min_overlap"], "homography.min_overlap", &h.min_overlap);
     r.num(n["max_residual"], "homography.max_residual", &h.max_residual);
     r.num(n["accept_residual"], "homography.accept_residual", &h.accept_residual);
@@ -391,7 +397,8 @@ std::string settings_json(const ControllerConfig& c) {
   if (s.method == Method::homography)
     j["homography"] = {{"coarsest_width", s.homography.coarsest_width}, {"finest_width", s.homography.finest_width},
                        {"iterations", s.homography.iterations}, {"acquisition_starts", s.homography.acquisition_starts},
-                       {"acquisition_range", s.homography.acquisition_range}, {"min_overlap", s.homography.min_overlap},
+                       {"acquisition_range", s.homography.acquisition_range},
+                       {"acquisition_max_rotation_deg", s.homography.acquisition_max_rotation * 180.0 / M_PI}, {"min_overlap", s.homography.min_overlap},
                        {"max_residual", s.homography.max_residual}, {"accept_residual", s.homography.accept_residual}};
   j["converged"] = {{"error", c.converged_error}, {"ssd", c.converged_ssd}, {"pose_m", c.converged_pose_m},
                     {"pose_deg", c.converged_pose_deg}, {"frames", c.converged_frames}};

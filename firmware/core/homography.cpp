@@ -213,7 +213,8 @@ HomographyModel make_homography_model(const Intrinsics& camera, const Homography
     throw std::invalid_argument("homography: the desired image does not match the camera");
   if (camera.width < 8 || camera.height < 8) throw std::invalid_argument("homography: image smaller than 8 x 8");
   if (!(params.coarsest_width >= 8) || params.finest_width < 0 || params.iterations < 1 || params.acquisition_starts < 1 ||
-      !(params.tolerance > 0) || !(params.acquisition_range >= 0 && params.acquisition_range <= 2) || !(params.min_overlap > 0 && params.min_overlap <= 1) || !(params.max_residual > 0))
+      !(params.tolerance > 0) || !(params.acquisition_range >= 0 && params.acquisition_range <= 2) ||
+      !(params.acquisition_max_rotation >= 0 && params.acquisition_max_rotation <= M_PI) || !(params.min_overlap > 0 && params.min_overlap <= 1) || !(params.max_residual > 0))
     throw std::invalid_argument("homography: parameters out of range");
   if (!(z_star > 0)) throw std::invalid_argument("homography: z_star must be positive");
   HomographyModel m;
@@ -314,7 +315,11 @@ MomentStatus align_homography(const HomographyModel& m, HomographyData& d, const
     const int shu = static_cast<int>(std::ceil(m.params.acquisition_range * L.camera.fx));
     const int shv = static_cast<int>(std::ceil(m.params.acquisition_range * L.camera.fy));
     for (int s = 0; s < m.params.acquisition_starts; ++s) {
-      const double th = 2.0 * M_PI * s / m.params.acquisition_starts;
+      // 0, +-step, +-2 step, ... within the largest rotation allowed
+      const int k = (s + 1) / 2 * (s % 2 ? 1 : -1);
+      const double th = 2.0 * M_PI * k / m.params.acquisition_starts;
+      if (std::abs(th) > m.params.acquisition_max_rotation + 1e-12 || (s > 0 && std::abs(th) > M_PI - 1e-12 && k < 0))
+        continue;
       for (int j = -shv; j <= shv; ++j)
         for (int i = -shu; i <= shu; ++i) {
           Eigen::Matrix3d Gs;

@@ -21,6 +21,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <cmath>
 #include <vector>
 
 #include "camera.hpp"
@@ -35,7 +36,8 @@ struct HomographyParams {
   int finest_width = 0;       // the finest level used: the first at most this wide (0: full resolution)
   int iterations = 15;        // Gauss-Newton iterations per level, at most
   double tolerance = 0.01;    // a level stops once an update moves no image corner by more than this (level pixels)
-  int acquisition_starts = 18;  // rotations about the optical axis tried on acquisition (360 / n apart)
+  int acquisition_starts = 18;  // rotations about the optical axis tried on acquisition (360 / n apart) ...
+  double acquisition_max_rotation = M_PI / 2;  // ... up to this from the taught orientation (rad)
   // with shifts in x and y of up to this (normalized units: 0.4 is 22 deg of view), one
   // coarsest-level pixel apart
   double acquisition_range = 0.4;
