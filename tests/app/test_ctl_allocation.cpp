@@ -82,7 +82,16 @@ std::size_t run(ControllerConfig cfg, int frames, bool* served) {
 }  // namespace
 
 TEST(ControllerAllocation, DefaultConfigurationAllocatesNothingPerFrame) {
+  ControllerConfig cfg = load_config("");  // homography: acquisition, then warm starts
+  ASSERT_EQ(cfg.servo.method, Method::homography);
+  bool served = false;
+  EXPECT_EQ(run(cfg, 120, &served), 0u);
+  EXPECT_TRUE(served);
+}
+
+TEST(ControllerAllocation, PartitionedHybridAllocatesNothingPerFrame) {
   ControllerConfig cfg = load_config("");
+  cfg.servo.method = Method::hybrid;
   cfg.servo.hybrid.to_luminance = 1e9;  // every frame takes the luminance branch too (levels)
   bool served = false;
   EXPECT_EQ(run(cfg, 120, &served), 0u);
@@ -91,6 +100,7 @@ TEST(ControllerAllocation, DefaultConfigurationAllocatesNothingPerFrame) {
 
 TEST(ControllerAllocation, PlaneEstimateAllocatesNothingPerFrame) {
   ControllerConfig cfg = load_config("");
+  cfg.servo.method = Method::moments;
   cfg.servo.plane_estimator.enabled = true;
   bool served = false;
   EXPECT_EQ(run(cfg, 120, &served), 0u);
