@@ -10,10 +10,11 @@ control: {iterations: 300, dt: 0.04}
 criteria: {error: 1.0e-10, ssd: 1.0, pose_m: 1.0e-3, pose_deg: 0.1}
 methods:
 # the shipped controller configuration, exactly as phomo-ctl runs it: the taught image
-# aligned by the plane's homography (finest level 160 pixels wide), the position-based law
+# aligned by the plane's homography (finest level 320 pixels wide: full resolution here),
+# the position-based law
   - {name: default, config: default}
-# the same aligned at full resolution
-  - {name: homography_full, config: default, homography_finest_width: 0}
+# the same with the finest level 160 pixels wide (half resolution here)
+  - {name: homography_160, config: default, homography_finest_width: 160}
 # the default before (partitioned: 4-DOF moments on vx vy vz wz with Lhat mean, then the
 # six-DOF luminance, coarse to fine)
   - {name: partitioned, config: default, kind: hybrid}

@@ -20,6 +20,8 @@ criteria: {error: 1.0e-10, ssd: 1.0, pose_m: 1.0e-3, pose_deg: 0.1}
 methods:
 # the shipped controller configuration, exactly as phomo-ctl runs it (homography)
   - {name: default, config: default}
+# the same with the finest level 160 pixels wide (half resolution here)
+  - {name: homography_160, config: default, homography_finest_width: 160}
 # the default before (the partitioned hybrid)
   - {name: partitioned, config: default, kind: hybrid}
   - {name: plain_moments, kind: moments, weight: none, features: 6dof, lhat: desired, gain: 2.0}

@@ -65,7 +65,8 @@ hybrid:
   ssd_growth: 4.0       # or when the luminance SSD grows this much over its value at the switch
 homography:             # kind homography: the taught image aligned by the plane's homography
   coarsest_width: 24    # pixels: the coarsest pyramid level is the first at most this wide
-  finest_width: 160     # pixels: the finest level used (0: full resolution)
+  finest_width: 320     # pixels: the finest level used (0: full resolution); 320 at 640 x 480:
+                        # 2 x 2 blocks, 3-5 ms a frame; 160: 1-1.5 ms, coarser on hard edges
   iterations: 15        # Gauss-Newton iterations per level, at most
   tolerance: 0.01       # a level stops once an update moves no image corner more than this (level pixels)
   acquisition_starts: 18  # first frame: rotations about the optical axis tried (360 / n apart)

@@ -315,7 +315,7 @@ TEST(Controller, WatchdogAndShutdown) {
 TEST(Config, DefaultsAndNamedErrors) {
   const ControllerConfig d = load_config("");
   EXPECT_EQ(d.servo.method, Method::homography);
-  EXPECT_EQ(d.servo.homography.finest_width, 160);
+  EXPECT_EQ(d.servo.homography.finest_width, 320);
   EXPECT_EQ(d.servo.dof, 6);
   // the other kinds' sections keep the partitioned hybrid (4-DOF moments, then luminance)
   EXPECT_EQ(d.servo.features.set, FeatureSet::dof4);
