@@ -270,3 +270,20 @@ def test_one_study_at_a_time_in_a_directory(tmp_path):
     finally:
         first.communicate(timeout=300)
     assert first.returncode == 0
+
+
+def test_every_shipped_spec_loads_and_runs_its_default_from_a_start(tmp_path):
+    """Each spec in studies/ parses (every method's keys and values checked), and the
+    shipped default runs from its first start (a start of the 4.5.1 set converges in 300
+    iterations: the figure docs/results.md reports at 64 starts)."""
+    specs = sorted((ROOT / "studies").glob("*.yml"))
+    specs = [p for p in specs if not p.name.endswith((".scene.yml", ".ctl.yml"))]
+    assert len(specs) >= 13
+    for spec in specs:
+        out = tmp_path / spec.stem
+        res = study("--spec", spec, "--out", out, "--jobs", "1", "--limit", "1", "--methods", "default")
+        assert res.returncode == 0, f"{spec.name}: {res.stderr}"
+        rows = list(csv.DictReader((out / "starts.csv").open()))
+        assert len(rows) == 1 and rows[0]["method"] == "default", spec.name
+        if spec.name.startswith("6dof-451-") and "brick" not in spec.name:
+            assert rows[0]["converged"] == "1", f"{spec.name}: {rows[0]}"
