@@ -150,14 +150,29 @@ StepResult homography_step(const ServoModel& model, ServoData& data, const Image
     data.homography.valid = false;
     return r;
   }
-  r.twist.head<3>() = -c.control.gain * (csMc.R.transpose() * csMc.t);
-  r.twist.tail<3>() = -c.control.gain * tu;
-  std::array<int, 6> cols;
-  const int n = c.dof == 4 ? 4 : 6;
-  cols = n == 4 ? std::array<int, 6>{kVx, kVy, kVz, kWz, -1, -1} : std::array<int, 6>{kVx, kVy, kVz, kWx, kWy, kWz};
-  Vector6d masked = Vector6d::Zero();
-  for (int i = 0; i < n; ++i) masked[cols[i]] = r.twist[cols[i]];
-  r.twist = masked;
+  if (c.dof == 4) {
+    // The optical axis keeps its direction: a tilt cannot be commanded, and a lateral
+    // shift and the tilt that hides it are told apart only weakly (docs/method.md), so
+    // the split of G into R and t is not used. The law brings back the plane's point
+    // seen at the taught image centre, X = cMc* (0, 0, Z*) = Z* G e3 / lambda, to
+    // (0, 0, Z*), and turns about the axis by the angle phi of R about z.
+    const Eigen::Vector3d t4 = cMcs.t + c.z_star * (cMcs.R.col(2) - Eigen::Vector3d::UnitZ());
+    const double phi = std::atan2(cMcs.R(1, 0) - cMcs.R(0, 1), cMcs.R(0, 0) + cMcs.R(1, 1));
+    r.s.setZero();
+    r.s.head<3>() = -t4 / c.z_star;
+    r.s[5] = -phi;
+    r.e = r.s;
+    r.error_norm = r.e.norm();
+    // the point moves as dX/dt = -v - w x X: v = gain t4 - w x X makes X - (0, 0, Z*) decay
+    // as exp(-gain t) on a straight line while the camera turns
+    r.twist.setZero();
+    r.twist[kWz] = c.control.gain * phi;
+    const Eigen::Vector3d X = t4 + c.z_star * Eigen::Vector3d::UnitZ();
+    r.twist.head<3>() = c.control.gain * t4 - r.twist.tail<3>().cross(X);
+  } else {
+    r.twist.head<3>() = -c.control.gain * (csMc.R.transpose() * csMc.t);
+    r.twist.tail<3>() = -c.control.gain * tu;
+  }
   r.saturated = saturate(&r.twist, c.control.max_linear, c.control.max_angular);
   if (!r.twist.allFinite()) {
     r.twist.setZero();

@@ -190,16 +190,44 @@ TEST(Homography, ALostFrameHoldsThenTheServoResumes) {
   ASSERT_EQ(r.status, StepStatus::ok);
   EXPECT_TRUE(r.alignment.acquired);
   EXPECT_LT((r.twist - twist).norm(), 1e-6 * twist.norm());
-  // a 4-DOF task drives vx vy vz wz only
-  ServoConfig c4 = cfg;
-  c4.dof = 4;
-  const ServoModel m4 = make_servo_model(sc.cam, c4, des.view());
-  ServoData d4 = make_servo_data(m4);
-  r = servo_step(m4, d4, img.view(), nullptr);
-  ASSERT_EQ(r.status, StepStatus::ok);
-  EXPECT_EQ(r.twist[kWx], 0.0);
-  EXPECT_EQ(r.twist[kWy], 0.0);
-  EXPECT_NEAR(r.twist[kWz], twist[kWz], 1e-9);
+}
+
+// A 4-DOF task (the optical axis keeps its direction) drives vx vy vz wz only, and brings
+// the plane's point seen at the taught image centre back to (0, 0, Z*): computed here from
+// the poses, X = cMo oMc* (0, 0, Z*); in closed loop its offset decreases as
+// exp(-lambda t) and the camera ends home.
+TEST(Homography, FourDofTaskBringsTheTaughtCentreBack) {
+  Scene sc;
+  const test::Rendered des = test::render_plane(sc.cam, sc.desired, sc.tex);
+  ServoConfig cfg;
+  cfg.method = Method::homography;
+  cfg.z_star = sc.z;
+  cfg.dof = 4;
+  cfg.control.max_linear = cfg.control.max_angular = 0.0;
+  const ServoModel model = make_servo_model(sc.cam, cfg, des.view());
+  ServoData data = make_servo_data(model);
+  Pose pose = start_from(sc.desired, disp(0.06, -0.1, 0.12, 0, 0, 25));
+  std::vector<double> off;
+  for (int k = 0; k < 120; ++k) {
+    const test::Rendered img = test::render_plane(sc.cam, pose, sc.tex);
+    const StepResult r = servo_step(model, data, img.view(), nullptr);
+    ASSERT_EQ(r.status, StepStatus::ok) << k;
+    EXPECT_EQ(r.twist[kWx], 0.0);
+    EXPECT_EQ(r.twist[kWy], 0.0);
+    const Eigen::Vector3d X = pose * (sc.desired.inverse() * Eigen::Vector3d(0, 0, sc.z));
+    const Eigen::Vector3d t4 = X - Eigen::Vector3d(0, 0, sc.z);
+    off.push_back(t4.norm());
+    if (k == 0) {  // the law's translation from the true point: gain t4 - w x X
+      const Eigen::Vector3d w(0, 0, r.twist[kWz]);
+      const Eigen::Vector3d v = cfg.control.gain * t4 - w.cross(X);
+      EXPECT_LT((r.twist.head<3>() - v).norm(), 2e-3 * v.norm());
+    }
+    pose = move_camera(pose, r.twist, 0.04);
+  }
+  for (int k = 1; k < 40; ++k) EXPECT_NEAR(off[k] / off[k - 1], std::exp(-2.0 * 0.04), 0.01) << "frame " << k;
+  const Pose final_ = sc.desired * pose.inverse();
+  EXPECT_LT(final_.t.norm(), 1e-4);
+  EXPECT_LT(angle_of(final_.R), 0.01 * kDeg);
 }
 
 }  // namespace
