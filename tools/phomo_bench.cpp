@@ -156,9 +156,10 @@ void bench_size(int w, int h, int frames, std::vector<Result>& out, double* sink
   ServoData d_wpm6 = make_servo_data(wpm6), d_pm4 = make_servo_data(pm4), d_lum = make_servo_data(lum),
             d_lumd = make_servo_data(lumd), d_wpm6e = make_servo_data(wpm6e), d_lum8 = make_servo_data(lum8);
   d_wpm6e.dt = 0.04;
-  // the homography: warm started (each frame from the last alignment) at full resolution
-  // and with the finest level at most 160 wide, and the acquisition of a first frame
+  // the homography: warm started (each frame from the last alignment) with the default
+  // finest level (at most 320 wide) and at most 160 wide, and the acquisition of a first frame
   ServoConfig hom_cfg = servo_config(Method::homography, WeightKind::none, FeatureSet::dof4, false);
+  hom_cfg.homography.finest_width = 320;
   const ServoModel hom = make_servo_model(cam, hom_cfg, view);
   hom_cfg.homography.finest_width = 160;
   const ServoModel hom160 = make_servo_model(cam, hom_cfg, view);

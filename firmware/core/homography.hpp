@@ -33,7 +33,7 @@ namespace phomo {
 
 struct HomographyParams {
   int coarsest_width = 24;    // the coarsest level is the first at most this wide
-  int finest_width = 0;       // the finest level used: the first at most this wide (0: full resolution)
+  int finest_width = 320;     // the finest level used: the first at most this wide (0: full resolution)
   int iterations = 15;        // Gauss-Newton iterations per level, at most
   double tolerance = 0.01;    // a level stops once an update moves no image corner by more than this (level pixels)
   int acquisition_starts = 18;  // rotations about the optical axis tried on acquisition (360 / n apart) ...
