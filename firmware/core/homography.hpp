@@ -14,10 +14,11 @@
 // eight parameters of G - I with G(2,2) fixed) runs coarse to fine on a pyramid of 2 x 2
 // block averages smoothed by a [1 2 1] filter, over the taught pixels that land inside the
 // current image. The steepest-descent images of the taught image are built once; the
-// Hessian is summed over the pixels in view each iteration. Each frame starts from the
-// previous frame's G; a first frame (or one after a failure) is acquired by starting the
-// coarsest level from rotations about the optical axis all around the circle and keeping
-// the start with the smallest residual.
+// Hessian is summed over the pixels in view on a level's first iteration. Each frame starts
+// from the previous frame's G; a first frame (or one after a failure) is acquired by a
+// search at the coarsest level over rotations about the optical axis (up to
+// acquisition_max_rotation) and shifts (up to acquisition_range), its best candidates
+// refined coarse to fine until one fits the finest level (docs/method.md).
 #pragma once
 
 #include <Eigen/Core>
