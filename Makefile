@@ -72,7 +72,7 @@ demo: build
 STUDY_JOBS ?= $(JOBS)
 STUDIES ?= thesis-4dof-texture thesis-4dof-blocks 6dof-texture 6dof-texture-near 4dof-gravel \
   6dof-451-astronaut 6dof-451-gravel 6dof-451-coffee 6dof-451-rocket 6dof-451-texture5 \
-  6dof-451-grass 6dof-451-texture9 6dof-451-brick
+  6dof-451-grass 6dof-451-texture9 6dof-451-brick 6dof-tilted-gravel
 study: build
 	for s in $(STUDIES); do \
 	  $(BUILD)/bin/phomo-study --spec studies/$$s.yml --out out/study/$$s --jobs $(STUDY_JOBS) || exit 1; \

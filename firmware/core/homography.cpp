@@ -1,7 +1,5 @@
 #include "homography.hpp"
 
-#include <Eigen/Cholesky>
-#include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
@@ -180,6 +178,45 @@ double corner_motion(const Intrinsics& c, const Vector8d& p) {
   return m;
 }
 
+// Cholesky factor of the 8 x 8 SPD Gauss-Newton matrix (lower triangle, in place of a copy),
+// and the solve. Written out: Eigen's fixed-size LDLT under -march with AVX-512 trips a GCC
+// 12 false positive (-Wmaybe-uninitialized inside its packet reduction).
+struct Cholesky8 {
+  double l[8][8] = {};
+  bool ok = false;
+  void compute(const Matrix8d& A) {
+    ok = true;
+    for (int j = 0; j < 8; ++j) {
+      double d = A(j, j);
+      for (int k = 0; k < j; ++k) d -= l[j][k] * l[j][k];
+      if (!(d > 0)) {
+        ok = false;
+        return;
+      }
+      l[j][j] = std::sqrt(d);
+      for (int i = j + 1; i < 8; ++i) {
+        double v = A(i, j);
+        for (int k = 0; k < j; ++k) v -= l[i][k] * l[j][k];
+        l[i][j] = v / l[j][j];
+      }
+    }
+  }
+  Vector8d solve(const Vector8d& b) const {
+    Vector8d y, x;
+    for (int i = 0; i < 8; ++i) {
+      double v = b[i];
+      for (int k = 0; k < i; ++k) v -= l[i][k] * y[k];
+      y[i] = v / l[i][i];
+    }
+    for (int i = 7; i >= 0; --i) {
+      double v = y[i];
+      for (int k = i + 1; k < 8; ++k) v -= l[k][i] * x[k];
+      x[i] = v / l[i][i];
+    }
+    return x;
+  }
+};
+
 // Gauss-Newton at one level from G; returns the iterations run. a: the last pass. The
 // Hessian of the pixels in view is summed on the first iteration and kept for the others
 // (the set in view barely changes once the steps are small; the residual is exact).
@@ -187,11 +224,12 @@ int align_level(const HomographyModel& m, const HomographyLevel& L, const double
                 Eigen::Matrix3d* G, Accum* a) {
   const long interior = static_cast<long>(L.camera.width - 2) * (L.camera.height - 2);
   int it = 0;
-  Eigen::LDLT<Matrix8d> solver;
+  Cholesky8 solver;
   for (; it < iterations; ++it) {
     accumulate(L, I, *G, it == 0, a);
     if (a->count < 16 || a->count < m.params.min_overlap * interior) return it + 1;
     if (it == 0) solver.compute(a->H);
+    if (!solver.ok) return it + 1;  // no texture in view to fix the eight parameters
     const Vector8d dp = solver.solve(a->b);
     if (!dp.allFinite()) return it + 1;
     Eigen::Matrix3d D;
@@ -365,25 +403,29 @@ MomentStatus align_homography(const HomographyModel& m, HomographyData& d, const
 }
 
 Pose decompose_homography(const Eigen::Matrix3d& G, double z_star) {
-  Eigen::Matrix<double, 3, 2> C = G.leftCols<2>();
-  Eigen::JacobiSVD<Eigen::Matrix<double, 3, 2>> svd(C, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  double lambda = 0.5 * (svd.singularValues()[0] + svd.singularValues()[1]);
-  Eigen::Matrix<double, 3, 2> R12 = svd.matrixU().leftCols<2>() * svd.matrixV().transpose();
-  Eigen::Vector3d r3 = R12.col(0).cross(R12.col(1));
+  // The polar factor of C = [G e1, G e2] in closed form, C (C^T C)^(-1/2): for the 2 x 2
+  // SPD M = C^T C, sqrt(M) = (M + sqrt(det M) I) / s with s = sqrt(tr M + 2 sqrt(det M)),
+  // and s = sigma1 + sigma2 (so lambda, their mean, is s / 2).
+  const Eigen::Matrix<double, 3, 2> C = G.leftCols<2>();
+  const Eigen::Matrix2d M = C.transpose() * C;
+  const double rd = std::sqrt(std::max(0.0, M.determinant()));
+  const double sum = std::sqrt(M.trace() + 2.0 * rd);
+  const Eigen::Matrix2d sqrtM = (M + rd * Eigen::Matrix2d::Identity()) / sum;
+  Eigen::Matrix<double, 3, 2> R12 = C * sqrtM.inverse();
+  double lambda = 0.5 * sum;
+  const Eigen::Vector3d r3 = R12.col(0).cross(R12.col(1));
   // the sign: the desired image centre (on the plane at z_star) in front of the camera
   Eigen::Vector3d g3 = G.col(2) / lambda;
-  Eigen::Vector3d t = z_star * (g3 - r3);
   if (z_star * g3.z() < 0) {  // -G: flip R's first two columns (r3 unchanged) and lambda
     lambda = -lambda;
     R12 = -R12;
     g3 = -g3;
-    t = z_star * (g3 - r3);
   }
   Pose p;
   p.R.col(0) = R12.col(0);
   p.R.col(1) = R12.col(1);
   p.R.col(2) = r3;
-  p.t = t;
+  p.t = z_star * (g3 - r3);
   return p;
 }
 
