@@ -50,7 +50,29 @@ TEST(Homography, DecompositionRecoversThePose) {
       rhs[2 * i] = xc;
       rhs[2 * i + 1] = yc;
     }
-    const Eigen::Matrix<double, 8, 1> h = M.fullPivLu().solve(rhs);
+    // Gaussian elimination with partial pivoting, written out (Eigen's 8 x 8 LU under
+    // AVX-512 trips GCC 12's -Wuninitialized)
+    double A[8][9];
+    for (int i = 0; i < 8; ++i) {
+      for (int j = 0; j < 8; ++j) A[i][j] = M(i, j);
+      A[i][8] = rhs[i];
+    }
+    for (int c = 0; c < 8; ++c) {
+      int p = c;
+      for (int i = c + 1; i < 8; ++i)
+        if (std::abs(A[i][c]) > std::abs(A[p][c])) p = i;
+      for (int j = 0; j < 9; ++j) std::swap(A[c][j], A[p][j]);
+      for (int i = c + 1; i < 8; ++i) {
+        const double f = A[i][c] / A[c][c];
+        for (int j = c; j < 9; ++j) A[i][j] -= f * A[c][j];
+      }
+    }
+    Eigen::Matrix<double, 8, 1> h;
+    for (int i = 7; i >= 0; --i) {
+      double v = A[i][8];
+      for (int j = i + 1; j < 8; ++j) v -= A[i][j] * h[j];
+      h[i] = v / A[i][i];
+    }
     Eigen::Matrix3d G;
     G << h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], 1.0;
     for (double scale : {1.0, -3.0, 0.2}) {
