@@ -4,7 +4,7 @@
 #include <cmath>
 #include <stdexcept>
 
-#include "luminance.hpp"  // coarse_camera
+#include "luminance.hpp"  // coarse_camera, image_to_level
 
 namespace phomo {
 
@@ -12,34 +12,6 @@ namespace {
 
 using Vector8d = Eigen::Matrix<double, 8, 1>;
 using Matrix8d = Eigen::Matrix<double, 8, 8>;
-
-// The image averaged over k x k blocks into a (W / k) x (H / k) buffer in [0, 1].
-template <typename P>
-void block_average_(const ImageView& img, int k, double* out, int W, int H) {
-  const double s = pixel_scale(img.type) / (k * k);
-  for (int v = 0; v < H; ++v) {
-    double* o = out + static_cast<std::size_t>(v) * W;
-    for (int u = 0; u < W; ++u) o[u] = 0.0;
-    for (int j = 0; j < k; ++j) {
-      const P* r = reinterpret_cast<const P*>(img.row(k * v + j));
-      for (int u = 0; u < W; ++u) {
-        double acc = 0;
-        for (int i = 0; i < k; ++i) acc += r[k * u + i];
-        o[u] += acc;
-      }
-    }
-    for (int u = 0; u < W; ++u) o[u] *= s;
-  }
-}
-
-void block_average(const ImageView& img, int k, double* out, int W, int H) {
-  switch (img.type) {
-    case PixelType::u8: return block_average_<std::uint8_t>(img, k, out, W, H);
-    case PixelType::u16: return block_average_<std::uint16_t>(img, k, out, W, H);
-    case PixelType::f32: return block_average_<float>(img, k, out, W, H);
-    case PixelType::f64: return block_average_<double>(img, k, out, W, H);
-  }
-}
 
 // 2 x 2 block averages of a W x H buffer into (W / 2) x (H / 2).
 void halve(const double* in, int W, double* out, int w, int h) {
@@ -92,7 +64,7 @@ std::vector<std::pair<int, Intrinsics>> level_cameras(const Intrinsics& full, co
 void build_pyramid(const HomographyModel& m, const ImageView& img, double* raw, double* raw2, double* tmp,
                    std::vector<double>* levels) {
   const Intrinsics& c0 = m.levels[0].camera;
-  block_average(img, m.levels[0].k, raw, c0.width, c0.height);
+  image_to_level(img, m.levels[0].k, raw, c0.width, c0.height);
   smooth(raw, c0.width, c0.height, tmp, levels[0].data());
   for (std::size_t l = 1; l < m.levels.size(); ++l) {
     const Intrinsics& p = m.levels[l - 1].camera;

@@ -60,16 +60,6 @@ void block_average(const ImageView& img, int k, double scale, double* out, int W
   }
 }
 
-void to_unit_level(const ImageView& img, int k, double* out, const Intrinsics& level) {
-  if (k == 1) return to_unit(img, out);
-  const double s = pixel_scale(img.type) / (k * k);
-  switch (img.type) {
-    case PixelType::u8: return block_average<std::uint8_t>(img, k, s, out, level.width, level.height);
-    case PixelType::u16: return block_average<std::uint16_t>(img, k, s, out, level.width, level.height);
-    case PixelType::f32: return block_average<float>(img, k, s, out, level.width, level.height);
-    case PixelType::f64: return block_average<double>(img, k, s, out, level.width, level.height);
-  }
-}
 
 constexpr int kH = 21;  // upper triangle of the 6x6 H
 
@@ -172,7 +162,7 @@ LuminanceModel make_luminance_model(const Intrinsics& camera, const LuminancePar
   m.desired_plane = desired_plane;
   const Intrinsics& lc = m.camera;
   m.desired.resize(static_cast<std::size_t>(lc.width) * lc.height);
-  to_unit_level(desired, params.scale, m.desired.data(), lc);
+  image_to_level(desired, params.scale, m.desired.data(), lc.width, lc.height);
   m.x.resize(lc.width);
   m.y.resize(lc.height);
   for (int u = 0; u < lc.width; ++u) m.x[u] = lc.x_of_u(u);
@@ -194,7 +184,7 @@ MomentStatus luminance_terms(const LuminanceModel& m, LuminanceData& d, const Im
                              const Plane& plane, LuminanceResult* out) {
   if (!image.consistent()) return MomentStatus::bad_image;
   if (image.width != m.full.width || image.height != m.full.height) return MomentStatus::size_mismatch;
-  to_unit_level(image, m.params.scale, d.current.data(), m.camera);
+  image_to_level(image, m.params.scale, d.current.data(), m.camera.width, m.camera.height);
   if (m.params.desired_L) {
     accumulate(m, m.desired.data(), d.current.data(), m.desired.data(), m.desired_plane, false, out);
     out->H = m.H_star;
@@ -233,7 +223,7 @@ void luminance_terms_reference(const LuminanceModel& m, const ImageView& image, 
                                LuminanceResult* out) {
   const int W = m.camera.width, H = m.camera.height, st = m.params.step;
   std::vector<double> I(static_cast<std::size_t>(W) * H);
-  to_unit_level(image, m.params.scale, I.data(), m.camera);
+  image_to_level(image, m.params.scale, I.data(), m.camera.width, m.camera.height);
   const std::vector<double>& G = m.params.desired_L ? m.desired : I;
   const Plane& plane = m.params.desired_L ? m.desired_plane : pl;
   out->H.setZero();
@@ -258,6 +248,17 @@ void luminance_terms_reference(const LuminanceModel& m, const ImageView& image, 
     }
   if (m.params.desired_L) out->H = m.H_star;
   out->ssd = ssd * 255.0 * 255.0 / m.pixels;
+}
+
+void image_to_level(const ImageView& img, int k, double* out, int W, int H) {
+  if (k == 1) return to_unit(img, out);
+  const double s = pixel_scale(img.type) / (k * k);
+  switch (img.type) {
+    case PixelType::u8: return block_average<std::uint8_t>(img, k, s, out, W, H);
+    case PixelType::u16: return block_average<std::uint16_t>(img, k, s, out, W, H);
+    case PixelType::f32: return block_average<float>(img, k, s, out, W, H);
+    case PixelType::f64: return block_average<double>(img, k, s, out, W, H);
+  }
 }
 
 }  // namespace phomo

@@ -33,6 +33,11 @@ struct LuminanceParams {
   int scale = 1;
 };
 
+// The image in [0, 1] averaged over k x k blocks into a W x H buffer, W = width / k and
+// H = height / k (the last partial row and column dropped; k = 1: the image as is).
+// Every pixel of the used blocks is read once, a row at a time. Allocation-free.
+void image_to_level(const ImageView& img, int k, double* out, int W, int H);
+
 // The camera of images averaged over k x k blocks (the last partial row and column dropped):
 // the centre of block i is full-resolution pixel k i + (k - 1) / 2.
 Intrinsics coarse_camera(const Intrinsics& full, int k);

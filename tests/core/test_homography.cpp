@@ -96,6 +96,16 @@ struct Scene {
 // cMc* of a start, from the poses: X_c = cMo oMc* X_c*
 Pose truth(const Pose& cMo, const Pose& desired) { return cMo * desired.inverse(); }
 
+// The homography servo taught at the scene's desired pose.
+ServoConfig homography_config(const Scene& sc, int dof = 0, bool speed_limits = true) {
+  ServoConfig cfg;
+  cfg.method = Method::homography;
+  cfg.z_star = sc.z;
+  cfg.dof = dof;
+  if (!speed_limits) cfg.control.max_linear = cfg.control.max_angular = 0.0;
+  return cfg;
+}
+
 TEST(Homography, AlignmentAcquiresTheThesisDisplacements) {
   Scene sc;
   const test::Rendered des = test::render_plane(sc.cam, sc.desired, sc.tex);
@@ -152,11 +162,8 @@ TEST(Homography, AlignmentRefusesAnotherScene) {
 TEST(Homography, ClosedLoopDecreasesExponentiallyOnAStraightLine) {
   Scene sc;
   const test::Rendered des = test::render_plane(sc.cam, sc.desired, sc.tex);
-  ServoConfig cfg;
-  cfg.method = Method::homography;
+  ServoConfig cfg = homography_config(sc, 0, false);  // no limit: the law's own decrease
   cfg.control.gain = 2.0;
-  cfg.control.max_linear = cfg.control.max_angular = 0.0;  // no limit: the law's own decrease
-  cfg.z_star = sc.z;
   const ServoModel model = make_servo_model(sc.cam, cfg, des.view());
   ServoData data = make_servo_data(model);
   constexpr double dt = 0.04;
@@ -192,10 +199,7 @@ TEST(Homography, ClosedLoopDecreasesExponentiallyOnAStraightLine) {
 TEST(Homography, ALostFrameHoldsThenTheServoResumes) {
   Scene sc;
   const test::Rendered des = test::render_plane(sc.cam, sc.desired, sc.tex);
-  ServoConfig cfg;
-  cfg.method = Method::homography;
-  cfg.z_star = sc.z;
-  const ServoModel model = make_servo_model(sc.cam, cfg, des.view());
+  const ServoModel model = make_servo_model(sc.cam, homography_config(sc), des.view());
   ServoData data = make_servo_data(model);
   const Pose pose = start_from(sc.desired, disp(0.03, 0.02, 0.05, 2, -3, 10));
   const test::Rendered img = test::render_plane(sc.cam, pose, sc.tex);
@@ -221,11 +225,7 @@ TEST(Homography, ALostFrameHoldsThenTheServoResumes) {
 TEST(Homography, FourDofTaskBringsTheTaughtCentreBack) {
   Scene sc;
   const test::Rendered des = test::render_plane(sc.cam, sc.desired, sc.tex);
-  ServoConfig cfg;
-  cfg.method = Method::homography;
-  cfg.z_star = sc.z;
-  cfg.dof = 4;
-  cfg.control.max_linear = cfg.control.max_angular = 0.0;
+  const ServoConfig cfg = homography_config(sc, 4, false);
   const ServoModel model = make_servo_model(sc.cam, cfg, des.view());
   ServoData data = make_servo_data(model);
   Pose pose = start_from(sc.desired, disp(0.06, -0.1, 0.12, 0, 0, 25));
