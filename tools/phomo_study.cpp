@@ -473,6 +473,12 @@ Result run_one(const Spec& s, const MethodSpec& m, const ServoModel& model, sim:
       *trace << "," << sr.plane_estimate.A << "," << sr.plane_estimate.B << "," << sr.plane_estimate.C << "," << truth.A
              << "," << truth.B << "," << truth.C << "\n";
     }
+    // as the controller does: a frame in which the taught image is not found holds the
+    // camera (zero twist) and the next frame searches afresh
+    if (sr.status == StepStatus::not_aligned) {
+      w.move_camera(Vector6d::Zero(), s.dt);
+      continue;
+    }
     if (!std::isfinite(sr.error_norm) || sr.status == StepStatus::non_finite) break;
     best = std::min(best, sr.error_norm);
     if (sr.error_norm < s.error || (sr.mode == ServoMode::luminance && sr.ssd >= 0 && sr.ssd < 1e-3)) {
