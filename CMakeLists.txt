@@ -2,6 +2,7 @@ cmake_minimum_required(VERSION 3.20)
 project(phomo VERSION 0.4.0 LANGUAGES CXX C)
 add_compile_definitions(PHOMO_VERSION="${PROJECT_VERSION}")
 
+include(GNUInstallDirs)
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
@@ -58,8 +59,14 @@ add_library(phomo_core STATIC
   firmware/core/plane_estimate.cpp
   firmware/core/servo.cpp
   firmware/core/tune.cpp)
-target_include_directories(phomo_core PUBLIC firmware/core)
+# Installed as phomo::core (include <phomo/servo.hpp>); in the build tree its headers are
+# found by name ("servo.hpp") as the code has always included them.
+target_include_directories(phomo_core PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_SOURCE_DIR}/firmware/core>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(phomo_core PUBLIC Eigen3::Eigen)
+set_target_properties(phomo_core PROPERTIES EXPORT_NAME core)
+add_library(phomo::core ALIAS phomo_core)
 
 # I/O at the edges: calibration files, images, JSON output, shared by tools and the app.
 add_library(phomo_io STATIC
@@ -128,7 +135,6 @@ target_link_libraries(phomo-ctl PRIVATE phomo_app phomo_alloccount)
 add_library(phomo_sim STATIC sim/scene.cpp sim/textures.cpp sim/world.cpp sim/arm.cpp)
 target_include_directories(phomo_sim PUBLIC sim)
 target_link_libraries(phomo_sim PUBLIC phomo_io yaml-cpp mujoco OSMesa GL)
-target_compile_definitions(phomo_sim PRIVATE PHOMO_ASSET_DIR="${CMAKE_BINARY_DIR}/assets")
 add_executable(phomo-sim sim/phomo_sim.cpp sim/bridge.cpp)
 add_executable(phomo-study tools/phomo_study.cpp)
 target_include_directories(phomo-study PRIVATE tools)
@@ -144,6 +150,41 @@ if(PHOMO_FUZZ)
   target_link_libraries(fuzz_log PRIVATE phomo_io)
   target_link_options(fuzz_log PRIVATE -fsanitize=fuzzer)
 endif()
+
+# make install PREFIX=...: the tools, the core library with its headers, a CMake package
+# (find_package(phomo) -> phomo::core, phomo::lcmtypes), a pkg-config file, the message
+# definitions and generated C++ types, the simulator's assets and a systemd unit. Nothing
+# installed names the build tree: phomo-sim finds its assets relative to its executable.
+install(TARGETS phomo-ctl phomo-camera phomo-moments phomo-tune phomo-bench phomo-latency phomo-study phomo-sim
+  RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(TARGETS phomo_core EXPORT phomoTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+file(GLOB PHOMO_CORE_HEADERS ${CMAKE_SOURCE_DIR}/firmware/core/*.hpp)
+install(FILES ${PHOMO_CORE_HEADERS} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/phomo)
+# The message types for a driver that speaks to phomo-ctl: header-only over liblcm (the
+# consumer links lcm itself: pkg-config lcm).
+add_library(phomo_lcmtypes_installed INTERFACE)
+set_target_properties(phomo_lcmtypes_installed PROPERTIES EXPORT_NAME lcmtypes)
+target_include_directories(phomo_lcmtypes_installed INTERFACE
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/phomo/lcmtypes>)
+install(TARGETS phomo_lcmtypes_installed EXPORT phomoTargets)
+install(DIRECTORY ${PHOMO_LCM_CPP}/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/phomo/lcmtypes FILES_MATCHING PATTERN "*.hpp")
+install(FILES ${PHOMO_LCM_FILES} DESTINATION ${CMAKE_INSTALL_DATADIR}/phomo/lcmtypes)
+install(EXPORT phomoTargets NAMESPACE phomo:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/phomo)
+include(CMakePackageConfigHelpers)
+configure_package_config_file(firmware/install/phomoConfig.cmake.in ${CMAKE_BINARY_DIR}/phomoConfig.cmake
+  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/phomo)
+write_basic_package_version_file(${CMAKE_BINARY_DIR}/phomoConfigVersion.cmake COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_BINARY_DIR}/phomoConfig.cmake ${CMAKE_BINARY_DIR}/phomoConfigVersion.cmake
+  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/phomo)
+configure_file(firmware/install/phomo.pc.in ${CMAKE_BINARY_DIR}/phomo.pc @ONLY)
+install(FILES ${CMAKE_BINARY_DIR}/phomo.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
+# The unit names the prefix given at install time (cmake --install --prefix), not at configure.
+install(CODE "
+  set(PREFIX \"\${CMAKE_INSTALL_PREFIX}\")
+  configure_file(${CMAKE_SOURCE_DIR}/firmware/install/phomo-ctl.service.in
+    \"\$ENV{DESTDIR}\${CMAKE_INSTALL_PREFIX}/lib/systemd/system/phomo-ctl.service\" @ONLY)
+  message(STATUS \"Installing: \$ENV{DESTDIR}\${CMAKE_INSTALL_PREFIX}/lib/systemd/system/phomo-ctl.service\")")
+install(DIRECTORY ${CMAKE_BINARY_DIR}/assets/ DESTINATION ${CMAKE_INSTALL_DATADIR}/phomo/assets OPTIONAL)
 
 enable_testing()
 add_subdirectory(tests)

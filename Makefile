@@ -1,7 +1,9 @@
 # phomo: the only entry a user needs.
+#   make demo    the main job (runs setup and the build first): out/demo/
+#   make test    every test suite: C++ (ctest) and Python (pytest) (runs setup and the build first)
 #   make setup   install system packages (Debian) and the Python venv; idempotent
 #   make         build everything into build/ (tools in build/bin/)
-#   make test    every test suite: C++ (ctest) and Python (pytest)
+#   make install PREFIX=DIR   the tools, the core library and headers, CMake and pkg-config files
 #   make bench   benchmarks (timings are printed, never asserted)
 SHELL := /bin/bash
 BUILD ?= build
@@ -9,13 +11,14 @@ JOBS ?= $(shell nproc)
 VENV ?= .venv
 CMAKE_FLAGS ?=
 WERROR ?= OFF
+PREFIX ?= /usr/local
 
 APT_PACKAGES := build-essential cmake ninja-build pkg-config git \
   libeigen3-dev libopencv-dev liblcm-dev liblcm-bin libglib2.0-dev \
   libmujoco-dev libosmesa6-dev libgtest-dev nlohmann-json3-dev libyaml-cpp-dev \
   python3 python3-venv python3-pip iproute2 clang libclang-rt-14-dev
 
-.PHONY: all build setup setup-apt setup-venv test test-cpp test-py test-sanitize bench clean demo tune-example fuzz study
+.PHONY: all build install setup setup-apt setup-venv test test-cpp test-py test-sanitize bench clean demo tune-example fuzz study
 
 all: build
 
@@ -28,6 +31,9 @@ build:
 
 
 setup: setup-apt setup-venv
+
+install: build
+	cmake --install $(BUILD) --prefix $(abspath $(PREFIX))
 
 setup-apt:
 	@missing=$$(for p in $(APT_PACKAGES); do dpkg-query -W -f='$${Status}\n' $$p 2>/dev/null | grep -q "install ok installed" || echo $$p; done); \
@@ -47,7 +53,8 @@ $(VENV)/.stamp: requirements.txt host/pyproject.toml
 	$(VENV)/bin/pip install -q -e host
 	touch $@
 
-test: build
+# test and demo run the (idempotent, quick when done) set-up first: two commands on a fresh machine
+test: setup build
 	cd $(BUILD) && ctest --output-on-failure -j $(JOBS)
 	PHOMO_BUILD=$(abspath $(BUILD)) $(VENV)/bin/python -m pytest -q tests
 
@@ -65,7 +72,7 @@ tune-example: build
 	@echo "figures and tune.json in out/tune-rect/rs{1,2,3}/"
 
 # The main job: simulator + controller + logger in lockstep until convergence (out/demo/).
-demo: build
+demo: setup build
 	BUILD=$(BUILD) PY=$(VENV)/bin/python tools/demo.sh
 
 # Convergence studies (long: 2-6 minutes per method and spec on this machine; hours in all)

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstdlib>
+#include <filesystem>
 #include <string>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -113,9 +114,21 @@ bool is_natural_texture(const std::string& name) {
          name == "rocket";
 }
 
+// PHOMO_ASSETS, else beside the executable: PREFIX/share/phomo/assets when installed
+// (PREFIX/bin/phomo-sim), build/assets in the build tree (build/bin/phomo-sim). No path
+// is baked in, so an installed tree never points into the build tree.
 std::string asset_dir() {
   const char* env = std::getenv("PHOMO_ASSETS");
-  return env && *env ? env : PHOMO_ASSET_DIR;
+  if (env && *env) return env;
+  std::error_code ec;
+  const std::filesystem::path exe = std::filesystem::read_symlink("/proc/self/exe", ec);
+  if (ec) return "assets";
+  const std::filesystem::path bin = exe.parent_path();
+  const std::filesystem::path installed = bin.parent_path() / "share" / "phomo" / "assets";
+  const std::filesystem::path build = bin.parent_path() / "assets";
+  if (std::filesystem::is_directory(installed, ec)) return installed.string();
+  if (std::filesystem::is_directory(build, ec)) return build.string();
+  return installed.string();  // named in the error when a texture is missing
 }
 
 cv::Mat target_texture(const TargetSpec& s) {
@@ -123,7 +136,7 @@ cv::Mat target_texture(const TargetSpec& s) {
     const std::string path = asset_dir() + "/" + s.generator + ".pgm";
     cv::Mat m = cv::imread(path, cv::IMREAD_GRAYSCALE);
     if (m.empty())
-      throw std::runtime_error(path + ": natural texture missing (make build writes it from the venv's scikit-image)");
+      throw std::runtime_error(path + ": natural texture missing (make writes it from the venv's scikit-image into build/assets; make install copies it; PHOMO_ASSETS names another directory)");
     return m;
   }
   if (!s.image.empty()) {

@@ -45,5 +45,19 @@ run
 "$PY" tools/demo_summary.py "$OUT/run.lcmlog" "$OUT/sim.json" > "$OUT/summary.json"
 cat "$OUT/summary.json"
 # the report of the run (host tools): out/demo/report/index.html
+report="(phomo-plot failed: no report)"
 "$(dirname "$PY")/phomo-plot" "$OUT/run.lcmlog" --out "$OUT/report" > /dev/null 2>&1 \
-  && echo "report: $OUT/report/index.html" || echo "phomo-plot failed: no report" >&2
+  && report="the run's report, verdict first" || echo "phomo-plot failed: no report" >&2
+cat <<EOT
+
+wrote $OUT/:
+  summary.json       the figures above (converged, iterations, errors, timing, path)
+  run.lcmlog         every PHOMO_* message of the run (an LCM log)
+  report/index.html  $report
+  ctl.log            the controller's own log (its stderr)
+  sim.json           the simulator's final state and counters
+  desired/           the taught image and its calibration (camera.yml)
+next:
+  $(dirname "$PY")/phomo-log info $OUT/run.lcmlog     # channels, rates, damage
+  xdg-open $OUT/report/index.html                   # or open it in any browser
+EOT

@@ -45,19 +45,20 @@ def main():
     out = {
         "converged": bool(sim.get("converged")) and converged_at is not None,
         "iterations": converged_at if converged_at is not None else int(sim["frames"]),
-        "final_translation_error_m": sim["final_translation_error_m"],
-        "final_rotation_error_deg": sim["final_rotation_error_deg"],
-        "frame_us_p50": float(np.percentile(t, 50)),
-        "frame_us_p99": float(np.percentile(t, 99)),
-        "frame_us_max": float(np.max(t)),
+        # rounded to what they mean: 0.1 um, 1e-6 deg, 0.1 us
+        "final_translation_error_m": round(sim["final_translation_error_m"], 7),
+        "final_rotation_error_deg": round(sim["final_rotation_error_deg"], 6),
+        "frame_us_p50": round(float(np.percentile(t, 50)), 1),
+        "frame_us_p99": round(float(np.percentile(t, 99)), 1),
+        "frame_us_max": round(float(np.max(t)), 1),
         "deadline_misses": int(misses),
         "frames": len(totals),
-        "modes_seen": sorted(modes),
+        "modes_seen": [types.MODES.get(m, f"mode {m}") for m in sorted(modes)],
         "per_frame_allocations": int(allocations),  # counted by phomo-ctl in its per-frame path
-        "path_length_m": float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1))),
-        "path_straight_m": float(np.linalg.norm(line)),
-        "path_max_deviation_m": float(np.max(np.linalg.norm(off, axis=1))),
-        "path_area_m2": geodesic_area(path) if len(path) > 1 else 0.0,
+        "path_length_m": round(float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1))), 7),
+        "path_straight_m": round(float(np.linalg.norm(line)), 7),
+        "path_max_deviation_m": round(float(np.max(np.linalg.norm(off, axis=1))), 7),
+        "path_area_m2": float(f"{geodesic_area(path):.4g}") if len(path) > 1 else 0.0,
         "log_damage": damage,
     }
     print(json.dumps(out, indent=2))

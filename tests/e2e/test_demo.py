@@ -19,6 +19,11 @@ def demo(tmp_path, scene=None, config=None, frames=1500):
                MAX_FRAMES=str(frames), SCENE=str(scene or ""), CONFIG=str(config or ""))
     res = subprocess.run(["bash", ROOT / "tools" / "demo.sh"], capture_output=True, text=True, env=env, timeout=600)
     assert res.returncode == 0, res.stdout + res.stderr
+    # it ends by naming what it wrote (each of which exists) and the next command
+    listing = res.stdout[res.stdout.index("wrote "):]
+    for f in ("summary.json", "run.lcmlog", "report/index.html", "ctl.log", "sim.json"):
+        assert f in listing and (tmp_path / "demo" / f).exists(), f
+    assert "next:" in listing and "phomo-log info" in listing
     return json.loads((tmp_path / "demo" / "summary.json").read_text())
 
 
@@ -33,7 +38,7 @@ def test_demo_task_converges_to_a_tenth_of_a_millimetre_on_a_straight_line(tmp_p
     assert s["path_length_m"] <= 1.02 * s["path_straight_m"]
     assert s["deadline_misses"] == 0
     assert s["per_frame_allocations"] == 0  # counted inside the running controller
-    assert 5 in s["modes_seen"]  # MODE_HOMOGRAPHY
+    assert "homography" in s["modes_seen"] and "converged" in s["modes_seen"], s["modes_seen"]
 
 
 def test_four_dof_plain_moments_on_black_converge(tmp_path):
