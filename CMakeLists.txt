@@ -40,7 +40,7 @@ endif()
 set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG")
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
-find_package(OpenCV REQUIRED COMPONENTS core imgcodecs imgproc videoio)
+find_package(OpenCV REQUIRED COMPONENTS core imgcodecs imgproc videoio calib3d)
 find_package(GTest REQUIRED)
 find_package(yaml-cpp REQUIRED)
 
@@ -56,6 +56,7 @@ add_library(phomo_core STATIC
   firmware/core/moment_features.cpp
   firmware/core/luminance.cpp
   firmware/core/homography.cpp
+  firmware/core/remap.cpp
   firmware/core/plane_estimate.cpp
   firmware/core/servo.cpp
   firmware/core/tune.cpp)

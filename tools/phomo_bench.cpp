@@ -6,9 +6,11 @@
 #include <cstdio>
 #include <functional>
 #include <nlohmann/json.hpp>
+#include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 #include <vector>
 
+#include "camera_file.hpp"
 #include "cli.hpp"
 #include "interaction.hpp"
 #include "moments.hpp"
@@ -120,6 +122,25 @@ void bench_size(int w, int h, int frames, std::vector<Result>& out, double* sink
                      return ref[0];
                    }, {}});
   cases.push_back({"opencv_moments_o3", frames, [&] { return cv::moments(img, false).m00; }, {}});
+  // lens undistortion of a frame (the controller's remap, maps from OpenCV's model), and
+  // OpenCV's own cv::remap with the same maps for the ratio
+  Calibration lens;
+  lens.camera = cam;
+  lens.distortion = {-0.25, 0.08, 0.001, -0.0005, -0.01};
+  const RemapModel undist = undistort_model(lens);
+  RemapData d_undist = make_remap_data(undist);
+  cv::Mat map1, map2, remapped;
+  const cv::Mat K = (cv::Mat_<double>(3, 3) << cam.fx, 0, cam.cx, 0, cam.fy, cam.cy, 0, 0, 1);
+  cv::initUndistortRectifyMap(K, lens.distortion, cv::Mat(), K, img.size(), CV_16SC2, map1, map2);
+  cases.push_back({"undistort", frames, [&] {
+                     ImageView o;
+                     remap(undist, d_undist, view, &o);
+                     return static_cast<double>(o.data[o.stride * (h / 2) + w / 2]);
+                   }, {}});
+  cases.push_back({"opencv_remap_16sc2", frames, [&] {
+                     cv::remap(img, remapped, map1, map2, cv::INTER_LINEAR);
+                     return static_cast<double>(remapped.at<std::uint8_t>(h / 2, w / 2));
+                   }, {}});
   run_in_turns(cases, sink);
 
   // Whole controller steps (servo_step): the desired image is the synthetic frame, the

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <fstream>
+#include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
 #include <stdexcept>
 #include <string>
@@ -95,7 +96,24 @@ Raw read_ros(const std::string& path) {
 
 }  // namespace
 
-Intrinsics load_camera_file(const std::string& path) {
+namespace {
+// OpenCV's model: for each pixel of the pinhole image, where it lies in the distorted one
+void undistort_maps(const Calibration& c, cv::Mat* mx, cv::Mat* my) {
+  const Intrinsics& k = c.camera;
+  const cv::Mat K = (cv::Mat_<double>(3, 3) << k.fx, 0, k.cx, 0, k.fy, k.cy, 0, 0, 1);
+  const cv::Mat D(1, static_cast<int>(c.distortion.size()), CV_64F, const_cast<double*>(c.distortion.data()));
+  cv::initUndistortRectifyMap(K, c.distortion.empty() ? cv::Mat() : D, cv::Mat(), K, cv::Size(k.width, k.height), CV_32FC1,
+                              *mx, *my);
+}
+}  // namespace
+
+bool Calibration::distorted() const {
+  for (double d : distortion)
+    if (d != 0.0) return true;
+  return false;
+}
+
+Calibration load_calibration(const std::string& path) {
   std::ifstream f(path);
   if (!f.good()) fail(path, "cannot open camera file");
   std::string first;
@@ -112,21 +130,53 @@ Intrinsics load_camera_file(const std::string& path) {
   k.cy = r.K[5];
   if (r.K[1] != 0.0) fail(path, "skewed camera_matrix is not supported");
   if (r.K[3] != 0.0 || r.K[6] != 0.0 || r.K[7] != 0.0 || r.K[8] != 1.0) fail(path, "camera_matrix is not [fx 0 cx; 0 fy cy; 0 0 1]");
-  for (double d : r.dist)
-    if (d != 0.0) fail(path, "non-zero distortion_coefficients: undistort the images first");
   if (!k.valid() || !std::isfinite(k.fx) || !std::isfinite(k.fy) || !std::isfinite(k.cx) ||
       !std::isfinite(k.cy))
     fail(path, "image size and focal lengths must be positive and finite");
-  return k;
+  Calibration c;
+  c.camera = k;
+  c.distortion = r.dist;
+  for (double d : c.distortion)
+    if (!std::isfinite(d)) fail(path, "distortion_coefficients must be finite");
+  if (c.distorted()) {
+    const std::size_t n = c.distortion.size();
+    if (n != 4 && n != 5 && n != 8)
+      fail(path, "distortion_coefficients: " + std::to_string(n) +
+                     " values (4 or 5: k1 k2 p1 p2 [k3]; 8: rational k1 k2 p1 p2 k3 k4 k5 k6)");
+    // the model must map the image one to one: a wild coefficient folds it back on itself
+    // (source x not increasing along a row, or y down a column)
+    cv::Mat mx, my;
+    undistort_maps(c, &mx, &my);
+    for (int v = 0; v < k.height; ++v)
+      for (int u = 0; u < k.width; ++u)
+        if ((u > 0 && !(mx.at<float>(v, u) > mx.at<float>(v, u - 1))) || (v > 0 && !(my.at<float>(v, u) > my.at<float>(v - 1, u))))
+          fail(path, "distortion_coefficients fold the image over itself (at pixel " + std::to_string(u) + ", " +
+                         std::to_string(v) + "): not a lens");
+  }
+  return c;
 }
 
-void save_camera_file(const std::string& path, const Intrinsics& k) {
+Intrinsics load_camera_file(const std::string& path) {
+  const Calibration c = load_calibration(path);
+  if (c.distorted())
+    fail(path, "non-zero distortion_coefficients: this tool needs an undistorted image (phomo-ctl undistorts itself)");
+  return c.camera;
+}
+
+RemapModel undistort_model(const Calibration& c) {
+  cv::Mat mx, my;
+  undistort_maps(c, &mx, &my);
+  return make_remap_model(c.camera.width, c.camera.height, mx.ptr<float>(), my.ptr<float>());
+}
+
+void save_camera_file(const std::string& path, const Intrinsics& k, const std::vector<double>& distortion) {
   cv::FileStorage fs(path, cv::FileStorage::WRITE);
   if (!fs.isOpened()) throw std::runtime_error(path + ": cannot write camera file");
   fs << "image_width" << k.width << "image_height" << k.height;
   cv::Mat M = (cv::Mat_<double>(3, 3) << k.fx, 0, k.cx, 0, k.fy, k.cy, 0, 0, 1);
   fs << "camera_matrix" << M;
-  fs << "distortion_coefficients" << cv::Mat::zeros(1, 5, CV_64F);
+  if (distortion.empty()) fs << "distortion_coefficients" << cv::Mat::zeros(1, 5, CV_64F);
+  else fs << "distortion_coefficients" << cv::Mat(1, static_cast<int>(distortion.size()), CV_64F, const_cast<double*>(distortion.data()));
 }
 
 }  // namespace phomo

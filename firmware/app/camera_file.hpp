@@ -4,14 +4,29 @@
 #pragma once
 
 #include <string>
+#include <vector>
 
 #include "camera.hpp"
+#include "remap.hpp"
 
 namespace phomo {
 
+// A camera file's contents: the pinhole K and OpenCV's distortion coefficients (k1 k2 p1 p2
+// [k3 [k4 k5 k6]]: plumb_bob 5, rational_polynomial 8; empty or all zero: none).
+struct Calibration {
+  Intrinsics camera;
+  std::vector<double> distortion;
+  bool distorted() const;
+};
+
 // Throws std::runtime_error with a one-line message naming the file and the problem.
-// Non-zero distortion is rejected: the moment model assumes an undistorted pinhole.
+Calibration load_calibration(const std::string& path);
+// The same for a tool that needs an undistorted image: non-zero distortion is refused.
 Intrinsics load_camera_file(const std::string& path);
-void save_camera_file(const std::string& path, const Intrinsics& camera);
+void save_camera_file(const std::string& path, const Intrinsics& camera, const std::vector<double>& distortion = {});
+
+// Undistortion of every frame to the pinhole K (the same K: the image keeps its size and
+// focal lengths), maps from OpenCV's model (initUndistortRectifyMap), built once.
+RemapModel undistort_model(const Calibration& calibration);
 
 }  // namespace phomo

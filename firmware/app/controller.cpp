@@ -31,8 +31,12 @@ const char* fault_name(std::int32_t f) {
   return "?";
 }
 
-Controller::Controller(const ControllerConfig& config, const Intrinsics& camera, const ImageView& desired)
-    : config_(config), camera_(camera) {
+Controller::Controller(const ControllerConfig& config, const Intrinsics& camera, const ImageView& desired,
+                       const RemapModel& undistort)
+    : config_(config), camera_(camera), undistort_(undistort) {
+  if (!undistort_.empty() && (undistort_.width != camera.width || undistort_.height != camera.height))
+    throw std::invalid_argument("undistortion maps of another size than the camera");
+  if (!undistort_.empty()) undistorted_ = make_remap_data(undistort_);
   ServoConfig sc = config.servo;
   if (sc.weight.kind != WeightKind::none && sc.weight.a == 0.0)
     sc.weight.a = weight_a_for_border(sc.weight.kind, sc.weight.K, config.border, camera.r_border());
@@ -297,6 +301,12 @@ void Controller::on_image(const image_t& msg, std::int64_t arrival_us, std::int6
   if (!image_view_of(msg, camera_, gray8_, gray16_, &view, &code)) {
     ++status.images_rejected;
     fault(code, decoded_us, msg.utime, seq);
+    return;
+  }
+  // lens distortion: the pinhole image (same size, same K) from maps built at start
+  if (!undistort_.empty() && !remap(undistort_, undistorted_, view, &view)) {
+    ++status.images_rejected;
+    fault(S::FAULT_LAYOUT, decoded_us, msg.utime, seq);
     return;
   }
   if (const std::int32_t e = exposure_fault(view); e != S::FAULT_NONE) {

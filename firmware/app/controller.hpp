@@ -9,6 +9,7 @@
 
 #include "bot_core/image_t.hpp"
 #include "config.hpp"
+#include "remap.hpp"
 #include "phomo/status_t.hpp"
 #include "phomo/twist_t.hpp"
 #include "servo.hpp"
@@ -17,8 +18,11 @@ namespace phomo {
 
 class Controller {
  public:
-  // desired: the taught image (any pixel type); throws on an invalid setup.
-  Controller(const ControllerConfig& config, const Intrinsics& camera, const ImageView& desired);
+  // desired: the taught image (any pixel type, already undistorted); throws on an invalid
+  // setup. undistort (from undistort_model of a distorted camera): every frame is remapped
+  // to the pinhole image before anything else looks at it.
+  Controller(const ControllerConfig& config, const Intrinsics& camera, const ImageView& desired,
+             const RemapModel& undistort = {});
 
   // A decoded image message that arrived at arrival_us (monotonic clock).
   void on_image(const bot_core::image_t& msg, std::int64_t arrival_us, std::int64_t decoded_us);
@@ -61,6 +65,8 @@ class Controller {
   ServoData data_;
   std::vector<std::uint8_t> gray8_;    // converted colour images
   std::vector<std::uint16_t> gray16_;  // byte-swapped big-endian 16-bit images
+  RemapModel undistort_;               // empty: the camera has no distortion
+  RemapData undistorted_;
   int converged_count_ = 0;
   bool converged_ = false;
   std::int64_t last_step_utime_ = 0;  // the image time of the last frame servo_step ran on

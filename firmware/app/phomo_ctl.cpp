@@ -94,6 +94,7 @@ void warn_if_routed(const std::string& url) {
 struct Setup {
   ControllerConfig config;
   Intrinsics camera;
+  RemapModel undistort;  // empty without lens distortion
   LoadedImage desired;
 };
 
@@ -105,7 +106,13 @@ Setup resolve(ControllerConfig config) {
   const std::string img = config.desired_dir + "/desired.png";
   if (!std::ifstream(img).good()) throw std::runtime_error(config.source + ": desired: " + img + " does not exist");
   if (config.camera_file.empty()) config.camera_file = config.desired_dir + "/camera.yml";
-  s.camera = load_camera_file(config.camera_file);
+  const Calibration cal = load_calibration(config.camera_file);
+  s.camera = cal.camera;
+  if (cal.distorted()) {
+    s.undistort = undistort_model(cal);
+    std::fprintf(stderr, "phomo-ctl: %s: lens distortion (%zu coefficients): frames are undistorted to its K\n",
+                 config.camera_file.c_str(), cal.distortion.size());
+  }
   s.desired = load_gray_image(img);
   if (s.desired.mat.cols != s.camera.width || s.desired.mat.rows != s.camera.height)
     throw std::runtime_error(img + ": size does not match " + config.camera_file);
@@ -131,7 +138,7 @@ Setup resolve(ControllerConfig config) {
 
 int run_live(const Setup& s, double inject_ms, int inject_every, long inject_count) {
   const ControllerConfig& c = s.config;
-  Controller ctl(c, s.camera, s.desired.view());
+  Controller ctl(c, s.camera, s.desired.view(), s.undistort);
   const std::int64_t instance = static_cast<std::int64_t>((std::uint64_t{std::random_device{}()} << 32) ^ std::random_device{}());
   ctl.set_instance(instance);
   lcm::LCM lc(c.lcm_url);
@@ -287,7 +294,7 @@ int run_live(const Setup& s, double inject_ms, int inject_every, long inject_cou
 
 int run_replay(const Setup& s, const std::string& in_path, const std::string& out_path) {
   const ControllerConfig& c = s.config;
-  Controller ctl(c, s.camera, s.desired.view());
+  Controller ctl(c, s.camera, s.desired.view(), s.undistort);
   LogReader in(in_path);  // reads past damage, and says where
   // written aside and renamed when complete: a killed replay leaves no half log under the name
   const std::string part = out_path + ".part";
@@ -373,7 +380,17 @@ int run_teach(ControllerConfig c, const std::string& dir) {
   Intrinsics cam;
   const bool fixed_cam = !c.camera_file.empty();
   bool have_cam = fixed_cam;
-  if (fixed_cam) cam = load_camera_file(c.camera_file);
+  Calibration cal;
+  RemapModel undistort;  // a distorted camera: the taught image is the undistorted average
+  RemapData undistorted;
+  if (fixed_cam) {
+    cal = load_calibration(c.camera_file);
+    cam = cal.camera;
+    if (cal.distorted()) {
+      undistort = undistort_model(cal);
+      undistorted = make_remap_data(undistort);
+    }
+  }
   constexpr std::int64_t kMaxTeachPixels = 1ll << 26;  // 8192 x 8192
   std::vector<double> acc;
   PixelType type = PixelType::u8;
@@ -414,6 +431,7 @@ int run_teach(ControllerConfig c, const std::string& dir) {
     }
     ImageView v;
     if (!image_view_of(msg, cam, g8, g16, &v, &code)) return refuse(fault_name(code));
+    if (!undistort.empty() && !remap(undistort, undistorted, v, &v)) return refuse("layout");
     if (const std::int32_t e = exposure_fault(v); e != 0) return refuse(fault_name(e));
     if (got > 0 && v.type != type) {
       std::fprintf(stderr, "phomo-ctl: teach: pixel depth changed: the average restarts\n");
@@ -449,11 +467,11 @@ int run_teach(ControllerConfig c, const std::string& dir) {
     }
   write_directory_atomically(dir, [&](const std::string& tmp) {
     if (!cv::imwrite(tmp + "/desired.png", out)) throw std::runtime_error(tmp + "/desired.png: cannot write");
-    save_camera_file(tmp + "/camera.yml", cam);
+    save_camera_file(tmp + "/camera.yml", cam, cal.distortion);  // desired.png is undistorted; live frames will be
     c.desired_dir = tmp;
     c.camera_file = tmp + "/camera.yml";
     const Setup s = resolve(c);  // the taught image must make a controller (L* conditioned) before it replaces anything
-    Controller ctl(s.config, s.camera, s.desired.view());
+    Controller ctl(s.config, s.camera, s.desired.view(), s.undistort);
     nlohmann::ordered_json j;
     j["frames_averaged"] = got;
     j["frames_refused"] = refused;

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "alloc_counter.hpp"
+#include "camera_file.hpp"
 #include "config.hpp"
 #include "controller.hpp"
 #include "test_pattern.hpp"
@@ -41,10 +42,14 @@ std::vector<std::uint8_t> encoded(const std::vector<std::uint8_t>& p, std::int64
 }
 
 // frames: {images of a camera moving back and forth} x {0, 1, 2, 0, 2, 1 metadata entries}
-std::size_t run(ControllerConfig cfg, int frames, bool* served) {
+std::size_t run(ControllerConfig cfg, int frames, bool* served, const std::vector<double>& distortion = {}) {
   const Intrinsics cam = intrinsics_from_fovy(W, H, 45.0);
   const std::vector<std::uint8_t> desired = pattern(0);
-  Controller ctl(cfg, cam, ImageView{desired.data(), W, H, W, PixelType::u8});
+  Calibration cal;
+  cal.camera = cam;
+  cal.distortion = distortion;
+  Controller ctl(cfg, cam, ImageView{desired.data(), W, H, W, PixelType::u8},
+                 cal.distorted() ? undistort_model(cal) : RemapModel{});
   std::vector<std::vector<std::uint8_t>> msgs;
   const int counts[] = {0, 1, 2, 0, 2, 1};
   for (int k = 0; k < frames; ++k) msgs.push_back(encoded(pattern(3.0 * std::sin(0.2 * k)), 40000 * (k + 1), counts[k % 6]));
@@ -86,6 +91,13 @@ TEST(ControllerAllocation, DefaultConfigurationAllocatesNothingPerFrame) {
   ASSERT_EQ(cfg.servo.method, Method::homography);
   bool served = false;
   EXPECT_EQ(run(cfg, 120, &served), 0u);
+  EXPECT_TRUE(served);
+}
+
+TEST(ControllerAllocation, UndistortionAllocatesNothingPerFrame) {
+  ControllerConfig cfg = load_config("");
+  bool served = false;
+  EXPECT_EQ(run(cfg, 60, &served, {-0.2, 0.05, 0.001, -0.001, 0.0}), 0u);
   EXPECT_TRUE(served);
 }
 

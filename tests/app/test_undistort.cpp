@@ -1,0 +1,212 @@
+// Lens undistortion inside the controller (issue 14): the core's fixed remap with maps from
+// OpenCV's model, checked against OpenCV's own cv::undistort on a distorted image, against
+// the undistorted truth, and on a dot whose position is known in both images (pixel
+// centres); the controller servoes the same on a distorted stream as on the pinhole one.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
+#include <vector>
+
+#include "camera_file.hpp"
+#include "config.hpp"
+#include "controller.hpp"
+#include "remap.hpp"
+#include "test_pattern.hpp"
+
+using namespace phomo;
+
+namespace {
+
+constexpr int W = 320, H = 240;
+
+Calibration barrel() {
+  Calibration c;
+  c.camera.width = W;
+  c.camera.height = H;
+  c.camera.fx = 300;
+  c.camera.fy = 302;
+  c.camera.cx = 161.3;
+  c.camera.cy = 118.2;
+  c.distortion = {-0.28, 0.09, 0.0012, -0.0007, -0.012};
+  return c;
+}
+
+cv::Mat Kmat(const Intrinsics& k) { return (cv::Mat_<double>(3, 3) << k.fx, 0, k.cx, 0, k.fy, k.cy, 0, 0, 1); }
+
+// The distorted image a lens makes of `truth` (the pinhole image): each distorted pixel
+// takes the truth at the undistorted position of that pixel (cv::undistortPoints, the
+// inverse model solved iteratively: independent of the maps under test).
+cv::Mat distort(const cv::Mat& truth, const Calibration& c) {
+  std::vector<cv::Point2f> px, und;
+  for (int v = 0; v < H; ++v)
+    for (int u = 0; u < W; ++u) px.emplace_back(static_cast<float>(u), static_cast<float>(v));
+  cv::undistortPoints(px, und, Kmat(c.camera), c.distortion, cv::noArray(), Kmat(c.camera),
+                      cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 50, 1e-9));
+  cv::Mat mx(H, W, CV_32F), my(H, W, CV_32F);
+  for (int i = 0; i < W * H; ++i) {
+    mx.at<float>(i / W, i % W) = und[i].x;
+    my.at<float>(i / W, i % W) = und[i].y;
+  }
+  cv::Mat out;
+  cv::remap(truth, out, mx, my, cv::INTER_CUBIC, cv::BORDER_REFLECT);
+  return out;
+}
+
+cv::Mat smooth_texture(int seed) {
+  cv::Mat noise(H, W, CV_32F);
+  cv::RNG rng(seed);
+  rng.fill(noise, cv::RNG::UNIFORM, 0.0, 255.0);
+  cv::Mat blurred, out;
+  cv::GaussianBlur(noise, blurred, cv::Size(0, 0), 3.0);
+  cv::normalize(blurred, blurred, 20, 235, cv::NORM_MINMAX);
+  blurred.convertTo(out, CV_8U);
+  return out;
+}
+
+cv::Mat ours(const cv::Mat& in, const RemapModel& m) {
+  RemapData d = make_remap_data(m);
+  ImageView out;
+  EXPECT_TRUE(remap(m, d, ImageView{in.data, in.cols, in.rows, in.step[0], PixelType::u8}, &out));
+  return cv::Mat(H, W, CV_8U, const_cast<std::uint8_t*>(out.data), out.stride).clone();
+}
+
+}  // namespace
+
+TEST(Undistort, AgreesWithOpenCVsUndistortOnADistortedImage) {
+  const Calibration c = barrel();
+  const cv::Mat truth = smooth_texture(7);
+  const cv::Mat dist = distort(truth, c);
+  const cv::Mat mine = ours(dist, undistort_model(c));
+  cv::Mat theirs;
+  cv::undistort(dist, theirs, Kmat(c.camera), c.distortion);
+  cv::Mat diff;
+  cv::absdiff(mine, theirs, diff);
+  double worst = 0;
+  cv::minMaxLoc(diff, nullptr, &worst);
+  const double mean = cv::mean(diff)[0];
+  std::printf("ours vs cv::undistort: max %.0f, mean %.3f gray levels\n", worst, mean);
+  EXPECT_LE(worst, 2.0);  // OpenCV quantizes sub-pixel positions to 1/32; ours to 2^-14
+  EXPECT_LT(mean, 0.3);
+  // and both recover the truth (inside a margin where the distorted image reflected its border)
+  const cv::Rect inner(12, 12, W - 24, H - 24);
+  cv::absdiff(mine(inner), truth(inner), diff);
+  const double to_truth = cv::mean(diff)[0];
+  cv::absdiff(dist(inner), truth(inner), diff);
+  const double uncorrected = cv::mean(diff)[0];
+  std::printf("mean |ours - truth| %.3f, |distorted - truth| %.3f\n", to_truth, uncorrected);
+  EXPECT_LT(to_truth, 1.0);
+  EXPECT_GT(uncorrected, 10 * to_truth);
+}
+
+TEST(Undistort, ADotLandsWhereThePinholeModelPutsIt) {
+  // a dot at a known pinhole pixel p_u; the lens puts it at p_d (cv::projectPoints, the
+  // forward model); drawn there analytically, undistorted, its centroid is back at p_u
+  const Calibration c = barrel();
+  for (const cv::Point2d pu : {cv::Point2d(62.4, 41.7), cv::Point2d(250.2, 190.6), cv::Point2d(161.3, 118.2)}) {
+    const std::vector<cv::Point3d> X{{(pu.x - c.camera.cx) / c.camera.fx, (pu.y - c.camera.cy) / c.camera.fy, 1.0}};
+    std::vector<cv::Point2d> pd;
+    cv::projectPoints(X, cv::Vec3d(0, 0, 0), cv::Vec3d(0, 0, 0), Kmat(c.camera), c.distortion, pd);
+    cv::Mat img(H, W, CV_8U);
+    for (int v = 0; v < H; ++v)
+      for (int u = 0; u < W; ++u) {
+        const double r2 = (u - pd[0].x) * (u - pd[0].x) + (v - pd[0].y) * (v - pd[0].y);
+        img.at<std::uint8_t>(v, u) = static_cast<std::uint8_t>(std::lround(250 * std::exp(-r2 / (2 * 1.6 * 1.6))));
+      }
+    const cv::Mat und = ours(img, undistort_model(c));
+    const cv::Moments m = cv::moments(und);
+    const cv::Point2d got(m.m10 / m.m00, m.m01 / m.m00);
+    std::printf("dot at (%.2f, %.2f) distorted to (%.2f, %.2f), undistorted centroid (%.3f, %.3f)\n", pu.x, pu.y, pd[0].x,
+                pd[0].y, got.x, got.y);
+    EXPECT_NEAR(got.x, pu.x, 0.1);
+    EXPECT_NEAR(got.y, pu.y, 0.1);
+    if (std::hypot(pu.x - c.camera.cx, pu.y - c.camera.cy) > 50) {
+      EXPECT_GT(cv::norm(pd[0] - pu), 3.0);  // the lens moved it
+    }
+  }
+}
+
+TEST(Undistort, SixteenBitAndFloatImagesKeepTheirType) {
+  const Calibration c = barrel();
+  const RemapModel m = undistort_model(c);
+  const cv::Mat t8 = distort(smooth_texture(3), c);
+  cv::Mat t16, tf;
+  t8.convertTo(t16, CV_16U, 257.0);
+  t8.convertTo(tf, CV_32F, 1.0 / 255);
+  const cv::Mat o8 = ours(t8, m);
+  RemapData d = make_remap_data(m);
+  ImageView o;
+  ASSERT_TRUE(remap(m, d, ImageView{t16.data, W, H, t16.step[0], PixelType::u16}, &o));
+  ASSERT_EQ(o.type, PixelType::u16);
+  int worst16 = 0;
+  for (int v = 0; v < H; ++v)
+    for (int u = 0; u < W; ++u) worst16 = std::max(worst16, static_cast<int>(std::abs(o.at(u, v) / 257.0 - o8.at<std::uint8_t>(v, u)) + 0.5));
+  EXPECT_LE(worst16, 1);
+  ASSERT_TRUE(remap(m, d, ImageView{tf.data, W, H, tf.step[0], PixelType::f32}, &o));
+  ASSERT_EQ(o.type, PixelType::f32);
+  double worstf = 0;
+  for (int v = 0; v < H; ++v)
+    for (int u = 0; u < W; ++u) worstf = std::max(worstf, std::abs(o.at(u, v) * 255 - o8.at<std::uint8_t>(v, u)));
+  EXPECT_LE(worstf, 0.51);
+  // a wrong size is refused, the output untouched
+  ImageView before = o;
+  EXPECT_FALSE(remap(m, d, ImageView{t8.data, W - 1, H, t8.step[0], PixelType::u8}, &o));
+  EXPECT_EQ(o.data, before.data);
+}
+
+TEST(Undistort, CalibrationFilesWithDistortion) {
+  const Calibration c = barrel();
+  const std::string p = ::testing::TempDir() + "/dist_cam.yml";
+  save_camera_file(p, c.camera, c.distortion);
+  const Calibration r = load_calibration(p);
+  EXPECT_TRUE(r.distorted());
+  ASSERT_EQ(r.distortion.size(), 5u);
+  for (int i = 0; i < 5; ++i) EXPECT_DOUBLE_EQ(r.distortion[i], c.distortion[i]);
+  // a tool that needs an undistorted image refuses it, naming why
+  try {
+    load_camera_file(p);
+    ADD_FAILURE() << "accepted";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("phomo-ctl undistorts"), std::string::npos) << e.what();
+  }
+  // a coefficient that folds the image over itself is not a lens; a count OpenCV has no model for
+  for (const std::vector<double>& bad : {std::vector<double>{-3.0, 0, 0, 0, 0}, std::vector<double>{0.1, 0, 0, 0, 0, 0}}) {
+    save_camera_file(p, c.camera, bad);
+    try {
+      load_calibration(p);
+      ADD_FAILURE() << "accepted " << bad.size();
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find("distortion_coefficients"), std::string::npos) << e.what();
+    }
+  }
+}
+
+TEST(Undistort, TheControllerServoesADistortedStreamAsThePinholeOne) {
+  // the same scene seen through the lens (with the calibration) and through a pinhole: the
+  // taught image and the live frame are the pinhole images; the distorted controller sees
+  // them through the lens. Twists agree; without undistortion they do not.
+  const Calibration c = barrel();
+  const cv::Mat desired = smooth_texture(11);
+  cv::Mat shifted;
+  const cv::Mat A = (cv::Mat_<double>(2, 3) << std::cos(0.05), -std::sin(0.05), 6, std::sin(0.05), std::cos(0.05), -4);
+  cv::warpAffine(desired, shifted, A, desired.size(), cv::INTER_CUBIC, cv::BORDER_REFLECT);
+  const cv::Mat lens_frame = distort(shifted, c);
+  const ControllerConfig cfg = load_config("");
+  const ImageView dv{desired.data, W, H, desired.step[0], PixelType::u8};
+  Controller pinhole(cfg, c.camera, dv), lens(cfg, c.camera, dv, undistort_model(c)), blind(cfg, c.camera, dv);
+  const auto feed = [&](Controller& ctl, const cv::Mat& img, bool must_align = true) {
+    std::vector<std::uint8_t> px(img.data, img.data + W * H);
+    ctl.on_image(test::gray_message(W, H, px, 1000), 0, 0);
+    if (must_align) EXPECT_EQ(ctl.status.fault, 0) << fault_name(ctl.status.fault);
+    else std::printf("without undistortion: fault %s\n", fault_name(ctl.status.fault));
+    return Eigen::Vector3d(ctl.twist.linear[0], ctl.twist.linear[1], ctl.twist.linear[2]);
+  };
+  const Eigen::Vector3d vp = feed(pinhole, shifted), vl = feed(lens, lens_frame), vb = feed(blind, lens_frame, false);
+  std::printf("|v| pinhole %.4g, lens undistorted: off by %.3g, lens not undistorted: off by %.3g\n", vp.norm(),
+              (vl - vp).norm(), (vb - vp).norm());
+  ASSERT_GT(vp.norm(), 1e-3);
+  EXPECT_LT((vl - vp).norm(), 0.05 * vp.norm());
+  EXPECT_GT((vb - vp).norm(), 4 * (vl - vp).norm());
+}
