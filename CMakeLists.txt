@@ -43,6 +43,7 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(OpenCV REQUIRED COMPONENTS core imgcodecs imgproc videoio calib3d)
 find_package(GTest REQUIRED)
 find_package(yaml-cpp REQUIRED)
+find_package(CLI11 2.1 CONFIG REQUIRED)  # every binary's command line (firmware/app/cli.hpp)
 
 # Pure computation: no I/O, no clocks, no allocation after init.
 add_library(phomo_core STATIC
@@ -77,7 +78,7 @@ add_library(phomo_io STATIC
   firmware/app/atomic_file.cpp
   firmware/app/config.cpp)
 target_include_directories(phomo_io PUBLIC firmware/app)
-target_link_libraries(phomo_io PUBLIC phomo_core ${OpenCV_LIBS} yaml-cpp)
+target_link_libraries(phomo_io PUBLIC phomo_core ${OpenCV_LIBS} yaml-cpp CLI11::CLI11)
 
 # Counts heap allocations by replacing malloc for a whole executable (phomo-ctl, tests).
 add_library(phomo_alloccount STATIC firmware/app/alloc_counter.cpp)
@@ -118,6 +119,21 @@ target_link_libraries(phomo_lcmtypes INTERFACE PkgConfig::LCM)
 # before it is read); generated code is not ours to edit.
 target_compile_options(phomo_lcmtypes INTERFACE -Wno-maybe-uninitialized)
 
+# lcm-spy with phomo's types (make lcm-spy-types; not part of the default build): lcm-gen's
+# Java classes compiled against Debian's lcm.jar into build/java/phomo_lcmtypes.jar.
+find_program(PHOMO_JAVAC javac)
+find_program(PHOMO_JAR jar)
+set(PHOMO_LCM_JAR_DEP /usr/share/java/lcm.jar CACHE FILEPATH "lcm.jar (Debian: liblcm-java)")
+if(PHOMO_JAVAC AND PHOMO_JAR)
+  set(PHOMO_JAVA_DIR ${CMAKE_BINARY_DIR}/java)
+  add_custom_command(
+    OUTPUT ${PHOMO_JAVA_DIR}/phomo_lcmtypes.jar
+    COMMAND ${CMAKE_SOURCE_DIR}/tools/lcm_java.sh ${LCM_GEN} ${PHOMO_LCM_JAR_DEP} ${PHOMO_JAVA_DIR} ${PHOMO_LCM_FILES}
+    DEPENDS ${PHOMO_LCM_FILES} ${CMAKE_SOURCE_DIR}/tools/lcm_java.sh
+    COMMENT "lcm-gen --java: phomo_lcmtypes.jar for lcm-spy")
+  add_custom_target(phomo_lcm_java DEPENDS ${PHOMO_JAVA_DIR}/phomo_lcmtypes.jar)
+endif()
+
 # The controller process.
 add_library(phomo_app STATIC firmware/app/controller.cpp)
 target_include_directories(phomo_app PUBLIC firmware/app)
@@ -126,10 +142,8 @@ add_executable(phomo-latency tools/phomo_latency.cpp)
 target_link_libraries(phomo-latency PRIVATE phomo_io phomo_lcmtypes)
 # A camera (V4L2, GStreamer, a video file or an image directory) to PHOMO_IMAGE.
 add_executable(phomo-camera tools/phomo_camera.cpp)
-target_include_directories(phomo-camera PRIVATE tools)
 target_link_libraries(phomo-camera PRIVATE phomo_io phomo_lcmtypes opencv_videoio)
 add_executable(phomo-ctl firmware/app/phomo_ctl.cpp)
-target_include_directories(phomo-ctl PRIVATE tools)
 target_link_libraries(phomo-ctl PRIVATE phomo_app phomo_alloccount)
 
 # The plant: MuJoCo 2.2 (Debian's libmujoco-dev), offscreen through OSMesa.
@@ -138,9 +152,7 @@ target_include_directories(phomo_sim PUBLIC sim)
 target_link_libraries(phomo_sim PUBLIC phomo_io yaml-cpp mujoco OSMesa GL)
 add_executable(phomo-sim sim/phomo_sim.cpp sim/bridge.cpp)
 add_executable(phomo-study tools/phomo_study.cpp)
-target_include_directories(phomo-study PRIVATE tools)
 target_link_libraries(phomo-study PRIVATE phomo_sim)
-target_include_directories(phomo-sim PRIVATE tools)
 target_link_libraries(phomo-sim PRIVATE phomo_sim phomo_lcmtypes)
 
 if(PHOMO_FUZZ)

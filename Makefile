@@ -15,10 +15,11 @@ PREFIX ?= /usr/local
 
 APT_PACKAGES := build-essential cmake ninja-build pkg-config git \
   libeigen3-dev libopencv-dev liblcm-dev liblcm-bin libglib2.0-dev \
-  libmujoco-dev libosmesa6-dev libgtest-dev nlohmann-json3-dev libyaml-cpp-dev \
-  python3 python3-venv python3-pip iproute2 clang libclang-rt-14-dev
+  libmujoco-dev libosmesa6-dev libgtest-dev nlohmann-json3-dev libyaml-cpp-dev libcli11-dev \
+  python3 python3-venv python3-pip iproute2 clang libclang-rt-14-dev \
+  liblcm-java libjchart2d-java default-jdk-headless
 
-.PHONY: all build install setup setup-apt setup-venv test test-cpp test-py test-sanitize bench clean demo tune-example fuzz study
+.PHONY: all build install lcm-spy-types lcm-spy setup setup-apt setup-venv test test-cpp test-py test-sanitize bench clean demo tune-example fuzz study
 
 all: build
 
@@ -31,6 +32,12 @@ build:
 
 
 setup: setup-apt setup-venv
+
+# lcm-spy with phomo's message types: build/java/phomo_lcmtypes.jar, then the spy itself
+lcm-spy-types: build
+	cmake --build $(BUILD) --target phomo_lcm_java
+lcm-spy: lcm-spy-types
+	BUILD=$(BUILD) tools/lcm_spy.sh $(LCM_URL)
 
 install: build
 	cmake --install $(BUILD) --prefix $(abspath $(PREFIX))

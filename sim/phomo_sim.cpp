@@ -151,43 +151,47 @@ int run_loop(sim::World& world, bool lockstep, long frames, double timeout_s, do
 
 int main(int argc, char** argv) {
   return cli::run("phomo-sim", kUsage, [&]() {
-    cli::Args args(argc, argv);
+    cli::Parser p("phomo-sim", kUsage,
+                  "The MuJoCo 2.2 plant (offscreen OSMesa): renders the scene's camera, publishes PHOMO_IMAGE and\n"
+                  "PHOMO_POSE, integrates the twists it receives (docs/sim.md). With --snapshot: one frame and its\n"
+                  "calibration file; --render-bench: the renderer's timing.");
     std::string scene_path, snapshot;
     bool bench = false, json = false, have_pose = false, lockstep = false, realtime = false, stop_conv = false;
+    bool print_default = false;
     std::string at;
     int frames = -1;
     double timeout_s = 10.0, watchdog_s = 0.2;
     std::string url = sim::kDefaultLcmUrl;
     Vector6d pose = Vector6d::Zero();
-    while (!args.empty()) {
-      const std::string a = args.next();
-      if (a == "--scene") scene_path = args.value(a);
-      else if (a == "--snapshot") snapshot = args.value(a);
-      else if (a == "--pose") {
-        const auto v = cli::to_doubles(a, args.value(a), 6);
-        for (int i = 0; i < 6; ++i) pose[i] = v[i];
-        if (!pose.allFinite()) throw cli::UsageError("--pose: non-finite value");
-        have_pose = true;
-      } else if (a == "--render-bench") bench = true;
-      else if (a == "--lockstep") lockstep = true;
-      else if (a == "--realtime") realtime = true;
-      else if (a == "--timeout") timeout_s = cli::to_double(a, args.value(a));
-      else if (a == "--watchdog") watchdog_s = cli::to_double(a, args.value(a));
-      else if (a == "--lcm-url") url = args.value(a);
-      else if (a == "--stop-on-converged") stop_conv = true;
-      else if (a == "--at") {
-        at = args.value(a);
-        if (at != "start" && at != "desired") throw cli::UsageError("--at must be start or desired");
-      }
-      else if (a == "--frames") frames = cli::to_int(a, args.value(a));
-      else if (a == "--json") json = true;
-      else if (a == "--print-default-scene") {
-        std::printf("%s", sim::default_scene_yaml());
-        return 0;
-      } else if (a == "-h" || a == "--help") {
-        std::printf("usage: %s\n", kUsage);
-        return 0;
-      } else throw cli::UsageError("unknown option " + a);
+    p.option("--scene", scene_path, "scene file (YAML; default: the embedded scene, --print-default-scene)")->type_name("FILE");
+    p.flag("--lockstep", lockstep, "deterministic: each frame waits for the twist that answers it (or --watchdog)");
+    p.flag("--realtime", realtime, "frames at the scene's camera rate on the wall clock");
+    p.option("--frames", frames, "stop after N frames (-1: no limit)");
+    p.option("--timeout", timeout_s, "give up after this long without any twist (s)");
+    p.option("--watchdog", watchdog_s, "lockstep: go on without a twist after this long (s)");
+    p.option("--lcm-url", url, "LCM URL")->type_name("URL");
+    p.flag("--stop-on-converged", stop_conv, "stop at the first converged twist (status 1)");
+    p.option("--snapshot", snapshot, "render one frame to this PNG and its calibration to OUT.png.yml, then exit")
+        ->type_name("OUT.png");
+    p.custom("--pose", "tx,ty,tz,rx,ry,rz", "snapshot: the camera pose (m, theta-u rad) in the target frame",
+             [&](const std::string& f, const std::string& v) {
+               const auto x = cli::to_doubles(f, v, 6);
+               for (int i = 0; i < 6; ++i) pose[i] = x[i];
+               if (!pose.allFinite()) throw cli::UsageError("--pose: non-finite value");
+               have_pose = true;
+             });
+    p.custom("--at", "start|desired", "snapshot: at the scene's start or desired pose (default start)",
+             [&](const std::string&, const std::string& v) {
+               at = v;
+               if (at != "start" && at != "desired") throw cli::UsageError("--at must be start or desired");
+             });
+    p.flag("--render-bench", bench, "time the renderer (median, p99 in ms) and exit");
+    p.flag("--json", json, "render-bench: print JSON");
+    p.flag("--print-default-scene", print_default, "print the embedded default scene and exit");
+    if (!p.parse(argc, argv)) return 0;
+    if (print_default) {
+      std::printf("%s", sim::default_scene_yaml());
+      return 0;
     }
     if (frames == 0 || frames < -1) throw cli::UsageError("--frames must be positive");
     if ((have_pose || !at.empty()) && snapshot.empty()) throw cli::UsageError("--pose and --at need --snapshot");

@@ -207,20 +207,16 @@ void bench_size(int w, int h, int frames, std::vector<Result>& out, double* sink
 
 int main(int argc, char** argv) {
   return cli::run("phomo-bench", kUsage, [&]() {
-    cli::Args args(argc, argv);
+    cli::Parser p("phomo-bench", kUsage,
+                  "Per-stage and whole-step timings of the core (median, p99, max in microseconds, and the ratio to\n"
+                  "the plain loop), measured here and printed; nothing is asserted. Default: 320x240, 640x480, 1280x960.");
     int width = 0, height = 0, frames = 200;
     bool json = false;
-    while (!args.empty()) {
-      const std::string a = args.next();
-      if (a == "--width") width = cli::to_int(a, args.value(a));
-      else if (a == "--height") height = cli::to_int(a, args.value(a));
-      else if (a == "--frames") frames = cli::to_int(a, args.value(a));
-      else if (a == "--json") json = true;
-      else if (a == "-h" || a == "--help") {
-        std::printf("usage: %s\n", kUsage);
-        return 0;
-      } else throw cli::UsageError("unknown option " + a);
-    }
+    p.option("--width", width, "image width (pixels; with --height: that one size only; 0: the three default sizes)");
+    p.option("--height", height, "image height (pixels)");
+    p.option("--frames", frames, "timed repetitions of each case");
+    p.flag("--json", json, "print JSON rows (name, size, frames, median_us, p99_us, max_us) instead of a table");
+    if (!p.parse(argc, argv)) return 0;
     if ((width > 0) != (height > 0)) throw cli::UsageError("give both --width and --height");
     if (width < 0 || height < 0 || width > 8192 || height > 8192)
       throw cli::UsageError("--width/--height must be in [1, 8192]");

@@ -28,18 +28,7 @@ namespace fs = std::filesystem;
 
 static const char* kUsage =
     "phomo-camera (--device N | --pipeline GST | --video FILE | --images DIR) [--rate HZ] [--frames N] [--loop] "
-    "[--save-video OUT.avi] [--lcm-url URL] [--channel NAME]\n"
-    "  --device N        a V4L2 camera (/dev/videoN)\n"
-    "  --pipeline GST    a GStreamer pipeline ending in appsink\n"
-    "  --video FILE      a video file (read as fast as --rate allows; default rate 30 Hz)\n"
-    "  --images DIR      the images of DIR in name order (png, pgm, jpg, tif, bmp), 8- or 16-bit\n"
-    "  --rate HZ         frames per second (0: as the source gives them; default 0 for cameras, 30 for files)\n"
-    "  --frames N        stop after N frames published (default: until the source ends or SIGINT)\n"
-    "  --loop            files and directories: start again at the end\n"
-    "  --save-video OUT  also write the published frames to OUT (MJPG AVI)\n"
-    "  --lcm-url URL     default udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304\n"
-    "  --channel NAME    default PHOMO_IMAGE\n"
-    "Prints a JSON summary at the end: frames read, published, dropped, read failures, rate.";
+    "[--save-video OUT.avi] [--lcm-url URL] [--channel NAME]";
 
 namespace {
 std::atomic<bool> g_stop{false};
@@ -108,7 +97,11 @@ bool fill(const cv::Mat& m, std::int64_t utime, std::int64_t seq, bot_core::imag
 
 int main(int argc, char** argv) {
   return cli::run("phomo-camera", kUsage, [&]() {
-    cli::Args args(argc, argv);
+    cli::Parser p("phomo-camera", kUsage,
+                  "A camera to phomo: a V4L2 device, a GStreamer pipeline, a video file or an image directory,\n"
+                  "through OpenCV's VideoCapture, published as bot_core.image_t (GRAY, LE_GRAY16 or BGR as the source\n"
+                  "gives them; utime = capture time, monotonic clock; seq metadata). Prints a JSON summary at the\n"
+                  "end: frames read, published, dropped, read failures, rate.");
     std::string pipeline, video, images, save, url = "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304",
                                                   channel = "PHOMO_IMAGE";
     int device = -1, frames = -1;
@@ -116,23 +109,34 @@ int main(int argc, char** argv) {
     bool rate_given = false;
     bool loop = false;
     int sources = 0;
-    while (!args.empty()) {
-      const std::string a = args.next();
-      if (a == "--device") device = cli::to_int(a, args.value(a)), ++sources;
-      else if (a == "--pipeline") pipeline = args.value(a), ++sources;
-      else if (a == "--video") video = args.value(a), ++sources;
-      else if (a == "--images") images = args.value(a), ++sources;
-      else if (a == "--rate") rate = cli::to_double(a, args.value(a)), rate_given = true;
-      else if (a == "--frames") frames = cli::to_int(a, args.value(a));
-      else if (a == "--loop") loop = true;
-      else if (a == "--save-video") save = args.value(a);
-      else if (a == "--lcm-url") url = args.value(a);
-      else if (a == "--channel") channel = args.value(a);
-      else if (a == "-h" || a == "--help") {
-        std::printf("usage: %s\n", kUsage);
-        return 0;
-      } else throw cli::UsageError("unknown option " + a);
-    }
+    p.custom("--device", "N", "a V4L2 camera (/dev/videoN)", [&](const std::string& f, const std::string& v) {
+      device = cli::to_int(f, v);
+      ++sources;
+    });
+    p.custom("--pipeline", "GST", "a GStreamer pipeline ending in appsink", [&](const std::string&, const std::string& v) {
+      pipeline = v;
+      ++sources;
+    });
+    p.custom("--video", "FILE", "a video file (read as fast as --rate allows)", [&](const std::string&, const std::string& v) {
+      video = v;
+      ++sources;
+    });
+    p.custom("--images", "DIR", "the images of DIR in name order (png, pgm, jpg, tif, bmp), 8- or 16-bit",
+             [&](const std::string&, const std::string& v) {
+               images = v;
+               ++sources;
+             });
+    p.custom("--rate", "HZ", "frames per second (0: as the source gives them); default 0 for cameras, 30 for files",
+             [&](const std::string& f, const std::string& v) {
+               rate = cli::to_double(f, v);
+               rate_given = true;
+             });
+    p.option("--frames", frames, "stop after N frames published (-1: until the source ends or SIGINT)");
+    p.flag("--loop", loop, "files and directories: start again at the end");
+    p.option("--save-video", save, "also write the published frames to this file (MJPG AVI)")->type_name("OUT.avi");
+    p.option("--lcm-url", url, "LCM URL")->type_name("URL");
+    p.option("--channel", channel, "image channel")->type_name("NAME");
+    if (!p.parse(argc, argv)) return 0;
     if (sources != 1) throw cli::UsageError("give one source: --device, --pipeline, --video or --images");
     if (!rate_given) rate = device >= 0 || !pipeline.empty() ? 0.0 : 30.0;
     if (rate < 0 || rate > 1000) throw cli::UsageError("--rate must be in [0, 1000] Hz");

@@ -21,20 +21,16 @@ static const char* kUsage = "phomo-latency IMAGE.png [--frames N] [--lcm-url URL
 
 int main(int argc, char** argv) {
   return cli::run("phomo-latency", kUsage, [&]() {
-    cli::Args args(argc, argv);
+    cli::Parser p("phomo-latency", kUsage,
+                  "End-to-end latency over LCM against a running phomo-ctl: publishes IMAGE as PHOMO_IMAGE frames and\n"
+                  "times each until the twist that answers it arrives; prints percentiles (microseconds) as JSON.");
     std::string path, url = "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304", label = "idle";
     int frames = 10000;
-    while (!args.empty()) {
-      const std::string a = args.next();
-      if (a == "--frames") frames = cli::to_int(a, args.value(a));
-      else if (a == "--lcm-url") url = args.value(a);
-      else if (a == "--label") label = args.value(a);
-      else if (a == "-h" || a == "--help") {
-        std::printf("usage: %s\n", kUsage);
-        return 0;
-      } else if (!a.empty() && a[0] == '-') throw cli::UsageError("unknown option " + a);
-      else path = a;
-    }
+    p.app.add_option("IMAGE", path, "the image to publish (the controller's camera size)")->required();
+    p.option("--frames", frames, "frames to publish and time");
+    p.option("--lcm-url", url, "LCM URL")->type_name("URL");
+    p.option("--label", label, "a label copied into the JSON (the load the run was taken under)");
+    if (!p.parse(argc, argv)) return 0;
     if (path.empty()) throw cli::UsageError("missing IMAGE");
     cv::Mat img = cv::imread(path, cv::IMREAD_GRAYSCALE);
     if (img.empty()) throw std::runtime_error(path + ": cannot read image");

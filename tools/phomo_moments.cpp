@@ -26,7 +26,9 @@ static std::string moment_name(int idx) {
 
 int main(int argc, char** argv) {
   return cli::run("phomo-moments", kUsage, [&]() {
-    cli::Args args(argc, argv);
+    cli::Parser p("phomo-moments", kUsage,
+                  "Photometric moments of one image (thesis 3.1, 4.10), optionally their interaction matrices for a\n"
+                  "plane and the 4- or 6-DOF features with L_s. Normalized image coordinates; intensities in [0, 1].");
     std::string image_path, camera_path;
     cli::WeightArgs wargs;
     bool plane_given = false, depth_given = false, interaction = false;
@@ -38,54 +40,61 @@ int main(int argc, char** argv) {
     std::string feature_set, desired_path;
     FeatureParams fp;
     bool zstar_given = false;
-    while (!args.empty()) {
-      const std::string a = args.next();
-      if (a == "--camera") camera_path = args.value(a);
-      else if (wargs.handle(a, args)) continue;
-      else if (a == "--order") order = cli::to_int(a, args.value(a));
-      else if (a == "--plane") {
-        const auto v = cli::to_doubles(a, args.value(a), 3);
-        plane = Plane{v[0], v[1], v[2]};
-        plane_given = true;
-      } else if (a == "--depth") {
-        const double z = cli::to_double(a, args.value(a));
-        if (!(z > 0) || !std::isfinite(z)) throw cli::UsageError("--depth must be positive");
-        plane = Plane::parallel(z);
-        depth_given = true;
-      } else if (a == "--roi") {
-        const auto v = cli::to_doubles(a, args.value(a), 4);
-        for (double c : v)
-          if (c != std::floor(c)) throw cli::UsageError("--roi takes integer pixel bounds");
-        roi = Roi{static_cast<int>(v[0]), static_cast<int>(v[1]), static_cast<int>(v[2]),
-                  static_cast<int>(v[3])};
-        roi_given = true;
-      } else if (a == "--interaction") interaction = true;
-      else if (a == "--features") {
-        feature_set = args.value(a);
-        if (feature_set == "4dof") fp.set = FeatureSet::dof4;
-        else if (feature_set == "6dof") fp.set = FeatureSet::dof6;
-        else throw cli::UsageError("--features must be 4dof or 6dof");
-      } else if (a == "--rs") {
-        fp.rs = cli::to_int(a, args.value(a));
-        if (fp.rs < 1 || fp.rs > 3) throw cli::UsageError("--rs must be 1, 2 or 3");
-      } else if (a == "--shift") {
-        const auto v = cli::to_doubles(a, args.value(a), 2);
-        fp.d1 = v[0] * M_PI / 180.0;
-        fp.d2 = v[1] * M_PI / 180.0;
-      } else if (a == "--desired") desired_path = args.value(a);
-      else if (a == "--zstar") {
-        fp.z_star = cli::to_double(a, args.value(a));
-        if (!(fp.z_star > 0) || !std::isfinite(fp.z_star)) throw cli::UsageError("--zstar must be positive");
-        zstar_given = true;
-      }
-      else if (a == "--json") json = true;
-      else if (a == "-h" || a == "--help") {
-        std::printf("usage: %s\n", kUsage);
-        return 0;
-      } else if (!a.empty() && a[0] == '-') throw cli::UsageError("unknown option " + a);
-      else if (image_path.empty()) image_path = a;
-      else throw cli::UsageError("more than one IMAGE given");
-    }
+    p.app.add_option("IMAGE", image_path, "the image (PNG, PGM, any depth; colour is converted to gray)")->required();
+    p.option("--camera", camera_path, "its camera file (OpenCV calibration YAML/XML or ROS camera_info)")
+        ->type_name("CAM.yml")
+        ->required();
+    wargs.add_to(p);
+    p.option("--order", order, "highest moment order p + q (0.." + std::to_string(kMaxOrder) + ")");
+    p.custom("--plane", "A,B,C", "the target plane 1/Z = Ax + By + C for --interaction (1/m)",
+             [&](const std::string& f, const std::string& v) {
+               const auto x = cli::to_doubles(f, v, 3);
+               plane = Plane{x[0], x[1], x[2]};
+               plane_given = true;
+             }, "0,0,1");
+    p.custom("--depth", "Z", "a fronto-parallel plane at depth Z (m), instead of --plane",
+             [&](const std::string& f, const std::string& v) {
+               const double z = cli::to_double(f, v);
+               if (!(z > 0) || !std::isfinite(z)) throw cli::UsageError("--depth must be positive");
+               plane = Plane::parallel(z);
+               depth_given = true;
+             });
+    p.custom("--roi", "U0,V0,U1,V1", "a window [U0,U1) x [V0,V1) in pixels (default: the whole image)",
+             [&](const std::string& f, const std::string& v) {
+               const auto x = cli::to_doubles(f, v, 4);
+               for (double c : x)
+                 if (c != std::floor(c)) throw cli::UsageError("--roi takes integer pixel bounds");
+               roi = Roi{static_cast<int>(x[0]), static_cast<int>(x[1]), static_cast<int>(x[2]), static_cast<int>(x[3])};
+               roi_given = true;
+             });
+    p.flag("--interaction", interaction, "also the interaction matrix of each moment (rows vx vy vz wx wy wz)");
+    p.custom("--features", "4dof|6dof", "also the visual features and their 6 x 6 (or 4 x 6) L_s",
+             [&](const std::string&, const std::string& v) {
+               feature_set = v;
+               if (v == "4dof") fp.set = FeatureSet::dof4;
+               else if (v == "6dof") fp.set = FeatureSet::dof6;
+               else throw cli::UsageError("--features must be 4dof or 6dof");
+             });
+    p.custom("--rs", "1|2|3", "6dof: the rotation features' family (thesis 4.3.2)",
+             [&](const std::string& f, const std::string& v) {
+               fp.rs = cli::to_int(f, v);
+               if (fp.rs < 1 || fp.rs > 3) throw cli::UsageError("--rs must be 1, 2 or 3");
+             }, std::to_string(fp.rs));
+    p.custom("--shift", "D1,D2", "6dof: the shift angles (degrees)",
+             [&](const std::string& f, const std::string& v) {
+               const auto x = cli::to_doubles(f, v, 2);
+               fp.d1 = x[0] * M_PI / 180.0;
+               fp.d2 = x[1] * M_PI / 180.0;
+             }, cli::Parser::number(fp.d1 * 180 / M_PI) + "," + cli::Parser::number(fp.d2 * 180 / M_PI));
+    p.option("--desired", desired_path, "features: the desired image that sets a* (default: IMAGE itself)")->type_name("FILE");
+    p.custom("--zstar", "Z", "features: the desired depth Z* (m); default 1/C of the plane",
+             [&](const std::string& f, const std::string& v) {
+               fp.z_star = cli::to_double(f, v);
+               if (!(fp.z_star > 0) || !std::isfinite(fp.z_star)) throw cli::UsageError("--zstar must be positive");
+               zstar_given = true;
+             });
+    p.flag("--json", json, "print JSON ({\"moments\": {...}, \"features\", \"L\"}) instead of text");
+    if (!p.parse(argc, argv)) return 0;
     if (image_path.empty()) throw cli::UsageError("missing IMAGE");
     if (camera_path.empty()) throw cli::UsageError("missing --camera CAM.yml");
     if (plane_given && depth_given) throw cli::UsageError("give --plane or --depth, not both");

@@ -34,15 +34,7 @@
 using namespace phomo;
 namespace fs = std::filesystem;
 
-static const char* kUsage =
-    "phomo-study --spec FILE --out DIR [--jobs N] [--limit K] [--methods A,B] [--trace START]\n"
-    "  --jobs N       worker processes (default: the number of cores)\n"
-    "  --limit K      the first K starts only\n"
-    "  --methods A,B  run only these methods of the spec (by name); DIR keeps the rows of the others\n"
-    "  --trace START  run every method from that start only and write DIR/trace_START_<method>.csv\n"
-    "                 (one row per iteration: mode, status, feature error, SSD, condition, pose\n"
-    "                 error, twist, feature error vector), the start and desired images and each\n"
-    "                 method's final image (trace_START_start.png, _desired.png, _<method>_final.png)";
+static const char* kUsage = "phomo-study --spec FILE --out DIR [--jobs N] [--limit K] [--methods A,B] [--trace START]";
 
 namespace {
 
@@ -544,30 +536,32 @@ void write_grid(const std::vector<Start>& st, const std::string& dir) {
 
 int main(int argc, char** argv) {
   return cli::run("phomo-study", kUsage, [&]() {
-    cli::Args args(argc, argv);
+    cli::Parser p("phomo-study", kUsage,
+                  "Convergence studies over grids of starting poses (docs/results.md): every method of the spec from\n"
+                  "every start, in worker processes; DIR/starts.csv (one row per start and method) and\n"
+                  "DIR/summary.json (per method rate, converged, total). Resumable: rows already in DIR are kept.");
     std::string spec_path, out;
     int jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
     int limit = -1, trace = -1;
     std::string only;
-    while (!args.empty()) {
-      const std::string a = args.next();
-      if (a == "--spec") spec_path = args.value(a);
-      else if (a == "--out") out = args.value(a);
-      else if (a == "--jobs") jobs = cli::to_int(a, args.value(a));
-      else if (a == "--methods") only = args.value(a);
-      else if (a == "--limit") {
-        limit = cli::to_int(a, args.value(a));
-        if (limit < 1) throw cli::UsageError("--limit must be >= 1 (the first K starts)");
-      }
-      else if (a == "--trace") {
-        trace = cli::to_int(a, args.value(a));
-        if (trace < 0) throw cli::UsageError("--trace takes a start index (0, 1, ...)");
-      }
-      else if (a == "-h" || a == "--help") {
-        std::printf("usage: %s\n", kUsage);
-        return 0;
-      } else throw cli::UsageError("unknown option " + a);
-    }
+    p.option("--spec", spec_path, "the study (YAML: scene, starts, methods)")->type_name("FILE")->required();
+    p.option("--out", out, "the result directory")->type_name("DIR")->required();
+    p.option("--jobs", jobs, "worker processes (default: the number of cores)");
+    p.custom("--limit", "K", "the first K starts only (default: all)", [&](const std::string& f, const std::string& v) {
+      limit = cli::to_int(f, v);
+      if (limit < 1) throw cli::UsageError("--limit must be >= 1 (the first K starts)");
+    });
+    p.option("--methods", only, "run only these methods of the spec (comma-separated names); DIR keeps the others' rows")
+        ->type_name("A,B");
+    p.custom("--trace", "START",
+             "run every method from that start only and write DIR/trace_START_<method>.csv (per iteration: mode,\n"
+             "status, feature error, SSD, condition, pose error, twist, feature error vector) and the start,\n"
+             "desired and final images",
+             [&](const std::string& f, const std::string& v) {
+               trace = cli::to_int(f, v);
+               if (trace < 0) throw cli::UsageError("--trace takes a start index (0, 1, ...)");
+             });
+    if (!p.parse(argc, argv)) return 0;
     if (spec_path.empty() || out.empty()) throw cli::UsageError("--spec and --out are required");
     Spec spec = load_spec(spec_path);
     const std::vector<MethodSpec> every_method = spec.methods;  // the directory keeps them all

@@ -22,32 +22,31 @@ static const char* kUsage =
 
 int main(int argc, char** argv) {
   return cli::run("phomo-tune", kUsage, [&]() {
-    cli::Args args(argc, argv);
+    cli::Parser p("phomo-tune", kUsage,
+                  "The shift-angle criteria of the 6-DOF features on a desired image (thesis 4.4: responsiveness,\n"
+                  "orthogonality, conditioning of L_s over a grid of angles), their figures' data and the choice,\n"
+                  "written to DIR (tune.json, *.csv), built aside and renamed.");
     cli::WeightArgs wargs;
     std::string desired_path, camera_path, out_dir;
     FeatureParams fp;
     double step = 1.0;
-    while (!args.empty()) {
-      const std::string a = args.next();
-      if (a == "--camera") camera_path = args.value(a);
-      else if (wargs.handle(a, args)) continue;
-      else if (a == "--rs") {
-        fp.rs = cli::to_int(a, args.value(a));
-        if (fp.rs < 1 || fp.rs > 3) throw cli::UsageError("--rs must be 1, 2 or 3");
-      } else if (a == "--zstar") {
-        fp.z_star = cli::to_double(a, args.value(a));
-        if (!(fp.z_star > 0)) throw cli::UsageError("--zstar must be positive");
-      } else if (a == "--step") {
-        step = cli::to_double(a, args.value(a));
-        if (!(step > 0) || std::fmod(360.0, step) != 0.0) throw cli::UsageError("--step must divide 360");
-      } else if (a == "--out") out_dir = args.value(a);
-      else if (a == "-h" || a == "--help") {
-        std::printf("usage: %s\n", kUsage);
-        return 0;
-      } else if (!a.empty() && a[0] == '-') throw cli::UsageError("unknown option " + a);
-      else if (desired_path.empty()) desired_path = a;
-      else throw cli::UsageError("more than one DESIRED image given");
-    }
+    p.app.add_option("DESIRED", desired_path, "the desired image (PNG, PGM)")->required();
+    p.option("--camera", camera_path, "its camera file")->type_name("CAM.yml")->required();
+    wargs.add_to(p);
+    p.custom("--rs", "1|2|3", "the rotation features' family (thesis 4.3.2)", [&](const std::string& f, const std::string& v) {
+      fp.rs = cli::to_int(f, v);
+      if (fp.rs < 1 || fp.rs > 3) throw cli::UsageError("--rs must be 1, 2 or 3");
+    }, std::to_string(fp.rs));
+    p.custom("--zstar", "Z", "the desired depth Z* (m)", [&](const std::string& f, const std::string& v) {
+      fp.z_star = cli::to_double(f, v);
+      if (!(fp.z_star > 0)) throw cli::UsageError("--zstar must be positive");
+    }, cli::Parser::number(fp.z_star));
+    p.custom("--step", "DEG", "grid step of both angles (degrees; must divide 360)", [&](const std::string& f, const std::string& v) {
+      step = cli::to_double(f, v);
+      if (!(step > 0) || std::fmod(360.0, step) != 0.0) throw cli::UsageError("--step must divide 360");
+    }, "1");
+    p.option("--out", out_dir, "the output directory")->type_name("DIR")->required();
+    if (!p.parse(argc, argv)) return 0;
     if (desired_path.empty()) throw cli::UsageError("missing DESIRED image");
     if (camera_path.empty()) throw cli::UsageError("missing --camera CAM.yml");
     if (out_dir.empty()) throw cli::UsageError("missing --out DIR");

@@ -509,30 +509,30 @@ int run_teach(ControllerConfig c, const std::string& dir) {
 
 int main(int argc, char** argv) {
   return cli::run("phomo-ctl", kUsage, [&]() {
-    cli::Args args(argc, argv);
+    cli::Parser p("phomo-ctl", kUsage,
+                  "phomo's controller: images in (PHOMO_IMAGE), a camera twist out (PHOMO_TWIST) each frame, with\n"
+                  "PHOMO_STATUS; --teach records the goal, --replay reruns a log. Exit 0; 1 runtime error; 2 usage;\n"
+                  "3 replay of a damaged log; 4 replay that did not reproduce every twist.");
     std::string config_path, desired, camera, url, teach, replay, out;
     double inject_ms = 0;
     int inject_every = 1;
-    long inject_count = -1;
-    while (!args.empty()) {
-      const std::string a = args.next();
-      if (a == "--config") config_path = args.value(a);
-      else if (a == "--desired") desired = args.value(a);
-      else if (a == "--camera") camera = args.value(a);
-      else if (a == "--lcm-url") url = args.value(a);
-      else if (a == "--teach") teach = args.value(a);
-      else if (a == "--replay") replay = args.value(a);
-      else if (a == "--out") out = args.value(a);
-      else if (a == "--inject-delay-ms") inject_ms = cli::to_double(a, args.value(a));
-      else if (a == "--inject-every") inject_every = cli::to_int(a, args.value(a));
-      else if (a == "--inject-count") inject_count = cli::to_int(a, args.value(a));
-      else if (a == "--print-default-config") {
-        std::printf("%s", default_config_yaml());
-        return 0;
-      } else if (a == "-h" || a == "--help") {
-        std::printf("usage: %s\n", kUsage);
-        return 0;
-      } else throw cli::UsageError("unknown option " + a);
+    int inject_count = -1;
+    bool print_default = false;
+    p.option("--config", config_path, "controller configuration (YAML; only what differs from --print-default-config)")->type_name("FILE");
+    p.option("--desired", desired, "taught directory (desired.png, camera.yml): overrides the configuration's desired")->type_name("DIR");
+    p.option("--camera", camera, "camera file (OpenCV calibration YAML/XML or ROS camera_info); default DIR/camera.yml")->type_name("CAM.yml");
+    p.option("--lcm-url", url, "LCM URL (default: the configuration's lcm.url)")->type_name("URL");
+    p.option("--teach", teach, "record the goal: average teach.frames live frames into this directory, then exit")->type_name("DIR");
+    p.option("--replay", replay, "run the per-frame code on a recorded LCM log (needs --out)")->type_name("IN.lcmlog");
+    p.option("--out", out, "replay: the LCM log written with the replayed twists and statuses")->type_name("OUT.lcmlog");
+    p.option("--inject-delay-ms", inject_ms, "test: sleep this long (ms) inside selected frames, to exercise the deadline");
+    p.option("--inject-every", inject_every, "test: inject the delay in every N-th frame");
+    p.option("--inject-count", inject_count, "test: inject the delay this many times (-1: always)");
+    p.flag("--print-default-config", print_default, "print the embedded default configuration (every key) and exit");
+    if (!p.parse(argc, argv)) return 0;
+    if (print_default) {
+      std::printf("%s", default_config_yaml());
+      return 0;
     }
     if (!replay.empty() && out.empty()) throw cli::UsageError("--replay needs --out OUT.lcmlog");
     if (!teach.empty() && !replay.empty()) throw cli::UsageError("give --teach or --replay, not both");
