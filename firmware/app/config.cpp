@@ -5,18 +5,16 @@
 #include <functional>
 #include <map>
 #include <nlohmann/json.hpp>
-#include <opencv2/core.hpp>
 #include <set>
 #include <sstream>
 #include <stdexcept>
+#include <yaml-cpp/yaml.h>
 
 namespace phomo {
 
 namespace {
 
-const char* kDefault = R"(%YAML:1.0
----
-# phomo-ctl default configuration: matches phomo-sim's default scene (640x480, 45 deg).
+const char* kDefault = R"(# phomo-ctl default configuration: matches phomo-sim's default scene (640x480, 45 deg).
 # The default is the best single configuration over every shipped study (docs/results.md):
 # the taught image aligned to each frame by the target plane's homography, coarse to fine,
 # and the position-based law on the displacement it gives (kind homography). The other
@@ -29,7 +27,7 @@ method:
   K: 1.0
   border: 0.01        # the weight on the image border; it picks a
   a: 0.0              # > 0: use this a instead
-  features: "4dof"    # "4dof" | "6dof" (quoted: OpenCV's YAML reads 6dof as a bad number)
+  features: "4dof"    # 4dof | 6dof
   dof: 6              # DOF driven: 6, 4 (vx vy vz wz), 0: the features'; 6 with 4dof features:
                       # the moments drive vx vy vz wz, the hybrid's luminance phase all six
                       # (kind moments: always the features' DOF)
@@ -104,16 +102,23 @@ teach:
   frames: 10
 )";
 
+// The configuration is YAML read with yaml-cpp (the dialect of the scenes and specs: 6dof
+// needs no quotes); a file written for OpenCV's reader ("%YAML:1.0" first) reads the same.
+// A missing key keeps the default; every problem names the key.
+using Node = YAML::Node;
+
+bool absent(const Node& n) { return !n.IsDefined() || n.IsNull(); }
+
 struct Reader {
   std::string source;
   [[noreturn]] void fail(const std::string& key, const std::string& what) const {
     throw std::runtime_error(source + ": " + key + ": " + what);
   }
-  void only(const cv::FileNode& n, const std::string& where, const std::set<std::string>& keys) const {
-    if (n.isNone()) return;
-    if (!n.isMap()) fail(where, "must be a mapping");
+  void only(const Node& n, const std::string& where, const std::set<std::string>& keys) const {
+    if (absent(n)) return;
+    if (!n.IsMap()) fail(where.empty() ? "configuration" : where, "must be a mapping");
     for (auto it = n.begin(); it != n.end(); ++it) {
-      const std::string k = (*it).name();
+      const std::string k = it->first.Scalar();
       if (!keys.count(k)) {
         std::string list;
         for (const auto& s : keys) list += (list.empty() ? "" : ", ") + s;
@@ -121,29 +126,26 @@ struct Reader {
       }
     }
   }
-  void num(const cv::FileNode& n, const std::string& key, double* out) const {
-    if (n.isNone()) return;
-    if (!n.isReal() && !n.isInt()) fail(key, "must be a number");
-    *out = static_cast<double>(n);
-  }
-  void integer(const cv::FileNode& n, const std::string& key, int* out) const {
-    if (n.isNone()) return;
-    if (!n.isInt()) fail(key, "must be an integer");
-    *out = static_cast<int>(n);
-  }
-  void str(const cv::FileNode& n, const std::string& key, std::string* out) const {
-    if (n.isNone()) return;
-    if (!n.isString()) fail(key, "must be a string");
-    std::string v = static_cast<std::string>(n);
-    // OpenCV keeps a trailing comment in an unquoted string value: drop it
-    const std::size_t hash = v.find(" #");
-    if (hash != std::string::npos) v = v.substr(0, hash);
-    while (!v.empty() && (v.back() == ' ' || v.back() == '\t')) v.pop_back();
+  void num(const Node& n, const std::string& key, double* out) const {
+    if (absent(n)) return;
+    double v = 0;
+    if (!n.IsScalar() || n.Tag() == "!" || !YAML::convert<double>::decode(n, v)) fail(key, "must be a number");
     *out = v;
   }
+  void integer(const Node& n, const std::string& key, int* out) const {
+    if (absent(n)) return;
+    int v = 0;
+    if (!n.IsScalar() || n.Tag() == "!" || !YAML::convert<int>::decode(n, v)) fail(key, "must be an integer");
+    *out = v;
+  }
+  void str(const Node& n, const std::string& key, std::string* out) const {
+    if (absent(n)) return;
+    if (!n.IsScalar()) fail(key, "must be a string");
+    *out = n.Scalar();
+  }
   template <typename T>
-  void choice(const cv::FileNode& n, const std::string& key, const std::map<std::string, T>& options, T* out) const {
-    if (n.isNone()) return;
+  void choice(const Node& n, const std::string& key, const std::map<std::string, T>& options, T* out) const {
+    if (absent(n)) return;
     std::string s;
     str(n, key, &s);
     const auto it = options.find(s);
@@ -159,13 +161,13 @@ struct Reader {
   }
 };
 
-void apply(const cv::FileNode& root, const Reader& r, ControllerConfig& c) {
+void apply(const Node& root, const Reader& r, ControllerConfig& c) {
   r.only(root, "", {"camera", "desired", "method", "control", "luminance", "hybrid", "homography", "converged", "timing",
                     "lcm", "robot", "realtime", "teach"});
   r.str(root["camera"], "camera", &c.camera_file);
   r.str(root["desired"], "desired", &c.desired_dir);
   ServoConfig& s = c.servo;
-  if (const cv::FileNode m = root["method"]; !m.isNone()) {
+  if (const Node m = root["method"]; !absent(m)) {
     r.only(m, "method", {"kind", "weight", "K", "border", "a", "features", "rs", "shift", "dof"});
     r.integer(m["dof"], "method.dof", &s.dof);
     r.choice<Method>(m["kind"], "method.kind", {{"moments", Method::moments}, {"luminance", Method::luminance}, {"hybrid", Method::hybrid},
@@ -180,12 +182,13 @@ void apply(const cv::FileNode& root, const Reader& r, ControllerConfig& c) {
     r.choice<FeatureSet>(m["features"], "method.features", {{"4dof", FeatureSet::dof4}, {"6dof", FeatureSet::dof6}},
                          &s.features.set);
     r.integer(m["rs"], "method.rs", &s.features.rs);
-    const cv::FileNode sh = m["shift"];
-    if (sh.isString()) {
-      if (static_cast<std::string>(sh) != "auto") r.fail("method.shift", "must be [D1, D2] (degrees) or \"auto\"");
+    const Node sh = m["shift"];
+    if (absent(sh)) {
+    } else if (sh.IsScalar()) {
+      if (sh.Scalar() != "auto") r.fail("method.shift", "must be [D1, D2] (degrees) or \"auto\"");
       c.auto_shift = true;
-    } else if (!sh.isNone()) {
-      if (!sh.isSeq() || sh.size() != 2) r.fail("method.shift", "must be [D1, D2] (degrees) or \"auto\"");
+    } else {
+      if (!sh.IsSequence() || sh.size() != 2) r.fail("method.shift", "must be [D1, D2] (degrees) or \"auto\"");
       double d1 = 0, d2 = 0;
       r.num(sh[0], "method.shift", &d1);
       r.num(sh[1], "method.shift", &d2);
@@ -201,7 +204,7 @@ void apply(const cv::FileNode& root, const Reader& r, ControllerConfig& c) {
     r.check(s.dof == 0 || s.dof == 4 || s.dof == 6, "method.dof", "must be 0, 4 or 6");
     r.check(!(s.dof == 4 && s.features.set == FeatureSet::dof6), "method.dof", "4 needs features \"4dof\"");
   }
-  if (const cv::FileNode n = root["control"]; !n.isNone()) {
+  if (const Node n = root["control"]; !absent(n)) {
     r.only(n, "control", {"gain", "lhat", "zstar", "max_linear", "max_angular", "max_condition",
                          "max_damped_frames", "plane", "plane_forgetting", "max_linear_accel", "max_angular_accel"});
     r.num(n["max_linear_accel"], "control.max_linear_accel", &c.max_linear_accel);
@@ -229,7 +232,7 @@ void apply(const cv::FileNode& root, const Reader& r, ControllerConfig& c) {
     r.check(s.control.max_linear >= 0 && s.control.max_angular >= 0, "control.max_linear/max_angular", "must be >= 0");
     r.check(s.control.max_condition > 1, "control.max_condition", "must be > 1");
   }
-  if (const cv::FileNode n = root["luminance"]; !n.isNone()) {
+  if (const Node n = root["luminance"]; !absent(n)) {
     r.only(n, "luminance", {"law", "gain", "mu", "step", "desired_L", "scale", "refine", "level_width"});
     r.integer(n["level_width"], "luminance.level_width", &s.luminance_level_width);
     r.check(s.luminance_level_width >= 0, "luminance.level_width", "must be >= 0 (0: use scale)");
@@ -250,7 +253,7 @@ void apply(const cv::FileNode& root, const Reader& r, ControllerConfig& c) {
     r.check(s.luminance.mu >= 0, "luminance.mu", "must be >= 0");
     r.check(s.luminance.step >= 1, "luminance.step", "must be >= 1");
   }
-  if (const cv::FileNode n = root["hybrid"]; !n.isNone()) {
+  if (const Node n = root["hybrid"]; !absent(n)) {
     r.only(n, "hybrid", {"to_luminance", "to_moments", "ssd_growth"});
     r.num(n["to_luminance"], "hybrid.to_luminance", &s.hybrid.to_luminance);
     r.num(n["to_moments"], "hybrid.to_moments", &s.hybrid.to_moments);
@@ -258,7 +261,7 @@ void apply(const cv::FileNode& root, const Reader& r, ControllerConfig& c) {
     r.check(s.hybrid.to_moments > s.hybrid.to_luminance, "hybrid.to_moments", "must exceed hybrid.to_luminance (hysteresis)");
     r.check(s.hybrid.ssd_growth > 1, "hybrid.ssd_growth", "must be > 1");
   }
-  if (const cv::FileNode n = root["homography"]; !n.isNone()) {
+  if (const Node n = root["homography"]; !absent(n)) {
     HomographyParams& h = s.homography;
     r.only(n, "homography", {"coarsest_width", "finest_width", "iterations", "tolerance", "acquisition_starts",
                              "acquisition_range", "acquisition_max_rotation", "min_overlap", "max_residual", "accept_residual"});
@@ -286,7 +289,7 @@ void apply(const cv::FileNode& root, const Reader& r, ControllerConfig& c) {
     r.check(h.max_residual > 0, "homography.max_residual", "must be positive (0-255 scale)");
     r.check(h.accept_residual > 0, "homography.accept_residual", "must be positive (0-255 scale)");
   }
-  if (const cv::FileNode n = root["converged"]; !n.isNone()) {
+  if (const Node n = root["converged"]; !absent(n)) {
     r.only(n, "converged", {"error", "ssd", "pose_m", "pose_deg", "frames"});
     r.num(n["error"], "converged.error", &c.converged_error);
     r.num(n["pose_m"], "converged.pose_m", &c.converged_pose_m);
@@ -296,7 +299,7 @@ void apply(const cv::FileNode& root, const Reader& r, ControllerConfig& c) {
     r.integer(n["frames"], "converged.frames", &c.converged_frames);
     r.check(c.converged_frames >= 1, "converged.frames", "must be >= 1");
   }
-  if (const cv::FileNode n = root["timing"]; !n.isNone()) {
+  if (const Node n = root["timing"]; !absent(n)) {
     r.only(n, "timing", {"deadline_ms", "watchdog_ms", "max_misses"});
     r.num(n["deadline_ms"], "timing.deadline_ms", &c.deadline_ms);
     r.num(n["watchdog_ms"], "timing.watchdog_ms", &c.watchdog_ms);
@@ -305,7 +308,7 @@ void apply(const cv::FileNode& root, const Reader& r, ControllerConfig& c) {
     r.check(c.watchdog_ms > 0, "timing.watchdog_ms", "must be positive");
     r.check(c.max_misses >= 1, "timing.max_misses", "must be >= 1");
   }
-  if (const cv::FileNode n = root["lcm"]; !n.isNone()) {
+  if (const Node n = root["lcm"]; !absent(n)) {
     r.only(n, "lcm", {"url", "image", "twist", "status", "flange_twist"});
     r.str(n["flange_twist"], "lcm.flange_twist", &c.flange_twist_channel);
     r.str(n["url"], "lcm.url", &c.lcm_url);
@@ -313,7 +316,7 @@ void apply(const cv::FileNode& root, const Reader& r, ControllerConfig& c) {
     r.str(n["twist"], "lcm.twist", &c.twist_channel);
     r.str(n["status"], "lcm.status", &c.status_channel);
   }
-  if (const cv::FileNode n = root["realtime"]; !n.isNone()) {
+  if (const Node n = root["realtime"]; !absent(n)) {
     r.only(n, "realtime", {"mlockall", "priority", "cpu"});
     int ml = c.mlockall;
     r.integer(n["mlockall"], "realtime.mlockall", &ml);
@@ -322,11 +325,11 @@ void apply(const cv::FileNode& root, const Reader& r, ControllerConfig& c) {
     r.integer(n["cpu"], "realtime.cpu", &c.cpu);
     r.check(c.rt_priority >= 0 && c.rt_priority <= 99, "realtime.priority", "must be in [0, 99]");
   }
-  if (const cv::FileNode n = root["robot"]; !n.isNone()) {
+  if (const Node n = root["robot"]; !absent(n)) {
     r.only(n, "robot", {"hand_eye"});
-    const cv::FileNode he = n["hand_eye"];
-    if (!he.isNone()) {
-      if (!he.isSeq() || he.size() != 6) r.fail("robot.hand_eye", "must be [tx, ty, tz, rx, ry, rz] (m, theta-u rad): eMc");
+    const Node he = n["hand_eye"];
+    if (!absent(he)) {
+      if (!he.IsSequence() || he.size() != 6) r.fail("robot.hand_eye", "must be [tx, ty, tz, rx, ry, rz] (m, theta-u rad): eMc");
       for (int i = 0; i < 6; ++i) {
         r.num(he[i], "robot.hand_eye", &c.hand_eye[i]);
         r.check(std::isfinite(c.hand_eye[i]), "robot.hand_eye", "must be finite");
@@ -334,7 +337,7 @@ void apply(const cv::FileNode& root, const Reader& r, ControllerConfig& c) {
       c.has_hand_eye = true;
     }
   }
-  if (const cv::FileNode n = root["teach"]; !n.isNone()) {
+  if (const Node n = root["teach"]; !absent(n)) {
     r.only(n, "teach", {"frames"});
     r.integer(n["frames"], "teach.frames", &c.teach_frames);
     r.check(c.teach_frames >= 1, "teach.frames", "must be >= 1");
@@ -342,16 +345,24 @@ void apply(const cv::FileNode& root, const Reader& r, ControllerConfig& c) {
 }
 
 void parse_into(const std::string& text, const std::string& source, ControllerConfig& c) {
-  const std::string yaml = text.rfind("%YAML", 0) == 0 ? text : "%YAML:1.0\n" + text;
-  cv::FileStorage fs;
-  try {
-    fs.open(yaml, cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
-  } catch (const cv::Exception& e) {
-    throw std::runtime_error(source + ": not valid YAML for OpenCV's reader (" + e.err +
-                             "); values that start with a digit, like \"6dof\", must be quoted");
+  // OpenCV's "%YAML:1.0" directive is not YAML 1.2's: a file that starts with it (as files
+  // written for the earlier reader do) is read without that line
+  std::string yaml = text;
+  if (yaml.rfind("%YAML:", 0) == 0) {
+    const std::size_t nl = yaml.find('\n');
+    yaml = nl == std::string::npos ? std::string() : "\n" + yaml.substr(nl + 1);  // keep line numbers
   }
-  if (!fs.isOpened()) throw std::runtime_error(source + ": not valid YAML");
-  apply(fs.root(), Reader{source}, c);
+  Node root;
+  try {
+    root = YAML::Load(yaml);
+  } catch (const YAML::Exception& e) {
+    throw std::runtime_error(source + ": not valid YAML (" + e.what() + ")");
+  }
+  try {
+    apply(root, Reader{source}, c);
+  } catch (const YAML::Exception& e) {  // a shape the reader did not expect, named by yaml-cpp
+    throw std::runtime_error(source + ": " + e.what());
+  }
 }
 
 }  // namespace

@@ -342,7 +342,12 @@ TEST(Config, DefaultsAndNamedErrors) {
   EXPECT_NE(error_of("method:\n  shift: [10, 10]\n").find("method.shift"), std::string::npos);
   EXPECT_NE(error_of("timing:\n  max_misses: 0\n").find("timing.max_misses"), std::string::npos);
   EXPECT_NE(error_of("hybrid:\n  to_luminance: 0.1\n  to_moments: 0.01\n").find("hybrid.to_moments"), std::string::npos);
-  EXPECT_NE(error_of("method:\n  features: 6dof\n").find("must be quoted"), std::string::npos);
+  EXPECT_EQ(error_of("method:\n  features: 6dof\n"), "");  // yaml-cpp: no quotes needed (OpenCV read a bad number)
+  EXPECT_EQ(error_of("%YAML:1.0\n---\ncontrol:\n  gain: 3.0\n"), "");  // a file written for the earlier reader
+  EXPECT_NE(error_of("control:\n  gain: \"2.0\"\n").find("control.gain: must be a number"), std::string::npos);
+  EXPECT_NE(error_of("control: [1, 2\n").find("not valid YAML"), std::string::npos);
+  EXPECT_NE(error_of("control:\n  max_damped_frames: 2.5\n").find("control.max_damped_frames: must be an integer"), std::string::npos);
+  EXPECT_NE(error_of("robot:\n  hand_eye: [0, 0, 0]\n").find("robot.hand_eye: must be"), std::string::npos);
   EXPECT_NE(error_of("lcm:\n  url: udpm://x # comment\n"), "x");  // a trailing comment is not part of a value
   EXPECT_NE(error_of("method:\n  kind: moments   # plain comment\n"), std::string("x"));
   EXPECT_EQ(error_of("method:\n  kind: moments   # plain comment\n"), "");
