@@ -70,15 +70,24 @@ target_link_libraries(phomo_core PUBLIC Eigen3::Eigen)
 set_target_properties(phomo_core PROPERTIES EXPORT_NAME core)
 add_library(phomo::core ALIAS phomo_core)
 
-# I/O at the edges: calibration files, images, JSON output, shared by tools and the app.
+# I/O at the edges, shared by the controller, the simulator and the tools: calibration and
+# configuration files (yaml-cpp), PNG (libpng), the event log, results written aside, the
+# command line (CLI11). No OpenCV: the controller links only what it uses (docs/validation.md,
+# footprint).
+find_package(PNG REQUIRED)
 add_library(phomo_io STATIC
   firmware/app/camera_file.cpp
-  firmware/app/image_file.cpp
+  firmware/app/png_file.cpp
   firmware/app/event_log.cpp
   firmware/app/atomic_file.cpp
   firmware/app/config.cpp)
 target_include_directories(phomo_io PUBLIC firmware/app)
-target_link_libraries(phomo_io PUBLIC phomo_core ${OpenCV_LIBS} yaml-cpp CLI11::CLI11)
+target_link_libraries(phomo_io PUBLIC phomo_core yaml-cpp CLI11::CLI11 PNG::PNG)
+# Images in any format OpenCV reads (PNG through phomo_io's reader), for the offline tools
+# and the simulator.
+add_library(phomo_images STATIC firmware/app/image_file.cpp)
+target_link_libraries(phomo_images PUBLIC phomo_io ${OpenCV_LIBS})
+target_compile_definitions(phomo_images PUBLIC PHOMO_WITH_OPENCV)
 
 # Counts heap allocations by replacing malloc for a whole executable (phomo-ctl, tests).
 add_library(phomo_alloccount STATIC firmware/app/alloc_counter.cpp)
@@ -88,11 +97,11 @@ if(PHOMO_SANITIZE OR PHOMO_FUZZ)  # the sanitizers own malloc: no replacement, n
 endif()
 
 add_executable(phomo-moments tools/phomo_moments.cpp)
-target_link_libraries(phomo-moments PRIVATE phomo_io)
+target_link_libraries(phomo-moments PRIVATE phomo_images)
 add_executable(phomo-tune tools/phomo_tune.cpp)
-target_link_libraries(phomo-tune PRIVATE phomo_io)
+target_link_libraries(phomo-tune PRIVATE phomo_images)
 add_executable(phomo-bench tools/phomo_bench.cpp)
-target_link_libraries(phomo-bench PRIVATE phomo_io)
+target_link_libraries(phomo-bench PRIVATE phomo_images)
 
 # Message contracts: firmware/lcmtypes/*.lcm generated for C++ and Python into build/.
 find_package(PkgConfig REQUIRED)
@@ -139,17 +148,17 @@ add_library(phomo_app STATIC firmware/app/controller.cpp)
 target_include_directories(phomo_app PUBLIC firmware/app)
 target_link_libraries(phomo_app PUBLIC phomo_io phomo_lcmtypes)
 add_executable(phomo-latency tools/phomo_latency.cpp)
-target_link_libraries(phomo-latency PRIVATE phomo_io phomo_lcmtypes)
+target_link_libraries(phomo-latency PRIVATE phomo_images phomo_lcmtypes)
 # A camera (V4L2, GStreamer, a video file or an image directory) to PHOMO_IMAGE.
 add_executable(phomo-camera tools/phomo_camera.cpp)
-target_link_libraries(phomo-camera PRIVATE phomo_io phomo_lcmtypes opencv_videoio)
+target_link_libraries(phomo-camera PRIVATE phomo_images phomo_lcmtypes)
 add_executable(phomo-ctl firmware/app/phomo_ctl.cpp)
 target_link_libraries(phomo-ctl PRIVATE phomo_app phomo_alloccount)
 
 # The plant: MuJoCo 2.2 (Debian's libmujoco-dev), offscreen through OSMesa.
 add_library(phomo_sim STATIC sim/scene.cpp sim/textures.cpp sim/world.cpp sim/arm.cpp)
 target_include_directories(phomo_sim PUBLIC sim)
-target_link_libraries(phomo_sim PUBLIC phomo_io yaml-cpp mujoco OSMesa GL)
+target_link_libraries(phomo_sim PUBLIC phomo_images yaml-cpp mujoco OSMesa GL)
 add_executable(phomo-sim sim/phomo_sim.cpp sim/bridge.cpp)
 add_executable(phomo-study tools/phomo_study.cpp)
 target_link_libraries(phomo-study PRIVATE phomo_sim)
@@ -160,7 +169,7 @@ if(PHOMO_FUZZ)
   target_link_libraries(fuzz_image PRIVATE phomo_app)
   target_link_options(fuzz_image PRIVATE -fsanitize=fuzzer)
   add_executable(fuzz_log tests/fuzz/fuzz_log.cpp)
-  target_link_libraries(fuzz_log PRIVATE phomo_io)
+  target_link_libraries(fuzz_log PRIVATE phomo_images)
   target_link_options(fuzz_log PRIVATE -fsanitize=fuzzer)
 endif()
 

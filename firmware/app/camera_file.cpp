@@ -1,9 +1,9 @@
 #include "camera_file.hpp"
 
 #include <cmath>
+#include <cstdio>
 #include <fstream>
-#include <opencv2/calib3d.hpp>
-#include <opencv2/core.hpp>
+#include <sstream>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -12,99 +12,73 @@
 namespace phomo {
 
 namespace {
+
 [[noreturn]] void fail(const std::string& path, const std::string& what) {
   throw std::runtime_error(path + ": " + what);
 }
-}  // namespace
-
-namespace {
 
 struct Raw {
   int width = 0, height = 0;
   std::vector<double> K, dist;
 };
 
-// OpenCV's calibration files (YAML with %YAML:1.0, or XML), read with cv::FileStorage.
-Raw read_opencv(const std::string& path) {
-  cv::FileStorage fs;
-  try {
-    if (!fs.open(path, cv::FileStorage::READ)) fail(path, "cannot open camera file");
-  } catch (const cv::Exception& e) {
-    fail(path, "not a readable OpenCV YAML/XML file (nor a ROS camera_info YAML)");
-  }
-  Raw r;
-  const cv::FileNode w = fs["image_width"], h = fs["image_height"], K = fs["camera_matrix"];
-  if (w.empty() || !w.isInt()) fail(path, "missing or non-integer image_width");
-  if (h.empty() || !h.isInt()) fail(path, "missing or non-integer image_height");
-  if (K.empty()) fail(path, "missing camera_matrix");
-  r.width = static_cast<int>(w);
-  r.height = static_cast<int>(h);
-  cv::Mat M;
-  try {
-    K >> M;
-  } catch (const cv::Exception&) {
-    fail(path, "camera_matrix is not a matrix");
-  }
-  if (M.rows != 3 || M.cols != 3) fail(path, "camera_matrix must be 3x3");
-  M.convertTo(M, CV_64F);
-  r.K.assign(M.begin<double>(), M.end<double>());
-  const cv::FileNode dn = fs["distortion_coefficients"];
-  if (!dn.empty()) {
-    cv::Mat dist;
-    try {
-      dn >> dist;
-    } catch (const cv::Exception&) {
-      fail(path, "distortion_coefficients is not a matrix");
-    }
-    dist.convertTo(dist, CV_64F);
-    r.dist.assign(dist.begin<double>(), dist.end<double>());
-  }
-  return r;
+// A matrix as OpenCV writes it (!!opencv-matrix {rows, cols, dt, data}) or as ROS does
+// ({rows, cols, data}): its data, row-major.
+std::vector<double> matrix_data(const YAML::Node& n, const std::string& path, const std::string& key) {
+  if (n.IsSequence()) return n.as<std::vector<double>>();
+  if (!n.IsMap() || !n["data"]) fail(path, key + " is not a matrix (rows, cols, data)");
+  return n["data"].as<std::vector<double>>();
 }
 
-// ROS camera_info YAML (camera_calibration_parsers): image_width, image_height,
-// camera_matrix {rows, cols, data}, distortion_model, distortion_coefficients {.., data}.
-Raw read_ros(const std::string& path) {
+// One reader for both YAML dialects, with yaml-cpp: OpenCV's calibration files
+// ("%YAML:1.0", read without that line, which is not YAML 1.2) and ROS camera_info
+// (camera_calibration_parsers: distortion_model too; rectification and projection ignored).
+Raw read_yaml(const std::string& path, std::string text) {
+  if (text.rfind("%YAML:", 0) == 0) text = "\n" + text.substr(text.find('\n') == std::string::npos ? text.size() : text.find('\n') + 1);
   YAML::Node root;
   try {
-    root = YAML::LoadFile(path);
+    root = YAML::Load(text);
   } catch (const YAML::Exception& e) {
-    fail(path, std::string("not a readable OpenCV or ROS camera_info file (") + e.what() + ")");
+    fail(path, std::string("not a readable OpenCV calibration or ROS camera_info YAML file (") + e.what() + ")");
   }
   Raw r;
   try {
-    if (!root.IsMap() || !root["image_width"] || !root["image_height"]) fail(path, "missing image_width or image_height");
-    r.width = root["image_width"].as<int>();
-    r.height = root["image_height"].as<int>();
+    if (!root.IsMap()) fail(path, "not a camera file (a mapping with image_width, image_height, camera_matrix)");
+    if (!root["image_width"]) fail(path, "missing image_width");
+    if (!root["image_height"]) fail(path, "missing image_height");
+    if (!root["camera_matrix"]) fail(path, "missing camera_matrix");
+    const auto integer = [&](const char* key) {
+      int v = 0;
+      if (!YAML::convert<int>::decode(root[key], v)) fail(path, std::string("wrong type: ") + key + " is not an integer");
+      return v;
+    };
+    r.width = integer("image_width");
+    r.height = integer("image_height");
     const YAML::Node K = root["camera_matrix"];
-    if (!K || !K["data"]) fail(path, "missing camera_matrix.data");
-    if ((K["rows"] && K["rows"].as<int>() != 3) || (K["cols"] && K["cols"].as<int>() != 3))
+    if (K.IsMap() && ((K["rows"] && K["rows"].as<int>() != 3) || (K["cols"] && K["cols"].as<int>() != 3)))
       fail(path, "camera_matrix must be 3x3");
-    r.K = K["data"].as<std::vector<double>>();
+    r.K = matrix_data(K, path, "camera_matrix");
     if (r.K.size() != 9) fail(path, "camera_matrix must be 3x3 (9 values in data)");
-    if (const YAML::Node d = root["distortion_coefficients"]; d && d["data"]) r.dist = d["data"].as<std::vector<double>>();
+    if (const YAML::Node d = root["distortion_coefficients"]; d && !d.IsNull()) r.dist = matrix_data(d, path, "distortion_coefficients");
     if (const YAML::Node m = root["distortion_model"]; m && !r.dist.empty()) {
       const std::string model = m.as<std::string>();
       if (model != "plumb_bob" && model != "rational_polynomial")
         fail(path, "distortion_model " + model + " is not supported (plumb_bob, rational_polynomial)");
     }
   } catch (const YAML::Exception& e) {
-    fail(path, std::string("wrong type in a camera_info field (") + e.what() + ")");
+    fail(path, std::string("wrong type in a camera file field (") + e.what() + ")");
   }
   return r;
 }
 
-}  // namespace
 
-namespace {
-// OpenCV's model: for each pixel of the pinhole image, where it lies in the distorted one
-void undistort_maps(const Calibration& c, cv::Mat* mx, cv::Mat* my) {
-  const Intrinsics& k = c.camera;
-  const cv::Mat K = (cv::Mat_<double>(3, 3) << k.fx, 0, k.cx, 0, k.fy, k.cy, 0, 0, 1);
-  const cv::Mat D(1, static_cast<int>(c.distortion.size()), CV_64F, const_cast<double*>(c.distortion.data()));
-  cv::initUndistortRectifyMap(K, c.distortion.empty() ? cv::Mat() : D, cv::Mat(), K, cv::Size(k.width, k.height), CV_32FC1,
-                              *mx, *my);
+void maps_of(const Calibration& c, std::vector<float>* mx, std::vector<float>* my) {
+  const std::size_t n = static_cast<std::size_t>(c.camera.width) * c.camera.height;
+  mx->resize(n);
+  my->resize(n);
+  undistort_maps(c.camera, c.distortion.data(), static_cast<int>(c.distortion.size()), mx->data(), my->data());
 }
+
 }  // namespace
 
 bool Calibration::distorted() const {
@@ -116,11 +90,13 @@ bool Calibration::distorted() const {
 Calibration load_calibration(const std::string& path) {
   std::ifstream f(path);
   if (!f.good()) fail(path, "cannot open camera file");
-  std::string first;
-  std::getline(f, first);
-  // OpenCV writes "%YAML:1.0" first (or XML); anything else is read as ROS camera_info
-  const bool opencv = first.rfind("%YAML", 0) == 0 || first.rfind("<?xml", 0) == 0;
-  const Raw r = opencv ? read_opencv(path) : read_ros(path);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  const std::string text = ss.str();
+  if (text.rfind("<?xml", 0) == 0 || text.rfind("<opencv_storage", 0) == 0)
+    fail(path, "an XML calibration file: phomo reads YAML (OpenCV's calibration YAML, or ROS camera_info); "
+               "write it with a .yml name from cv::FileStorage");
+  const Raw r = read_yaml(path, text);
   Intrinsics k;
   k.width = r.width;
   k.height = r.height;
@@ -130,8 +106,7 @@ Calibration load_calibration(const std::string& path) {
   k.cy = r.K[5];
   if (r.K[1] != 0.0) fail(path, "skewed camera_matrix is not supported");
   if (r.K[3] != 0.0 || r.K[6] != 0.0 || r.K[7] != 0.0 || r.K[8] != 1.0) fail(path, "camera_matrix is not [fx 0 cx; 0 fy cy; 0 0 1]");
-  if (!k.valid() || !std::isfinite(k.fx) || !std::isfinite(k.fy) || !std::isfinite(k.cx) ||
-      !std::isfinite(k.cy))
+  if (!k.valid() || !std::isfinite(k.fx) || !std::isfinite(k.fy) || !std::isfinite(k.cx) || !std::isfinite(k.cy))
     fail(path, "image size and focal lengths must be positive and finite");
   Calibration c;
   c.camera = k;
@@ -145,13 +120,15 @@ Calibration load_calibration(const std::string& path) {
                      " values (4 or 5: k1 k2 p1 p2 [k3]; 8: rational k1 k2 p1 p2 k3 k4 k5 k6)");
     // the model must map the image one to one: a wild coefficient folds it back on itself
     // (source x not increasing along a row, or y down a column)
-    cv::Mat mx, my;
-    undistort_maps(c, &mx, &my);
+    std::vector<float> mx, my;
+    maps_of(c, &mx, &my);
     for (int v = 0; v < k.height; ++v)
-      for (int u = 0; u < k.width; ++u)
-        if ((u > 0 && !(mx.at<float>(v, u) > mx.at<float>(v, u - 1))) || (v > 0 && !(my.at<float>(v, u) > my.at<float>(v - 1, u))))
+      for (int u = 0; u < k.width; ++u) {
+        const std::size_t i = static_cast<std::size_t>(v) * k.width + u;
+        if ((u > 0 && !(mx[i] > mx[i - 1])) || (v > 0 && !(my[i] > my[i - k.width])))
           fail(path, "distortion_coefficients fold the image over itself (at pixel " + std::to_string(u) + ", " +
                          std::to_string(v) + "): not a lens");
+      }
   }
   return c;
 }
@@ -164,19 +141,30 @@ Intrinsics load_camera_file(const std::string& path) {
 }
 
 RemapModel undistort_model(const Calibration& c) {
-  cv::Mat mx, my;
-  undistort_maps(c, &mx, &my);
-  return make_remap_model(c.camera.width, c.camera.height, mx.ptr<float>(), my.ptr<float>());
+  std::vector<float> mx, my;
+  maps_of(c, &mx, &my);
+  return make_remap_model(c.camera.width, c.camera.height, mx.data(), my.data());
 }
 
+// The file OpenCV's FileStorage writes for a calibration (and reads back, as phomo does).
 void save_camera_file(const std::string& path, const Intrinsics& k, const std::vector<double>& distortion) {
-  cv::FileStorage fs(path, cv::FileStorage::WRITE);
-  if (!fs.isOpened()) throw std::runtime_error(path + ": cannot write camera file");
-  fs << "image_width" << k.width << "image_height" << k.height;
-  cv::Mat M = (cv::Mat_<double>(3, 3) << k.fx, 0, k.cx, 0, k.fy, k.cy, 0, 0, 1);
-  fs << "camera_matrix" << M;
-  if (distortion.empty()) fs << "distortion_coefficients" << cv::Mat::zeros(1, 5, CV_64F);
-  else fs << "distortion_coefficients" << cv::Mat(1, static_cast<int>(distortion.size()), CV_64F, const_cast<double*>(distortion.data()));
+  const std::vector<double> d = distortion.empty() ? std::vector<double>(5, 0.0) : distortion;
+  auto list = [](const std::vector<double>& v) {
+    std::string s;
+    char b[40];
+    for (std::size_t i = 0; i < v.size(); ++i) {
+      std::snprintf(b, sizeof b, "%.17g", v[i]);
+      s += (i ? ", " : "") + std::string(b);
+    }
+    return s;
+  };
+  std::ofstream f(path);
+  f << "%YAML:1.0\n---\nimage_width: " << k.width << "\nimage_height: " << k.height
+    << "\ncamera_matrix: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n   data: [ "
+    << list({k.fx, 0, k.cx, 0, k.fy, k.cy, 0, 0, 1}) << " ]\ndistortion_coefficients: !!opencv-matrix\n   rows: 1\n   cols: "
+    << d.size() << "\n   dt: d\n   data: [ " << list(d) << " ]\n";
+  f.close();
+  if (!f) throw std::runtime_error(path + ": cannot write camera file");
 }
 
 }  // namespace phomo

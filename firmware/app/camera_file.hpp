@@ -1,6 +1,6 @@
 // Camera calibration files: the YAML that OpenCV's calibration writes (image_width,
-// image_height, camera_matrix, distortion_coefficients), read and written with
-// cv::FileStorage.
+// image_height, camera_matrix, distortion_coefficients) and ROS camera_info YAML, read with
+// yaml-cpp (the controller links no OpenCV), written as OpenCV writes them.
 #pragma once
 
 #include <string>

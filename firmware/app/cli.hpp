@@ -7,7 +7,9 @@
 #include <functional>
 #include <cstdio>
 #include <limits>
+#ifdef PHOMO_WITH_OPENCV
 #include <opencv2/core/utils/logger.hpp>
+#endif
 #include <cstdlib>
 #include <stdexcept>
 #include <string>
@@ -200,8 +202,10 @@ struct WeightArgs {
 // Runs body(), turning exceptions into one-line errors and exit codes.
 template <typename F>
 int run(const char* tool, const char* usage, F body) {
+#ifdef PHOMO_WITH_OPENCV
   // Errors are ours to report, one line each; OpenCV's own log lines would interleave.
   cv::utils::logging::setLogLevel(cv::utils::logging::LOG_LEVEL_SILENT);
+#endif
   tool_name() = tool;
   try {
     return body();

@@ -1,5 +1,7 @@
 #include "image_file.hpp"
+#include "png_file.hpp"
 
+#include <cstring>
 #include <fstream>
 
 #include <opencv2/imgcodecs.hpp>
@@ -14,7 +16,18 @@ ImageView LoadedImage::view() const {
 }
 
 LoadedImage load_gray_image(const std::string& path) {
-  if (!std::ifstream(path).good()) throw std::runtime_error(path + ": cannot read image");
+  std::ifstream probe(path, std::ios::binary);
+  if (!probe.good()) throw std::runtime_error(path + ": cannot read image");
+  char sig[8] = {};
+  probe.read(sig, 8);
+  if (probe.gcount() == 8 && std::memcmp(sig, "\x89PNG\r\n\x1a\n", 8) == 0) {  // one PNG reader: the controller's
+    const GrayImage g = read_png_gray(path);
+    LoadedImage out;
+    out.mat = cv::Mat(g.height, g.width, g.type == PixelType::u16 ? CV_16UC1 : CV_8UC1, const_cast<std::uint8_t*>(g.data()),
+                      g.stride())
+                  .clone();
+    return out;
+  }
   cv::Mat m;
   try {
     m = cv::imread(path, cv::IMREAD_UNCHANGED);

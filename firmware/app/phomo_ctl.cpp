@@ -1,9 +1,12 @@
 // phomo-ctl: the controller process. Camera frames in (PHOMO_IMAGE), camera twists out
 // (PHOMO_TWIST) within a per-frame deadline, state on PHOMO_STATUS; teach and replay modes.
+#include <malloc.h>
+#include <pthread.h>
 #include <sched.h>
 #include <unistd.h>
 #include <sys/mman.h>
 
+#include <array>
 #include <atomic>
 #include <chrono>
 #include <csignal>
@@ -15,7 +18,6 @@
 #include <fstream>
 #include <lcm/lcm-cpp.hpp>
 #include <nlohmann/json.hpp>
-#include <opencv2/imgcodecs.hpp>
 #include <thread>
 
 #include "alloc_counter.hpp"
@@ -26,7 +28,7 @@
 #include "controller.hpp"
 #include "event_log.hpp"
 #include "phomo/config_t.hpp"
-#include "image_file.hpp"
+#include "png_file.hpp"
 #include "moment_features.hpp"
 #include "tune.hpp"
 
@@ -62,6 +64,20 @@ std::int64_t now_us() {
   return std::chrono::duration_cast<std::chrono::microseconds>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
 
+// Before any thread exists (LCM's receive thread is glib's, created with default attributes):
+// one malloc arena for every thread (glibc reserves 64 MiB for each new one, which mlockall
+// would count), and 512 KiB thread stacks instead of RLIMIT_STACK's 8 MiB (LCM's thread
+// waits in select and copies datagrams; the controller runs on the main thread).
+void memory_setup() {
+  mallopt(M_ARENA_MAX, 1);
+  pthread_attr_t attr;
+  if (pthread_attr_init(&attr) == 0) {
+    pthread_attr_setstacksize(&attr, 512 * 1024);
+    pthread_setattr_default_np(&attr);
+    pthread_attr_destroy(&attr);
+  }
+}
+
 void realtime_setup(const ControllerConfig& c) {
   if (c.mlockall && mlockall(MCL_CURRENT | MCL_FUTURE) != 0)
     std::fprintf(stderr, "phomo-ctl: warning: mlockall not permitted (%s); running unlocked\n", std::strerror(errno));
@@ -95,7 +111,7 @@ struct Setup {
   ControllerConfig config;
   Intrinsics camera;
   RemapModel undistort;  // empty without lens distortion
-  LoadedImage desired;
+  GrayImage desired;
 };
 
 // Resolves the camera and the desired image; every failure names what is missing.
@@ -113,8 +129,8 @@ Setup resolve(ControllerConfig config) {
     std::fprintf(stderr, "phomo-ctl: %s: lens distortion (%zu coefficients): frames are undistorted to its K\n",
                  config.camera_file.c_str(), cal.distortion.size());
   }
-  s.desired = load_gray_image(img);
-  if (s.desired.mat.cols != s.camera.width || s.desired.mat.rows != s.camera.height)
+  s.desired = read_png_gray(img);
+  if (s.desired.width != s.camera.width || s.desired.height != s.camera.height)
     throw std::runtime_error(img + ": size does not match " + config.camera_file);
   if (config.auto_shift) {  // phomo-tune's conditioning criterion on the desired image
     Weight w = config.servo.weight;
@@ -229,7 +245,10 @@ int run_live(const Setup& s, double inject_ms, int inject_every, long inject_cou
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
   std::fprintf(stderr, "phomo-ctl: %s, %d DOF, listening on %s (%s), instance %016llx\n", method_name(c.servo.method),
-               ctl.model().moments.features.size(), c.image_channel.c_str(), c.lcm_url.c_str(),
+               [&] {  // the DOF the task drives (not the moment features' count: homography drives 6)
+                 std::array<int, 6> cols{};
+                 return c.servo.method == Method::homography ? (c.servo.dof == 4 ? 4 : 6) : task_columns(c.servo, &cols);
+               }(), c.image_channel.c_str(), c.lcm_url.c_str(),
                static_cast<unsigned long long>(instance));
   // The configuration and the taught image for loggers and monitors, at start and at a
   // low rate after (0, 0.5, 1, 2 s, then every 5 s), between frames, never inside one.
@@ -458,15 +477,20 @@ int run_teach(ControllerConfig c, const std::string& dir) {
   }
   if (got < c.teach_frames) return 1;
   if (!fixed_cam) std::fprintf(stderr, "phomo-ctl: no camera file: assuming a 45-degree vertical field of view\n");
-  cv::Mat out(cam.height, cam.width, type == PixelType::u16 ? CV_16U : CV_8U);
+  GrayImage out;
+  out.width = cam.width;
+  out.height = cam.height;
+  out.type = type == PixelType::u16 ? PixelType::u16 : PixelType::u8;
+  out.storage.assign((static_cast<std::size_t>(cam.width) * cam.height * pixel_bytes(out.type) + 1) / 2, 0);
   for (int y = 0; y < cam.height; ++y)
     for (int x = 0; x < cam.width; ++x) {
       const double m = std::round(acc[static_cast<std::size_t>(y) * cam.width + x] / got);
-      if (type == PixelType::u16) out.at<std::uint16_t>(y, x) = static_cast<std::uint16_t>(m);
-      else out.at<std::uint8_t>(y, x) = static_cast<std::uint8_t>(m);
+      const std::size_t i = static_cast<std::size_t>(y) * cam.width + x;
+      if (out.type == PixelType::u16) out.storage[i] = static_cast<std::uint16_t>(m);
+      else out.data()[i] = static_cast<std::uint8_t>(m);
     }
   write_directory_atomically(dir, [&](const std::string& tmp) {
-    if (!cv::imwrite(tmp + "/desired.png", out)) throw std::runtime_error(tmp + "/desired.png: cannot write");
+    write_png_gray(tmp + "/desired.png", out.view());
     save_camera_file(tmp + "/camera.yml", cam, cal.distortion);  // desired.png is undistorted; live frames will be
     c.desired_dir = tmp;
     c.camera_file = tmp + "/camera.yml";
@@ -509,6 +533,7 @@ int run_teach(ControllerConfig c, const std::string& dir) {
 
 int main(int argc, char** argv) {
   return cli::run("phomo-ctl", kUsage, [&]() {
+    memory_setup();
     cli::Parser p("phomo-ctl", kUsage,
                   "phomo's controller: images in (PHOMO_IMAGE), a camera twist out (PHOMO_TWIST) each frame, with\n"
                   "PHOMO_STATUS; --teach records the goal, --replay reruns a log. Exit 0; 1 runtime error; 2 usage;\n"
@@ -520,7 +545,7 @@ int main(int argc, char** argv) {
     bool print_default = false;
     p.option("--config", config_path, "controller configuration (YAML; only what differs from --print-default-config)")->type_name("FILE");
     p.option("--desired", desired, "taught directory (desired.png, camera.yml): overrides the configuration's desired")->type_name("DIR");
-    p.option("--camera", camera, "camera file (OpenCV calibration YAML/XML or ROS camera_info); default DIR/camera.yml")->type_name("CAM.yml");
+    p.option("--camera", camera, "camera file (OpenCV calibration YAML or ROS camera_info); default DIR/camera.yml")->type_name("CAM.yml");
     p.option("--lcm-url", url, "LCM URL (default: the configuration's lcm.url)")->type_name("URL");
     p.option("--teach", teach, "record the goal: average teach.frames live frames into this directory, then exit")->type_name("DIR");
     p.option("--replay", replay, "run the per-frame code on a recorded LCM log (needs --out)")->type_name("IN.lcmlog");

@@ -15,9 +15,17 @@
 namespace phomo {
 
 void* allocate_table(std::size_t bytes) {
-  constexpr std::size_t kHuge = 2u << 20;
-  const std::size_t size = (bytes + kHuge - 1) / kHuge * kHuge;
+  // a table of 1 MiB or more: huge-page aligned and advised (fewer TLB misses on a frame's
+  // pass); a smaller one only cache-line aligned: rounded up to 2 MiB it would cost that
+  // much locked memory for a few pages of data (mlockall)
+  constexpr std::size_t kHuge = 2u << 20, kLine = 64;
   void* p = nullptr;
+  if (bytes < (1u << 20)) {
+    if (posix_memalign(&p, kLine, std::max<std::size_t>(kLine, (bytes + kLine - 1) / kLine * kLine)) != 0)
+      throw std::bad_alloc();
+    return p;
+  }
+  const std::size_t size = (bytes + kHuge - 1) / kHuge * kHuge;
   if (posix_memalign(&p, kHuge, size) != 0) throw std::bad_alloc();
   madvise(p, size, MADV_HUGEPAGE);  // advisory: ignored where THP is off
   return p;

@@ -57,6 +57,27 @@ RemapModel make_remap_model(int width, int height, const float* map_x, const flo
   return m;
 }
 
+void undistort_maps(const Intrinsics& k, const double* dist, int count, float* map_x, float* map_y) {
+  if (count != 0 && count != 4 && count != 5 && count != 8)
+    throw std::invalid_argument("distortion: 4, 5 or 8 coefficients (k1 k2 p1 p2 [k3 [k4 k5 k6]])");
+  double c[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+  for (int i = 0; i < count; ++i) c[i] = dist[i];
+  const double k1 = c[0], k2 = c[1], p1 = c[2], p2 = c[3], k3 = c[4], k4 = c[5], k5 = c[6], k6 = c[7];
+  std::size_t i = 0;
+  for (int v = 0; v < k.height; ++v) {
+    const double y = (v - k.cy) / k.fy;
+    for (int u = 0; u < k.width; ++u, ++i) {
+      const double x = (u - k.cx) / k.fx;
+      const double x2 = x * x, y2 = y * y, r2 = x2 + y2, xy2 = 2 * x * y;
+      const double radial = (1 + ((k3 * r2 + k2) * r2 + k1) * r2) / (1 + ((k6 * r2 + k5) * r2 + k4) * r2);
+      const double xd = x * radial + p1 * xy2 + p2 * (r2 + 2 * x2);
+      const double yd = y * radial + p1 * (r2 + 2 * y2) + p2 * xy2;
+      map_x[i] = static_cast<float>(k.fx * xd + k.cx);
+      map_y[i] = static_cast<float>(k.fy * yd + k.cy);
+    }
+  }
+}
+
 RemapData make_remap_data(const RemapModel& model) {
   RemapData d;
   d.buffer.assign(static_cast<std::size_t>(model.width) * model.height * sizeof(double), 0);

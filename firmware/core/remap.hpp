@@ -13,6 +13,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "camera.hpp"
 #include "image.hpp"
 
 namespace phomo {
@@ -34,6 +35,12 @@ constexpr int kRemapBits = 14;
 // or a non-finite position (a position far outside the input is fine: it reads 0).
 RemapModel make_remap_model(int width, int height, const float* map_x, const float* map_y);
 RemapData make_remap_data(const RemapModel& model);
+
+// OpenCV's lens model (the one calibrateCamera fits): for each pixel of the pinhole image of
+// K, where the lens puts it, as initUndistortRectifyMap(K, D, I, K) gives it. dist: k1 k2 p1
+// p2 [k3 [k4 k5 k6]] (count 0, 4, 5 or 8); map_x, map_y: width * height floats, row-major.
+// Throws std::invalid_argument on another count.
+void undistort_maps(const Intrinsics& camera, const double* dist, int count, float* map_x, float* map_y);
 
 // *out views data.buffer: the remapped image, of in's pixel type, stride width * pixel size.
 // false (and *out untouched) when in is not the model's size or not consistent.

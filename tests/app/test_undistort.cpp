@@ -156,10 +156,43 @@ TEST(Undistort, SixteenBitAndFloatImagesKeepTheirType) {
   EXPECT_EQ(o.data, before.data);
 }
 
+TEST(Undistort, MapsAreOpenCVsModel) {
+  // the core's maps (no OpenCV in the controller) against cv::initUndistortRectifyMap
+  for (const std::vector<double>& d : {barrel().distortion, std::vector<double>{0.05, -0.01, 0.002, 0.001},
+                                       std::vector<double>{-0.3, 0.1, 0.001, 0.002, -0.02, 0.01, 0.005, -0.001}}) {
+    Calibration c = barrel();
+    c.distortion = d;
+    std::vector<float> mx(W * H), my(W * H);
+    undistort_maps(c.camera, d.data(), static_cast<int>(d.size()), mx.data(), my.data());
+    cv::Mat cx, cy;
+    cv::initUndistortRectifyMap(Kmat(c.camera), d, cv::Mat(), Kmat(c.camera), cv::Size(W, H), CV_32FC1, cx, cy);
+    double worst = 0;
+    for (int i = 0; i < W * H; ++i)
+      worst = std::max({worst, static_cast<double>(std::abs(mx[i] - cx.at<float>(i / W, i % W))),
+                        static_cast<double>(std::abs(my[i] - cy.at<float>(i / W, i % W)))});
+    std::printf("%zu coefficients: largest map difference %.2e px\n", d.size(), worst);
+    EXPECT_LT(worst, 2e-3);
+  }
+  std::vector<float> mx(W * H), my(W * H);
+  const double six[6] = {0.1, 0, 0, 0, 0, 0};
+  EXPECT_THROW(undistort_maps(barrel().camera, six, 6, mx.data(), my.data()), std::invalid_argument);
+}
+
 TEST(Undistort, CalibrationFilesWithDistortion) {
   const Calibration c = barrel();
   const std::string p = ::testing::TempDir() + "/dist_cam.yml";
   save_camera_file(p, c.camera, c.distortion);
+  {  // what phomo writes, OpenCV's FileStorage reads as the same calibration
+    cv::FileStorage fs(p, cv::FileStorage::READ);
+    ASSERT_TRUE(fs.isOpened());
+    cv::Mat K, D;
+    fs["camera_matrix"] >> K;
+    fs["distortion_coefficients"] >> D;
+    EXPECT_EQ(static_cast<int>(fs["image_width"]), W);
+    EXPECT_EQ(cv::norm(K, Kmat(c.camera), cv::NORM_INF), 0.0);
+    ASSERT_EQ(D.total(), 5u);
+    for (int i = 0; i < 5; ++i) EXPECT_EQ(D.at<double>(i), c.distortion[i]);
+  }
   const Calibration r = load_calibration(p);
   EXPECT_TRUE(r.distorted());
   ASSERT_EQ(r.distortion.size(), 5u);

@@ -69,6 +69,10 @@ TEST(CameraFile, BadFilesGiveNamedErrors) {
   neg.replace(neg.find("579.4"), 5, "-1.0");
   EXPECT_NE(error_of(write_tmp("neg.yml", neg)).find("positive"), std::string::npos);
   EXPECT_FALSE(error_of(write_tmp("garbage.yml", "this: [is: not")).empty());
+  // XML (OpenCV can write it) is not read: the error says what is
+  EXPECT_NE(error_of(write_tmp("cam.xml", "<?xml version=\"1.0\"?>\n<opencv_storage>\n</opencv_storage>\n"))
+                .find("an XML calibration file"),
+            std::string::npos);
 }
 
 // A ROS camera_info YAML as camera_calibration_parsers writes it (issue 14: it was refused
