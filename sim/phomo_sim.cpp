@@ -210,7 +210,7 @@ int main(int argc, char** argv) {
       // aside, then renamed: a killed run never leaves a half-written image or calibration
       write_atomically(snapshot, [&](const std::string& tmp) { return cv::imwrite(tmp, gray); });
       write_atomically(snapshot + ".yml", [&](const std::string& tmp) {
-        save_camera_file(tmp, world.intrinsics());
+        save_camera_file(tmp, world.intrinsics(), scene.distortion);
         return true;
       });
       std::fprintf(stderr, "phomo-sim: wrote %s and %s.yml\n", snapshot.c_str(), snapshot.c_str());

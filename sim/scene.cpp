@@ -109,10 +109,17 @@ Scene parse_scene(const std::string& text, const std::string& source, const std:
   if (root.IsNull()) return s;
   c.only(root, "", {"camera", "target", "plant", "poses", "render", "faults"});
   if (const YAML::Node n = root["camera"]) {
-    c.only(n, "camera", {"width", "height", "fovy"});
+    c.only(n, "camera", {"width", "height", "fovy", "distortion"});
     c.get(n, "camera", "width", &s.width);
     c.get(n, "camera", "height", &s.height);
     c.get(n, "camera", "fovy", &s.fovy);
+    if (const YAML::Node d = n["distortion"]) {
+      c.get(n, "camera", "distortion", &s.distortion);
+      const std::size_t k = s.distortion.size();
+      c.range(k == 0 || k == 4 || k == 5 || k == 8, "camera.distortion",
+              "must be [k1, k2, p1, p2] with k3 (5) or k3..k6 (8) optional: OpenCV's coefficients");
+      for (double x : s.distortion) c.range(std::isfinite(x) && std::fabs(x) < 10, "camera.distortion", "must be finite, |k| < 10");
+    }
     c.range(s.width >= 16 && s.width <= 4096, "camera.width", "must be in [16, 4096]");
     c.range(s.height >= 16 && s.height <= 4096, "camera.height", "must be in [16, 4096]");
     c.range(s.fovy > 1 && s.fovy < 170, "camera.fovy", "must be in (1, 170) degrees");

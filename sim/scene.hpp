@@ -6,6 +6,7 @@
 
 #include <array>
 #include <string>
+#include <vector>
 
 namespace phomo::sim {
 
@@ -40,6 +41,9 @@ struct Scene {
   std::string source = "<default>";  // file it came from
   int width = 640, height = 480;
   double fovy = 45.0;                // vertical field of view, degrees
+  // A lens: OpenCV's distortion coefficients (k1 k2 p1 p2 [k3 [k4 k5 k6]]) applied to the
+  // pinhole render, and written into the calibration (--snapshot); empty: a pinhole camera.
+  std::vector<double> distortion;
   TargetSpec target;
   std::string plant = "free";        // free | arm
   double dt = 0.04;                  // control period, s

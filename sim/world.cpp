@@ -1,5 +1,8 @@
 #include "world.hpp"
 
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
+
 #include <GL/osmesa.h>
 
 #include <cmath>
@@ -192,6 +195,28 @@ World::World(const Scene& scene) : scene_(scene), gl_(std::make_unique<Gl>()) {
   g.scn.flags[mjRND_REFLECTION] = scene.reflections;
   g.scn.flags[mjRND_SKYBOX] = 0;
   rgb_.create(scene.height, scene.width, CV_8UC3);
+  // A lens: each pixel of the sensor sees the pinhole image at its undistorted position
+  // (cv::undistortPoints, OpenCV's model inverted iteratively; the controller undistorts
+  // with the forward model). Where that falls outside the pinhole render the sensor is
+  // black: a barrel lens sees wider than the pinhole frame, whose corners it keeps.
+  bool lens = false;
+  for (double k : scene.distortion) lens = lens || k != 0.0;
+  if (lens) {
+    const Intrinsics& k = intrinsics_;
+    const cv::Mat K = (cv::Mat_<double>(3, 3) << k.fx, 0, k.cx, 0, k.fy, k.cy, 0, 0, 1);
+    std::vector<cv::Point2f> px, und;
+    px.reserve(static_cast<std::size_t>(scene.width) * scene.height);
+    for (int v = 0; v < scene.height; ++v)
+      for (int u = 0; u < scene.width; ++u) px.emplace_back(static_cast<float>(u), static_cast<float>(v));
+    cv::undistortPoints(px, und, K, scene.distortion, cv::noArray(), K,
+                        cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 40, 1e-10));
+    lens_x_.create(scene.height, scene.width, CV_32F);
+    lens_y_.create(scene.height, scene.width, CV_32F);
+    for (std::size_t i = 0; i < und.size(); ++i) {
+      lens_x_.at<float>(static_cast<int>(i) / scene.width, static_cast<int>(i) % scene.width) = und[i].x;
+      lens_y_.at<float>(static_cast<int>(i) / scene.width, static_cast<int>(i) % scene.width) = und[i].y;
+    }
+  }
   Vector6d p;
   for (int i = 0; i < 6; ++i) p[i] = scene.start[i];
   set_time(0.0);
@@ -338,14 +363,16 @@ void World::render(cv::Mat& gray, long frame) {
   const mjrRect vp{0, 0, scene_.width, scene_.height};
   mjr_render(vp, &g.scn, &g.con);
   mjr_readPixels(rgb_.data, nullptr, vp, &g.con);
-  gray.create(scene_.height, scene_.width, CV_8U);
+  cv::Mat& pin = lens_x_.empty() ? gray : pinhole_;
+  pin.create(scene_.height, scene_.width, CV_8U);
   // glReadPixels rows are bottom-up: flip while converting (R = G = B for a gray target).
   for (int v = 0; v < scene_.height; ++v) {
     const unsigned char* src = rgb_.ptr<unsigned char>(scene_.height - 1 - v);
-    unsigned char* dst = gray.ptr<unsigned char>(v);
+    unsigned char* dst = pin.ptr<unsigned char>(v);
     for (int u = 0; u < scene_.width; ++u)
       dst[u] = static_cast<unsigned char>((299 * src[3 * u] + 587 * src[3 * u + 1] + 114 * src[3 * u + 2] + 500) / 1000);
   }
+  if (!lens_x_.empty()) cv::remap(pinhole_, gray, lens_x_, lens_y_, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(0));
   const FaultSpec& f = scene_.faults;
   if (f.gain != 1.0 || f.bias != 0.0 || f.noise_sigma > 0.0) {
     std::mt19937 rng(f.seed * 1000003u + static_cast<unsigned>(frame));

@@ -71,6 +71,7 @@ class World {
   mjData* d_ = nullptr;
   std::unique_ptr<Gl> gl_;
   cv::Mat rgb_;
+  cv::Mat lens_x_, lens_y_, pinhole_;  // scene.distortion: where each sensor pixel looks in the pinhole render
   int cam_id_ = -1, mocap_ = -1, target_mocap_ = -1, occluder_mocap_ = -1;
   bool arm_ = false;
   long limited_ = 0, refused_ = 0;

@@ -115,6 +115,9 @@ Spec parse_spec(const std::string& path) {
     if (!keys.count(kv.first.as<std::string>())) fail(s, kv.first.as<std::string>(), "unknown key");
   const std::string base = fs::path(path).parent_path().string();
   s.scene = root["scene"] ? sim::load_scene((fs::path(base) / root["scene"].as<std::string>()).string()) : sim::default_scene();
+  if (!s.scene.distortion.empty())
+    throw std::runtime_error(s.scene.source + ": camera.distortion: phomo-study servoes the pinhole render in process; "
+                             "a lens is served through phomo-ctl (tools/demo.sh, tests/e2e/test_lens.py)");
   const auto d = root["desired"] ? root["desired"].as<std::vector<double>>() : std::vector<double>{0, 0, 1.8, 0, 0, 0.1745};
   if (d.size() != 6) fail(s, "desired", "must be [tx, ty, tz, rx, ry, rz]");
   for (int i = 0; i < 6; ++i) s.desired[i] = d[i];
