@@ -25,6 +25,14 @@ def scene(tmp, text):
     return p
 
 
+def spec_with_lens(tmp):
+    scene(tmp, "camera: {width: 160, height: 120, distortion: [-0.2, 0.05, 0, 0, 0]}\n")
+    p = tmp / "spec.yml"
+    p.write_text("scene: scene.yml\ndesired: [0, 0, 1.2, 0, 0, 0]\nstarts: [[0.01, 0, 1.2, 0, 0, 0]]\n"
+                 "control: {iterations: 5, dt: 0.04}\nmethods:\n  - {name: default, config: default}\n")
+    return p
+
+
 CASES = [
     (lambda s, t: [BIN / "phomo-moments", s / "s.png", "--camera", s / "s.png.yml", "--plane", "nan,0,0", "--interaction"],
      2, "--plane: not a finite number"),
@@ -38,9 +46,14 @@ CASES = [
     (lambda s, t: [BIN / "phomo-sim", "--scene", scene(t, "plant: {max_linear_speed: 0}\n"), "--snapshot", t / "x.png"],
      1, "plant.max_linear_speed"),
     (lambda s, t: [BIN / "phomo-sim", "--scene", t, "--snapshot", t / "x.png"], 1, "not a scene file"),
+    (lambda s, t: [BIN / "phomo-sim", "--scene", scene(t, "camera: {distortion: [0.1, 0.2, 0.3]}\n"), "--snapshot",
+                   t / "x.png"], 1, "camera.distortion"),
+    (lambda s, t: [BIN / "phomo-sim", "--scene", scene(t, "camera: {distortion: [.nan, 0, 0, 0]}\n"), "--snapshot",
+                   t / "x.png"], 1, "camera.distortion"),
     (lambda s, t: [BIN / "phomo-sim", "--snapshot", t / "x.png", "--pose", "nan,0,1.2,0,0,0"], 2, "--pose"),
     (lambda s, t: [BIN / "phomo-sim", "--timeout", "1e999"], 2, "--timeout"),
     (lambda s, t: [BIN / "phomo-bench", "--frames", "4294967297"], 2, "--frames: out of range"),
+    (lambda s, t: [BIN / "phomo-study", "--spec", spec_with_lens(t), "--out", t / "out"], 1, "camera.distortion: phomo-study"),
     (lambda s, t: [BIN / "phomo-ctl", "--inject-every", "99999999999"], 2, "--inject-every: out of range"),
 ]
 
