@@ -135,9 +135,9 @@ def main(argv=None):
     p.add_argument("--rate", type=float, default=4.0, help="refreshes per second, at most (default 4)")
     p.add_argument("--duration", type=float, default=0.0, help="stop after S seconds (default: until Ctrl-C)")
     p.add_argument("--json", action="store_true", help="print the state as JSON (each refresh, and at the end)")
-    p.add_argument("--status-channel", default="PHOMO_STATUS")
-    p.add_argument("--twist-channel", default="PHOMO_TWIST")
-    p.add_argument("--config-channel", default="PHOMO_CONFIG")
+    p.add_argument("--status-channel", default="PHOMO_STATUS", help="status channel (default PHOMO_STATUS)")
+    p.add_argument("--twist-channel", default="PHOMO_TWIST", help="twist channel (default PHOMO_TWIST)")
+    p.add_argument("--config-channel", default="PHOMO_CONFIG", help="configuration channel (default PHOMO_CONFIG)")
     a = p.parse_args(argv)
     if not (0 < a.rate <= 50):
         p.error("--rate must be in (0, 50]")

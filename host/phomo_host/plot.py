@@ -377,7 +377,7 @@ def main(argv=None):
         p = argparse.ArgumentParser(prog=f"phomo-plot {argv[0]}",
                                     description="The figures of phomo-tune (tune DIR) or phomo-study (study DIR...), "
                                                 "drawn from the data they wrote.")
-        p.add_argument("dirs", nargs="+")
+        p.add_argument("dirs", nargs="+", metavar="DIR", help="result directories (phomo-tune --out, or phomo-study --out)")
         args = p.parse_args(argv[1:])
         from . import figures
         done = {}
@@ -395,8 +395,8 @@ def main(argv=None):
                                 epilog="exit status: 0 done; 1 the log cannot be read or holds no controller frames; "
                                        "2 usage; 3 done, but the log was damaged (skipped and reported). The report is "
                                        "built beside OUT and renamed into place: a killed run leaves OUT as it was.")
-    p.add_argument("log")
-    p.add_argument("--out", required=True)
+    p.add_argument("log", metavar="LOG", help="the LCM log of a run (make demo: out/demo/run.lcmlog)")
+    p.add_argument("--out", required=True, metavar="DIR", help="the report's directory (index.html and figures)")
     args = p.parse_args(argv)
     try:
         run = Run(args.log, progress=True)

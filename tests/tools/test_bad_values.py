@@ -2,6 +2,7 @@
 option, key or file, and the usage (2) or input (1) exit code; never a crash, a hang,
 nulls in the output or a silent default (issue 12)."""
 import os
+import re
 import subprocess
 from pathlib import Path
 
@@ -76,3 +77,14 @@ def test_every_tool_has_version_and_help(tool):
     assert v.returncode == 0 and v.stdout.strip() == f"{tool} 0.4.0", (v.stdout, v.stderr)
     h = subprocess.run([path, "--help"], capture_output=True, text=True, timeout=20)
     assert h.returncode == 0 and "usage" in h.stdout.lower(), h.stdout
+    # every option says what it is: text beside it, or on the (deeper indented) next line
+    lines = h.stdout.splitlines()
+    options = 0
+    for i, line in enumerate(lines):
+        if not line.startswith("  -"):
+            continue
+        options += 1
+        beside = len(re.split(r"\s{2,}", line.strip())) >= 2
+        below = lines[i + 1] if i + 1 < len(lines) else ""
+        assert beside or (below.startswith(" " * 8) and not below.strip().startswith("-")), f"{tool}: {line!r} undocumented"
+    assert options >= 2, h.stdout
