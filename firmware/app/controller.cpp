@@ -56,7 +56,8 @@ Controller::Controller(const ControllerConfig& config, const Intrinsics& camera,
   status.nfeatures = static_cast<std::int8_t>(model_.config.method == Method::homography ? 6 : model_.moments.features.size());
   status.deadline_us = static_cast<float>(config.deadline_ms * 1e3);
   status.mode = S::MODE_HOLD;
-  for (int i = 0; i < 6; ++i) status.desired[i] = model_.s_star[i];
+  // s*: the taught image's moment features, or for homography the goal pose itself (0)
+  for (int i = 0; i < 6; ++i) status.desired[i] = model_.config.method == Method::homography ? 0.0 : model_.s_star[i];
 }
 
 namespace {

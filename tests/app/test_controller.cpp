@@ -464,6 +464,11 @@ TEST(Controller, HomographyServoesRefusesAnotherSceneAndResumes) {
   EXPECT_EQ(c.status.fault, +S::FAULT_NONE);
   EXPECT_EQ(c.status.mode, +S::MODE_HOMOGRAPHY);
   EXPECT_EQ(c.status.nfeatures, 6);
+  // the status is consistent: features (c*t_c / Z*, theta-u), desired 0, error = features
+  for (int i = 0; i < 6; ++i) {
+    EXPECT_EQ(c.status.desired[i], 0.0f) << i;
+    EXPECT_EQ(c.status.error[i], c.status.features[i]) << i;
+  }
   // the content moved 3 pixels to -u (the camera moved along +x): back along -x
   EXPECT_LT(c.twist.linear[0], 0.0);
   double n = 0;
