@@ -1,12 +1,13 @@
 """make install PREFIX=... (issue 14): the installed tree works on its own and names nothing
 of the build tree. The prefix is installed, then moved elsewhere, and used from there: a
 consumer project builds against the core with find_package(phomo) and with pkg-config, the
-installed phomo-sim renders a natural texture from its installed assets, phomo-ctl starts,
+installed message types encode a twist as phomo's own do (a driver's build), the installed phomo-sim renders a natural texture from its installed assets, phomo-ctl starts,
 and the systemd unit names the installed binary."""
 import os
 import re
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -70,6 +71,20 @@ def test_installed_tree_is_complete_relocatable_and_self_contained(tmp_path):
     exe = tmp_path / "consumer-pc"
     run(["g++", "-std=c++17", "-O1", CONSUMER / "main.cpp", "-o", exe, *flags], env=env_pc)
     assert run([exe], env=env).stdout.strip().endswith("ok")
+
+    # a robot driver's side: the installed message types over the system's LCM encode the
+    # twist byte for byte as phomo's own (Python) types do
+    db = tmp_path / "driver"
+    run(["cmake", "-S", ROOT / "tests" / "install" / "driver", "-B", db, "-G", "Ninja", f"-DCMAKE_PREFIX_PATH={prefix}"],
+        env=env)
+    run(["cmake", "--build", db], env=env)
+    fp_line, hex_line = run([db / "driver"], env=env).stdout.split()[1:3]
+    sys.path.insert(0, str(BUILD / "python"))
+    from phomo import twist_t
+    t = twist_t()
+    t.utime, t.frame_id, t.linear, t.angular, t.instance = 123, "camera", [0.25, 0.0, 0.0], [0.0, 0.0, -0.5], 42
+    assert hex_line == t.encode().hex()
+    assert bytes.fromhex(fp_line) == t._get_packed_fingerprint()
 
     # the installed tools run outside the build tree, from another directory
     work = tmp_path / "work"
