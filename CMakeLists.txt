@@ -71,10 +71,11 @@ set_target_properties(phomo_core PROPERTIES EXPORT_NAME core)
 add_library(phomo::core ALIAS phomo_core)
 
 # I/O at the edges, shared by the controller, the simulator and the tools: calibration and
-# configuration files (yaml-cpp), PNG (libpng), the event log, results written aside, the
+# configuration files (yaml-cpp, tinyxml2), PNG (libpng), the event log, results written aside, the
 # command line (CLI11). No OpenCV: the controller links only what it uses (docs/validation.md,
 # footprint).
 find_package(PNG REQUIRED)
+find_package(tinyxml2 CONFIG REQUIRED)  # OpenCV calibration XML
 add_library(phomo_io STATIC
   firmware/app/camera_file.cpp
   firmware/app/png_file.cpp
@@ -82,7 +83,7 @@ add_library(phomo_io STATIC
   firmware/app/atomic_file.cpp
   firmware/app/config.cpp)
 target_include_directories(phomo_io PUBLIC firmware/app)
-target_link_libraries(phomo_io PUBLIC phomo_core yaml-cpp CLI11::CLI11 PNG::PNG)
+target_link_libraries(phomo_io PUBLIC phomo_core yaml-cpp CLI11::CLI11 PNG::PNG tinyxml2::tinyxml2)
 # Images in any format OpenCV reads (PNG through phomo_io's reader), for the offline tools
 # and the simulator.
 add_library(phomo_images STATIC firmware/app/image_file.cpp)

@@ -41,7 +41,7 @@ int main(int argc, char** argv) {
     FeatureParams fp;
     bool zstar_given = false;
     p.app.add_option("IMAGE", image_path, "the image (PNG, PGM, any depth; colour is converted to gray)")->required();
-    p.option("--camera", camera_path, "its camera file (OpenCV calibration YAML or ROS camera_info)")
+    p.option("--camera", camera_path, "its camera file (OpenCV calibration YAML/XML or ROS camera_info)")
         ->type_name("CAM.yml")
         ->required();
     wargs.add_to(p);

@@ -1,12 +1,14 @@
 #include "camera_file.hpp"
 
 #include <cmath>
+#include <cstdlib>
 #include <cstdio>
 #include <fstream>
 #include <sstream>
 #include <stdexcept>
 #include <string>
 #include <vector>
+#include <tinyxml2.h>
 #include <yaml-cpp/yaml.h>
 
 namespace phomo {
@@ -72,6 +74,45 @@ Raw read_yaml(const std::string& path, std::string text) {
 }
 
 
+// OpenCV's calibration XML (FileStorage's other format), with tinyxml2: <opencv_storage>
+// with image_width, image_height and opencv-matrix elements {rows, cols, dt, data}.
+Raw read_xml(const std::string& path, const std::string& text) {
+  tinyxml2::XMLDocument doc;
+  if (doc.Parse(text.c_str(), text.size()) != tinyxml2::XML_SUCCESS)
+    fail(path, std::string("not a readable XML file (") + doc.ErrorStr() + ")");
+  const tinyxml2::XMLElement* root = doc.FirstChildElement("opencv_storage");
+  if (!root) fail(path, "not an OpenCV calibration XML file (no <opencv_storage>)");
+  const auto numbers = [&](const tinyxml2::XMLElement* e, const std::string& key) {
+    std::vector<double> v;
+    const char* t = e && e->GetText() ? e->GetText() : "";
+    char* end = nullptr;
+    for (double x = std::strtod(t, &end); end != t; x = std::strtod(t, &end)) {
+      v.push_back(x);
+      t = end;
+    }
+    while (*t == ' ' || *t == '\n' || *t == '\t' || *t == '\r') ++t;
+    if (*t != '\0') fail(path, "wrong type in " + key + " (not a number: '" + std::string(t).substr(0, 20) + "')");
+    return v;
+  };
+  Raw r;
+  const auto integer = [&](const char* key) {
+    const tinyxml2::XMLElement* e = root->FirstChildElement(key);
+    if (!e) fail(path, std::string("missing ") + key);
+    const std::vector<double> v = numbers(e, key);
+    if (v.size() != 1 || v[0] != std::floor(v[0])) fail(path, std::string("wrong type: ") + key + " is not an integer");
+    return static_cast<int>(v[0]);
+  };
+  r.width = integer("image_width");
+  r.height = integer("image_height");
+  const tinyxml2::XMLElement* K = root->FirstChildElement("camera_matrix");
+  if (!K) fail(path, "missing camera_matrix");
+  r.K = numbers(K->FirstChildElement("data"), "camera_matrix");
+  if (r.K.size() != 9) fail(path, "camera_matrix must be 3x3 (9 values in data)");
+  if (const tinyxml2::XMLElement* d = root->FirstChildElement("distortion_coefficients"))
+    r.dist = numbers(d->FirstChildElement("data"), "distortion_coefficients");
+  return r;
+}
+
 void maps_of(const Calibration& c, std::vector<float>* mx, std::vector<float>* my) {
   const std::size_t n = static_cast<std::size_t>(c.camera.width) * c.camera.height;
   mx->resize(n);
@@ -93,10 +134,8 @@ Calibration load_calibration(const std::string& path) {
   std::stringstream ss;
   ss << f.rdbuf();
   const std::string text = ss.str();
-  if (text.rfind("<?xml", 0) == 0 || text.rfind("<opencv_storage", 0) == 0)
-    fail(path, "an XML calibration file: phomo reads YAML (OpenCV's calibration YAML, or ROS camera_info); "
-               "write it with a .yml name from cv::FileStorage");
-  const Raw r = read_yaml(path, text);
+  const bool xml = text.rfind("<?xml", 0) == 0 || text.rfind("<opencv_storage", 0) == 0;
+  const Raw r = xml ? read_xml(path, text) : read_yaml(path, text);
   Intrinsics k;
   k.width = r.width;
   k.height = r.height;

@@ -1,6 +1,6 @@
 // Camera calibration files: the YAML that OpenCV's calibration writes (image_width,
-// image_height, camera_matrix, distortion_coefficients) and ROS camera_info YAML, read with
-// yaml-cpp (the controller links no OpenCV), written as OpenCV writes them.
+// image_height, camera_matrix, distortion_coefficients) or XML, and ROS camera_info YAML,
+// read with yaml-cpp and tinyxml2 (the controller links no OpenCV), written as OpenCV's YAML.
 #pragma once
 
 #include <string>

@@ -545,7 +545,7 @@ int main(int argc, char** argv) {
     bool print_default = false;
     p.option("--config", config_path, "controller configuration (YAML; only what differs from --print-default-config)")->type_name("FILE");
     p.option("--desired", desired, "taught directory (desired.png, camera.yml): overrides the configuration's desired")->type_name("DIR");
-    p.option("--camera", camera, "camera file (OpenCV calibration YAML or ROS camera_info); default DIR/camera.yml")->type_name("CAM.yml");
+    p.option("--camera", camera, "camera file (OpenCV calibration YAML/XML or ROS camera_info); default DIR/camera.yml")->type_name("CAM.yml");
     p.option("--lcm-url", url, "LCM URL (default: the configuration's lcm.url)")->type_name("URL");
     p.option("--teach", teach, "record the goal: average teach.frames live frames into this directory, then exit")->type_name("DIR");
     p.option("--replay", replay, "run the per-frame code on a recorded LCM log (needs --out)")->type_name("IN.lcmlog");

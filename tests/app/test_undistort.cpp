@@ -193,6 +193,20 @@ TEST(Undistort, CalibrationFilesWithDistortion) {
     ASSERT_EQ(D.total(), 5u);
     for (int i = 0; i < 5; ++i) EXPECT_EQ(D.at<double>(i), c.distortion[i]);
   }
+  {  // OpenCV's XML (as calibrateCamera's samples write it) reads as the same calibration
+    const std::string x = ::testing::TempDir() + "/dist_cam.xml";
+    cv::FileStorage fs(x, cv::FileStorage::WRITE);
+    fs << "image_width" << W << "image_height" << H << "camera_matrix" << Kmat(c.camera) << "distortion_coefficients"
+       << cv::Mat(c.distortion).reshape(1, 1);
+    fs.release();
+    const Calibration fromxml = load_calibration(x);
+    EXPECT_EQ(fromxml.camera.width, W);
+    EXPECT_EQ(fromxml.camera.height, H);
+    EXPECT_EQ(fromxml.camera.fx, c.camera.fx);
+    EXPECT_EQ(fromxml.camera.cy, c.camera.cy);
+    ASSERT_EQ(fromxml.distortion.size(), 5u);
+    for (int i = 0; i < 5; ++i) EXPECT_EQ(fromxml.distortion[i], c.distortion[i]);
+  }
   const Calibration r = load_calibration(p);
   EXPECT_TRUE(r.distorted());
   ASSERT_EQ(r.distortion.size(), 5u);

@@ -69,9 +69,11 @@ TEST(CameraFile, BadFilesGiveNamedErrors) {
   neg.replace(neg.find("579.4"), 5, "-1.0");
   EXPECT_NE(error_of(write_tmp("neg.yml", neg)).find("positive"), std::string::npos);
   EXPECT_FALSE(error_of(write_tmp("garbage.yml", "this: [is: not")).empty());
-  // XML (OpenCV can write it) is not read: the error says what is
+  // XML: each problem named too
   EXPECT_NE(error_of(write_tmp("cam.xml", "<?xml version=\"1.0\"?>\n<opencv_storage>\n</opencv_storage>\n"))
-                .find("an XML calibration file"),
+                .find("missing image_width"),
+            std::string::npos);
+  EXPECT_NE(error_of(write_tmp("bad.xml", "<?xml version=\"1.0\"?>\n<opencv_storage><image_width>6")).find("XML"),
             std::string::npos);
 }
 
