@@ -17,7 +17,7 @@ status_t = types.status_t
 def main():
     log, sim_json = sys.argv[1], sys.argv[2]
     sim = json.loads(Path(sim_json).read_text())
-    totals, misses, converged_at, modes, allocations, poses = [], 0, None, set(), 0, []
+    totals, misses, converged_at, modes, allocations, poses, over = [], 0, None, set(), 0, [], 0
     with logio.Reader(log) as reader:  # streamed; damage is skipped and counted
         events = [(ev.channel, types.decode(ev.data)) for ev in reader
                   if ev.channel in ("PHOMO_POSE", "PHOMO_STATUS")]
@@ -32,6 +32,7 @@ def main():
         if s.image_utime == 0:  # watchdog or shutdown: no frame
             continue
         totals.append(s.total_us)
+        over += s.total_us > s.deadline_us
         misses = max(misses, s.deadline_misses)
         allocations = max(allocations, s.allocations)
         modes.add(int(s.mode))
@@ -52,6 +53,7 @@ def main():
         "frame_us_p99": round(float(np.percentile(t, 99)), 1),
         "frame_us_max": round(float(np.max(t)), 1),
         "deadline_misses": int(misses),
+        "frames_over_deadline": int(over),  # the same count from each frame's own timing
         "frames": len(totals),
         "modes_seen": [types.MODES.get(m, f"mode {m}") for m in sorted(modes)],
         "per_frame_allocations": int(allocations),  # counted by phomo-ctl in its per-frame path
