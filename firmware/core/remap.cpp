@@ -1,5 +1,6 @@
 #include "remap.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
@@ -34,16 +35,11 @@ RemapModel make_remap_model(int width, int height, const float* map_x, const flo
     const int tx[4] = {ix, ix + 1, ix, ix + 1}, ty[4] = {iy, iy, iy + 1, iy + 1};
     for (int k = 0; k < 4; ++k)
       if (tx[k] < 0 || tx[k] >= width || ty[k] < 0 || ty[k] >= height) w[k] = 0;
-    // the clamped top-left must keep the in-range taps where they are: shift only when the
-    // whole pair on that side is out
-    int x0 = ix, y0 = iy;
-    if (x0 < 0) x0 = 0;  // taps at ix < 0 were zeroed; ix + 1 = 0 moves into slot 0
-    if (x0 > width - 2) x0 = width - 2;
-    if (y0 < 0) y0 = 0;
-    if (y0 > height - 2) y0 = height - 2;
-    if (width == 1) x0 = 0;
-    if (height == 1) y0 = 0;
-    // re-seat the weights on the clamped taps: a weight stays with the pixel it samples
+    // the top-left tap clamped so that its 2 x 2 block lies inside the input; each remaining
+    // weight is re-seated on the slot of the pixel it samples (an in-range tap is always
+    // within that block)
+    const int x0 = width == 1 ? 0 : std::min(std::max(ix, 0), width - 2);
+    const int y0 = height == 1 ? 0 : std::min(std::max(iy, 0), height - 2);
     int ws[4] = {0, 0, 0, 0};
     for (int k = 0; k < 4; ++k) {
       if (w[k] == 0) continue;

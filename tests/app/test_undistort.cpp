@@ -101,6 +101,42 @@ TEST(Undistort, AgreesWithOpenCVsUndistortOnADistortedImage) {
   EXPECT_GT(uncorrected, 10 * to_truth);
 }
 
+TEST(Undistort, MatchesOpenCVsRemapPastTheBorder) {
+  // positions beyond every edge (a zoom out with a shift), where taps read 0: the bilinear
+  // definition computed here in double precision, and cv::remap with a constant 0 border
+  // (which quantizes positions to 1/32 pixel: several gray levels where the edge meets 0)
+  const cv::Mat img = smooth_texture(5);
+  cv::Mat mx(H, W, CV_32F), my(H, W, CV_32F);
+  for (int v = 0; v < H; ++v)
+    for (int u = 0; u < W; ++u) {
+      mx.at<float>(v, u) = static_cast<float>(1.13 * u - 17.3);
+      my.at<float>(v, u) = static_cast<float>(1.17 * v - 11.6);
+    }
+  const cv::Mat mine = ours(img, make_remap_model(W, H, mx.ptr<float>(), my.ptr<float>()));
+  cv::Mat theirs, diff;
+  cv::remap(img, theirs, mx, my, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(0));
+  cv::absdiff(mine, theirs, diff);
+  double worst = 0;
+  cv::minMaxLoc(diff, nullptr, &worst);
+  std::printf("past the border: max %.0f, mean %.3f gray levels from cv::remap\n", worst, cv::mean(diff)[0]);
+  EXPECT_LE(worst, 8.0);
+  const auto px = [&](int u, int v) { return u < 0 || v < 0 || u >= W || v >= H ? 0.0 : double(img.at<std::uint8_t>(v, u)); };
+  double exact_worst = 0;
+  for (int v = 0; v < H; ++v)
+    for (int u = 0; u < W; ++u) {
+      const double x = mx.at<float>(v, u), y = my.at<float>(v, u);
+      const int x0 = static_cast<int>(std::floor(x)), y0 = static_cast<int>(std::floor(y));
+      const double a = x - x0, b = y - y0;
+      const double ref = (1 - a) * (1 - b) * px(x0, y0) + a * (1 - b) * px(x0 + 1, y0) + (1 - a) * b * px(x0, y0 + 1) +
+                         a * b * px(x0 + 1, y0 + 1);
+      exact_worst = std::max(exact_worst, std::abs(mine.at<std::uint8_t>(v, u) - ref));
+    }
+  std::printf("past the border: max %.3f gray levels from the exact bilinear value\n", exact_worst);
+  EXPECT_LE(exact_worst, 0.52);  // rounding to the 8-bit output, and 14-bit weights
+  EXPECT_EQ(mine.at<std::uint8_t>(0, 0), 0);  // wholly outside: black
+  EXPECT_GT(cv::countNonZero(mine == 0), W + H);  // the band outside the input
+}
+
 TEST(Undistort, ADotLandsWhereThePinholeModelPutsIt) {
   // a dot at a known pinhole pixel p_u; the lens puts it at p_d (cv::projectPoints, the
   // forward model); drawn there analytically, undistorted, its centroid is back at p_u
