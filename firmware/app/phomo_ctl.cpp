@@ -245,9 +245,9 @@ int run_live(const Setup& s, double inject_ms, int inject_every, long inject_cou
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
   std::fprintf(stderr, "phomo-ctl: %s, %d DOF, listening on %s (%s), instance %016llx\n", method_name(c.servo.method),
-               [&] {  // the DOF the task drives (not the moment features' count: homography drives 6)
+               [&] {  // the DOF the task drives
                  std::array<int, 6> cols{};
-                 return c.servo.method == Method::homography ? (c.servo.dof == 4 ? 4 : 6) : task_columns(c.servo, &cols);
+                 return task_columns(c.servo, &cols);
                }(), c.image_channel.c_str(), c.lcm_url.c_str(),
                static_cast<unsigned long long>(instance));
   // The configuration and the taught image for loggers and monitors, at start and at a

@@ -39,6 +39,12 @@ const char* step_status_name(StepStatus s) {
 }
 
 int task_columns(const ServoConfig& c, std::array<int, 6>* cols) {
+  // the homography drives the pose itself, whatever the moment features: six DOF, or the
+  // 4-DOF task
+  if (c.method == Method::homography) {
+    *cols = c.dof == 4 ? std::array<int, 6>{kVx, kVy, kVz, kWz, -1, -1} : std::array<int, 6>{kVx, kVy, kVz, kWx, kWy, kWz};
+    return c.dof == 4 ? 4 : 6;
+  }
   const int n = feature_columns(c.features, cols);
   // the moments alone drive what their features control: a partitioned task needs the
   // hybrid's luminance phase for the other DOF
