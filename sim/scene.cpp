@@ -43,6 +43,7 @@ faults:
   noise_sigma: 0
   gain: 1
   bias: 0
+  gradient: 0
   seed: 7
   drop_every: 0
   latency_ms: 0
@@ -180,7 +181,7 @@ Scene parse_scene(const std::string& text, const std::string& source, const std:
     c.range(s.multisamples >= 0 && s.multisamples <= 16, "render.multisamples", "must be in [0, 16]");
   }
   if (const YAML::Node n = root["faults"]) {
-    c.only(n, "faults", {"noise_sigma", "gain", "bias", "seed", "drop_every", "latency_ms", "occluder", "moving_target"});
+    c.only(n, "faults", {"noise_sigma", "gain", "bias", "gradient", "seed", "drop_every", "latency_ms", "occluder", "moving_target"});
     if (const YAML::Node o = n["occluder"]) {
       c.only(o, "faults.occluder", {"size", "speed", "start", "gray", "x0"});
       c.get(o, "faults.occluder", "size", &s.faults.occluder_size);
@@ -202,6 +203,8 @@ Scene parse_scene(const std::string& text, const std::string& source, const std:
     c.get(n, "faults", "noise_sigma", &s.faults.noise_sigma);
     c.get(n, "faults", "gain", &s.faults.gain);
     c.get(n, "faults", "bias", &s.faults.bias);
+    c.get(n, "faults", "gradient", &s.faults.gradient);
+    c.range(s.faults.gradient >= -1 && s.faults.gradient <= 1, "faults.gradient", "must be in [-1, 1] (relative gain change at the edges)");
     c.get(n, "faults", "seed", &s.faults.seed);
     c.get(n, "faults", "drop_every", &s.faults.drop_every);
     c.get(n, "faults", "latency_ms", &s.faults.latency_ms);

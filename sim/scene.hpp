@@ -24,6 +24,9 @@ struct FaultSpec {
   double noise_sigma = 0.0;   // additive Gaussian pixel noise, 0-255 scale
   double gain = 1.0;          // global intensity gain ...
   double bias = 0.0;          // ... and bias (0-255), applied before the noise
+  // A light from one side: the gain times 1 + gradient at the right edge of the view and
+  // 1 - gradient at the left, linear in between (a vignetting or a lamp that moved).
+  double gradient = 0.0;
   unsigned seed = 7;          // noise generator seed (deterministic)
   int drop_every = 0;         // bridge: drop every n-th frame (0: none)
   double latency_ms = 0.0;    // bridge: added publication latency

@@ -338,6 +338,15 @@ void World::update_camera() {
   mj_camlight(m_, d_);
 }
 
+void World::set_faults(const FaultSpec& f) {
+  if (f.occluder_size > 0 && f.occluder_size != scene_.faults.occluder_size && occluder_mocap_ >= 0)
+    throw std::invalid_argument("faults.occluder.size: the scene's occluder has another size");
+  if (f.occluder_size > 0 && occluder_mocap_ < 0)
+    throw std::invalid_argument("faults.occluder: the scene has no occluder to place");
+  scene_.faults = f;
+  set_time(time_);
+}
+
 void World::set_time(double t) {
   time_ = t;
   const FaultSpec& f = scene_.faults;
@@ -349,7 +358,8 @@ void World::set_time(double t) {
   // the geom is drawn in world axes (z up): the body carries the motion, not the flip
   set_mocap(d_, target_mocap_, Pose{wMo_.R * kFlip, wMo_.t});
   if (occluder_mocap_ >= 0) {
-    const double x = f.occluder_x0 - f.occluder_speed * std::max(0.0, t - f.occluder_start);
+    // parked 50 m away when the faults in force have none
+    const double x = f.occluder_size > 0 ? f.occluder_x0 - f.occluder_speed * std::max(0.0, t - f.occluder_start) : 50.0;
     // 2 mm above the target, on the camera's side (target z_o < 0 is world z > 0)
     set_mocap(d_, occluder_mocap_, Pose{Eigen::Matrix3d::Identity(), wMo_ * Eigen::Vector3d(x, 0, -0.002)});
   }
@@ -374,13 +384,15 @@ void World::render(cv::Mat& gray, long frame) {
   }
   if (!lens_x_.empty()) cv::remap(pinhole_, gray, lens_x_, lens_y_, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(0));
   const FaultSpec& f = scene_.faults;
-  if (f.gain != 1.0 || f.bias != 0.0 || f.noise_sigma > 0.0) {
+  if (f.gain != 1.0 || f.bias != 0.0 || f.gradient != 0.0 || f.noise_sigma > 0.0) {
     std::mt19937 rng(f.seed * 1000003u + static_cast<unsigned>(frame));
     std::normal_distribution<double> n(0.0, f.noise_sigma > 0 ? f.noise_sigma : 1.0);
+    const double du = gray.cols > 1 ? 2.0 / (gray.cols - 1) : 0.0;
     for (int v = 0; v < gray.rows; ++v) {
       unsigned char* p = gray.ptr<unsigned char>(v);
       for (int u = 0; u < gray.cols; ++u) {
-        double val = f.gain * p[u] + f.bias + (f.noise_sigma > 0 ? n(rng) : 0.0);
+        const double g = f.gain * (1.0 + f.gradient * (u * du - 1.0));
+        double val = g * p[u] + f.bias + (f.noise_sigma > 0 ? n(rng) : 0.0);
         p[u] = static_cast<unsigned char>(std::lround(std::fmin(255.0, std::fmax(0.0, val))));
       }
     }

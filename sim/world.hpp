@@ -46,6 +46,10 @@ class World {
   Vector6d move_camera(const Vector6d& twist, double dt);
   long limited_twists() const { return limited_; }
   long refused_twists() const { return refused_; }
+  // The faults of the renders from now on (a study teaches in one light and servoes in
+  // another). The occluder's geometry is the scene's: an occluder of size 0 here is parked
+  // out of view; one of another size than the scene's is refused (std::invalid_argument).
+  void set_faults(const FaultSpec& f);
   // Scene time: places the faults that move (occluder, target) at time t (s).
   void set_time(double t);
   double time() const { return time_; }

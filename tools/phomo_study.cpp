@@ -41,13 +41,25 @@ namespace {
 struct MethodSpec {
   std::string name;
   ServoConfig servo;
+  // the controller's convergence thresholds (its configuration's, or the defaults): what the
+  // study counts as a run the controller would have reported CONVERGED
+  ControllerConfig ctl;
   double border = 1e-2;
   bool true_plane = false;  // the current L with the simulator's plane (validation only)
 };
 
 struct Spec {
   std::string path;
-  sim::Scene scene;
+  sim::Scene scene;             // the servo condition: its faults act on the servoed frames
+  sim::FaultSpec teach_faults;  // the taught image's condition (default: none)
+  // The servo conditions: every start is run in each (`conditions:` in the spec: a name and
+  // the faults of the servoed frames, the scene file's syntax); without the key, one: the
+  // scene's own faults.
+  struct Condition {
+    std::string name;
+    sim::FaultSpec faults;
+  };
+  std::vector<Condition> conditions;
   Vector6d desired;
   std::vector<double> depths{1.8, 1.9, 2.0};
   double half_extent = 0.2;
@@ -79,6 +91,7 @@ struct Start {
   int index, depth_i, gx, gy;
   double rx_deg, ry_deg;  // tilt about x and y
   Vector6d cMo;
+  int condition = 0;      // Spec::conditions
 };
 
 volatile std::sig_atomic_t g_stop_requested = 0;
@@ -110,7 +123,8 @@ Spec parse_spec(const std::string& path) {
   } catch (const YAML::Exception& e) {
     throw std::runtime_error(path + ": " + e.what());
   }
-  const std::set<std::string> keys{"scene", "desired", "grid", "displacement", "starts", "control", "criteria", "methods"};
+  const std::set<std::string> keys{"scene", "desired", "grid", "displacement", "starts", "control", "criteria", "methods",
+                                   "teach", "conditions"};
   for (const auto& kv : root)
     if (!keys.count(kv.first.as<std::string>())) fail(s, kv.first.as<std::string>(), "unknown key");
   const std::string base = fs::path(path).parent_path().string();
@@ -118,6 +132,58 @@ Spec parse_spec(const std::string& path) {
   if (!s.scene.distortion.empty())
     throw std::runtime_error(s.scene.source + ": camera.distortion: phomo-study servoes the pinhole render in process; "
                              "a lens is served through phomo-ctl (tools/demo.sh, tests/e2e/test_lens.py)");
+  // The taught image comes from the clean scene: the scene's faults (light, noise, occluder)
+  // are what changed between teach and servo. `teach: {faults: {...}}` names the taught
+  // image's own condition (the scene file's syntax).
+  if (const YAML::Node t = root["teach"]) {
+    for (const auto& kv : t)
+      if (kv.first.as<std::string>() != "faults") fail(s, "teach." + kv.first.as<std::string>(), "unknown key (faults)");
+    if (t["faults"]) {
+      YAML::Node wrap;
+      wrap["faults"] = t["faults"];
+      try {
+        s.teach_faults = sim::parse_scene(YAML::Dump(wrap), path + ": teach", base).faults;
+      } catch (const std::exception& e) {
+        fail(s, "teach", e.what());
+      }
+      if (s.teach_faults.occluder_size > 0 && s.teach_faults.occluder_size != s.scene.faults.occluder_size)
+        fail(s, "teach.faults.occluder", "the taught condition's occluder must be the scene's (same size)");
+    }
+  }
+  if (const YAML::Node cs = root["conditions"]) {
+    if (!cs.IsSequence() || cs.size() == 0) fail(s, "conditions", "a list of {name, faults}");
+    std::set<std::string> names;
+    for (const auto& c : cs) {
+      if (!c.IsMap() || !c["name"]) fail(s, "conditions", "each condition is a map with a name (and faults)");
+      Spec::Condition k;
+      k.name = c["name"].as<std::string>();
+      if (!names.insert(k.name).second) fail(s, "conditions", "two conditions named " + k.name);
+      for (const auto& kv : c)
+        if (kv.first.as<std::string>() != "name" && kv.first.as<std::string>() != "faults")
+          fail(s, "conditions." + k.name + "." + kv.first.as<std::string>(), "unknown key (name, faults)");
+      if (c["faults"]) {
+        YAML::Node wrap;
+        wrap["faults"] = c["faults"];
+        try {
+          k.faults = sim::parse_scene(YAML::Dump(wrap), path + ": conditions." + k.name, base).faults;
+        } catch (const std::exception& e) {
+          fail(s, "conditions." + k.name, e.what());
+        }
+      }
+      s.conditions.push_back(k);
+    }
+  } else {
+    s.conditions.push_back({"scene", s.scene.faults});
+  }
+  // one world for every condition: it carries the occluder if any condition has one (all
+  // of one size), parked out of view in the others
+  for (const auto& k : s.conditions)
+    if (k.faults.occluder_size > 0) {
+      if (s.scene.faults.occluder_size > 0 && s.scene.faults.occluder_size != k.faults.occluder_size)
+        fail(s, "conditions." + k.name + ".faults.occluder.size", "every occluder of a spec has one size");
+      s.scene.faults.occluder_size = k.faults.occluder_size;
+      s.scene.faults.occluder_gray = k.faults.occluder_gray;
+    }
   const auto d = root["desired"] ? root["desired"].as<std::vector<double>>() : std::vector<double>{0, 0, 1.8, 0, 0, 0.1745};
   if (d.size() != 6) fail(s, "desired", "must be [tx, ty, tz, rx, ry, rz]");
   for (int i = 0; i < 6; ++i) s.desired[i] = d[i];
@@ -211,7 +277,7 @@ Spec parse_spec(const std::string& path) {
         "name", "config", "kind", "weight", "border", "features", "lhat", "gain", "luminance_gain", "luminance_L", "law",
         "mu", "max_linear", "max_angular", "dof", "luminance_scale", "to_luminance", "to_moments", "ssd_growth",
         "plane", "luminance_refine", "luminance_level_width", "homography_coarsest_width", "homography_finest_width",
-        "homography_range", "homography_starts"};
+        "homography_range", "homography_starts", "homography_photometric", "homography_verify_cells"};
     std::string known;
     for (const auto& k : method_keys) known += (known.empty() ? "" : ", ") + k;
     for (const auto& kv : m)
@@ -231,6 +297,7 @@ Spec parse_spec(const std::string& path) {
       }
       if (cc.auto_shift) fail(s, key + "config", "shift: auto is not supported in studies (give the angles)");
       c = cc.servo;
+      ms.ctl = cc;
       ms.border = cc.border;
     } else {
       c.weight.kind = WeightKind::none;
@@ -292,6 +359,12 @@ Spec parse_spec(const std::string& path) {
     if (m["homography_finest_width"]) c.homography.finest_width = m["homography_finest_width"].as<int>();
     if (m["homography_range"]) c.homography.acquisition_range = m["homography_range"].as<double>();
     if (m["homography_starts"]) c.homography.acquisition_starts = m["homography_starts"].as<int>();
+    if (m["homography_photometric"]) c.homography.photometric = m["homography_photometric"].as<int>();
+    if (m["homography_verify_cells"]) c.homography.verify_cells = m["homography_verify_cells"].as<int>();
+    need(c.homography.photometric >= 0 && c.homography.photometric <= 2, key + "homography_photometric",
+         "must be 0, 1 or 2 (none, gain and bias, with a gradient)");
+    need(c.homography.verify_cells >= 0 && c.homography.verify_cells <= kMaxVerifyCells, key + "homography_verify_cells",
+         "must be in [0, 8] (0: no verification)");
     need(c.homography.coarsest_width >= 8 && c.homography.coarsest_width <= 4096, key + "homography_coarsest_width",
          "must be in [8, 4096] (pixels)");
     need(c.homography.finest_width >= 0 && c.homography.finest_width <= 16384, key + "homography_finest_width",
@@ -323,7 +396,22 @@ Spec parse_spec(const std::string& path) {
   return s;
 }
 
+std::vector<Start> base_starts(const Spec& s);
+
+// Every start in every condition: condition c's copy of start i is start c * n + i.
 std::vector<Start> starts(const Spec& s) {
+  const std::vector<Start> base = base_starts(s);
+  std::vector<Start> out;
+  for (int c = 0; c < static_cast<int>(s.conditions.size()); ++c)
+    for (Start st : base) {
+      st.index += c * static_cast<int>(base.size());
+      st.condition = c;
+      out.push_back(st);
+    }
+  return out;
+}
+
+std::vector<Start> base_starts(const Spec& s) {
   std::vector<Start> out;
   const Pose desired = pose_from_vector(s.desired);
   int idx = 0;
@@ -373,31 +461,39 @@ struct Result {
   int iterations;
   double error, ssd, t_err, r_err_deg;
   int stopped = -1;  // the iteration the run stopped at when it settled early, -1: ran them all
+  // The controller's verdict: the first iteration it would have reported CONVERGED (-1:
+  // never), and the largest true pose error over the frames it would have (nan: none).
+  int claimed = -1;
+  double claim_t_err = NAN, claim_r_err_deg = NAN;
 };
 
 std::string csv_row(const Result& r) {
-  char b[256];
-  std::snprintf(b, sizeof b, "%d,%s,%d,%d,%.6e,%.6e,%.6e,%.6e,%d", r.start, r.method.c_str(), r.converged ? 1 : 0,
-                r.iterations, r.error, r.ssd, r.t_err, r.r_err_deg, r.stopped);
+  char b[320];
+  std::snprintf(b, sizeof b, "%d,%s,%d,%d,%.6e,%.6e,%.6e,%.6e,%d,%d,%.6e,%.6e", r.start, r.method.c_str(),
+                r.converged ? 1 : 0, r.iterations, r.error, r.ssd, r.t_err, r.r_err_deg, r.stopped, r.claimed,
+                r.claim_t_err, r.claim_r_err_deg);
   return b;
 }
 
 // One starts.csv row (csv_row's format) back into a Result; strtod reads the nan and inf
-// that printf writes (operator>> does not). Rows written before the `stopped` column: -1.
+// that printf writes (operator>> does not). Rows written before the `stopped` column: -1; before the claim columns: no claim.
 bool parse_row(const std::string& line, Result* r) {
   std::vector<std::string> f;
   std::stringstream ss(line);
   for (std::string x; std::getline(ss, x, ',');) f.push_back(x);
-  if (f.size() != 8 && f.size() != 9) return false;
+  if (f.size() != 8 && f.size() != 9 && f.size() != 12) return false;
   char* end = nullptr;
   auto num = [&](const std::string& x, double* v) {
     *v = std::strtod(x.c_str(), &end);
     return !x.empty() && *end == '\0';
   };
-  double start, conv, its, stopped = -1;
+  double start, conv, its, stopped = -1, claimed = -1;
   if (!num(f[0], &start) || !num(f[2], &conv) || !num(f[3], &its) || !num(f[4], &r->error) || !num(f[5], &r->ssd) ||
-      !num(f[6], &r->t_err) || !num(f[7], &r->r_err_deg) || (f.size() == 9 && !num(f[8], &stopped)))
+      !num(f[6], &r->t_err) || !num(f[7], &r->r_err_deg) || (f.size() >= 9 && !num(f[8], &stopped)))
     return false;
+  if (f.size() == 12 && (!num(f[9], &claimed) || !num(f[10], &r->claim_t_err) || !num(f[11], &r->claim_r_err_deg)))
+    return false;
+  r->claimed = static_cast<int>(claimed);
   r->start = static_cast<int>(start);
   r->method = f[1];
   r->converged = conv == 1;
@@ -438,19 +534,36 @@ bool judge(const Spec& s, const Result& r) {
   return r.ssd < s.ssd && r.t_err < s.pose_m && r.r_err_deg < s.pose_deg;
 }
 
+// The mean square difference of a frame from the desired pose's view in the same condition
+// (the servo's faults, the same instant and noise draw): what the SSD criterion compares,
+// so that a changed light or a noise draw is not taken for a pose error.
+double ssd_to_reference(sim::World& w, const Pose& desired, const cv::Mat& img, long frame, cv::Mat* ref) {
+  const Pose cam = w.camera();
+  w.set_camera(desired);
+  w.render(*ref, frame);
+  w.set_camera(cam);
+  cv::Mat diff;
+  cv::subtract(img, *ref, diff, cv::noArray(), CV_64F);
+  return cv::norm(diff, cv::NORM_L2SQR) / diff.total();
+}
+
 Result run_one(const Spec& s, const MethodSpec& m, const ServoModel& model, sim::World& w, const Start& st,
-               const cv::Mat& desired_img, std::ostream* trace = nullptr, cv::Mat* final_img = nullptr) {
+               std::ostream* trace = nullptr, cv::Mat* final_img = nullptr) {
+  w.set_faults(s.conditions[st.condition].faults);
+  w.set_time(0.0);
   w.set_camera(pose_from_vector(st.cMo));
   ServoData data = make_servo_data(model);
-  cv::Mat g;
+  cv::Mat g, ref;
   Result r{st.index, m.name, false, s.iterations, NAN, NAN, NAN, NAN};
   double best = INFINITY;
   int settled = 0;  // iterations in a row that met every criterion
+  int within = 0;   // frames in a row within the controller's convergence thresholds
   const Pose des = pose_from_vector(s.desired);
   if (trace)
     *trace << "iteration,mode,status,error,ssd,condition,translation_error_m,rotation_error_deg,vx,vy,vz,wx,wy,wz,e0,e1,"
               "e2,e3,e4,e5,plane_A,plane_B,plane_C,true_A,true_B,true_C\n";
   for (int k = 0; k < s.iterations; ++k) {
+    w.set_time(k * s.dt);  // the faults that move (occluder, target) move as in phomo-sim
     w.render(g, k);
     data.dt = s.dt;
     const Plane truth = plane_from_pose(w.camera());
@@ -468,6 +581,21 @@ Result run_one(const Spec& s, const MethodSpec& m, const ServoModel& model, sim:
       *trace << "," << sr.plane_estimate.A << "," << sr.plane_estimate.B << "," << sr.plane_estimate.C << "," << truth.A
              << "," << truth.B << "," << truth.C << "\n";
     }
+    // the controller's verdict on this frame (a frame that is not a servo step breaks the
+    // run), and the truth whenever it would report CONVERGED
+    const bool stepped = sr.status == StepStatus::ok || sr.status == StepStatus::fallback_desired ||
+                         sr.status == StepStatus::damped;
+    within = stepped && step_within_convergence(m.ctl, model, sr) ? within + 1 : 0;
+    if (within >= m.ctl.converged_frames) {
+      const auto [te, re] = pose_error(w.camera(), des);
+      if (r.claimed < 0) {
+        r.claimed = k;
+        r.claim_t_err = te;
+        r.claim_r_err_deg = re;
+      }
+      r.claim_t_err = std::max(r.claim_t_err, te);
+      r.claim_r_err_deg = std::max(r.claim_r_err_deg, re);
+    }
     // as the controller does: a frame in which the taught image is not found holds the
     // camera (zero twist) and the next frame searches afresh
     if (sr.status == StepStatus::not_aligned) {
@@ -484,11 +612,7 @@ Result run_one(const Spec& s, const MethodSpec& m, const ServoModel& model, sim:
       const auto [te, re] = pose_error(w.camera(), des);
       bool met = te < s.pose_m && re < s.pose_deg && sr.twist.head<3>().norm() < s.settle_speed &&
                  sr.twist.tail<3>().norm() < s.settle_speed;
-      if (met) {
-        cv::Mat diff;
-        cv::subtract(g, desired_img, diff, cv::noArray(), CV_64F);
-        met = cv::norm(diff, cv::NORM_L2SQR) / diff.total() < s.ssd;
-      }
+      if (met) met = ssd_to_reference(w, des, g, k, &ref) < s.ssd;
       settled = met ? settled + 1 : 0;
       if (settled >= s.settle) {
         r.iterations = k + 1 - settled;  // the first iteration of the settled run
@@ -499,9 +623,7 @@ Result run_one(const Spec& s, const MethodSpec& m, const ServoModel& model, sim:
     w.move_camera(sr.twist, s.dt);
   }
   w.render(g, s.iterations);
-  cv::Mat diff;
-  cv::subtract(g, desired_img, diff, cv::noArray(), CV_64F);
-  r.ssd = cv::norm(diff, cv::NORM_L2SQR) / diff.total();
+  r.ssd = ssd_to_reference(w, des, g, s.iterations, &ref);
   r.error = best;
   std::tie(r.t_err, r.r_err_deg) = pose_error(w.camera(), des);
   r.converged = judge(s, r);
@@ -515,8 +637,11 @@ struct Bench {
   cv::Mat desired_img;
   std::vector<ServoModel> models;
   explicit Bench(const Spec& spec) : world(spec.scene) {
+    // taught in the teach condition (clean unless the spec says), servoed in the scene's
+    world.set_faults(spec.teach_faults);
     world.set_camera(pose_from_vector(spec.desired));
     world.render(desired_img);
+    world.set_faults(spec.scene.faults);
     const ImageView view{desired_img.data, desired_img.cols, desired_img.rows, desired_img.step[0], PixelType::u8};
     for (const MethodSpec& m : spec.methods) {
       ServoConfig c = m.servo;
@@ -530,8 +655,10 @@ struct Bench {
 // The grid position of every start, for the maps `phomo-plot study DIR` draws.
 void write_grid(const std::vector<Start>& st, const std::string& dir) {
   std::ostringstream o;
-  o << "start,depth_index,gx,gy,rx_deg,ry_deg\n";
-  for (const Start& a : st) o << a.index << "," << a.depth_i << "," << a.gx << "," << a.gy << "," << a.rx_deg << "," << a.ry_deg << "\n";
+  o << "start,depth_index,gx,gy,rx_deg,ry_deg,condition\n";
+  for (const Start& a : st)
+    o << a.index << "," << a.depth_i << "," << a.gx << "," << a.gy << "," << a.rx_deg << "," << a.ry_deg << ","
+      << a.condition << "\n";
   write_text_atomically(dir + "/grid.csv", o.str());
 }
 
@@ -550,7 +677,7 @@ int main(int argc, char** argv) {
     p.option("--spec", spec_path, "the study (YAML: scene, starts, methods)")->type_name("FILE")->required();
     p.option("--out", out, "the result directory")->type_name("DIR")->required();
     p.option("--jobs", jobs, "worker processes (default: the number of cores)");
-    p.custom("--limit", "K", "the first K starts only (default: all)", [&](const std::string& f, const std::string& v) {
+    p.custom("--limit", "K", "the first K starts only, in each condition (default: all)", [&](const std::string& f, const std::string& v) {
       limit = cli::to_int(f, v);
       if (limit < 1) throw cli::UsageError("--limit must be >= 1 (the first K starts)");
     });
@@ -579,12 +706,21 @@ int main(int argc, char** argv) {
       spec.methods = kept;
     }
     std::vector<Start> all = starts(spec);
-    if (limit > 0 && limit < static_cast<int>(all.size())) all.resize(limit);
+    if (limit > 0) {  // the first K starts of each condition
+      const int per = static_cast<int>(all.size() / spec.conditions.size());
+      std::vector<Start> kept;
+      for (const Start& st : all)
+        if (st.index % per < limit) kept.push_back(st);
+      all = kept;
+    }
     fs::create_directories(out);
     if (trace >= 0) {
-      if (trace >= static_cast<int>(all.size())) throw cli::UsageError("--trace: the spec has starts 0.." + std::to_string(all.size() - 1));
+      const auto at = std::find_if(all.begin(), all.end(), [&](const Start& st) { return st.index == trace; });
+      if (at == all.end()) throw cli::UsageError("--trace: the spec has starts 0.." + std::to_string(all.back().index));
+      trace = static_cast<int>(at - all.begin());
       Bench b(spec);
-      const std::string stem = out + "/trace_" + std::to_string(trace);
+      const std::string stem = out + "/trace_" + std::to_string(all[trace].index);
+      b.world.set_faults(spec.conditions[all[trace].condition].faults);
       cv::Mat img;
       b.world.set_camera(pose_from_vector(all[trace].cMo));
       b.world.render(img);
@@ -595,7 +731,7 @@ int main(int argc, char** argv) {
         Result r;
         write_atomically(path, [&](const std::string& tmp) {
           std::ofstream t(tmp);
-          r = run_one(spec, spec.methods[mi], b.models[mi], b.world, all[trace], b.desired_img, &t, &img);
+          r = run_one(spec, spec.methods[mi], b.models[mi], b.world, all[trace], &t, &img);
           return static_cast<bool>(t.flush());
         });
         cv::imwrite(stem + "_" + spec.methods[mi].name + "_final.png", img);
@@ -643,7 +779,7 @@ int main(int argc, char** argv) {
       {
         std::ofstream o(tmp);
         o << "start,method,converged,iterations,best_error,final_ssd,final_translation_error_m,final_rotation_error_deg,"
-             "stopped\n";
+             "stopped,claimed,claim_translation_error_m,claim_rotation_error_deg\n";
         std::set<std::pair<int, std::string>> written;
         for (const Start& st : all)
           for (const MethodSpec& m : methods)
@@ -666,10 +802,10 @@ int main(int argc, char** argv) {
       write_csv(every_method);
       for (const auto& p : old_parts) fs::remove(p);
     }
-    std::vector<std::pair<int, int>> todo;  // (start, method index)
-    for (const Start& st : all)
+    std::vector<std::pair<int, int>> todo;  // (position in `all`, method index)
+    for (int si = 0; si < static_cast<int>(all.size()); ++si)
       for (int mi = 0; mi < static_cast<int>(spec.methods.size()); ++mi)
-        if (!done.count({st.index, spec.methods[mi].name})) todo.push_back({st.index, mi});
+        if (!done.count({all[si].index, spec.methods[mi].name})) todo.push_back({si, mi});
     std::fprintf(stderr, "phomo-study: %zu starts x %zu methods, %zu to run (%zu done), %d jobs\n", all.size(),
                  spec.methods.size(), todo.size(), done.size(), jobs);
     // one rasterizer thread per worker (llvmpipe): the workers already fill the cores
@@ -692,7 +828,7 @@ int main(int argc, char** argv) {
         std::ofstream part(out + "/.part" + std::to_string(w), std::ios::app);
         for (std::size_t i = w; i < todo.size(); i += jobs) {
           const auto [si, mi] = todo[i];
-          const Result r = run_one(spec, spec.methods[mi], b.models[mi], b.world, all[si], b.desired_img);
+          const Result r = run_one(spec, spec.methods[mi], b.models[mi], b.world, all[si]);
           part << csv_row(r) << "\n" << std::flush;
         }
         _exit(0);
@@ -743,6 +879,14 @@ int main(int argc, char** argv) {
     if (spec.signs)
       sum["displacement"] = {{"translation_m", {spec.disp_t[0], spec.disp_t[1], spec.disp_t[2]}},
                              {"rotation_deg", {spec.disp_r_deg[0], spec.disp_r_deg[1], spec.disp_r_deg[2]}}};
+    auto faults_json = [](const sim::FaultSpec& f) {
+      return nlohmann::ordered_json{{"gain", f.gain}, {"bias", f.bias}, {"gradient", f.gradient},
+                                    {"noise_sigma", f.noise_sigma}, {"occluder_size_m", f.occluder_size}};
+    };
+    nlohmann::ordered_json conds = nlohmann::ordered_json::array();  // what changed between teach and servo
+    for (const auto& k : spec.conditions) conds.push_back({{"name", k.name}, {"faults", faults_json(k.faults)}});
+    sum["conditions"] = conds;
+    sum["teach_faults"] = faults_json(spec.teach_faults);
     sum["criteria"] = {{"error", spec.error}, {"ssd", spec.ssd}, {"pose_m", spec.pose_m}, {"pose_deg", spec.pose_deg},
                        {"settle", spec.settle}, {"settle_speed", spec.settle_speed}};
     {  // the SSD of a black view, for telling "the camera lost the target" from other failures
@@ -752,6 +896,11 @@ int main(int argc, char** argv) {
     }
     for (const MethodSpec& m : spec.methods) {
       int ok = 0, n = 0, literal = 0;  // literal: the thesis's test alone (best ||e|| < error, SSD < ssd)
+      // runs the controller would have reported CONVERGED, and those it would have while the
+      // camera was farther from the goal than the criteria (a false "converged")
+      int claimed = 0;
+      std::vector<std::array<int, 3>> per_cond(spec.conditions.size(), {0, 0, 0});  // converged, total, false claims
+      nlohmann::ordered_json false_claims = nlohmann::ordered_json::array();
       std::vector<double> its, te, re, ct;  // iterations and errors of the converged; te of all
       std::vector<int> depth_ok(spec.depths.size(), 0), depth_n(spec.depths.size(), 0);
       std::map<std::pair<double, double>, std::pair<int, int>> tilt;  // (rx, ry) -> (converged, total)
@@ -761,6 +910,8 @@ int main(int argc, char** argv) {
           ++depth_n[st.depth_i];
           auto& tc = tilt[{st.rx_deg, st.ry_deg}];
           ++tc.second;
+          ++per_cond[st.condition][1];
+          per_cond[st.condition][0] += it->second.converged;
           if (it->second.converged) {
             ++ok;
             ++depth_ok[st.depth_i];
@@ -771,6 +922,14 @@ int main(int argc, char** argv) {
           }
           te.push_back(it->second.t_err);
           literal += it->second.error < spec.error && it->second.ssd < spec.ssd;
+          if (it->second.claimed >= 0) {
+            ++claimed;
+            if (!(it->second.claim_t_err < spec.pose_m && it->second.claim_r_err_deg < spec.pose_deg)) {
+              ++per_cond[st.condition][2];
+              false_claims.push_back({{"start", st.index}, {"translation_error_m", it->second.claim_t_err},
+                                      {"rotation_error_deg", it->second.claim_r_err_deg}});
+            }
+          }
         }
       if (n == 0) continue;  // a method of the spec not run yet in this directory
       for (auto* v : {&its, &te, &re, &ct}) std::sort(v->begin(), v->end());
@@ -783,6 +942,13 @@ int main(int argc, char** argv) {
                              {"rate", depth_n[di] ? static_cast<double>(depth_ok[di]) / depth_n[di] : 0.0},
                              {"converged", depth_ok[di]},
                              {"total", depth_n[di]}});
+      nlohmann::ordered_json per_condition = nlohmann::ordered_json::array();
+      for (std::size_t c = 0; c < spec.conditions.size(); ++c)
+        per_condition.push_back({{"condition", spec.conditions[c].name},
+                                 {"rate", per_cond[c][1] ? static_cast<double>(per_cond[c][0]) / per_cond[c][1] : 0.0},
+                                 {"converged", per_cond[c][0]},
+                                 {"total", per_cond[c][1]},
+                                 {"false_converged", per_cond[c][2]}});
       std::array<int, 6> task_cols;
       sum["methods"][m.name] = {{"kind", method_name(m.servo.method)},
                                 {"weight", m.servo.method == Method::luminance ? "-" : weight_name(m.servo.weight.kind)},
@@ -796,7 +962,11 @@ int main(int argc, char** argv) {
                                 {"median_iterations", its.empty() ? -1.0 : its[its.size() / 2]},
                                 {"per_depth", per_depth},
                                 {"per_tilt", per_tilt},
+                                {"per_condition", per_condition},
                                 {"thesis_test_passed", literal},
+                                {"claimed_converged", claimed},
+                                {"false_converged", false_claims.size()},
+                                {"false_converged_runs", false_claims},
                                 {"final_translation_error_m", {{"median", te.empty() ? NAN : te[te.size() / 2]},
                                                                {"max", te.empty() ? NAN : te.back()}}},
                                 {"converged_translation_error_m", {{"median", ct.empty() ? NAN : ct[ct.size() / 2]},

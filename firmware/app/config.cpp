@@ -74,6 +74,16 @@ homography:             # kind homography: the taught image aligned by the plane
   min_overlap: 0.3      # fraction of the taught pixels in view below which the frame is not aligned
   max_residual: 40.0    # RMS intensity error (0-255) above which the frame is not aligned
   accept_residual: 3.0  # acquisition: a candidate fitting the finest level this well is kept
+  photometric: 2        # the light of the frame against the taught one: 0 none, 1 gain and bias,
+                        # 2 gain, bias and a gain gradient across the view
+  max_gain: 4.0         # a fitted gain outside [1/max_gain, max_gain] is not a change of light
+  max_gradient: 0.5     # nor a gradient changing the gain by more than this at the corners
+  verify_cells: 6       # verification: ZNCC in verify_cells x verify_cells cells of the finest
+                        # level (0: none; at most 8)
+  verify_texture: 2.0   # a cell counts when the std of the taught image in it is at least this
+                        # (0-255) and twice the compensated residual
+  verify_zncc: 0.6      # a cell agrees at this ZNCC of the taught and the aligned image
+  verify_fraction: 0.8  # the fit is trusted when this fraction of the counted cells agree
 converged:
   error: 1.0e-6       # moments: ||s - s*||
   ssd: 0.05           # luminance: mean squared intensity error (0-255)
@@ -264,7 +274,9 @@ void apply(const Node& root, const Reader& r, ControllerConfig& c) {
   if (const Node n = root["homography"]; !absent(n)) {
     HomographyParams& h = s.homography;
     r.only(n, "homography", {"coarsest_width", "finest_width", "iterations", "tolerance", "acquisition_starts",
-                             "acquisition_range", "acquisition_max_rotation", "min_overlap", "max_residual", "accept_residual"});
+                             "acquisition_range", "acquisition_max_rotation", "min_overlap", "max_residual", "accept_residual",
+                             "photometric", "max_gain", "max_gradient", "verify_cells", "verify_texture", "verify_zncc",
+                             "verify_fraction"});
     r.integer(n["coarsest_width"], "homography.coarsest_width", &h.coarsest_width);
     r.integer(n["finest_width"], "homography.finest_width", &h.finest_width);
     r.integer(n["iterations"], "homography.iterations", &h.iterations);
@@ -288,6 +300,20 @@ void apply(const Node& root, const Reader& r, ControllerConfig& c) {
     r.check(h.min_overlap > 0 && h.min_overlap <= 1, "homography.min_overlap", "must be in (0, 1]");
     r.check(h.max_residual > 0, "homography.max_residual", "must be positive (0-255 scale)");
     r.check(h.accept_residual > 0, "homography.accept_residual", "must be positive (0-255 scale)");
+    r.integer(n["photometric"], "homography.photometric", &h.photometric);
+    r.check(h.photometric >= 0 && h.photometric <= 2, "homography.photometric", "must be 0, 1 or 2 (none, gain and bias, with a gradient)");
+    r.num(n["max_gain"], "homography.max_gain", &h.max_gain);
+    r.check(std::isfinite(h.max_gain) && h.max_gain >= 1, "homography.max_gain", "must be finite and >= 1");
+    r.num(n["max_gradient"], "homography.max_gradient", &h.max_gradient);
+    r.check(std::isfinite(h.max_gradient) && h.max_gradient >= 0 && h.max_gradient < 1, "homography.max_gradient", "must be in [0, 1)");
+    r.integer(n["verify_cells"], "homography.verify_cells", &h.verify_cells);
+    r.check(h.verify_cells >= 0 && h.verify_cells <= kMaxVerifyCells, "homography.verify_cells", "must be in [0, 8] (0: no verification)");
+    r.num(n["verify_texture"], "homography.verify_texture", &h.verify_texture);
+    r.check(std::isfinite(h.verify_texture) && h.verify_texture >= 0, "homography.verify_texture", "must be >= 0 (0-255 scale)");
+    r.num(n["verify_zncc"], "homography.verify_zncc", &h.verify_zncc);
+    r.check(h.verify_zncc > 0 && h.verify_zncc <= 1, "homography.verify_zncc", "must be in (0, 1]");
+    r.num(n["verify_fraction"], "homography.verify_fraction", &h.verify_fraction);
+    r.check(h.verify_fraction > 0 && h.verify_fraction <= 1, "homography.verify_fraction", "must be in (0, 1]");
   }
   if (const Node n = root["converged"]; !absent(n)) {
     r.only(n, "converged", {"error", "ssd", "pose_m", "pose_deg", "frames"});
@@ -411,7 +437,11 @@ std::string settings_json(const ControllerConfig& c) {
                        {"iterations", s.homography.iterations}, {"acquisition_starts", s.homography.acquisition_starts},
                        {"acquisition_range", s.homography.acquisition_range},
                        {"acquisition_max_rotation_deg", s.homography.acquisition_max_rotation * 180.0 / M_PI}, {"min_overlap", s.homography.min_overlap},
-                       {"max_residual", s.homography.max_residual}, {"accept_residual", s.homography.accept_residual}};
+                       {"max_residual", s.homography.max_residual}, {"accept_residual", s.homography.accept_residual},
+                       {"photometric", s.homography.photometric}, {"max_gain", s.homography.max_gain},
+                       {"max_gradient", s.homography.max_gradient}, {"verify_cells", s.homography.verify_cells},
+                       {"verify_texture", s.homography.verify_texture}, {"verify_zncc", s.homography.verify_zncc},
+                       {"verify_fraction", s.homography.verify_fraction}};
   j["converged"] = {{"error", c.converged_error}, {"ssd", c.converged_ssd}, {"pose_m", c.converged_pose_m},
                     {"pose_deg", c.converged_pose_deg}, {"frames", c.converged_frames}};
   j["max_linear_accel"] = c.max_linear_accel;
@@ -423,6 +453,15 @@ std::string settings_json(const ControllerConfig& c) {
   j["max_misses"] = c.max_misses;
   j["channels"] = {{"image", c.image_channel}, {"twist", c.twist_channel}, {"status", c.status_channel}};
   return j.dump();
+}
+
+bool step_within_convergence(const ControllerConfig& c, const ServoModel& model, const StepResult& r) {
+  if (model.config.method == Method::homography)
+    return r.alignment.ok && r.alignment.verified && r.s.head<3>().norm() * model.config.z_star < c.converged_pose_m &&
+           r.s.segment<3>(3).norm() * 180.0 / M_PI < c.converged_pose_deg;
+  // (a coarse luminance level's SSD is of blurred images: only full resolution converges)
+  const bool full = r.level == 1 || !model.has_fine_level();
+  return r.mode == ServoMode::luminance ? (full && r.ssd >= 0 && r.ssd < c.converged_ssd) : r.error_norm < c.converged_error;
 }
 
 }  // namespace phomo

@@ -53,4 +53,12 @@ const char* default_config_yaml();
 // monitor shows of a run's configuration.
 std::string settings_json(const ControllerConfig& c);
 
+// Whether one step's error is below the configured convergence thresholds (CONVERGED once
+// this holds for converged_frames frames in a row; a frame that is not a servo step, a
+// fault or a refused alignment, breaks the run): the controller's rule, also what studies
+// use to count the runs that would report CONVERGED.
+//   homography: the estimated displacement (|c*t_c| and its angle), on a verified alignment;
+//   luminance: the SSD at full resolution; moments: ||s - s*||.
+bool step_within_convergence(const ControllerConfig& c, const ServoModel& model, const StepResult& r);
+
 }  // namespace phomo

@@ -360,15 +360,7 @@ void Controller::on_image(const image_t& msg, std::int64_t arrival_us, std::int6
   if (r.status == StepStatus::fallback_desired) degraded = S::FAULT_FALLBACK_DESIRED;
   if (r.status == StepStatus::damped) degraded = S::FAULT_DAMPED;
   // Converged: the active mode's error below its threshold for enough frames in a row.
-  // (a coarse luminance level's SSD is of blurred images: only full resolution converges)
-  const bool full = r.level == 1 || !model_.has_fine_level();
-  // (homography: the estimated displacement, s = (c*t_c / Z*, theta-u))
-  const bool small =
-      model_.config.method == Method::homography
-          ? r.s.head<3>().norm() * model_.config.z_star < config_.converged_pose_m &&
-                r.s.segment<3>(3).norm() * 180.0 / M_PI < config_.converged_pose_deg
-      : r.mode == ServoMode::luminance ? (full && r.ssd >= 0 && r.ssd < config_.converged_ssd)
-                                       : r.error_norm < config_.converged_error;
+  const bool small = step_within_convergence(config_, model_, r);
   converged_count_ = small ? converged_count_ + 1 : 0;
   converged_ = converged_count_ >= config_.converged_frames;
   status.fault = degraded;

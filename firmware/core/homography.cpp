@@ -75,29 +75,120 @@ void build_pyramid(const HomographyModel& m, const ImageView& img, double* raw, 
   }
 }
 
+// The photometric coefficients of I(G x) = (c0 + c1 x + c2 y) T(x) + c3.
+struct Photo {
+  double c[4] = {1, 0, 0, 0};
+};
+
+// The verification's sums over one cell of the finest level.
+struct CellSums {
+  double n = 0, t = 0, i = 0, tt = 0, ii = 0, ti = 0;
+  long total = 0;  // interior taught pixels of the cell, in view or not
+};
+
+// 1 where a k x k block of an integer image holds a pixel at the type's black or white.
+template <typename P>
+void clipped_blocks(const ImageView& img, int k, double hi, std::uint8_t* out, int W, int H) {
+  for (int v = 0; v < H; ++v) {
+    std::uint8_t* o = out + static_cast<std::size_t>(v) * W;
+    for (int u = 0; u < W; ++u) o[u] = 0;
+    for (int j = 0; j < k; ++j) {
+      const P* r = reinterpret_cast<const P*>(img.row(k * v + j));
+      for (int u = 0; u < W; ++u) {
+        std::uint8_t c = 0;
+        for (int i = 0; i < k; ++i) c |= static_cast<std::uint8_t>(!(r[k * u + i] > 0) | !(r[k * u + i] < hi));
+        o[u] |= c;
+      }
+    }
+  }
+}
+
+void clipped_level(const ImageView& img, int k, std::uint8_t* out, int W, int H) {
+  switch (img.type) {
+    case PixelType::u8: return clipped_blocks<std::uint8_t>(img, k, 255.0, out, W, H);
+    case PixelType::u16: return clipped_blocks<std::uint16_t>(img, k, 65535.0, out, W, H);
+    case PixelType::f32:
+    case PixelType::f64:  // a float image has no sensor limits: nothing is clipped
+      std::fill(out, out + static_cast<std::size_t>(W) * H, std::uint8_t{0});
+      return;
+  }
+}
+
+// 3 x 3 dilation (the support of the [1 2 1] smoothing), borders replicated.
+void dilate(const std::uint8_t* in, int W, int H, std::uint8_t* out) {
+  for (int v = 0; v < H; ++v) {
+    const std::uint8_t* a = in + static_cast<std::size_t>(v > 0 ? v - 1 : 0) * W;
+    const std::uint8_t* c = in + static_cast<std::size_t>(v) * W;
+    const std::uint8_t* b = in + static_cast<std::size_t>(v + 1 < H ? v + 1 : H - 1) * W;
+    std::uint8_t* o = out + static_cast<std::size_t>(v) * W;
+    for (int u = 0; u < W; ++u) {
+      const int l = u > 0 ? u - 1 : 0, r = u + 1 < W ? u + 1 : W - 1;
+      o[u] = a[l] | a[u] | a[r] | c[l] | c[u] | c[r] | b[l] | b[u] | b[r];
+    }
+  }
+}
+
+// The clipped supports of every level: raw (W0 x H0 scratch) and raw2 hold the undilated
+// masks of a level and the next.
+void build_clipped(const HomographyModel& m, const ImageView& img, std::uint8_t* raw, std::uint8_t* raw2,
+                   std::vector<std::uint8_t>* levels) {
+  const Intrinsics& c0 = m.levels[0].camera;
+  clipped_level(img, m.levels[0].k, raw, c0.width, c0.height);
+  dilate(raw, c0.width, c0.height, levels[0].data());
+  for (std::size_t l = 1; l < m.levels.size(); ++l) {
+    const Intrinsics& p = m.levels[l - 1].camera;
+    const Intrinsics& c = m.levels[l].camera;
+    for (int v = 0; v < c.height; ++v)
+      for (int u = 0; u < c.width; ++u) {
+        const std::uint8_t* a = raw + static_cast<std::size_t>(2 * v) * p.width + 2 * u;
+        raw2[static_cast<std::size_t>(v) * c.width + u] = a[0] | a[1] | a[p.width] | a[p.width + 1];
+      }
+    std::copy(raw2, raw2 + pixels(c), raw);
+    dilate(raw, c.width, c.height, levels[l].data());
+  }
+}
+
 struct Accum {
   Matrix8d H = Matrix8d::Zero();
   Vector8d b = Vector8d::Zero();
-  double ssd = 0;
-  long count = 0;
+  long count = 0;    // pixels used (in view, neither clipped)
+  long in_view = 0;  // taught pixels in view
+  double area = 0;   // sum over them of 1 / w^3: det(G) area is the view they cover (level pixels)
+  // the photometric normal equations: P (upper triangle of phi phi^T, phi = (T, x T, y T, 1)),
+  // q = sum I phi, ii = sum I^2
+  double P[10] = {}, q[4] = {}, ii = 0;
 };
 
-// One pass over the level's interior taught pixels at G: H, b = sum SD^T (I(G x) - T(x)).
-void accumulate(const HomographyLevel& L, const double* I, const Eigen::Matrix3d& G, bool with_H, Accum* a) {
+// One pass over the level's interior taught pixels at G: H, b = sum SD^T e with the
+// compensated error e = (I(G x) - (c0 + c1 x + c2 y) T(x) - c3) / c0 of the coefficients c,
+// and the sums that fit the coefficients again. cells: the verification's sums
+// (ncell x ncell cells), or nullptr.
+void accumulate(const HomographyLevel& L, const double* I, const std::uint8_t* clip, const Eigen::Matrix3d& G,
+                const Photo& ph, bool with_H, Accum* a, CellSums* cells = nullptr, int ncell = 0) {
   const Intrinsics& c = L.camera;
   const int W = c.width, Hh = c.height;
   const double umax = W - 1, vmax = Hh - 1;
   double h[36] = {};
   double b[8] = {};
-  double ssd = 0;
-  long count = 0;
+  double P[10] = {}, q[4] = {}, ii = 0;
+  long count = 0, in_view = 0;
+  double area = 0;
+  const std::uint8_t* tclip = L.clipped.data();
+  const double c0 = ph.c[0], c1 = ph.c[1], c2 = ph.c[2], c3 = ph.c[3], ic0 = 1.0 / c0;
   const double* sd = L.sd.data();
   for (int v = 1; v < Hh - 1; ++v) {
     const double y = L.y[v];
     const double* T = L.desired.data() + static_cast<std::size_t>(v) * W;
+    const std::uint8_t* Tc = tclip + static_cast<std::size_t>(v) * W;
     const double wy = G(2, 1) * y + G(2, 2), ny = G(0, 1) * y + G(0, 2), my = G(1, 1) * y + G(1, 2);
+    const double gy = c0 + c2 * y;
+    // the photometric sums of this row; y is constant along it
+    double rTT = 0, rxTT = 0, rT = 0, rxxTT = 0, rxT = 0, rIT = 0, rIxT = 0, rI = 0;
+    CellSums* crow = cells ? cells + static_cast<std::size_t>(v) * ncell / Hh * ncell : nullptr;
     for (int u = 1; u < W - 1; ++u, sd += 8) {
       const double x = L.x[u];
+      CellSums* cell = crow ? crow + static_cast<std::size_t>(u) * ncell / W : nullptr;
+      if (cell) ++cell->total;
       const double w = G(2, 0) * x + wy;
       if (!(w > 1e-9)) continue;
       const double iw = 1.0 / w;
@@ -107,29 +198,78 @@ void accumulate(const HomographyLevel& L, const double* I, const Eigen::Matrix3d
       int u0 = static_cast<int>(uc), v0 = static_cast<int>(vc);
       if (u0 >= W - 1) u0 = W - 2;
       if (v0 >= Hh - 1) v0 = Hh - 2;
+      ++in_view;
+      area += iw * iw * iw;  // |d(x_c)/d(x*)| = det(G) / w^3
+      const std::size_t at = static_cast<std::size_t>(v0) * W + u0;
+      if (Tc[u] | clip[at] | clip[at + 1] | clip[at + W] | clip[at + W + 1]) continue;
       const double fu = uc - u0, fv = vc - v0;
-      const double* r0 = I + static_cast<std::size_t>(v0) * W + u0;
+      const double* r0 = I + at;
       const double* r1 = r0 + W;
       const double Iw = (1 - fv) * ((1 - fu) * r0[0] + fu * r0[1]) + fv * ((1 - fu) * r1[0] + fu * r1[1]);
-      const double e = Iw - T[u];
-      ssd += e * e;
+      const double t = T[u], xt = x * t;
+      const double e = (Iw - (gy + c1 * x) * t - c3) * ic0;
       ++count;
       for (int i = 0; i < 8; ++i) b[i] += sd[i] * e;
       if (with_H) {
-        int t = 0;
+        int k = 0;
         for (int i = 0; i < 8; ++i)
-          for (int j = i; j < 8; ++j) h[t++] += sd[i] * sd[j];
+          for (int j = i; j < 8; ++j) h[k++] += sd[i] * sd[j];
+      }
+      rTT += t * t;
+      rxTT += xt * t;
+      rT += t;
+      rxxTT += xt * xt;
+      rxT += xt;
+      rIT += Iw * t;
+      rIxT += Iw * xt;
+      rI += Iw;
+      ii += Iw * Iw;
+      if (cell) {
+        cell->n += 1;
+        cell->t += t;
+        cell->i += Iw;
+        cell->tt += t * t;
+        cell->ii += Iw * Iw;
+        cell->ti += t * Iw;
       }
     }
+    // phi = (T, x T, y T, 1): P00 TT, P01 xTT, P02 yTT, P03 T, P11 xxTT, P12 xyTT, P13 xT,
+    // P22 yyTT, P23 yT (P33 is the count)
+    P[0] += rTT;
+    P[1] += rxTT;
+    P[2] += y * rTT;
+    P[3] += rT;
+    P[4] += rxxTT;
+    P[5] += y * rxTT;
+    P[6] += rxT;
+    P[7] += y * y * rTT;
+    P[8] += y * rT;
+    q[0] += rIT;
+    q[1] += rIxT;
+    q[2] += y * rIT;
+    q[3] += rI;
   }
-  int t = 0;
+  int k = 0;
   for (int i = 0; i < 8; ++i) {
     a->b[i] = b[i];
     if (with_H)
-      for (int j = i; j < 8; ++j) a->H(i, j) = a->H(j, i) = h[t++];
+      for (int j = i; j < 8; ++j) a->H(i, j) = a->H(j, i) = h[k++];
   }
-  a->ssd = ssd;
   a->count = count;
+  a->in_view = in_view;
+  a->area = area;
+  for (int i = 0; i < 10; ++i) a->P[i] = P[i];
+  for (int i = 0; i < 4; ++i) a->q[i] = q[i];
+  a->ii = ii;
+}
+
+// The overlap of an alignment: the larger of the fraction of the taught pixels in view and
+// the fraction of the view they cover (a camera nearer than taught sees a part of the taught
+// image, and nothing else).
+double overlap_of(const Accum& a, const Eigen::Matrix3d& G, long interior) {
+  const double taught = static_cast<double>(a.in_view) / interior;
+  const double covered = std::abs(G.determinant()) * a.area / interior;
+  return std::max(taught, std::isfinite(covered) ? std::min(1.0, covered) : 0.0);
 }
 
 Eigen::Matrix3d normalized(const Eigen::Matrix3d& G) {
@@ -150,59 +290,115 @@ double corner_motion(const Intrinsics& c, const Vector8d& p) {
   return m;
 }
 
-// Cholesky factor of the 8 x 8 SPD Gauss-Newton matrix (lower triangle, in place of a copy),
-// and the solve. Written out: Eigen's fixed-size LDLT under -march with AVX-512 trips a GCC
-// 12 false positive (-Wmaybe-uninitialized inside its packet reduction).
-struct Cholesky8 {
-  double l[8][8] = {};
+// Cholesky factor of an N x N SPD matrix (lower triangle, in place of a copy), and the
+// solve. Written out: Eigen's fixed-size LDLT under -march with AVX-512 trips a GCC 12 false
+// positive (-Wmaybe-uninitialized inside its packet reduction).
+template <int N>
+struct Cholesky {
+  double l[N][N] = {};
   bool ok = false;
-  void compute(const Matrix8d& A) {
+  template <class M>
+  void compute(const M& A) {
     ok = true;
-    for (int j = 0; j < 8; ++j) {
+    for (int j = 0; j < N; ++j) {
       double d = A(j, j);
       for (int k = 0; k < j; ++k) d -= l[j][k] * l[j][k];
-      if (!(d > 0)) {
+      if (!(d > 1e-12 * std::abs(A(j, j))) || !(d > 0)) {
         ok = false;
         return;
       }
       l[j][j] = std::sqrt(d);
-      for (int i = j + 1; i < 8; ++i) {
+      for (int i = j + 1; i < N; ++i) {
         double v = A(i, j);
         for (int k = 0; k < j; ++k) v -= l[i][k] * l[j][k];
         l[i][j] = v / l[j][j];
       }
     }
   }
-  Vector8d solve(const Vector8d& b) const {
-    Vector8d y, x;
-    for (int i = 0; i < 8; ++i) {
+  Eigen::Matrix<double, N, 1> solve(const Eigen::Matrix<double, N, 1>& b) const {
+    Eigen::Matrix<double, N, 1> y, x;
+    for (int i = 0; i < N; ++i) {
       double v = b[i];
       for (int k = 0; k < i; ++k) v -= l[i][k] * y[k];
       y[i] = v / l[i][i];
     }
-    for (int i = 7; i >= 0; --i) {
+    for (int i = N - 1; i >= 0; --i) {
       double v = y[i];
-      for (int k = i + 1; k < 8; ++k) v -= l[k][i] * x[k];
+      for (int k = i + 1; k < N; ++k) v -= l[k][i] * x[k];
       x[i] = v / l[i][i];
     }
     return x;
   }
 };
 
-// Gauss-Newton at one level from G; returns the iterations run. a: the last pass. The
-// Hessian of the pixels in view is summed on the first iteration and kept for the others
-// (the set in view barely changes once the steps are small; the residual is exact).
-int align_level(const HomographyModel& m, const HomographyLevel& L, const double* I, int iterations,
-                Eigen::Matrix3d* G, Accum* a) {
+// The photometric coefficients that fit the pass best under the configured model (falling
+// back to a simpler one when the taught pixels in view cannot fix it), and the compensated
+// mean square residual in the taught image's units. False (ms infinite) when no model fits
+// or the fit is not a change of light (gain or gradient out of bounds).
+bool fit_photometric(const HomographyParams& p, const Intrinsics& cam, const Accum& a, Photo* out, double* ms) {
+  *ms = INFINITY;
+  if (a.count < 16) return false;
+  const double n = static_cast<double>(a.count);
+  Eigen::Matrix4d A;
+  A << a.P[0], a.P[1], a.P[2], a.P[3], a.P[1], a.P[4], a.P[5], a.P[6], a.P[2], a.P[5], a.P[7], a.P[8], a.P[3], a.P[6],
+      a.P[8], n;
+  const Eigen::Vector4d q(a.q[0], a.q[1], a.q[2], a.q[3]);
+  Eigen::Vector4d c(1, 0, 0, 0);
+  bool solved = false;
+  if (p.photometric >= 2) {
+    Cholesky<4> ch;
+    ch.compute(A);
+    if (ch.ok) {
+      c = ch.solve(q);
+      solved = c.allFinite();
+    }
+  }
+  if (!solved && p.photometric >= 1) {
+    Eigen::Matrix2d A2;
+    A2 << A(0, 0), A(0, 3), A(3, 0), A(3, 3);
+    Cholesky<2> ch;
+    ch.compute(A2);
+    if (ch.ok) {
+      const Eigen::Vector2d c2 = ch.solve(Eigen::Vector2d(q[0], q[3]));
+      c << c2[0], 0, 0, c2[1];
+      solved = c.allFinite();
+    }
+  }
+  if (!solved) c << 1, 0, 0, 0;
+  if (!(c[0] >= 1.0 / p.max_gain && c[0] <= p.max_gain)) return false;
+  double grad = 0;  // the gradient's largest relative change of the gain at the image corners
+  for (double x : {cam.x_of_u(0), cam.x_of_u(cam.width - 1)})
+    for (double y : {cam.y_of_v(0), cam.y_of_v(cam.height - 1)}) grad = std::max(grad, std::abs(c[1] * x + c[2] * y));
+  if (!(grad <= p.max_gradient * c[0])) return false;
+  const double ssd = a.ii - 2.0 * c.dot(q) + c.dot(A * c);
+  *ms = std::max(0.0, ssd) / (n * c[0] * c[0]);
+  for (int i = 0; i < 4; ++i) out->c[i] = c[i];
+  return std::isfinite(*ms);
+}
+
+// Gauss-Newton at one level from G and the photometric coefficients ph; returns the
+// iterations run. a: the last pass. The Hessian of the pixels in view is summed on the first
+// iteration and kept for the others (the set in view barely changes once the steps are
+// small; the residual is exact). The coefficients are fitted again on every pass; a first
+// pass that changes them much (a new light, a new candidate) only updates them, so that no
+// geometric step is taken on an error of the wrong light.
+int align_level(const HomographyModel& m, const HomographyLevel& L, const double* I, const std::uint8_t* clip,
+                int iterations, Eigen::Matrix3d* G, Photo* ph, Accum* a) {
   const long interior = static_cast<long>(L.camera.width - 2) * (L.camera.height - 2);
   int it = 0;
-  Cholesky8 solver;
+  Cholesky<8> solver;
   for (; it < iterations; ++it) {
-    accumulate(L, I, *G, it == 0, a);
-    if (a->count < 16 || a->count < m.params.min_overlap * interior) return it + 1;
+    accumulate(L, I, clip, *G, *ph, it == 0, a);
+    if (a->count < 16 || overlap_of(*a, *G, interior) < m.params.min_overlap) return it + 1;
     if (it == 0) solver.compute(a->H);
     if (!solver.ok) return it + 1;  // no texture in view to fix the eight parameters
+    Photo fit = *ph;
+    double ms = 0;
+    const bool fitted = fit_photometric(m.params, L.camera, *a, &fit, &ms);
+    const bool jump = fitted && (std::abs(fit.c[0] - ph->c[0]) > 0.02 * ph->c[0] || std::abs(fit.c[3] - ph->c[3]) > 0.02);
     const Vector8d dp = solver.solve(a->b);
+    if (fitted) *ph = fit;
+    if (jump && it + 1 < iterations) continue;
     if (!dp.allFinite()) return it + 1;
     Eigen::Matrix3d D;
     D << 1 + dp[0], dp[1], dp[2], dp[3], 1 + dp[4], dp[5], dp[6], dp[7], 1;
@@ -212,6 +408,51 @@ int align_level(const HomographyModel& m, const HomographyLevel& L, const double
     if (corner_motion(L.camera, dp) < m.params.tolerance) return it + 1;
   }
   return it;
+}
+
+// The finest level's final pass: the compensated residual, the overlap, the verification.
+struct Verdict {
+  double ms = INFINITY;  // compensated mean square (0-1 scale)
+  double overlap = 0;
+  Photo ph;
+  bool photometric_ok = false;
+  int textured = 0, agreeing = 0;
+  double min_zncc = 1;
+  bool verified = false;
+};
+
+Verdict judge_alignment(const HomographyModel& m, const double* I, const std::uint8_t* clip, const Eigen::Matrix3d& G,
+                        const Photo& ph, Accum* a) {
+  const HomographyParams& p = m.params;
+  const HomographyLevel& L = m.levels[0];
+  const int nc = std::min(p.verify_cells, kMaxVerifyCells);
+  CellSums cells[kMaxVerifyCells * kMaxVerifyCells];
+  accumulate(L, I, clip, G, ph, false, a, nc > 0 ? cells : nullptr, nc);
+  Verdict v;
+  v.overlap = overlap_of(*a, G, static_cast<long>(L.camera.width - 2) * (L.camera.height - 2));
+  v.ph = ph;
+  v.photometric_ok = G.allFinite() && fit_photometric(p, L.camera, *a, &v.ph, &v.ms);
+  if (!v.photometric_ok) return v;
+  if (nc == 0) {
+    v.verified = true;
+    return v;
+  }
+  // a cell informs when its texture stands out of the residual: its std at least twice the
+  // compensated RMS (and verify_texture), so that noise alone cannot make it disagree
+  const double floor = std::max(p.verify_texture / 255.0, 2.0 * std::sqrt(v.ms)) * v.ph.c[0];
+  for (int i = 0; i < nc * nc; ++i) {
+    const CellSums& c = cells[i];
+    if (c.n < 16 || 2 * c.n < c.total) continue;
+    const double mt = c.t / c.n, mi = c.i / c.n;
+    const double vt = c.tt / c.n - mt * mt, vi = c.ii / c.n - mi * mi, cov = c.ti / c.n - mt * mi;
+    if (!(vt > 0) || std::sqrt(vt) * v.ph.c[0] < floor) continue;
+    ++v.textured;
+    const double z = vi > 0 ? cov / std::sqrt(vt * vi) : 0.0;
+    v.min_zncc = std::min(v.min_zncc, z);
+    v.agreeing += z >= p.verify_zncc;
+  }
+  v.verified = v.textured >= 3 && v.agreeing >= p.verify_fraction * v.textured;
+  return v;
 }
 
 }  // namespace
@@ -224,7 +465,10 @@ HomographyModel make_homography_model(const Intrinsics& camera, const Homography
   if (camera.width < 8 || camera.height < 8) throw std::invalid_argument("homography: image smaller than 8 x 8");
   if (!(params.coarsest_width >= 8) || params.finest_width < 0 || params.iterations < 1 || params.acquisition_starts < 1 ||
       !(params.tolerance > 0) || !(params.acquisition_range >= 0 && params.acquisition_range <= 2) ||
-      !(params.acquisition_max_rotation >= 0 && params.acquisition_max_rotation <= M_PI) || !(params.min_overlap > 0 && params.min_overlap <= 1) || !(params.max_residual > 0))
+      !(params.acquisition_max_rotation >= 0 && params.acquisition_max_rotation <= M_PI) || !(params.min_overlap > 0 && params.min_overlap <= 1) || !(params.max_residual > 0) ||
+      params.photometric < 0 || params.photometric > 2 || !(params.max_gain >= 1) || !(params.max_gradient >= 0) ||
+      params.verify_cells < 0 || params.verify_cells > kMaxVerifyCells || !(params.verify_zncc >= -1 && params.verify_zncc <= 1) ||
+      !(params.verify_fraction >= 0 && params.verify_fraction <= 1) || !(params.verify_texture >= 0))
     throw std::invalid_argument("homography: parameters out of range");
   if (!(z_star > 0)) throw std::invalid_argument("homography: z_star must be positive");
   HomographyModel m;
@@ -247,6 +491,13 @@ HomographyModel make_homography_model(const Intrinsics& camera, const Homography
   std::vector<std::vector<double>> lv;
   for (const auto& L : m.levels) lv.emplace_back(L.desired.size());
   build_pyramid(m, desired, raw.data(), raw2.data(), tmp.data(), lv.data());
+  {
+    std::vector<std::uint8_t> c1(n0), c2(n0);
+    std::vector<std::vector<std::uint8_t>> cl;
+    for (const auto& L : m.levels) cl.emplace_back(L.desired.size());
+    build_clipped(m, desired, c1.data(), c2.data(), cl.data());
+    for (std::size_t l = 0; l < m.levels.size(); ++l) m.levels[l].clipped = cl[l];
+  }
   for (std::size_t l = 0; l < m.levels.size(); ++l) {
     HomographyLevel& L = m.levels[l];
     L.desired = lv[l];
@@ -270,6 +521,8 @@ HomographyData make_homography_data(const HomographyModel& model) {
   HomographyData d;
   for (const auto& L : model.levels) d.current.emplace_back(L.desired.size(), 0.0);
   d.scratch.assign(3 * model.levels[0].desired.size(), 0.0);
+  for (const auto& L : model.levels) d.clipped.emplace_back(L.desired.size(), 0);
+  d.clip_scratch.assign(2 * model.levels[0].desired.size(), 0);
   return d;
 }
 
@@ -280,50 +533,55 @@ MomentStatus align_homography(const HomographyModel& m, HomographyData& d, const
   if (image.width != m.full.width || image.height != m.full.height) return MomentStatus::size_mismatch;
   const std::size_t n0 = m.levels[0].desired.size();
   build_pyramid(m, image, d.scratch.data(), d.scratch.data() + n0, d.scratch.data() + 2 * n0, d.current.data());
+  build_clipped(m, image, d.clip_scratch.data(), d.clip_scratch.data() + n0, d.clipped.data());
   Accum a;
   Eigen::Matrix3d G = d.G;
+  Photo ph;
+  if (d.valid) std::copy(d.photo, d.photo + 4, ph.c);
   const int top = static_cast<int>(m.levels.size()) - 1;
-  // coarse to fine from G at level `from`; the finest level's residual (mean square) and overlap
-  auto refine = [&](Eigen::Matrix3d* Gc, int from, double* ms, long* count) {
+  // coarse to fine from G at level `from`, then the finest level judged
+  auto refine = [&](Eigen::Matrix3d* Gc, Photo* pc, int from) {
     for (int l = from; l >= 0; --l)
-      out->iterations += align_level(m, m.levels[l], d.current[l].data(), m.params.iterations, Gc, &a);
-    accumulate(m.levels[0], d.current[0].data(), *Gc, false, &a);
-    *count = a.count;
-    *ms = a.count > 0 && Gc->allFinite() ? a.ssd / a.count : INFINITY;
+      out->iterations +=
+          align_level(m, m.levels[l], d.current[l].data(), d.clipped[l].data(), m.params.iterations, Gc, pc, &a);
+    return judge_alignment(m, d.current[0].data(), d.clipped[0].data(), *Gc, *pc, &a);
   };
-  double ms = INFINITY;
-  long count = 0;
+  Verdict best;
   if (d.valid) {
-    refine(&G, top, &ms, &count);
+    best = refine(&G, &ph, top);
   } else {
     // acquisition: every start at the coarsest level; the candidates with the smallest
-    // residuals there refined in turn, the first that fits at the finest level kept (a
-    // wrong alignment on a few blurred pixels can fit the coarsest level best)
+    // residuals there refined in turn, the first that fits at the finest level and is
+    // verified kept (a wrong alignment on a few blurred pixels can fit the coarsest level best)
     out->acquired = true;
     const HomographyLevel& L = m.levels[top];
     const long interior = static_cast<long>(L.camera.width - 2) * (L.camera.height - 2);
     // a grid of rotations about the optical axis and shifts of whole coarsest pixels,
-    // scored by the residual alone; the best few refined by Gauss-Newton there
+    // scored by the compensated residual alone; the best few refined by Gauss-Newton there
     constexpr int kCandidates = 6;
     Eigen::Matrix3d cand[kCandidates];
+    Photo cph[kCandidates];
     double cres[kCandidates];
     int nc = 0;
-    auto keep = [&](const Eigen::Matrix3d& Gs, double r) {  // sorted insertion, the kCandidates best
+    auto keep = [&](const Eigen::Matrix3d& Gs, const Photo& p, double r) {  // sorted insertion, the kCandidates best
       int pos = nc < kCandidates ? nc++ : kCandidates;
       while (pos > 0 && cres[pos - 1] > r) {
         if (pos < kCandidates) {
           cand[pos] = cand[pos - 1];
+          cph[pos] = cph[pos - 1];
           cres[pos] = cres[pos - 1];
         }
         --pos;
       }
       if (pos < kCandidates) {
         cand[pos] = Gs;
+        cph[pos] = p;
         cres[pos] = r;
       }
     };
     const int shu = static_cast<int>(std::ceil(m.params.acquisition_range * L.camera.fx));
     const int shv = static_cast<int>(std::ceil(m.params.acquisition_range * L.camera.fy));
+    const Photo unit;
     for (int s = 0; s < m.params.acquisition_starts; ++s) {
       // 0, +-step, +-2 step, ... within the largest rotation allowed
       const int k = (s + 1) / 2 * (s % 2 ? 1 : -1);
@@ -334,43 +592,64 @@ MomentStatus align_homography(const HomographyModel& m, HomographyData& d, const
         for (int i = -shu; i <= shu; ++i) {
           Eigen::Matrix3d Gs;
           Gs << std::cos(th), -std::sin(th), i / L.camera.fx, std::sin(th), std::cos(th), j / L.camera.fy, 0, 0, 1;
-          accumulate(L, d.current[top].data(), Gs, false, &a);
-          if (a.count < m.params.min_overlap * interior) continue;
-          keep(Gs, a.ssd / a.count);
+          accumulate(L, d.current[top].data(), d.clipped[top].data(), Gs, unit, false, &a);
+          if (overlap_of(a, Gs, interior) < m.params.min_overlap) continue;
+          Photo p;
+          double msc = INFINITY;
+          if (fit_photometric(m.params, L.camera, a, &p, &msc)) keep(Gs, p, msc);
         }
     }
     const int ng = nc;
     Eigen::Matrix3d grid[kCandidates];
-    for (int i = 0; i < ng; ++i) grid[i] = cand[i];
+    Photo gph[kCandidates];
+    for (int i = 0; i < ng; ++i) {
+      grid[i] = cand[i];
+      gph[i] = cph[i];
+    }
     nc = 0;
     for (int i = 0; i < ng; ++i) {
       Eigen::Matrix3d Gs = grid[i];
-      out->iterations += align_level(m, L, d.current[top].data(), 2 * m.params.iterations, &Gs, &a);
-      accumulate(L, d.current[top].data(), Gs, false, &a);
-      if (a.count < m.params.min_overlap * interior || !Gs.allFinite()) continue;
-      keep(Gs, a.ssd / a.count);
+      Photo p = gph[i];
+      out->iterations +=
+          align_level(m, L, d.current[top].data(), d.clipped[top].data(), 2 * m.params.iterations, &Gs, &p, &a);
+      accumulate(L, d.current[top].data(), d.clipped[top].data(), Gs, p, false, &a);
+      double msc = INFINITY;
+      if (overlap_of(a, Gs, interior) < m.params.min_overlap || !Gs.allFinite() ||
+          !fit_photometric(m.params, L.camera, a, &p, &msc))
+        continue;
+      keep(Gs, p, msc);
     }
     const double accept = m.params.accept_residual / 255.0;
+    bool best_verified = false;
     for (int i = 0; i < nc; ++i) {
       Eigen::Matrix3d Gc = cand[i];
-      double msc = INFINITY;
-      long cc = 0;
-      refine(&Gc, top - 1, &msc, &cc);
-      if (msc < ms) {
-        ms = msc;
-        count = cc;
+      Photo pc = cph[i];
+      const Verdict v = refine(&Gc, &pc, top - 1);
+      // a verified fit before any unverified one, then the smaller residual
+      if ((v.verified && !best_verified) || (v.verified == best_verified && v.ms < best.ms)) {
+        best = v;
+        best_verified = v.verified;
         G = Gc;
       }
-      if (ms <= accept * accept) break;
+      if (best_verified && best.ms <= accept * accept) break;
     }
   }
   const long interior = static_cast<long>(m.levels[0].camera.width - 2) * (m.levels[0].camera.height - 2);
   out->G = G;
-  out->overlap = static_cast<double>(count) / interior;
-  out->residual = 255.0 * std::sqrt(ms);
-  out->ok = G.allFinite() && out->overlap >= m.params.min_overlap && out->residual <= m.params.max_residual;
+  out->overlap = best.overlap;
+  out->residual = 255.0 * std::sqrt(best.ms);
+  std::copy(best.ph.c, best.ph.c + 4, out->photo);
+  out->cells_textured = best.textured;
+  out->cells_agreeing = best.agreeing;
+  out->min_zncc = best.min_zncc;
+  out->verified = best.verified;
+  out->ok = G.allFinite() && best.photometric_ok && best.verified && out->overlap >= m.params.min_overlap &&
+            out->residual <= m.params.max_residual;
   d.valid = out->ok;
-  if (out->ok) d.G = G;
+  if (out->ok) {
+    d.G = G;
+    std::copy(best.ph.c, best.ph.c + 4, d.photo);
+  }
   return MomentStatus::ok;
 }
 

@@ -19,10 +19,29 @@
 // search at the coarsest level over rotations about the optical axis (up to
 // acquisition_max_rotation) and shifts (up to acquisition_range), its best candidates
 // refined coarse to fine until one fits the finest level (docs/method.md).
+//
+// Light changes between teach and servo: the frame is modelled as
+//   I(G x) = (c0 + c1 x + c2 y) T(x) + c3
+// (a gain, a gain gradient across the view, a bias; x, y normalized coordinates of the taught
+// pixel), the four coefficients fitted in closed form on every pass over the pixels and the
+// geometry fitted to the compensated error (I - (c0 + c1 x + c2 y) T - c3) / c0. Residuals are
+// in the taught image's units (divided by c0), so a residual threshold means the same in any
+// light, and a frame uncorrelated with the taught image cannot score well by a gain near 0.
+//
+// A fit is trusted only when verified by a measure it did not minimise: the finest level's
+// taught pixels are split into cells, and in each textured cell in view the zero-mean
+// normalized cross-correlation of T(x) and I(G x) is taken. A mirrored, occluded, outline-
+// locked or wrong fit leaves cells uncorrelated; the right one correlates in every cell, in
+// any light (ZNCC is invariant to a gain and a bias per cell).
+//
+// A clipped pixel (at the type's black or white, in the frame or the taught image) tells
+// nothing of the light or the geometry: the level pixels whose support holds one are left
+// out of every sum (they still count as in view).
 #pragma once
 
 #include <Eigen/Core>
 #include <cmath>
+#include <cstdint>
 #include <vector>
 
 #include "camera.hpp"
@@ -49,7 +68,26 @@ struct HomographyParams {
   // On acquisition, the coarsest level's best starts are refined in turn until one ends
   // with a residual (RMS, 0-255) below this at the finest level.
   double accept_residual = 3.0;
+  // The photometric model of the frame against the taught image: 0 none (I = T), 1 gain and
+  // bias, 2 gain, bias and a gain gradient across the view (default).
+  int photometric = 2;
+  // A fitted gain outside [1 / max_gain, max_gain], or a gradient that changes the gain by
+  // more than max_gradient (relative) at the level's image corners, is not a change of
+  // light: the alignment is not trusted.
+  double max_gain = 4.0;
+  double max_gradient = 0.5;
+  // Verification: verify_cells x verify_cells cells of the finest level; a cell is textured
+  // when the std of T in it is at least verify_texture (0-255) and in view when at least half
+  // of its pixels are; it agrees when the ZNCC of T and I(G x) in it is at least verify_zncc.
+  // The alignment is verified when at least verify_fraction of the textured cells in view
+  // (and at least 3 of them) agree. verify_cells 0: no verification.
+  int verify_cells = 6;
+  double verify_texture = 2.0;
+  double verify_zncc = 0.6;
+  double verify_fraction = 0.8;
 };
+
+constexpr int kMaxVerifyCells = 8;
 
 struct HomographyLevel {
   Intrinsics camera;   // the camera of the level
@@ -57,6 +95,7 @@ struct HomographyLevel {
   std::vector<double> desired;  // T, smoothed, in [0, 1]
   std::vector<double> x, y;     // normalized coordinates of columns and rows
   std::vector<double> sd;       // steepest-descent images, 8 per interior pixel (row-major)
+  std::vector<std::uint8_t> clipped;  // 1: the taught pixel's support holds a clipped pixel
 };
 
 struct HomographyModel {
@@ -69,14 +108,26 @@ struct HomographyModel {
 struct HomographyData {
   std::vector<std::vector<double>> current;  // per level, smoothed
   std::vector<double> scratch;               // the finest level before smoothing
+  std::vector<std::vector<std::uint8_t>> clipped;  // per level: the frame's clipped supports
+  std::vector<std::uint8_t> clip_scratch;    // two finest-level masks before dilation
   Eigen::Matrix3d G = Eigen::Matrix3d::Identity();  // the last alignment (desired -> current)
+  double photo[4] = {1, 0, 0, 0};            // its photometric coefficients (c0, c1, c2, c3)
   bool valid = false;                        // G is a trusted start for the next frame
 };
 
 struct HomographyResult {
   Eigen::Matrix3d G = Eigen::Matrix3d::Identity();
-  double residual = 0;   // RMS of I(G x) - T(x) over the pixels in view at the finest level, 0-255 scale
+  // RMS of the compensated error (I(G x) - (c0 + c1 x + c2 y) T(x) - c3) / c0 over the pixels
+  // in view at the finest level, 0-255 scale of the taught image
+  double residual = 0;
   double overlap = 0;    // fraction of the finest level's taught pixels in view
+  // the photometric coefficients: c0 gain, c1 and c2 its gradient in x and y (per normalized
+  // unit), c3 bias (0-1 scale: 255 c3 gray levels)
+  double photo[4] = {1, 0, 0, 0};
+  int cells_textured = 0;  // textured cells in view at the finest level
+  int cells_agreeing = 0;  // of them, those whose ZNCC reaches verify_zncc
+  double min_zncc = 0;     // the lowest ZNCC of a textured cell in view (1 when there is none)
+  bool verified = false;   // the verification passed (or verify_cells is 0)
   int iterations = 0;    // Gauss-Newton iterations over all levels (acquisition included)
   bool acquired = false; // this frame started from the acquisition search
   bool ok = false;
@@ -89,7 +140,8 @@ HomographyModel make_homography_model(const Intrinsics& camera, const Homography
 HomographyData make_homography_data(const HomographyModel& model);
 
 // The alignment of the current image. Allocation-free. On failure (overlap, residual,
-// non-finite) ok is false and the next frame is acquired afresh.
+// photometric coefficients out of bounds, verification, non-finite) ok is false and the next
+// frame is acquired afresh.
 MomentStatus align_homography(const HomographyModel& model, HomographyData& data, const ImageView& image,
                               HomographyResult* out);
 

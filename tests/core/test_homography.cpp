@@ -155,6 +155,113 @@ TEST(Homography, AlignmentRefusesAnotherScene) {
   EXPECT_EQ(align_homography(m, d, s, &r), MomentStatus::size_mismatch);
 }
 
+// The light of a frame changed as a cell changes it: I' = (g + gx x) I + b, x the pixel's
+// normalized column (the model the alignment fits, applied to the frame's own pixels).
+test::Rendered relit(test::Rendered img, const Intrinsics& cam, double g, double gx, double b) {
+  for (int v = 0; v < img.height; ++v)
+    for (int u = 0; u < img.width; ++u) {
+      double& p = img.pixels[static_cast<std::size_t>(v) * img.width + u];
+      p = (g + gx * cam.x_of_u(u)) * p + b;
+    }
+  return img;
+}
+
+// At the goal the light model is exact: the alignment finds the identity and the
+// coefficients themselves (a gain, its gradient, a bias), in any light.
+TEST(Homography, LightChangeAtTheGoalIsFittedNotTakenForMotion) {
+  Scene sc;
+  const test::Rendered des = test::render_plane(sc.cam, sc.desired, sc.tex);
+  const HomographyModel m = make_homography_model(sc.cam, HomographyParams{}, des.view(), sc.z);
+  struct Light { double g, gx, b; };
+  for (const Light l : {Light{0.6, 0, 0}, Light{1.5, 0, 0}, Light{1, 0, 30 / 255.0}, Light{1, 0, -30 / 255.0},
+                        Light{0.8, 0.3, 0.05}, Light{1.25, -0.3, -0.05}}) {
+    const test::Rendered cur = relit(des, sc.cam, l.g, l.gx, l.b);
+    HomographyData d = make_homography_data(m);
+    HomographyResult r;
+    ASSERT_EQ(align_homography(m, d, cur.view(), &r), MomentStatus::ok);
+    ASSERT_TRUE(r.ok) << "gain " << l.g << " residual " << r.residual << " cells " << r.cells_agreeing << "/" << r.cells_textured;
+    EXPECT_TRUE(r.verified);
+    EXPECT_LT((r.G - Eigen::Matrix3d::Identity()).norm(), 2e-4) << "gain " << l.g;
+    // smoothing and the pyramid are linear: the coefficients survive them (c1 per
+    // normalized unit, c3 on the 0-1 scale)
+    EXPECT_NEAR(r.photo[0], l.g, 2e-3) << "gain " << l.g;
+    EXPECT_NEAR(r.photo[1], l.gx, 2e-3);
+    EXPECT_NEAR(r.photo[2], 0.0, 2e-3);
+    EXPECT_NEAR(r.photo[3], l.b, 2e-3);
+    EXPECT_LT(r.residual, 0.5);
+  }
+  // without the model (photometric 0) a gain of 0.8 is a large residual: the model is what
+  // makes the difference, not a loose threshold
+  HomographyParams none;
+  none.photometric = 0;
+  const HomographyModel m0 = make_homography_model(sc.cam, none, des.view(), sc.z);
+  HomographyData d0 = make_homography_data(m0);
+  HomographyResult r0;
+  align_homography(m0, d0, relit(des, sc.cam, 0.8, 0, 0).view(), &r0);
+  EXPECT_GT(r0.residual, 10.0);
+}
+
+// From the thesis's displacements, in a changed light: the pose as accurate as in the
+// taught light.
+TEST(Homography, AcquiresTheThesisDisplacementsInAnotherLight) {
+  Scene sc;
+  const test::Rendered des = test::render_plane(sc.cam, sc.desired, sc.tex);
+  const HomographyModel m = make_homography_model(sc.cam, HomographyParams{}, des.view(), sc.z);
+  int n = 0;
+  for (double g : {0.6, 1.5})
+    for (int sx : {-1, 1})
+      for (int rz : {-1, 1}) {
+        const Pose start = start_from(sc.desired, disp(0.05 * sx, 0.125, 0.10 * rz, 5, 5 * sx, 25 * rz));
+        const test::Rendered cur = relit(test::render_plane(sc.cam, start, sc.tex), sc.cam, g, 0.2 * g, 10 / 255.0);
+        HomographyData d = make_homography_data(m);
+        HomographyResult r;
+        align_homography(m, d, cur.view(), &r);
+        ASSERT_TRUE(r.ok) << "start " << n << " residual " << r.residual;
+        const Pose est = decompose_homography(r.G, sc.z), tr = truth(start, sc.desired);
+        EXPECT_LT((est.t - tr.t).norm(), 2e-3) << "start " << n;
+        EXPECT_LT(angle_of(est.R.transpose() * tr.R), 0.1 * kDeg) << "start " << n;
+        EXPECT_NEAR(r.photo[0], g, 0.05 * g) << "start " << n;
+        ++n;
+      }
+}
+
+// Views that a residual alone can take for the taught one are refused by the verification:
+// the taught image mirrored, half of the goal view hidden by a flat grey card, a darker
+// copy with its contrast inverted (not a change of light), and another texture.
+TEST(Homography, WrongViewsAreNotVerified) {
+  Scene sc;
+  const test::Rendered des = test::render_plane(sc.cam, sc.desired, sc.tex);
+  const HomographyModel m = make_homography_model(sc.cam, HomographyParams{}, des.view(), sc.z);
+  test::Rendered mirrored = des, half = des, inverted = des;
+  for (int v = 0; v < des.height; ++v)
+    for (int u = 0; u < des.width; ++u) {
+      const std::size_t i = static_cast<std::size_t>(v) * des.width + u;
+      mirrored.pixels[i] = des.pixels[static_cast<std::size_t>(v) * des.width + (des.width - 1 - u)];
+      if (u < des.width / 2) half.pixels[i] = 0.5;
+      inverted.pixels[i] = 1.0 - des.pixels[i];
+    }
+  const test::Rendered other = test::render_plane(sc.cam, sc.desired, test::blob_texture(11));
+  const char* names[] = {"mirrored", "half occluded", "inverted", "another texture"};
+  int k = 0;
+  for (const test::Rendered* img : std::initializer_list<const test::Rendered*>{&mirrored, &half, &inverted, &other}) {
+    HomographyData d = make_homography_data(m);
+    HomographyResult r;
+    ASSERT_EQ(align_homography(m, d, img->view(), &r), MomentStatus::ok);
+    EXPECT_FALSE(r.ok) << names[k] << ": residual " << r.residual << ", cells " << r.cells_agreeing << "/"
+                       << r.cells_textured << ", gain " << r.photo[0];
+    EXPECT_FALSE(d.valid) << names[k];
+    // and warm-started from the right alignment: still refused, not tracked into
+    HomographyData w = make_homography_data(m);
+    HomographyResult r0, r1;
+    align_homography(m, w, des.view(), &r0);
+    ASSERT_TRUE(r0.ok);
+    align_homography(m, w, img->view(), &r1);
+    EXPECT_FALSE(r1.ok) << names[k] << " (warm): residual " << r1.residual << ", cells " << r1.cells_agreeing << "/"
+                        << r1.cells_textured;
+    ++k;
+  }
+}
+
 // Closed loop in pure kinematics (the camera integrated exactly): from the thesis's 4.5.1
 // displacement the pose error decreases exponentially at the gain (1 - lambda dt per
 // frame once no speed limit acts), the camera centre stays on the straight line to the
