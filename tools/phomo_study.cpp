@@ -561,7 +561,8 @@ Result run_one(const Spec& s, const MethodSpec& m, const ServoModel& model, sim:
   const Pose des = pose_from_vector(s.desired);
   if (trace)
     *trace << "iteration,mode,status,error,ssd,condition,translation_error_m,rotation_error_deg,vx,vy,vz,wx,wy,wz,e0,e1,"
-              "e2,e3,e4,e5,plane_A,plane_B,plane_C,true_A,true_B,true_C\n";
+              "e2,e3,e4,e5,plane_A,plane_B,plane_C,true_A,true_B,true_C,align_residual,align_overlap,align_gain,align_bias,"
+              "cells_agreeing,cells_textured,min_zncc\n";
   for (int k = 0; k < s.iterations; ++k) {
     w.set_time(k * s.dt);  // the faults that move (occluder, target) move as in phomo-sim
     w.render(g, k);
@@ -579,7 +580,9 @@ Result run_one(const Spec& s, const MethodSpec& m, const ServoModel& model, sim:
       for (int i = 0; i < 6; ++i) *trace << "," << sr.twist[i];
       for (int i = 0; i < 6; ++i) *trace << "," << sr.e[i];
       *trace << "," << sr.plane_estimate.A << "," << sr.plane_estimate.B << "," << sr.plane_estimate.C << "," << truth.A
-             << "," << truth.B << "," << truth.C << "\n";
+             << "," << truth.B << "," << truth.C << "," << sr.alignment.residual << "," << sr.alignment.overlap << ","
+             << sr.alignment.photo[0] << "," << 255.0 * sr.alignment.photo[3] << "," << sr.alignment.cells_agreeing << ","
+             << sr.alignment.cells_textured << "," << sr.alignment.min_zncc << "\n";
     }
     // the controller's verdict on this frame (a frame that is not a servo step breaks the
     // run), and the truth whenever it would report CONVERGED

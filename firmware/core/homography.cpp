@@ -10,6 +10,11 @@ namespace phomo {
 
 namespace {
 
+// A level pixel whose support is clipped for more than this fraction is left out: strictly
+// at the finest level, where the pose is decided; loosely on the coarser ones, whose wide
+// supports would otherwise leave nothing of a partly overexposed view to acquire on.
+constexpr double kMaxClippedFinest = 0.1, kMaxClippedCoarse = 0.5;
+
 using Vector8d = Eigen::Matrix<double, 8, 1>;
 using Matrix8d = Eigen::Matrix<double, 8, 8>;
 
@@ -61,10 +66,9 @@ std::vector<std::pair<int, Intrinsics>> level_cameras(const Intrinsics& full, co
 
 // The pyramid of an image into levels[i] (smoothed); raw and tmp hold the unsmoothed
 // level and the filter's pass (sized for the finest level).
-void build_pyramid(const HomographyModel& m, const ImageView& img, double* raw, double* raw2, double* tmp,
-                   std::vector<double>* levels) {
+// The levels from the finest level's unsmoothed values in raw (overwritten).
+void build_levels(const HomographyModel& m, double* raw, double* raw2, double* tmp, std::vector<double>* levels) {
   const Intrinsics& c0 = m.levels[0].camera;
-  image_to_level(img, m.levels[0].k, raw, c0.width, c0.height);
   smooth(raw, c0.width, c0.height, tmp, levels[0].data());
   for (std::size_t l = 1; l < m.levels.size(); ++l) {
     const Intrinsics& p = m.levels[l - 1].camera;
@@ -73,6 +77,13 @@ void build_pyramid(const HomographyModel& m, const ImageView& img, double* raw, 
     std::copy(raw2, raw2 + pixels(c), raw);
     smooth(raw, c.width, c.height, tmp, levels[l].data());
   }
+}
+
+void build_pyramid(const HomographyModel& m, const ImageView& img, double* raw, double* raw2, double* tmp,
+                   std::vector<double>* levels) {
+  const Intrinsics& c0 = m.levels[0].camera;
+  image_to_level(img, m.levels[0].k, raw, c0.width, c0.height);
+  build_levels(m, raw, raw2, tmp, levels);
 }
 
 // The photometric coefficients of I(G x) = (c0 + c1 x + c2 y) T(x) + c3.
@@ -86,66 +97,38 @@ struct CellSums {
   long total = 0;  // interior taught pixels of the cell, in view or not
 };
 
-// 1 where a k x k block of an integer image holds a pixel at the type's black or white.
+// The fraction of each k x k block of an integer image at the type's black or white.
 template <typename P>
-void clipped_blocks(const ImageView& img, int k, double hi, std::uint8_t* out, int W, int H) {
+void clipped_blocks(const ImageView& img, int k, double hi, double* out, int W, int H) {
+  const double s = 1.0 / (k * k);
   for (int v = 0; v < H; ++v) {
-    std::uint8_t* o = out + static_cast<std::size_t>(v) * W;
+    double* o = out + static_cast<std::size_t>(v) * W;
     for (int u = 0; u < W; ++u) o[u] = 0;
     for (int j = 0; j < k; ++j) {
       const P* r = reinterpret_cast<const P*>(img.row(k * v + j));
       for (int u = 0; u < W; ++u) {
-        std::uint8_t c = 0;
-        for (int i = 0; i < k; ++i) c |= static_cast<std::uint8_t>(!(r[k * u + i] > 0) | !(r[k * u + i] < hi));
-        o[u] |= c;
+        int c = 0;
+        for (int i = 0; i < k; ++i) c += !(r[k * u + i] > 0) | !(r[k * u + i] < hi);
+        o[u] += c;
       }
     }
+    for (int u = 0; u < W; ++u) o[u] *= s;
   }
 }
 
-void clipped_level(const ImageView& img, int k, std::uint8_t* out, int W, int H) {
+// The clipped fraction of every level's support (smoothed and halved as the image is).
+void build_clipped(const HomographyModel& m, const ImageView& img, double* raw, double* raw2, double* tmp,
+                   std::vector<double>* levels) {
+  const Intrinsics& c0 = m.levels[0].camera;
   switch (img.type) {
-    case PixelType::u8: return clipped_blocks<std::uint8_t>(img, k, 255.0, out, W, H);
-    case PixelType::u16: return clipped_blocks<std::uint16_t>(img, k, 65535.0, out, W, H);
+    case PixelType::u8: clipped_blocks<std::uint8_t>(img, m.levels[0].k, 255.0, raw, c0.width, c0.height); break;
+    case PixelType::u16: clipped_blocks<std::uint16_t>(img, m.levels[0].k, 65535.0, raw, c0.width, c0.height); break;
     case PixelType::f32:
     case PixelType::f64:  // a float image has no sensor limits: nothing is clipped
-      std::fill(out, out + static_cast<std::size_t>(W) * H, std::uint8_t{0});
-      return;
+      std::fill(raw, raw + pixels(c0), 0.0);
+      break;
   }
-}
-
-// 3 x 3 dilation (the support of the [1 2 1] smoothing), borders replicated.
-void dilate(const std::uint8_t* in, int W, int H, std::uint8_t* out) {
-  for (int v = 0; v < H; ++v) {
-    const std::uint8_t* a = in + static_cast<std::size_t>(v > 0 ? v - 1 : 0) * W;
-    const std::uint8_t* c = in + static_cast<std::size_t>(v) * W;
-    const std::uint8_t* b = in + static_cast<std::size_t>(v + 1 < H ? v + 1 : H - 1) * W;
-    std::uint8_t* o = out + static_cast<std::size_t>(v) * W;
-    for (int u = 0; u < W; ++u) {
-      const int l = u > 0 ? u - 1 : 0, r = u + 1 < W ? u + 1 : W - 1;
-      o[u] = a[l] | a[u] | a[r] | c[l] | c[u] | c[r] | b[l] | b[u] | b[r];
-    }
-  }
-}
-
-// The clipped supports of every level: raw (W0 x H0 scratch) and raw2 hold the undilated
-// masks of a level and the next.
-void build_clipped(const HomographyModel& m, const ImageView& img, std::uint8_t* raw, std::uint8_t* raw2,
-                   std::vector<std::uint8_t>* levels) {
-  const Intrinsics& c0 = m.levels[0].camera;
-  clipped_level(img, m.levels[0].k, raw, c0.width, c0.height);
-  dilate(raw, c0.width, c0.height, levels[0].data());
-  for (std::size_t l = 1; l < m.levels.size(); ++l) {
-    const Intrinsics& p = m.levels[l - 1].camera;
-    const Intrinsics& c = m.levels[l].camera;
-    for (int v = 0; v < c.height; ++v)
-      for (int u = 0; u < c.width; ++u) {
-        const std::uint8_t* a = raw + static_cast<std::size_t>(2 * v) * p.width + 2 * u;
-        raw2[static_cast<std::size_t>(v) * c.width + u] = a[0] | a[1] | a[p.width] | a[p.width + 1];
-      }
-    std::copy(raw2, raw2 + pixels(c), raw);
-    dilate(raw, c.width, c.height, levels[l].data());
-  }
+  build_levels(m, raw, raw2, tmp, levels);
 }
 
 struct Accum {
@@ -163,7 +146,7 @@ struct Accum {
 // compensated error e = (I(G x) - (c0 + c1 x + c2 y) T(x) - c3) / c0 of the coefficients c,
 // and the sums that fit the coefficients again. cells: the verification's sums
 // (ncell x ncell cells), or nullptr.
-void accumulate(const HomographyLevel& L, const double* I, const std::uint8_t* clip, const Eigen::Matrix3d& G,
+void accumulate(const HomographyLevel& L, const double* I, const double* clip, const Eigen::Matrix3d& G,
                 const Photo& ph, bool with_H, Accum* a, CellSums* cells = nullptr, int ncell = 0) {
   const Intrinsics& c = L.camera;
   const int W = c.width, Hh = c.height;
@@ -173,13 +156,14 @@ void accumulate(const HomographyLevel& L, const double* I, const std::uint8_t* c
   double P[10] = {}, q[4] = {}, ii = 0;
   long count = 0, in_view = 0;
   double area = 0;
-  const std::uint8_t* tclip = L.clipped.data();
+  const double* tclip = L.clipped.data();
+  const double lim = L.index == 0 ? kMaxClippedFinest : kMaxClippedCoarse;
   const double c0 = ph.c[0], c1 = ph.c[1], c2 = ph.c[2], c3 = ph.c[3], ic0 = 1.0 / c0;
   const double* sd = L.sd.data();
   for (int v = 1; v < Hh - 1; ++v) {
     const double y = L.y[v];
     const double* T = L.desired.data() + static_cast<std::size_t>(v) * W;
-    const std::uint8_t* Tc = tclip + static_cast<std::size_t>(v) * W;
+    const double* Tc = tclip + static_cast<std::size_t>(v) * W;
     const double wy = G(2, 1) * y + G(2, 2), ny = G(0, 1) * y + G(0, 2), my = G(1, 1) * y + G(1, 2);
     const double gy = c0 + c2 * y;
     // the photometric sums of this row; y is constant along it
@@ -201,7 +185,7 @@ void accumulate(const HomographyLevel& L, const double* I, const std::uint8_t* c
       ++in_view;
       area += iw * iw * iw;  // |d(x_c)/d(x*)| = det(G) / w^3
       const std::size_t at = static_cast<std::size_t>(v0) * W + u0;
-      if (Tc[u] | clip[at] | clip[at + 1] | clip[at + W] | clip[at + W + 1]) continue;
+      if (Tc[u] > lim || clip[at] > lim || clip[at + 1] > lim || clip[at + W] > lim || clip[at + W + 1] > lim) continue;
       const double fu = uc - u0, fv = vc - v0;
       const double* r0 = I + at;
       const double* r1 = r0 + W;
@@ -382,7 +366,7 @@ bool fit_photometric(const HomographyParams& p, const Intrinsics& cam, const Acc
 // small; the residual is exact). The coefficients are fitted again on every pass; a first
 // pass that changes them much (a new light, a new candidate) only updates them, so that no
 // geometric step is taken on an error of the wrong light.
-int align_level(const HomographyModel& m, const HomographyLevel& L, const double* I, const std::uint8_t* clip,
+int align_level(const HomographyModel& m, const HomographyLevel& L, const double* I, const double* clip,
                 int iterations, Eigen::Matrix3d* G, Photo* ph, Accum* a) {
   const long interior = static_cast<long>(L.camera.width - 2) * (L.camera.height - 2);
   int it = 0;
@@ -421,7 +405,7 @@ struct Verdict {
   bool verified = false;
 };
 
-Verdict judge_alignment(const HomographyModel& m, const double* I, const std::uint8_t* clip, const Eigen::Matrix3d& G,
+Verdict judge_alignment(const HomographyModel& m, const double* I, const double* clip, const Eigen::Matrix3d& G,
                         const Photo& ph, Accum* a) {
   const HomographyParams& p = m.params;
   const HomographyLevel& L = m.levels[0];
@@ -478,6 +462,7 @@ HomographyModel make_homography_model(const Intrinsics& camera, const Homography
   for (const auto& [k, c] : level_cameras(camera, params)) {
     HomographyLevel L;
     L.k = k;
+    L.index = static_cast<int>(m.levels.size());
     L.camera = c;
     L.desired.assign(pixels(c), 0.0);
     L.x.resize(c.width);
@@ -492,10 +477,9 @@ HomographyModel make_homography_model(const Intrinsics& camera, const Homography
   for (const auto& L : m.levels) lv.emplace_back(L.desired.size());
   build_pyramid(m, desired, raw.data(), raw2.data(), tmp.data(), lv.data());
   {
-    std::vector<std::uint8_t> c1(n0), c2(n0);
-    std::vector<std::vector<std::uint8_t>> cl;
+    std::vector<std::vector<double>> cl;
     for (const auto& L : m.levels) cl.emplace_back(L.desired.size());
-    build_clipped(m, desired, c1.data(), c2.data(), cl.data());
+    build_clipped(m, desired, raw.data(), raw2.data(), tmp.data(), cl.data());
     for (std::size_t l = 0; l < m.levels.size(); ++l) m.levels[l].clipped = cl[l];
   }
   for (std::size_t l = 0; l < m.levels.size(); ++l) {
@@ -521,8 +505,7 @@ HomographyData make_homography_data(const HomographyModel& model) {
   HomographyData d;
   for (const auto& L : model.levels) d.current.emplace_back(L.desired.size(), 0.0);
   d.scratch.assign(3 * model.levels[0].desired.size(), 0.0);
-  for (const auto& L : model.levels) d.clipped.emplace_back(L.desired.size(), 0);
-  d.clip_scratch.assign(2 * model.levels[0].desired.size(), 0);
+  for (const auto& L : model.levels) d.clipped.emplace_back(L.desired.size(), 0.0);
   return d;
 }
 
@@ -533,7 +516,7 @@ MomentStatus align_homography(const HomographyModel& m, HomographyData& d, const
   if (image.width != m.full.width || image.height != m.full.height) return MomentStatus::size_mismatch;
   const std::size_t n0 = m.levels[0].desired.size();
   build_pyramid(m, image, d.scratch.data(), d.scratch.data() + n0, d.scratch.data() + 2 * n0, d.current.data());
-  build_clipped(m, image, d.clip_scratch.data(), d.clip_scratch.data() + n0, d.clipped.data());
+  build_clipped(m, image, d.scratch.data(), d.scratch.data() + n0, d.scratch.data() + 2 * n0, d.clipped.data());
   Accum a;
   Eigen::Matrix3d G = d.G;
   Photo ph;

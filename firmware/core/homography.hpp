@@ -35,8 +35,8 @@
 // any light (ZNCC is invariant to a gain and a bias per cell).
 //
 // A clipped pixel (at the type's black or white, in the frame or the taught image) tells
-// nothing of the light or the geometry: the level pixels whose support holds one are left
-// out of every sum (they still count as in view).
+// nothing of the light or the geometry: the level pixels whose support is more than 10 %
+// clipped are left out of every sum (they still count as in view).
 #pragma once
 
 #include <Eigen/Core>
@@ -92,10 +92,11 @@ constexpr int kMaxVerifyCells = 8;
 struct HomographyLevel {
   Intrinsics camera;   // the camera of the level
   int k = 1;           // block size relative to full resolution
+  int index = 0;       // 0: the finest level
   std::vector<double> desired;  // T, smoothed, in [0, 1]
   std::vector<double> x, y;     // normalized coordinates of columns and rows
   std::vector<double> sd;       // steepest-descent images, 8 per interior pixel (row-major)
-  std::vector<std::uint8_t> clipped;  // 1: the taught pixel's support holds a clipped pixel
+  std::vector<double> clipped;  // the clipped fraction of the taught pixel's support
 };
 
 struct HomographyModel {
@@ -108,8 +109,7 @@ struct HomographyModel {
 struct HomographyData {
   std::vector<std::vector<double>> current;  // per level, smoothed
   std::vector<double> scratch;               // the finest level before smoothing
-  std::vector<std::vector<std::uint8_t>> clipped;  // per level: the frame's clipped supports
-  std::vector<std::uint8_t> clip_scratch;    // two finest-level masks before dilation
+  std::vector<std::vector<double>> clipped;  // per level: the clipped fraction of the frame's supports
   Eigen::Matrix3d G = Eigen::Matrix3d::Identity();  // the last alignment (desired -> current)
   double photo[4] = {1, 0, 0, 0};            // its photometric coefficients (c0, c1, c2, c3)
   bool valid = false;                        // G is a trusted start for the next frame

@@ -4,6 +4,7 @@
 // error, the camera centre on the straight line).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -223,6 +224,44 @@ TEST(Homography, AcquiresTheThesisDisplacementsInAnotherLight) {
         EXPECT_NEAR(r.photo[0], g, 0.05 * g) << "start " << n;
         ++n;
       }
+}
+
+// An 8-bit camera clips: with a gain of 1.5 the bright third of the view is at 255, with a
+// bias of -60 the dark part at 0. The clipped pixels are left out, so the fit on the rest is
+// that of the geometry: the pose as accurate as in the taught light, from the 4.5.1 starts
+// (here a gain of 1.5 and a bias of -120 on this texture: 2.5 % of the view clipped or more).
+TEST(Homography, ClippedPixelsDoNotBiasThePose) {
+  Scene sc;
+  auto to_u8 = [](const test::Rendered& img, double g, double b, std::vector<std::uint8_t>* out, long* clipped) {
+    out->resize(img.pixels.size());
+    *clipped = 0;
+    for (std::size_t i = 0; i < img.pixels.size(); ++i) {
+      const double v = std::round(255.0 * (g * img.pixels[i] + b));
+      (*out)[i] = static_cast<std::uint8_t>(std::clamp(v, 0.0, 255.0));
+      *clipped += v <= 0 || v >= 255;
+    }
+  };
+  std::vector<std::uint8_t> des8, cur8;
+  long clipped = 0;
+  to_u8(test::render_plane(sc.cam, sc.desired, sc.tex), 1, 0, &des8, &clipped);
+  const ImageView dv{des8.data(), sc.cam.width, sc.cam.height, static_cast<std::size_t>(sc.cam.width), PixelType::u8};
+  const HomographyModel m = make_homography_model(sc.cam, HomographyParams{}, dv, sc.z);
+  struct Light { double g, b; };
+  for (const Light l : {Light{1.5, 0}, Light{1, -120 / 255.0}})
+    for (int sx : {-1, 1}) {
+      const Pose start = start_from(sc.desired, disp(0.05 * sx, 0.125, 0.10, 5, 5 * sx, 25));
+      to_u8(test::render_plane(sc.cam, start, sc.tex), l.g, l.b, &cur8, &clipped);
+      ASSERT_GT(clipped, static_cast<long>(cur8.size() / 40)) << "the light must clip for this test to mean anything";
+      const ImageView cv{cur8.data(), sc.cam.width, sc.cam.height, static_cast<std::size_t>(sc.cam.width), PixelType::u8};
+      HomographyData d = make_homography_data(m);
+      HomographyResult r;
+      align_homography(m, d, cv, &r);
+      ASSERT_TRUE(r.ok) << "gain " << l.g << " bias " << l.b << " residual " << r.residual << " clipped " << clipped
+                        << " overlap " << r.overlap << " cells " << r.cells_agreeing << "/" << r.cells_textured;
+      const Pose est = decompose_homography(r.G, sc.z), tr = truth(start, sc.desired);
+      EXPECT_LT((est.t - tr.t).norm(), 2e-3) << "gain " << l.g << " bias " << l.b;
+      EXPECT_LT(angle_of(est.R.transpose() * tr.R), 0.1 * kDeg);
+    }
 }
 
 // Views that a residual alone can take for the taught one are refused by the verification:
