@@ -277,7 +277,8 @@ Spec parse_spec(const std::string& path) {
         "name", "config", "kind", "weight", "border", "features", "lhat", "gain", "luminance_gain", "luminance_L", "law",
         "mu", "max_linear", "max_angular", "dof", "luminance_scale", "to_luminance", "to_moments", "ssd_growth",
         "plane", "luminance_refine", "luminance_level_width", "homography_coarsest_width", "homography_finest_width",
-        "homography_range", "homography_starts", "homography_photometric", "homography_verify_cells"};
+        "homography_range", "homography_starts", "homography_photometric", "homography_verify_cells",
+        "homography_max_scale"};
     std::string known;
     for (const auto& k : method_keys) known += (known.empty() ? "" : ", ") + k;
     for (const auto& kv : m)
@@ -361,6 +362,9 @@ Spec parse_spec(const std::string& path) {
     if (m["homography_starts"]) c.homography.acquisition_starts = m["homography_starts"].as<int>();
     if (m["homography_photometric"]) c.homography.photometric = m["homography_photometric"].as<int>();
     if (m["homography_verify_cells"]) c.homography.verify_cells = m["homography_verify_cells"].as<int>();
+    if (m["homography_max_scale"]) c.homography.acquisition_max_scale = m["homography_max_scale"].as<double>();
+    need(c.homography.acquisition_max_scale >= 1 && c.homography.acquisition_max_scale <= 8, key + "homography_max_scale",
+         "must be in [1, 8] (1: no scale search)");
     need(c.homography.photometric >= 0 && c.homography.photometric <= 2, key + "homography_photometric",
          "must be 0, 1 or 2 (none, gain and bias, with a gradient)");
     need(c.homography.verify_cells >= 0 && c.homography.verify_cells <= kMaxVerifyCells, key + "homography_verify_cells",

@@ -69,6 +69,8 @@ homography:             # kind homography: the taught image aligned by the plane
   tolerance: 0.01       # a level stops once an update moves no image corner more than this (level pixels)
   acquisition_starts: 18  # first frame: rotations about the optical axis tried (360 / n apart)
   acquisition_range: 0.4  # with shifts in x and y up to this (normalized: 0.4 is 22 deg of view)
+  acquisition_max_scale: 2.0  # and scales (nearer or farther than taught) up to this factor either way
+  acquisition_scale_steps: 2  # per factor of 2 (2: 0.5, 0.71, 1, 1.41, 2); max_scale 1: none
   acquisition_max_rotation: 90.0  # degrees about the optical axis from the taught view, at most
                                   # (a texture symmetric under a half turn aligns both ways)
   min_overlap: 0.3      # fraction of the taught pixels in view below which the frame is not aligned
@@ -275,7 +277,7 @@ void apply(const Node& root, const Reader& r, ControllerConfig& c) {
     HomographyParams& h = s.homography;
     r.only(n, "homography", {"coarsest_width", "finest_width", "iterations", "tolerance", "acquisition_starts",
                              "acquisition_range", "acquisition_max_rotation", "min_overlap", "max_residual", "accept_residual",
-                             "photometric", "max_gain", "max_gradient", "verify_cells", "verify_texture", "verify_zncc",
+                             "acquisition_max_scale", "acquisition_scale_steps", "photometric", "max_gain", "max_gradient", "verify_cells", "verify_texture", "verify_zncc",
                              "verify_fraction"});
     r.integer(n["coarsest_width"], "homography.coarsest_width", &h.coarsest_width);
     r.integer(n["finest_width"], "homography.finest_width", &h.finest_width);
@@ -300,6 +302,12 @@ void apply(const Node& root, const Reader& r, ControllerConfig& c) {
     r.check(h.min_overlap > 0 && h.min_overlap <= 1, "homography.min_overlap", "must be in (0, 1]");
     r.check(h.max_residual > 0, "homography.max_residual", "must be positive (0-255 scale)");
     r.check(h.accept_residual > 0, "homography.accept_residual", "must be positive (0-255 scale)");
+    r.num(n["acquisition_max_scale"], "homography.acquisition_max_scale", &h.acquisition_max_scale);
+    r.check(h.acquisition_max_scale >= 1 && h.acquisition_max_scale <= 8, "homography.acquisition_max_scale",
+            "must be in [1, 8] (1: no scale search)");
+    r.integer(n["acquisition_scale_steps"], "homography.acquisition_scale_steps", &h.acquisition_scale_steps);
+    r.check(h.acquisition_scale_steps >= 1 && h.acquisition_scale_steps <= 8, "homography.acquisition_scale_steps",
+            "must be in [1, 8] (scales per factor of 2)");
     r.integer(n["photometric"], "homography.photometric", &h.photometric);
     r.check(h.photometric >= 0 && h.photometric <= 2, "homography.photometric", "must be 0, 1 or 2 (none, gain and bias, with a gradient)");
     r.num(n["max_gain"], "homography.max_gain", &h.max_gain);
@@ -438,6 +446,8 @@ std::string settings_json(const ControllerConfig& c) {
                        {"acquisition_range", s.homography.acquisition_range},
                        {"acquisition_max_rotation_deg", s.homography.acquisition_max_rotation * 180.0 / M_PI}, {"min_overlap", s.homography.min_overlap},
                        {"max_residual", s.homography.max_residual}, {"accept_residual", s.homography.accept_residual},
+                       {"acquisition_max_scale", s.homography.acquisition_max_scale},
+                       {"acquisition_scale_steps", s.homography.acquisition_scale_steps},
                        {"photometric", s.homography.photometric}, {"max_gain", s.homography.max_gain},
                        {"max_gradient", s.homography.max_gradient}, {"verify_cells", s.homography.verify_cells},
                        {"verify_texture", s.homography.verify_texture}, {"verify_zncc", s.homography.verify_zncc},

@@ -136,7 +136,7 @@ struct Accum {
   Vector8d b = Vector8d::Zero();
   long count = 0;    // pixels used (in view, neither clipped)
   long in_view = 0;  // taught pixels in view
-  double area = 0;   // sum over them of 1 / w^3: det(G) area is the view they cover (level pixels)
+  double covered = 0;  // the fraction of the frame's level they cover
   // the photometric normal equations: P (upper triangle of phi phi^T, phi = (T, x T, y T, 1)),
   // q = sum I phi, ii = sum I^2
   double P[10] = {}, q[4] = {}, ii = 0;
@@ -146,11 +146,14 @@ struct Accum {
 // compensated error e = (I(G x) - (c0 + c1 x + c2 y) T(x) - c3) / c0 of the coefficients c,
 // and the sums that fit the coefficients again. cells: the verification's sums
 // (ncell x ncell cells), or nullptr.
-void accumulate(const HomographyLevel& L, const double* I, const double* clip, const Eigen::Matrix3d& G,
-                const Photo& ph, bool with_H, Accum* a, CellSums* cells = nullptr, int ncell = 0) {
-  const Intrinsics& c = L.camera;
-  const int W = c.width, Hh = c.height;
-  const double umax = W - 1, vmax = Hh - 1;
+// L: the taught level; I, clip and c: the frame's level (the same level, or another on
+// acquisition at another scale).
+void accumulate(const HomographyLevel& L, const double* I, const double* clip, const Intrinsics& c,
+                const Eigen::Matrix3d& G, const Photo& ph, bool with_H, Accum* a, CellSums* cells = nullptr,
+                int ncell = 0) {
+  const int W = L.camera.width, Hh = L.camera.height;  // the taught level's
+  const int Wc = c.width, Hc = c.height;                 // the frame's
+  const double umax = Wc - 1, vmax = Hc - 1;
   double h[36] = {};
   double b[8] = {};
   double P[10] = {}, q[4] = {}, ii = 0;
@@ -180,15 +183,15 @@ void accumulate(const HomographyLevel& L, const double* I, const double* clip, c
       const double vc = c.cy + c.fy * (G(1, 0) * x + my) * iw;
       if (!(uc >= 0 && uc <= umax && vc >= 0 && vc <= vmax)) continue;
       int u0 = static_cast<int>(uc), v0 = static_cast<int>(vc);
-      if (u0 >= W - 1) u0 = W - 2;
-      if (v0 >= Hh - 1) v0 = Hh - 2;
+      if (u0 >= Wc - 1) u0 = Wc - 2;
+      if (v0 >= Hc - 1) v0 = Hc - 2;
       ++in_view;
       area += iw * iw * iw;  // |d(x_c)/d(x*)| = det(G) / w^3
-      const std::size_t at = static_cast<std::size_t>(v0) * W + u0;
-      if (Tc[u] > lim || clip[at] > lim || clip[at + 1] > lim || clip[at + W] > lim || clip[at + W + 1] > lim) continue;
+      const std::size_t at = static_cast<std::size_t>(v0) * Wc + u0;
+      if (Tc[u] > lim || clip[at] > lim || clip[at + 1] > lim || clip[at + Wc] > lim || clip[at + Wc + 1] > lim) continue;
       const double fu = uc - u0, fv = vc - v0;
       const double* r0 = I + at;
-      const double* r1 = r0 + W;
+      const double* r1 = r0 + Wc;
       const double Iw = (1 - fv) * ((1 - fu) * r0[0] + fu * r0[1]) + fv * ((1 - fu) * r1[0] + fu * r1[1]);
       const double t = T[u], xt = x * t;
       const double e = (Iw - (gy + c1 * x) * t - c3) * ic0;
@@ -241,7 +244,9 @@ void accumulate(const HomographyLevel& L, const double* I, const double* clip, c
   }
   a->count = count;
   a->in_view = in_view;
-  a->area = area;
+  // the view covered: det(G) / w^3 per taught pixel, in frame pixels
+  a->covered = std::abs(G.determinant()) * area * (c.fx * c.fy) / (L.camera.fx * L.camera.fy) /
+               (static_cast<double>(Wc - 2) * (Hc - 2));
   for (int i = 0; i < 10; ++i) a->P[i] = P[i];
   for (int i = 0; i < 4; ++i) a->q[i] = q[i];
   a->ii = ii;
@@ -250,10 +255,9 @@ void accumulate(const HomographyLevel& L, const double* I, const double* clip, c
 // The overlap of an alignment: the larger of the fraction of the taught pixels in view and
 // the fraction of the view they cover (a camera nearer than taught sees a part of the taught
 // image, and nothing else).
-double overlap_of(const Accum& a, const Eigen::Matrix3d& G, long interior) {
+double overlap_of(const Accum& a, long interior) {
   const double taught = static_cast<double>(a.in_view) / interior;
-  const double covered = std::abs(G.determinant()) * a.area / interior;
-  return std::max(taught, std::isfinite(covered) ? std::min(1.0, covered) : 0.0);
+  return std::max(taught, std::isfinite(a.covered) ? std::min(1.0, a.covered) : 0.0);
 }
 
 Eigen::Matrix3d normalized(const Eigen::Matrix3d& G) {
@@ -367,13 +371,13 @@ bool fit_photometric(const HomographyParams& p, const Intrinsics& cam, const Acc
 // pass that changes them much (a new light, a new candidate) only updates them, so that no
 // geometric step is taken on an error of the wrong light.
 int align_level(const HomographyModel& m, const HomographyLevel& L, const double* I, const double* clip,
-                int iterations, Eigen::Matrix3d* G, Photo* ph, Accum* a) {
+                const Intrinsics& ic, int iterations, Eigen::Matrix3d* G, Photo* ph, Accum* a) {
   const long interior = static_cast<long>(L.camera.width - 2) * (L.camera.height - 2);
   int it = 0;
   Cholesky<8> solver;
   for (; it < iterations; ++it) {
-    accumulate(L, I, clip, *G, *ph, it == 0, a);
-    if (a->count < 16 || overlap_of(*a, *G, interior) < m.params.min_overlap) return it + 1;
+    accumulate(L, I, clip, ic, *G, *ph, it == 0, a);
+    if (a->count < 16 || overlap_of(*a, interior) < m.params.min_overlap) return it + 1;
     if (it == 0) solver.compute(a->H);
     if (!solver.ok) return it + 1;  // no texture in view to fix the eight parameters
     Photo fit = *ph;
@@ -394,6 +398,14 @@ int align_level(const HomographyModel& m, const HomographyLevel& L, const double
   return it;
 }
 
+// A candidate's score on any level pair: the compensated mean square over the variance of the
+// taught pixels used, (1 - rho^2) / rho^2 for their correlation rho with the frame, so that
+// pairs of coarser (smoother) levels do not score better for being smooth.
+double relative_score(const Accum& a, double ms) {
+  const double n = static_cast<double>(a.count), mt = a.P[3] / n, vt = a.P[0] / n - mt * mt;
+  return vt > 0 ? ms / vt : INFINITY;
+}
+
 // The finest level's final pass: the compensated residual, the overlap, the verification.
 struct Verdict {
   double ms = INFINITY;  // compensated mean square (0-1 scale)
@@ -411,9 +423,9 @@ Verdict judge_alignment(const HomographyModel& m, const double* I, const double*
   const HomographyLevel& L = m.levels[0];
   const int nc = std::min(p.verify_cells, kMaxVerifyCells);
   CellSums cells[kMaxVerifyCells * kMaxVerifyCells];
-  accumulate(L, I, clip, G, ph, false, a, nc > 0 ? cells : nullptr, nc);
+  accumulate(L, I, clip, L.camera, G, ph, false, a, nc > 0 ? cells : nullptr, nc);
   Verdict v;
-  v.overlap = overlap_of(*a, G, static_cast<long>(L.camera.width - 2) * (L.camera.height - 2));
+  v.overlap = overlap_of(*a, static_cast<long>(L.camera.width - 2) * (L.camera.height - 2));
   v.ph = ph;
   v.photometric_ok = G.allFinite() && fit_photometric(p, L.camera, *a, &v.ph, &v.ms);
   if (!v.photometric_ok) return v;
@@ -452,7 +464,9 @@ HomographyModel make_homography_model(const Intrinsics& camera, const Homography
       !(params.acquisition_max_rotation >= 0 && params.acquisition_max_rotation <= M_PI) || !(params.min_overlap > 0 && params.min_overlap <= 1) || !(params.max_residual > 0) ||
       params.photometric < 0 || params.photometric > 2 || !(params.max_gain >= 1) || !(params.max_gradient >= 0) ||
       params.verify_cells < 0 || params.verify_cells > kMaxVerifyCells || !(params.verify_zncc >= -1 && params.verify_zncc <= 1) ||
-      !(params.verify_fraction >= 0 && params.verify_fraction <= 1) || !(params.verify_texture >= 0))
+      !(params.verify_fraction >= 0 && params.verify_fraction <= 1) || !(params.verify_texture >= 0) ||
+      !(params.acquisition_max_scale >= 1 && params.acquisition_max_scale <= 8) || params.acquisition_scale_steps < 1 ||
+      params.acquisition_scale_steps > 8)
     throw std::invalid_argument("homography: parameters out of range");
   if (!(z_star > 0)) throw std::invalid_argument("homography: z_star must be positive");
   HomographyModel m;
@@ -522,37 +536,51 @@ MomentStatus align_homography(const HomographyModel& m, HomographyData& d, const
   Photo ph;
   if (d.valid) std::copy(d.photo, d.photo + 4, ph.c);
   const int top = static_cast<int>(m.levels.size()) - 1;
-  // coarse to fine from G at level `from`, then the finest level judged
-  auto refine = [&](Eigen::Matrix3d* Gc, Photo* pc, int from) {
-    for (int l = from; l >= 0; --l)
-      out->iterations +=
-          align_level(m, m.levels[l], d.current[l].data(), d.clipped[l].data(), m.params.iterations, Gc, pc, &a);
+  // one level pair: the taught level lt against the frame's level lc
+  auto align_pair = [&](int lt, int lc, int iterations, Eigen::Matrix3d* Gc, Photo* pc) {
+    out->iterations += align_level(m, m.levels[lt], d.current[lc].data(), d.clipped[lc].data(), m.levels[lc].camera,
+                                   iterations, Gc, pc, &a);
+  };
+  // coarse to fine from the pair (lt, lc) (lt = lc: the same level; a finer taught level for
+  // a camera nearer than taught, a finer frame level for one farther), then the finest
+  // levels paired and judged
+  auto refine = [&](Eigen::Matrix3d* Gc, Photo* pc, int lt, int lc) {
+    const bool paired = lt == lc;
+    for (; lt >= 0 && lc >= 0; --lt, --lc) align_pair(lt, lc, m.params.iterations, Gc, pc);
+    if (!paired) align_pair(0, 0, m.params.iterations, Gc, pc);
     return judge_alignment(m, d.current[0].data(), d.clipped[0].data(), *Gc, *pc, &a);
+  };
+  // the pair a scale s (frame over taught) starts on: the level offset round(log2 s), as
+  // coarse as the pyramid allows
+  auto start_pair = [&](int offset, int* lt, int* lc) {
+    offset = std::clamp(offset, -top, top);
+    *lc = top - std::max(0, -offset);
+    *lt = *lc - offset;
   };
   Verdict best;
   if (d.valid) {
-    best = refine(&G, &ph, top);
+    best = refine(&G, &ph, top, top);
   } else {
     // acquisition: every start at the coarsest level; the candidates with the smallest
     // residuals there refined in turn, the first that fits at the finest level and is
     // verified kept (a wrong alignment on a few blurred pixels can fit the coarsest level best)
     out->acquired = true;
-    const HomographyLevel& L = m.levels[top];
-    const long interior = static_cast<long>(L.camera.width - 2) * (L.camera.height - 2);
     // a grid of rotations about the optical axis and shifts of whole coarsest pixels,
     // scored by the compensated residual alone; the best few refined by Gauss-Newton there
-    constexpr int kCandidates = 6;
+    constexpr int kCandidates = 8;
     Eigen::Matrix3d cand[kCandidates];
     Photo cph[kCandidates];
     double cres[kCandidates];
+    int coff[kCandidates];
     int nc = 0;
-    auto keep = [&](const Eigen::Matrix3d& Gs, const Photo& p, double r) {  // sorted insertion, the kCandidates best
+    auto keep = [&](const Eigen::Matrix3d& Gs, const Photo& p, int off, double r) {  // sorted insertion, the kCandidates best
       int pos = nc < kCandidates ? nc++ : kCandidates;
       while (pos > 0 && cres[pos - 1] > r) {
         if (pos < kCandidates) {
           cand[pos] = cand[pos - 1];
           cph[pos] = cph[pos - 1];
           cres[pos] = cres[pos - 1];
+          coff[pos] = coff[pos - 1];
         }
         --pos;
       }
@@ -560,54 +588,76 @@ MomentStatus align_homography(const HomographyModel& m, HomographyData& d, const
         cand[pos] = Gs;
         cph[pos] = p;
         cres[pos] = r;
+        coff[pos] = off;
       }
     };
-    const int shu = static_cast<int>(std::ceil(m.params.acquisition_range * L.camera.fx));
-    const int shv = static_cast<int>(std::ceil(m.params.acquisition_range * L.camera.fy));
     const Photo unit;
-    for (int s = 0; s < m.params.acquisition_starts; ++s) {
-      // 0, +-step, +-2 step, ... within the largest rotation allowed
-      const int k = (s + 1) / 2 * (s % 2 ? 1 : -1);
-      const double th = 2.0 * M_PI * k / m.params.acquisition_starts;
-      if (std::abs(th) > m.params.acquisition_max_rotation + 1e-12 || (s > 0 && std::abs(th) > M_PI - 1e-12 && k < 0))
-        continue;
-      for (int j = -shv; j <= shv; ++j)
-        for (int i = -shu; i <= shu; ++i) {
-          Eigen::Matrix3d Gs;
-          Gs << std::cos(th), -std::sin(th), i / L.camera.fx, std::sin(th), std::cos(th), j / L.camera.fy, 0, 0, 1;
-          accumulate(L, d.current[top].data(), d.clipped[top].data(), Gs, unit, false, &a);
-          if (overlap_of(a, Gs, interior) < m.params.min_overlap) continue;
-          Photo p;
-          double msc = INFINITY;
-          if (fit_photometric(m.params, L.camera, a, &p, &msc)) keep(Gs, p, msc);
-        }
+    const int nscale =
+        static_cast<int>(std::round(std::log2(m.params.acquisition_max_scale) * m.params.acquisition_scale_steps));
+    for (int si = 0; si <= 2 * nscale; ++si) {
+      // 1, then nearer and farther in turn: 2^(1/steps), 2^(-1/steps), ...
+      const int e = (si + 1) / 2 * (si % 2 ? 1 : -1);
+      const double sc = std::exp2(static_cast<double>(e) / m.params.acquisition_scale_steps);
+      const int off = static_cast<int>(std::lround(std::log2(sc)));
+      int lt = top, lc = top;
+      start_pair(off, &lt, &lc);
+      const HomographyLevel& Lt = m.levels[lt];
+      const Intrinsics& cc = m.levels[lc].camera;
+      const long tinterior = static_cast<long>(Lt.camera.width - 2) * (Lt.camera.height - 2);
+      // shifts of whole pixels of the frame's level
+      const int shu = static_cast<int>(std::ceil(m.params.acquisition_range * cc.fx));
+      const int shv = static_cast<int>(std::ceil(m.params.acquisition_range * cc.fy));
+      for (int s = 0; s < m.params.acquisition_starts; ++s) {
+        // 0, +-step, +-2 step, ... within the largest rotation allowed
+        const int k = (s + 1) / 2 * (s % 2 ? 1 : -1);
+        const double th = 2.0 * M_PI * k / m.params.acquisition_starts;
+        if (std::abs(th) > m.params.acquisition_max_rotation + 1e-12 || (s > 0 && std::abs(th) > M_PI - 1e-12 && k < 0))
+          continue;
+        for (int j = -shv; j <= shv; ++j)
+          for (int i = -shu; i <= shu; ++i) {
+            Eigen::Matrix3d Gs;
+            Gs << sc * std::cos(th), -sc * std::sin(th), i / cc.fx, sc * std::sin(th), sc * std::cos(th), j / cc.fy, 0,
+                0, 1;
+            accumulate(Lt, d.current[lc].data(), d.clipped[lc].data(), cc, Gs, unit, false, &a);
+            if (overlap_of(a, tinterior) < m.params.min_overlap) continue;
+            Photo p;
+            double msc = INFINITY;
+            if (fit_photometric(m.params, Lt.camera, a, &p, &msc)) keep(Gs, p, off, relative_score(a, msc));
+          }
+      }
     }
     const int ng = nc;
     Eigen::Matrix3d grid[kCandidates];
     Photo gph[kCandidates];
+    int goff[kCandidates];
     for (int i = 0; i < ng; ++i) {
       grid[i] = cand[i];
       gph[i] = cph[i];
+      goff[i] = coff[i];
     }
     nc = 0;
     for (int i = 0; i < ng; ++i) {
       Eigen::Matrix3d Gs = grid[i];
       Photo p = gph[i];
-      out->iterations +=
-          align_level(m, L, d.current[top].data(), d.clipped[top].data(), 2 * m.params.iterations, &Gs, &p, &a);
-      accumulate(L, d.current[top].data(), d.clipped[top].data(), Gs, p, false, &a);
+      int lt = top, lc = top;
+      start_pair(goff[i], &lt, &lc);
+      const HomographyLevel& Lt = m.levels[lt];
+      align_pair(lt, lc, 2 * m.params.iterations, &Gs, &p);
+      accumulate(Lt, d.current[lc].data(), d.clipped[lc].data(), m.levels[lc].camera, Gs, p, false, &a);
       double msc = INFINITY;
-      if (overlap_of(a, Gs, interior) < m.params.min_overlap || !Gs.allFinite() ||
-          !fit_photometric(m.params, L.camera, a, &p, &msc))
+      if (overlap_of(a, static_cast<long>(Lt.camera.width - 2) * (Lt.camera.height - 2)) < m.params.min_overlap ||
+          !Gs.allFinite() || !fit_photometric(m.params, Lt.camera, a, &p, &msc))
         continue;
-      keep(Gs, p, msc);
+      keep(Gs, p, goff[i], relative_score(a, msc));
     }
     const double accept = m.params.accept_residual / 255.0;
     bool best_verified = false;
     for (int i = 0; i < nc; ++i) {
       Eigen::Matrix3d Gc = cand[i];
       Photo pc = cph[i];
-      const Verdict v = refine(&Gc, &pc, top - 1);
+      int lt = top, lc = top;
+      start_pair(coff[i], &lt, &lc);
+      const Verdict v = refine(&Gc, &pc, lt - 1, lc - 1);
       // a verified fit before any unverified one, then the smaller residual
       if ((v.verified && !best_verified) || (v.verified == best_verified && v.ms < best.ms)) {
         best = v;
@@ -617,7 +667,6 @@ MomentStatus align_homography(const HomographyModel& m, HomographyData& d, const
       if (best_verified && best.ms <= accept * accept) break;
     }
   }
-  const long interior = static_cast<long>(m.levels[0].camera.width - 2) * (m.levels[0].camera.height - 2);
   out->G = G;
   out->overlap = best.overlap;
   out->residual = 255.0 * std::sqrt(best.ms);

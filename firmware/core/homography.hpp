@@ -61,6 +61,10 @@ struct HomographyParams {
   // with shifts in x and y of up to this (normalized units: 0.4 is 22 deg of view), one
   // coarsest-level pixel apart
   double acquisition_range = 0.4;
+  // and scales (the camera nearer or farther than taught) up to this factor either way,
+  // acquisition_scale_steps per factor of 2 (2: 0.5, 0.71, 1, 1.41, 2); 1: no scale search
+  double acquisition_max_scale = 2.0;
+  int acquisition_scale_steps = 2;
   double min_overlap = 0.3;   // fraction of the taught pixels in view below which the alignment fails
   // An alignment whose residual (RMS, 0-255) at the finest level exceeds this is not
   // trusted: the next frame is acquired afresh.

@@ -264,6 +264,38 @@ TEST(Homography, ClippedPixelsDoNotBiasThePose) {
     }
 }
 
+// Nearer or farther than taught (a scale of 2 either way, the camera at 0.6 or 2.4 m for a
+// 1.2 m goal, turned and shifted): acquired from nothing, by the search over scales. A
+// camera twice nearer sees a quarter of the taught pixels, all of its view taught.
+TEST(Homography, AcquiresFromHalfAndTwiceTheTaughtDepth) {
+  Scene sc;
+  const test::Rendered des = test::render_plane(sc.cam, sc.desired, sc.tex);
+  const HomographyModel m = make_homography_model(sc.cam, HomographyParams{}, des.view(), sc.z);
+  HomographyParams fixed;
+  fixed.acquisition_max_scale = 1;
+  const HomographyModel m1 = make_homography_model(sc.cam, fixed, des.view(), sc.z);
+  int without = 0, n = 0;
+  for (double dz : {0.6, -1.2})
+    for (double rz : {-20.0, 20.0}) {
+      const Pose start = start_from(sc.desired, disp(0.03, -0.02, dz, 0, 0, rz));
+      const test::Rendered cur = test::render_plane(sc.cam, start, sc.tex);
+      HomographyData d = make_homography_data(m);
+      HomographyResult r;
+      align_homography(m, d, cur.view(), &r);
+      ASSERT_TRUE(r.ok) << "dz " << dz << " rz " << rz << " residual " << r.residual << " overlap " << r.overlap;
+      const Pose est = decompose_homography(r.G, sc.z), tr = truth(start, sc.desired);
+      EXPECT_LT((est.t - tr.t).norm(), 5e-3) << "dz " << dz << " rz " << rz;
+      EXPECT_LT(angle_of(est.R.transpose() * tr.R), 0.2 * kDeg) << "dz " << dz << " rz " << rz;
+      HomographyData d1 = make_homography_data(m1);
+      HomographyResult r1;
+      align_homography(m1, d1, cur.view(), &r1);
+      without += r1.ok && (decompose_homography(r1.G, sc.z).t - tr.t).norm() < 5e-3;
+      ++n;
+    }
+  // the scale search is what does it: without it, most of these are not found
+  EXPECT_LT(without, n);
+}
+
 // Views that a residual alone can take for the taught one are refused by the verification:
 // the taught image mirrored, half of the goal view hidden by a flat grey card, a darker
 // copy with its contrast inverted (not a change of light), and another texture.

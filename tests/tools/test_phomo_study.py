@@ -287,3 +287,54 @@ def test_every_shipped_spec_loads_and_runs_its_default_from_a_start(tmp_path):
         assert len(rows) == 1 and rows[0]["method"] == "default", spec.name
         if spec.name.startswith("6dof-451-") and "brick" not in spec.name:
             assert rows[0]["converged"] == "1", f"{spec.name}: {rows[0]}"
+
+
+LIGHT_SPEC = """scene: {scene}
+desired: [0.0, 0.0, 1.2, 0.0, 0.0, 0.0]
+displacement: {{translation: [0.05, 0.125, 0.10], rotation_deg: [5, 5, 25]}}
+control: {{iterations: 300}}
+{teach}conditions:
+  - {{name: clean}}
+  - {{name: darker, faults: {{gain: 0.8}}}}
+methods:
+  - {{name: default, config: default}}
+  - {{name: no_light_model, config: default, homography_photometric: 0, homography_verify_cells: 0}}
+"""
+
+
+def test_conditions_change_the_servoed_frames_only_and_false_claims_are_counted(tmp_path):
+    # taught in the clean scene, servoed in each condition; --limit is per condition
+    spec = tmp_path / "light.yml"
+    spec.write_text(LIGHT_SPEC.format(scene=ROOT / "studies" / "painting.scene.yml", teach=""))
+    summary, _ = run(spec, tmp_path / "out", "--limit", 1)
+    assert summary["starts"] == 2 and [c["name"] for c in summary["conditions"]] == ["clean", "darker"]
+    assert summary["conditions"][1]["faults"]["gain"] == 0.8
+    rows = {(r["start"], r["method"]): r for r in csv.DictReader(open(tmp_path / "out" / "starts.csv"))}
+    assert set(rows) == {(s, m) for s in ("0", "64") for m in ("default", "no_light_model")}
+    grid = {r["start"]: r for r in csv.DictReader(open(tmp_path / "out" / "grid.csv"))}
+    assert grid["0"]["condition"] == "0" and grid["64"]["condition"] == "1"
+    d = {c["condition"]: c for c in summary["methods"]["default"]["per_condition"]}
+    assert d["clean"]["converged"] == 1 and d["darker"]["converged"] == 1, "the light model brings it home"
+    assert summary["methods"]["default"]["false_converged"] == 0
+    # the same start under the same light: a verdict the controller would have given, checked
+    # against the truth (within the criteria)
+    assert int(rows[("64", "default")]["claimed"]) >= 0
+    assert float(rows[("64", "default")]["claim_translation_error_m"]) < 1e-3
+    # without the light model the darker frames are not the taught image: the run fails
+    # (held, or brought to a wrong pose, and then counted as a false "converged" if claimed)
+    n = {c["condition"]: c for c in summary["methods"]["no_light_model"]["per_condition"]}
+    assert n["clean"]["converged"] == 1 and n["darker"]["converged"] == 0
+    r = rows[("64", "no_light_model")]
+    if int(r["claimed"]) >= 0:
+        assert n["darker"]["false_converged"] == 1
+    # taught in the darker light too: nothing changed between teach and servo, and the
+    # method without the model converges there (the teach key names the taught condition)
+    spec.write_text(LIGHT_SPEC.format(scene=ROOT / "studies" / "painting.scene.yml",
+                                      teach="teach: {faults: {gain: 0.8}}\n"))
+    same, _ = run(spec, tmp_path / "same", "--limit", 1, "--methods", "no_light_model")
+    s = {c["condition"]: c for c in same["methods"]["no_light_model"]["per_condition"]}
+    assert s["darker"]["converged"] == 1 and same["teach_faults"]["gain"] == 0.8
+    bad = tmp_path / "bad.yml"
+    bad.write_text(LIGHT_SPEC.format(scene=ROOT / "studies" / "painting.scene.yml", teach="teach: {fault: {}}\n"))
+    res = study("--spec", bad, "--out", tmp_path / "b")
+    assert res.returncode != 0 and "teach.fault" in res.stderr
