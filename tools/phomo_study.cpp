@@ -690,6 +690,10 @@ int main(int argc, char** argv) {
     });
     p.option("--methods", only, "run only these methods of the spec (comma-separated names); DIR keeps the others' rows")
         ->type_name("A,B");
+    std::string only_conditions;
+    p.option("--conditions", only_conditions,
+             "run only the starts of these conditions of the spec (comma-separated names); DIR keeps the others' rows")
+        ->type_name("A,B");
     p.custom("--trace", "START",
              "run every method from that start only and write DIR/trace_START_<method>.csv (per iteration: mode,\n"
              "status, feature error, SSD, condition, pose error, twist, feature error vector) and the start,\n"
@@ -713,8 +717,22 @@ int main(int argc, char** argv) {
       spec.methods = kept;
     }
     std::vector<Start> all = starts(spec);
+    if (!only_conditions.empty()) {
+      std::set<int> keep;
+      std::stringstream ss(only_conditions);
+      for (std::string name; std::getline(ss, name, ',');) {
+        const auto it = std::find_if(spec.conditions.begin(), spec.conditions.end(),
+                                     [&](const Spec::Condition& c) { return c.name == name; });
+        if (it == spec.conditions.end()) throw cli::UsageError("--conditions: " + spec_path + " has no condition " + name);
+        keep.insert(static_cast<int>(it - spec.conditions.begin()));
+      }
+      std::vector<Start> kept;
+      for (const Start& st : all)
+        if (keep.count(st.condition)) kept.push_back(st);
+      all = kept;
+    }
     if (limit > 0) {  // the first K starts of each condition
-      const int per = static_cast<int>(all.size() / spec.conditions.size());
+      const int per = static_cast<int>(starts(spec).size() / spec.conditions.size());
       std::vector<Start> kept;
       for (const Start& st : all)
         if (st.index % per < limit) kept.push_back(st);

@@ -559,7 +559,13 @@ MomentStatus align_homography(const HomographyModel& m, HomographyData& d, const
   };
   Verdict best;
   if (d.valid) {
-    best = refine(&G, &ph, top, top);
+    // on the level pair of the previous frame's scale (the area magnification at the taught
+    // image centre, det G / G22^3)
+    const double mag = G.determinant() / (G(2, 2) * G(2, 2) * G(2, 2));
+    const int off = mag > 0 && std::isfinite(mag) ? static_cast<int>(std::lround(0.5 * std::log2(mag))) : 0;
+    int lt = top, lc = top;
+    start_pair(off, &lt, &lc);
+    best = refine(&G, &ph, lt, lc);
   } else {
     // acquisition: every start at the coarsest level; the candidates with the smallest
     // residuals there refined in turn, the first that fits at the finest level and is

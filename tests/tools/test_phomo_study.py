@@ -279,13 +279,19 @@ def test_every_shipped_spec_loads_and_runs_its_default_from_a_start(tmp_path):
     specs = sorted((ROOT / "studies").glob("*.yml"))
     specs = [p for p in specs if not p.name.endswith((".scene.yml", ".ctl.yml"))]
     assert len(specs) >= 13
+    import re
     for spec in specs:
         out = tmp_path / spec.stem
-        res = study("--spec", spec, "--out", out, "--jobs", "1", "--limit", "1", "--methods", "default")
+        # a spec with servo conditions: its first one (the others differ only in faults)
+        text = spec.read_text()
+        first = re.search(r"^conditions:\s*\n\s*- \{name: ([^,}\s]+)", text, re.M)
+        assert first or "\nconditions:" not in text, spec.name
+        pick = ["--conditions", first.group(1)] if first else []
+        res = study("--spec", spec, "--out", out, "--jobs", "1", "--limit", "1", "--methods", "default", *pick)
         assert res.returncode == 0, f"{spec.name}: {res.stderr}"
         rows = list(csv.DictReader((out / "starts.csv").open()))
         assert len(rows) == 1 and rows[0]["method"] == "default", spec.name
-        if spec.name.startswith("6dof-451-") and "brick" not in spec.name:
+        if spec.name.startswith(("6dof-451-", "light-")) and "brick" not in spec.name:
             assert rows[0]["converged"] == "1", f"{spec.name}: {rows[0]}"
 
 
