@@ -171,6 +171,7 @@ World::World(const Scene& scene) : scene_(scene), gl_(std::make_unique<Gl>()) {
   }
   target_mocap_ = m_->body_mocapid[mj_name2id(m_, mjOBJ_BODY, "target")];
   if (scene.faults.occluder_size > 0) occluder_mocap_ = m_->body_mocapid[mj_name2id(m_, mjOBJ_BODY, "occluder")];
+  occluder_size_ = scene.faults.occluder_size;  // the geometry's, whatever faults are set later
 
   Gl& g = *gl_;
   g.ctx = OSMesaCreateContextExt(OSMESA_RGBA, 24, 8, 8, nullptr);
@@ -339,7 +340,7 @@ void World::update_camera() {
 }
 
 void World::set_faults(const FaultSpec& f) {
-  if (f.occluder_size > 0 && f.occluder_size != scene_.faults.occluder_size && occluder_mocap_ >= 0)
+  if (f.occluder_size > 0 && f.occluder_size != occluder_size_ && occluder_mocap_ >= 0)
     throw std::invalid_argument("faults.occluder.size: the scene's occluder has another size");
   if (f.occluder_size > 0 && occluder_mocap_ < 0)
     throw std::invalid_argument("faults.occluder: the scene has no occluder to place");

@@ -77,6 +77,7 @@ class World {
   cv::Mat rgb_;
   cv::Mat lens_x_, lens_y_, pinhole_;  // scene.distortion: where each sensor pixel looks in the pinhole render
   int cam_id_ = -1, mocap_ = -1, target_mocap_ = -1, occluder_mocap_ = -1;
+  double occluder_size_ = 0;  // the occluder geom's size (m), 0: none
   bool arm_ = false;
   long limited_ = 0, refused_ = 0;
   ArmDriver driver_;
