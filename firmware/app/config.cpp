@@ -85,7 +85,7 @@ homography:             # kind homography: the taught image aligned by the plane
   verify_texture: 2.0   # a cell counts when the std of the taught image in it is at least this
                         # (0-255) and twice the compensated residual
   verify_zncc: 0.6      # a cell agrees at this ZNCC of the taught and the aligned image
-  verify_fraction: 0.8  # the fit is trusted when this fraction of the counted cells agree
+  verify_fraction: 0.9  # the fit is trusted when this fraction of the counted cells agree
 converged:
   error: 1.0e-6       # moments: ||s - s*||
   ssd: 0.05           # luminance: mean squared intensity error (0-255)

@@ -88,7 +88,7 @@ struct HomographyParams {
   int verify_cells = 6;
   double verify_texture = 2.0;
   double verify_zncc = 0.6;
-  double verify_fraction = 0.8;
+  double verify_fraction = 0.9;
 };
 
 constexpr int kMaxVerifyCells = 8;

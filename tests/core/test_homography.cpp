@@ -333,6 +333,38 @@ TEST(Homography, WrongViewsAreNotVerified) {
   }
 }
 
+// At the goal with part of the view hidden by a flat card (a strip of a fifth, a quarter in a
+// corner): the alignment is either refused (zero twist) or the identity: the camera is not
+// sent after the card. (A version that refitted without the disagreeing cells and judged
+// texture against their median noise trusted these 11.7 mm and 13 cm off: this is its test.)
+TEST(Homography, PartlyOccludedGoalViewDoesNotMoveTheCamera) {
+  Scene sc;
+  const test::Rendered des = test::render_plane(sc.cam, sc.desired, sc.tex);
+  const HomographyModel m = make_homography_model(sc.cam, HomographyParams{}, des.view(), sc.z);
+  int trusted = 0;
+  for (int kind = 0; kind < 2; ++kind) {
+    test::Rendered img = des;
+    for (int v = 0; v < des.height; ++v)
+      for (int u = 0; u < des.width; ++u) {
+        const bool hidden = kind == 0 ? u >= des.width * 4 / 5 : (u >= des.width / 2 && v >= des.height / 2);
+        if (hidden) img.pixels[static_cast<std::size_t>(v) * des.width + u] = 0.5;
+      }
+    for (bool warm : {false, true}) {
+      HomographyData d = make_homography_data(m);
+      HomographyResult r;
+      if (warm) align_homography(m, d, des.view(), &r);
+      align_homography(m, d, img.view(), &r);
+      if (!r.ok) continue;
+      ++trusted;
+      const Pose est = decompose_homography(r.G, sc.z);
+      EXPECT_LT(est.t.norm(), 1e-3) << "kind " << kind << " warm " << warm << " cells " << r.cells_agreeing << "/"
+                                    << r.cells_textured;
+      EXPECT_LT(angle_of(est.R), 0.05 * kDeg) << "kind " << kind << " warm " << warm;
+    }
+  }
+  (void)trusted;  // refused is safe; what must not happen is a trusted fit that moves the camera
+}
+
 // Closed loop in pure kinematics (the camera integrated exactly): from the thesis's 4.5.1
 // displacement the pose error decreases exponentially at the gain (1 - lambda dt per
 // frame once no speed limit acts), the camera centre stays on the straight line to the

@@ -173,7 +173,8 @@ def test_spec_errors_name_the_key(tmp_path):
 
 
 def test_sigkill_at_random_instants_loses_no_row_and_redoes_none(tmp_path):
-    """The parent killed (SIGKILL, the parent only) at random instants, again and again:
+    """The parent killed (SIGKILL, the parent only) at random instants after a row of the run
+    has finished, again and again:
     its workers die with it, starts.csv is whole after every kill, the rows finished
     before a kill are not run again, and the final table is the uninterrupted run's."""
     import random
@@ -188,9 +189,22 @@ def test_sigkill_at_random_instants_loses_no_row_and_redoes_none(tmp_path):
     rng = random.Random(3)
     kills, ran = 0, []
     for attempt in range(9):  # 8 kills at random instants, then a run to the end
+        before = {f.name: f.stat().st_ino for f in out.glob(".part*")} if out.exists() else {}
         p = subprocess.Popen([BUILD / "bin" / "phomo-study", "--spec", spec, "--out", out, "--jobs", "2"],
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        time.sleep(rng.uniform(0.3, 3.0))
+        # kill once a worker has finished a row of this run (an event, not a time: on a busy
+        # machine a fixed instant may come before any row), at a random instant after it
+        # (a part file of this run: not one a killed run left, which this run merges and removes)
+        deadline = time.monotonic() + 600
+        while p.poll() is None and time.monotonic() < deadline:
+            try:
+                if any((f.name not in before or f.stat().st_ino != before[f.name]) and f.read_text().count("\n") > 0
+                       for f in out.glob(".part*")):
+                    break
+            except FileNotFoundError:  # removed while looked at
+                pass
+            time.sleep(0.02)
+        time.sleep(rng.uniform(0.0, 0.5))
         if p.poll() is None and attempt < 8:
             p.send_signal(signal.SIGKILL)
             kills += 1
