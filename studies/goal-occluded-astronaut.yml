@@ -6,7 +6,7 @@ scene: painting.scene.yml
 desired: [0.0, 0.0, 1.2, 0.0, 0.0, 0.0]
 starts: [[0.0, 0.0, 1.2, 0.0, 0.0, 0.0]]
 control: {iterations: 200, dt: 0.04, settle: 0}
-criteria: {error: 1.0e-10, ssd: 1.0, pose_m: 1.0e-3, pose_deg: 0.1}
+criteria: {error: 1.0e-300, ssd: 1.0, pose_m: 1.0e-3, pose_deg: 0.1}  # every frame runs: no early stop on an exact fit
 conditions:
   - {name: clean}
   - {name: quarter, faults: {occluder: {size: 1.0, speed: 0.0, x0: 0.83, gray: 0.5}}}

@@ -433,20 +433,39 @@ Verdict judge_alignment(const HomographyModel& m, const double* I, const double*
     v.verified = true;
     return v;
   }
-  // a cell informs when its texture stands out of the residual: its std at least twice the
-  // compensated RMS (and verify_texture), so that noise alone cannot make it disagree
-  const double floor = std::max(p.verify_texture / 255.0, 2.0 * std::sqrt(v.ms)) * v.ph.c[0];
+  // A cell informs when its texture stands out of the noise: its std at least verify_texture
+  // and twice the median over the cells of their residual after a gain and bias of their own
+  // (what noise and blur leave: a median, so that an occluder over a part of the view does
+  // not raise it and hide the cells it covers). A fit that leaves fewer than half of the
+  // textured cells informing is not verified: a wrong fit raises every cell's residual.
+  constexpr int kCells = kMaxVerifyCells * kMaxVerifyCells;
+  double sdt[kCells], zc[kCells], rc[kCells];
+  bool inview[kCells] = {};
+  int nr = 0;
+  const double tex = p.verify_texture / 255.0;
   for (int i = 0; i < nc * nc; ++i) {
     const CellSums& c = cells[i];
     if (c.n < 16 || 2 * c.n < c.total) continue;
     const double mt = c.t / c.n, mi = c.i / c.n;
     const double vt = c.tt / c.n - mt * mt, vi = c.ii / c.n - mi * mi, cov = c.ti / c.n - mt * mi;
-    if (!(vt > 0) || std::sqrt(vt) * v.ph.c[0] < floor) continue;
-    ++v.textured;
-    const double z = vi > 0 ? cov / std::sqrt(vt * vi) : 0.0;
-    v.min_zncc = std::min(v.min_zncc, z);
-    v.agreeing += z >= p.verify_zncc;
+    if (!(vt > 0) || std::sqrt(vt) < tex) continue;
+    inview[i] = true;
+    sdt[i] = std::sqrt(vt);
+    zc[i] = vi > 0 ? cov / std::sqrt(vt * vi) : 0.0;
+    rc[nr++] = std::max(0.0, vi - cov * cov / vt) / (v.ph.c[0] * v.ph.c[0]);
   }
+  double noise = 0;
+  if (nr > 0) {
+    std::nth_element(rc, rc + nr / 2, rc + nr);
+    noise = std::sqrt(rc[nr / 2]);
+  }
+  for (int i = 0; i < nc * nc; ++i) {
+    if (!inview[i] || sdt[i] < 2.0 * noise) continue;
+    ++v.textured;
+    v.min_zncc = std::min(v.min_zncc, zc[i]);
+    v.agreeing += zc[i] >= p.verify_zncc;
+  }
+  if (2 * v.textured < nr) return v;  // verified stays false
   v.verified = v.textured >= 3 && v.agreeing >= p.verify_fraction * v.textured;
   return v;
 }
