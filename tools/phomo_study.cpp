@@ -114,6 +114,17 @@ Spec load_spec(const std::string& path) {
   }
 }
 
+// A `faults:` map in the scene file's syntax (every key checked by the scene parser).
+sim::FaultSpec parse_faults(const Spec& s, const YAML::Node& faults, const std::string& where, const std::string& base) {
+  YAML::Node wrap;
+  wrap["faults"] = faults;
+  try {
+    return sim::parse_scene(YAML::Dump(wrap), s.path + ": " + where, base).faults;
+  } catch (const std::exception& e) {
+    fail(s, where, e.what());
+  }
+}
+
 Spec parse_spec(const std::string& path) {
   Spec s;
   s.path = path;
@@ -139,13 +150,7 @@ Spec parse_spec(const std::string& path) {
     for (const auto& kv : t)
       if (kv.first.as<std::string>() != "faults") fail(s, "teach." + kv.first.as<std::string>(), "unknown key (faults)");
     if (t["faults"]) {
-      YAML::Node wrap;
-      wrap["faults"] = t["faults"];
-      try {
-        s.teach_faults = sim::parse_scene(YAML::Dump(wrap), path + ": teach", base).faults;
-      } catch (const std::exception& e) {
-        fail(s, "teach", e.what());
-      }
+      s.teach_faults = parse_faults(s, t["faults"], "teach", base);
       if (s.teach_faults.occluder_size > 0 && s.teach_faults.occluder_size != s.scene.faults.occluder_size)
         fail(s, "teach.faults.occluder", "the taught condition's occluder must be the scene's (same size)");
     }
@@ -161,15 +166,7 @@ Spec parse_spec(const std::string& path) {
       for (const auto& kv : c)
         if (kv.first.as<std::string>() != "name" && kv.first.as<std::string>() != "faults")
           fail(s, "conditions." + k.name + "." + kv.first.as<std::string>(), "unknown key (name, faults)");
-      if (c["faults"]) {
-        YAML::Node wrap;
-        wrap["faults"] = c["faults"];
-        try {
-          k.faults = sim::parse_scene(YAML::Dump(wrap), path + ": conditions." + k.name, base).faults;
-        } catch (const std::exception& e) {
-          fail(s, "conditions." + k.name, e.what());
-        }
-      }
+      if (c["faults"]) k.faults = parse_faults(s, c["faults"], "conditions." + k.name, base);
       s.conditions.push_back(k);
     }
   } else {
