@@ -172,6 +172,17 @@ def test_spec_errors_name_the_key(tmp_path):
         assert r.returncode == 1 and needle in r.stderr and "bad_alloc" not in r.stderr, (new, r.stderr)
 
 
+def finished_rows(out):
+    """Complete rows in a study directory: starts.csv's and its workers' part files'."""
+    n = 0
+    for f in [out / "starts.csv", *out.glob(".part*")] if out.exists() else []:
+        try:
+            n += f.read_text().count("\n") - (f.name == "starts.csv")
+        except FileNotFoundError:  # removed while looked at
+            pass
+    return n
+
+
 def test_sigkill_at_random_instants_loses_no_row_and_redoes_none(tmp_path):
     """The parent killed (SIGKILL, the parent only) at random instants after a row of the run
     has finished, again and again:
@@ -189,20 +200,16 @@ def test_sigkill_at_random_instants_loses_no_row_and_redoes_none(tmp_path):
     rng = random.Random(3)
     kills, ran = 0, []
     for attempt in range(9):  # 8 kills at random instants, then a run to the end
-        before = {f.name: f.stat().st_ino for f in out.glob(".part*")} if out.exists() else {}
+        before = finished_rows(out)
         p = subprocess.Popen([BUILD / "bin" / "phomo-study", "--spec", spec, "--out", out, "--jobs", "2"],
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         # kill once a worker has finished a row of this run (an event, not a time: on a busy
         # machine a fixed instant may come before any row), at a random instant after it
-        # (a part file of this run: not one a killed run left, which this run merges and removes)
+        # (more rows finished, in starts.csv and the part files, than before this run started:
+        # the rows a killed run left are merged and removed by this one, never counted twice
+        # but for the instant between the two, which only makes a kill come early)
         deadline = time.monotonic() + 600
-        while p.poll() is None and time.monotonic() < deadline:
-            try:
-                if any((f.name not in before or f.stat().st_ino != before[f.name]) and f.read_text().count("\n") > 0
-                       for f in out.glob(".part*")):
-                    break
-            except FileNotFoundError:  # removed while looked at
-                pass
+        while p.poll() is None and time.monotonic() < deadline and finished_rows(out) <= before:
             time.sleep(0.02)
         time.sleep(rng.uniform(0.0, 0.5))
         if p.poll() is None and attempt < 8:
