@@ -275,7 +275,7 @@ Spec parse_spec(const std::string& path) {
         "mu", "max_linear", "max_angular", "dof", "luminance_scale", "to_luminance", "to_moments", "ssd_growth",
         "plane", "luminance_refine", "luminance_level_width", "homography_coarsest_width", "homography_finest_width",
         "homography_range", "homography_starts", "homography_photometric", "homography_verify_cells",
-        "homography_max_scale"};
+        "homography_max_scale", "homography_robust"};
     std::string known;
     for (const auto& k : method_keys) known += (known.empty() ? "" : ", ") + k;
     for (const auto& kv : m)
@@ -360,6 +360,9 @@ Spec parse_spec(const std::string& path) {
     if (m["homography_photometric"]) c.homography.photometric = m["homography_photometric"].as<int>();
     if (m["homography_verify_cells"]) c.homography.verify_cells = m["homography_verify_cells"].as<int>();
     if (m["homography_max_scale"]) c.homography.acquisition_max_scale = m["homography_max_scale"].as<double>();
+    if (m["homography_robust"]) c.homography.robust = m["homography_robust"].as<double>();
+    need(std::isfinite(c.homography.robust) && (c.homography.robust == 0 || c.homography.robust >= 1),
+         key + "homography_robust", "must be 0 (no robust weights) or a finite number of sigmas >= 1");
     need(c.homography.acquisition_max_scale >= 1 && c.homography.acquisition_max_scale <= 8, key + "homography_max_scale",
          "must be in [1, 8] (1: no scale search)");
     need(c.homography.photometric >= 0 && c.homography.photometric <= 2, key + "homography_photometric",
@@ -563,7 +566,7 @@ Result run_one(const Spec& s, const MethodSpec& m, const ServoModel& model, sim:
   if (trace)
     *trace << "iteration,mode,status,error,ssd,condition,translation_error_m,rotation_error_deg,vx,vy,vz,wx,wy,wz,e0,e1,"
               "e2,e3,e4,e5,plane_A,plane_B,plane_C,true_A,true_B,true_C,align_residual,align_overlap,align_gain,align_bias,"
-              "cells_agreeing,cells_textured,min_zncc\n";
+              "cells_agreeing,cells_textured,min_zncc,cells_occluded,outliers\n";
   for (int k = 0; k < s.iterations; ++k) {
     w.set_time(k * s.dt);  // the faults that move (occluder, target) move as in phomo-sim
     w.render(g, k);
@@ -583,7 +586,8 @@ Result run_one(const Spec& s, const MethodSpec& m, const ServoModel& model, sim:
       *trace << "," << sr.plane_estimate.A << "," << sr.plane_estimate.B << "," << sr.plane_estimate.C << "," << truth.A
              << "," << truth.B << "," << truth.C << "," << sr.alignment.residual << "," << sr.alignment.overlap << ","
              << sr.alignment.photo[0] << "," << 255.0 * sr.alignment.photo[3] << "," << sr.alignment.cells_agreeing << ","
-             << sr.alignment.cells_textured << "," << sr.alignment.min_zncc << "\n";
+             << sr.alignment.cells_textured << "," << sr.alignment.min_zncc << "," << sr.alignment.cells_occluded << ","
+             << sr.alignment.outliers << "\n";
     }
     // the controller's verdict on this frame (a frame that is not a servo step breaks the
     // run), and the truth whenever it would report CONVERGED

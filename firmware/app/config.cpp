@@ -86,6 +86,11 @@ homography:             # kind homography: the taught image aligned by the plane
                         # (0-255) and twice the compensated residual
   verify_zncc: 0.6      # a cell agrees at this ZNCC of the taught and the aligned image
   verify_fraction: 0.9  # the fit is trusted when this fraction of the counted cells agree
+  verify_occluded: 0.334  # ... not counting occluded cells (disagreeing, more than a quarter of their
+                          # pixels left out by the robust weights) up to this fraction of them
+  robust: 4.685         # robust weights: pixels beyond this many sigmas (1.4826 x the median absolute
+                        # error) are left out of the pose and the light (0: every pixel weighs 1)
+  robust_floor: 1.0     # sigma at least this (0-255)
 converged:
   error: 1.0e-6       # moments: ||s - s*||
   ssd: 0.05           # luminance: mean squared intensity error (0-255)
@@ -278,7 +283,7 @@ void apply(const Node& root, const Reader& r, ControllerConfig& c) {
     r.only(n, "homography", {"coarsest_width", "finest_width", "iterations", "tolerance", "acquisition_starts",
                              "acquisition_range", "acquisition_max_rotation", "min_overlap", "max_residual", "accept_residual",
                              "acquisition_max_scale", "acquisition_scale_steps", "photometric", "max_gain", "max_gradient", "verify_cells", "verify_texture", "verify_zncc",
-                             "verify_fraction"});
+                             "verify_fraction", "verify_occluded", "robust", "robust_floor"});
     r.integer(n["coarsest_width"], "homography.coarsest_width", &h.coarsest_width);
     r.integer(n["finest_width"], "homography.finest_width", &h.finest_width);
     r.integer(n["iterations"], "homography.iterations", &h.iterations);
@@ -322,6 +327,13 @@ void apply(const Node& root, const Reader& r, ControllerConfig& c) {
     r.check(h.verify_zncc > 0 && h.verify_zncc <= 1, "homography.verify_zncc", "must be in (0, 1]");
     r.num(n["verify_fraction"], "homography.verify_fraction", &h.verify_fraction);
     r.check(h.verify_fraction > 0 && h.verify_fraction <= 1, "homography.verify_fraction", "must be in (0, 1]");
+    r.num(n["verify_occluded"], "homography.verify_occluded", &h.verify_occluded);
+    r.check(h.verify_occluded >= 0 && h.verify_occluded < 1, "homography.verify_occluded", "must be in [0, 1)");
+    r.num(n["robust"], "homography.robust", &h.robust);
+    r.check(std::isfinite(h.robust) && (h.robust == 0 || h.robust >= 1), "homography.robust",
+            "must be 0 (no robust weights) or a finite number of sigmas >= 1");
+    r.num(n["robust_floor"], "homography.robust_floor", &h.robust_floor);
+    r.check(std::isfinite(h.robust_floor) && h.robust_floor > 0, "homography.robust_floor", "must be finite and > 0 (0-255 scale)");
   }
   if (const Node n = root["converged"]; !absent(n)) {
     r.only(n, "converged", {"error", "ssd", "pose_m", "pose_deg", "frames"});
@@ -451,7 +463,9 @@ std::string settings_json(const ControllerConfig& c) {
                        {"photometric", s.homography.photometric}, {"max_gain", s.homography.max_gain},
                        {"max_gradient", s.homography.max_gradient}, {"verify_cells", s.homography.verify_cells},
                        {"verify_texture", s.homography.verify_texture}, {"verify_zncc", s.homography.verify_zncc},
-                       {"verify_fraction", s.homography.verify_fraction}};
+                       {"verify_fraction", s.homography.verify_fraction},
+                       {"verify_occluded", s.homography.verify_occluded}, {"robust", s.homography.robust},
+                       {"robust_floor", s.homography.robust_floor}};
   j["converged"] = {{"error", c.converged_error}, {"ssd", c.converged_ssd}, {"pose_m", c.converged_pose_m},
                     {"pose_deg", c.converged_pose_deg}, {"frames", c.converged_frames}};
   j["max_linear_accel"] = c.max_linear_accel;

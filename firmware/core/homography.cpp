@@ -94,8 +94,30 @@ struct Photo {
 // The verification's sums over one cell of the finest level.
 struct CellSums {
   double n = 0, t = 0, i = 0, tt = 0, ii = 0, ti = 0;
-  long total = 0;  // interior taught pixels of the cell, in view or not
+  long total = 0;     // interior taught pixels of the cell, in view or not
+  long outliers = 0;  // of the pixels used, those the robust weights left out
+  void add(double tv, double iv) {
+    n += 1;
+    t += tv;
+    i += iv;
+    tt += tv * tv;
+    ii += iv * iv;
+    ti += tv * iv;
+  }
 };
+
+// Robust weights (Tukey's biweight): w = (1 - (e / cut)^2)^2 for |e| < cut, 0 beyond, with
+// cut = robust x sigma, sigma the scale of the previous pass: 1.4826 x the median absolute
+// compensated error (consistent for Gaussian noise), at least robust_floor. The median comes
+// from a histogram of |e| (kErrorBins per unit of the 0-1 scale), so that a pass stays
+// allocation-free and linear. A pixel of an occluder, a reflection or a changed part of the
+// scene is left out of the geometry and of the light alike.
+constexpr int kErrorBins = 1024, kErrorHistogram = 512;  // |e| up to 0.5 binned, beyond in the last
+constexpr double kMadToSigma = 1.4826;
+// A cell that disagrees with more than this fraction of its pixels left out is occluded (a card
+// edge across a cell leaves out a part of it and darkens its correlation). A wrong fit still needs
+// verify_fraction of the cells not occluded, and at most verify_occluded of them are.
+constexpr double kOccludedCell = 0.1;
 
 // The fraction of each k x k block of an integer image at the type's black or white.
 template <typename P>
@@ -135,6 +157,9 @@ struct Accum {
   Matrix8d H = Matrix8d::Zero();
   Vector8d b = Vector8d::Zero();
   long count = 0;    // pixels used (in view, neither clipped)
+  double wsum = 0;   // their robust weights' sum (count when unweighted)
+  long outliers = 0;  // pixels used with weight 0
+  double median_abs = 0;  // the median |e| of the pixels used (their weights aside)
   long in_view = 0;  // taught pixels in view
   double covered = 0;  // the fraction of the frame's level they cover
   // the photometric normal equations: P (upper triangle of phi phi^T, phi = (T, x T, y T, 1)),
@@ -142,23 +167,27 @@ struct Accum {
   double P[10] = {}, q[4] = {}, ii = 0;
 };
 
-// One pass over the level's interior taught pixels at G: H, b = sum SD^T e with the
-// compensated error e = (I(G x) - (c0 + c1 x + c2 y) T(x) - c3) / c0 of the coefficients c,
-// and the sums that fit the coefficients again. cells: the verification's sums
+// One pass over the level's interior taught pixels at G: H = sum w SD^T SD, b = sum w SD^T e
+// with the compensated error e = (I(G x) - (c0 + c1 x + c2 y) T(x) - c3) / c0 of the
+// coefficients c and the robust weight w of e (cut: infinite for none), the weighted sums
+// that fit the coefficients again, and the median |e|. cells: the verification's sums
 // (ncell x ncell cells), or nullptr.
 // L: the taught level; I, clip and c: the frame's level (the same level, or another on
 // acquisition at another scale).
 void accumulate(const HomographyLevel& L, const double* I, const double* clip, const Intrinsics& c,
-                const Eigen::Matrix3d& G, const Photo& ph, bool with_H, Accum* a, CellSums* cells = nullptr,
-                int ncell = 0) {
+                const Eigen::Matrix3d& G, const Photo& ph, bool with_H, Accum* a, double cut = INFINITY,
+                CellSums* cells = nullptr, int ncell = 0) {
   const int W = L.camera.width, Hh = L.camera.height;  // the taught level's
   const int Wc = c.width, Hc = c.height;                 // the frame's
   const double umax = Wc - 1, vmax = Hc - 1;
   double h[36] = {};
   double b[8] = {};
   double P[10] = {}, q[4] = {}, ii = 0;
-  long count = 0, in_view = 0;
-  double area = 0;
+  long count = 0, in_view = 0, outliers = 0;
+  double area = 0, wsum = 0;
+  const bool weighted = std::isfinite(cut);
+  const double icut = weighted ? 1.0 / cut : 0.0;
+  long hist[kErrorHistogram + 1] = {};
   const double* tclip = L.clipped.data();
   const double lim = L.index == 0 ? kMaxClippedFinest : kMaxClippedCoarse;
   const double c0 = ph.c[0], c1 = ph.c[1], c2 = ph.c[2], c3 = ph.c[3], ic0 = 1.0 / c0;
@@ -196,29 +225,42 @@ void accumulate(const HomographyLevel& L, const double* I, const double* clip, c
       const double t = T[u], xt = x * t;
       const double e = (Iw - (gy + c1 * x) * t - c3) * ic0;
       ++count;
-      for (int i = 0; i < 8; ++i) b[i] += sd[i] * e;
+      const double ae = std::abs(e);
+      ++hist[std::min(kErrorHistogram, static_cast<int>(ae * kErrorBins))];
+      double wt = 1;
+      if (weighted) {
+        const double r = ae * icut;
+        if (r >= 1) {
+          ++outliers;
+          if (cell) {  // the ZNCC judges every pixel used: an outlier still counts there
+            cell->add(t, Iw);
+            ++cell->outliers;
+          }
+          continue;
+        }
+        wt = (1 - r * r) * (1 - r * r);
+      }
+      wsum += wt;
+      const double we = wt * e;
+      for (int i = 0; i < 8; ++i) b[i] += sd[i] * we;
       if (with_H) {
         int k = 0;
-        for (int i = 0; i < 8; ++i)
-          for (int j = i; j < 8; ++j) h[k++] += sd[i] * sd[j];
+        for (int i = 0; i < 8; ++i) {
+          const double ws = wt * sd[i];
+          for (int j = i; j < 8; ++j) h[k++] += ws * sd[j];
+        }
       }
-      rTT += t * t;
-      rxTT += xt * t;
-      rT += t;
-      rxxTT += xt * xt;
-      rxT += xt;
-      rIT += Iw * t;
-      rIxT += Iw * xt;
-      rI += Iw;
-      ii += Iw * Iw;
-      if (cell) {
-        cell->n += 1;
-        cell->t += t;
-        cell->i += Iw;
-        cell->tt += t * t;
-        cell->ii += Iw * Iw;
-        cell->ti += t * Iw;
-      }
+      const double wtt = wt * t, wxt = wt * xt, wI = wt * Iw;
+      rTT += wtt * t;
+      rxTT += wxt * t;
+      rT += wtt;
+      rxxTT += wxt * xt;
+      rxT += wxt;
+      rIT += wI * t;
+      rIxT += wI * xt;
+      rI += wI;
+      ii += wI * Iw;
+      if (cell) cell->add(t, Iw);
     }
     // phi = (T, x T, y T, 1): P00 TT, P01 xTT, P02 yTT, P03 T, P11 xxTT, P12 xyTT, P13 xT,
     // P22 yyTT, P23 yT (P33 is the count)
@@ -243,7 +285,13 @@ void accumulate(const HomographyLevel& L, const double* I, const double* clip, c
       for (int j = i; j < 8; ++j) a->H(i, j) = a->H(j, i) = h[k++];
   }
   a->count = count;
+  a->wsum = wsum;
+  a->outliers = outliers;
   a->in_view = in_view;
+  long seen = 0;
+  int bin = 0;
+  for (; bin < kErrorHistogram && 2 * (seen + hist[bin]) < count; ++bin) seen += hist[bin];
+  a->median_abs = (bin + 0.5) / kErrorBins;
   // the view covered: det(G) / w^3 per taught pixel, in frame pixels
   a->covered = std::abs(G.determinant()) * area * (c.fx * c.fy) / (L.camera.fx * L.camera.fy) /
                (static_cast<double>(Wc - 2) * (Hc - 2));
@@ -325,8 +373,8 @@ struct Cholesky {
 // or the fit is not a change of light (gain or gradient out of bounds).
 bool fit_photometric(const HomographyParams& p, const Intrinsics& cam, const Accum& a, Photo* out, double* ms) {
   *ms = INFINITY;
-  if (a.count < 16) return false;
-  const double n = static_cast<double>(a.count);
+  if (a.count < 16 || !(a.wsum >= 16)) return false;
+  const double n = a.wsum;
   Eigen::Matrix4d A;
   A << a.P[0], a.P[1], a.P[2], a.P[3], a.P[1], a.P[4], a.P[5], a.P[6], a.P[2], a.P[5], a.P[7], a.P[8], a.P[3], a.P[6],
       a.P[8], n;
@@ -364,19 +412,28 @@ bool fit_photometric(const HomographyParams& p, const Intrinsics& cam, const Acc
   return std::isfinite(*ms);
 }
 
+// The robust cut of a pass after one with this median |e| (infinite when robust is off).
+double robust_cut(const HomographyParams& p, double median_abs) {
+  if (!(p.robust > 0)) return INFINITY;
+  return p.robust * std::max(p.robust_floor / 255.0, kMadToSigma * median_abs);
+}
+
 // Gauss-Newton at one level from G and the photometric coefficients ph; returns the
 // iterations run. a: the last pass. The Hessian of the pixels in view is summed on the first
 // iteration and kept for the others (the set in view barely changes once the steps are
-// small; the residual is exact). The coefficients are fitted again on every pass; a first
-// pass that changes them much (a new light, a new candidate) only updates them, so that no
-// geometric step is taken on an error of the wrong light.
+// small; the residual is exact, and with robust weights the fixed point, where the weighted
+// gradient vanishes, does not depend on the Hessian). The coefficients are fitted again on
+// every pass; a first pass that changes them much (a new light, a new candidate) only updates
+// them, so that no geometric step is taken on an error of the wrong light. cut: the robust
+// cut of the first pass (infinite: unweighted), updated from every pass's errors.
 int align_level(const HomographyModel& m, const HomographyLevel& L, const double* I, const double* clip,
-                const Intrinsics& ic, int iterations, Eigen::Matrix3d* G, Photo* ph, Accum* a) {
+                const Intrinsics& ic, int iterations, Eigen::Matrix3d* G, Photo* ph, Accum* a, double* cut) {
   const long interior = static_cast<long>(L.camera.width - 2) * (L.camera.height - 2);
   int it = 0;
   Cholesky<8> solver;
   for (; it < iterations; ++it) {
-    accumulate(L, I, clip, ic, *G, *ph, it == 0, a);
+    accumulate(L, I, clip, ic, *G, *ph, it == 0, a, *cut);
+    *cut = robust_cut(m.params, a->median_abs);
     if (a->count < 16 || overlap_of(*a, interior) < m.params.min_overlap) return it + 1;
     if (it == 0) solver.compute(a->H);
     if (!solver.ok) return it + 1;  // no texture in view to fix the eight parameters
@@ -402,9 +459,30 @@ int align_level(const HomographyModel& m, const HomographyLevel& L, const double
 // taught pixels used, (1 - rho^2) / rho^2 for their correlation rho with the frame, so that
 // pairs of coarser (smoother) levels do not score better for being smooth.
 double relative_score(const Accum& a, double ms) {
-  const double n = static_cast<double>(a.count), mt = a.P[3] / n, vt = a.P[0] / n - mt * mt;
+  const double n = a.wsum, mt = a.P[3] / n, vt = a.P[0] / n - mt * mt;
   return vt > 0 ? ms / vt : INFINITY;
 }
+
+// An acquisition candidate: the homography, its light, the level offset of its scale, its score.
+struct Candidate {
+  Eigen::Matrix3d G = Eigen::Matrix3d::Identity();
+  Photo ph;
+  int offset = 0;
+  double score = INFINITY;
+};
+
+// The N best (smallest score) candidates, sorted.
+template <int N>
+struct Best {
+  Candidate at[N];
+  int n = 0;
+  void keep(const Candidate& c) {
+    if (n == N && !(c.score < at[N - 1].score)) return;
+    int pos = n < N ? n++ : N - 1;
+    for (; pos > 0 && at[pos - 1].score > c.score; --pos) at[pos] = at[pos - 1];
+    at[pos] = c;
+  }
+};
 
 // The finest level's final pass: the compensated residual, the overlap, the verification.
 struct Verdict {
@@ -412,19 +490,21 @@ struct Verdict {
   double overlap = 0;
   Photo ph;
   bool photometric_ok = false;
-  int textured = 0, agreeing = 0;
+  int textured = 0, agreeing = 0, occluded = 0;
   double min_zncc = 1;
+  double outliers = 0;  // the fraction of the pixels used that the robust weights left out
   bool verified = false;
 };
 
 Verdict judge_alignment(const HomographyModel& m, const double* I, const double* clip, const Eigen::Matrix3d& G,
-                        const Photo& ph, Accum* a) {
+                        const Photo& ph, double cut, Accum* a) {
   const HomographyParams& p = m.params;
   const HomographyLevel& L = m.levels[0];
   const int nc = std::min(p.verify_cells, kMaxVerifyCells);
   CellSums cells[kMaxVerifyCells * kMaxVerifyCells];
-  accumulate(L, I, clip, L.camera, G, ph, false, a, nc > 0 ? cells : nullptr, nc);
+  accumulate(L, I, clip, L.camera, G, ph, false, a, cut, nc > 0 ? cells : nullptr, nc);
   Verdict v;
+  v.outliers = a->count > 0 ? static_cast<double>(a->outliers) / a->count : 0.0;
   v.overlap = overlap_of(*a, static_cast<long>(L.camera.width - 2) * (L.camera.height - 2));
   v.ph = ph;
   v.photometric_ok = G.allFinite() && fit_photometric(p, L.camera, *a, &v.ph, &v.ms);
@@ -439,7 +519,7 @@ Verdict judge_alignment(const HomographyModel& m, const double* I, const double*
   // not raise it and hide the cells it covers). A fit that leaves fewer than half of the
   // textured cells informing is not verified: a wrong fit raises every cell's residual.
   constexpr int kCells = kMaxVerifyCells * kMaxVerifyCells;
-  double sdt[kCells], zc[kCells], rc[kCells];
+  double sdt[kCells], zc[kCells], rc[kCells], oc[kCells];
   bool inview[kCells] = {};
   int nr = 0;
   const double tex = p.verify_texture / 255.0;
@@ -452,6 +532,7 @@ Verdict judge_alignment(const HomographyModel& m, const double* I, const double*
     inview[i] = true;
     sdt[i] = std::sqrt(vt);
     zc[i] = vi > 0 ? cov / std::sqrt(vt * vi) : 0.0;
+    oc[i] = c.outliers / c.n;
     rc[nr++] = std::max(0.0, vi - cov * cov / vt) / (v.ph.c[0] * v.ph.c[0]);
   }
   double noise = 0;
@@ -463,10 +544,19 @@ Verdict judge_alignment(const HomographyModel& m, const double* I, const double*
     if (!inview[i] || sdt[i] < 2.0 * noise) continue;
     ++v.textured;
     v.min_zncc = std::min(v.min_zncc, zc[i]);
-    v.agreeing += zc[i] >= p.verify_zncc;
+    if (zc[i] >= p.verify_zncc)
+      ++v.agreeing;
+    else if (oc[i] > kOccludedCell)
+      ++v.occluded;
   }
   if (2 * v.textured < nr) return v;  // verified stays false
-  v.verified = v.textured >= 3 && v.agreeing >= p.verify_fraction * v.textured;
+  // A disagreeing cell whose pixels the robust weights largely left out is occluded (an
+  // object in front, a changed part): it does not count against the fit, up to
+  // verify_occluded of the textured cells. A wrong fit leaves its errors large everywhere,
+  // the scale with them, and few outliers: its cells disagree without being occluded.
+  const int judged = v.textured - v.occluded;
+  v.verified = v.agreeing >= 3 && v.agreeing >= p.verify_fraction * judged &&
+               v.occluded <= p.verify_occluded * v.textured;
   return v;
 }
 
@@ -556,18 +646,27 @@ MomentStatus align_homography(const HomographyModel& m, HomographyData& d, const
   if (d.valid) std::copy(d.photo, d.photo + 4, ph.c);
   const int top = static_cast<int>(m.levels.size()) - 1;
   // one level pair: the taught level lt against the frame's level lc
-  auto align_pair = [&](int lt, int lc, int iterations, Eigen::Matrix3d* Gc, Photo* pc) {
+  auto align_pair = [&](int lt, int lc, int iterations, Eigen::Matrix3d* Gc, Photo* pc, double* cut) {
     out->iterations += align_level(m, m.levels[lt], d.current[lc].data(), d.clipped[lc].data(), m.levels[lc].camera,
-                                   iterations, Gc, pc, &a);
+                                   iterations, Gc, pc, &a, cut);
   };
   // coarse to fine from the pair (lt, lc) (lt = lc: the same level; a finer taught level for
   // a camera nearer than taught, a finer frame level for one farther), then the finest
   // levels paired and judged
+  // levels, the robust scale carried from each level to the next. The first level's scale
+  // comes from a pass at the start (the previous frame's alignment and light, or the
+  // candidate's): an occluder that arrived since is left out from the first step, before it
+  // can pull the light and the pose.
   auto refine = [&](Eigen::Matrix3d* Gc, Photo* pc, int lt, int lc) {
     const bool paired = lt == lc;
-    for (; lt >= 0 && lc >= 0; --lt, --lc) align_pair(lt, lc, m.params.iterations, Gc, pc);
-    if (!paired) align_pair(0, 0, m.params.iterations, Gc, pc);
-    return judge_alignment(m, d.current[0].data(), d.clipped[0].data(), *Gc, *pc, &a);
+    double cut = INFINITY;
+    if (m.params.robust > 0) {
+      accumulate(m.levels[lt], d.current[lc].data(), d.clipped[lc].data(), m.levels[lc].camera, *Gc, *pc, false, &a);
+      cut = robust_cut(m.params, a.median_abs);
+    }
+    for (; lt >= 0 && lc >= 0; --lt, --lc) align_pair(lt, lc, m.params.iterations, Gc, pc, &cut);
+    if (!paired) align_pair(0, 0, m.params.iterations, Gc, pc, &cut);
+    return judge_alignment(m, d.current[0].data(), d.clipped[0].data(), *Gc, *pc, cut, &a);
   };
   // the pair a scale s (frame over taught) starts on: the level offset round(log2 s), as
   // coarse as the pyramid allows
@@ -590,32 +689,12 @@ MomentStatus align_homography(const HomographyModel& m, HomographyData& d, const
     // residuals there refined in turn, the first that fits at the finest level and is
     // verified kept (a wrong alignment on a few blurred pixels can fit the coarsest level best)
     out->acquired = true;
-    // a grid of rotations about the optical axis and shifts of whole coarsest pixels,
-    // scored by the compensated residual alone; the best few refined by Gauss-Newton there
-    constexpr int kCandidates = 8;
-    Eigen::Matrix3d cand[kCandidates];
-    Photo cph[kCandidates];
-    double cres[kCandidates];
-    int coff[kCandidates];
-    int nc = 0;
-    auto keep = [&](const Eigen::Matrix3d& Gs, const Photo& p, int off, double r) {  // sorted insertion, the kCandidates best
-      int pos = nc < kCandidates ? nc++ : kCandidates;
-      while (pos > 0 && cres[pos - 1] > r) {
-        if (pos < kCandidates) {
-          cand[pos] = cand[pos - 1];
-          cph[pos] = cph[pos - 1];
-          cres[pos] = cres[pos - 1];
-          coff[pos] = coff[pos - 1];
-        }
-        --pos;
-      }
-      if (pos < kCandidates) {
-        cand[pos] = Gs;
-        cph[pos] = p;
-        cres[pos] = r;
-        coff[pos] = off;
-      }
-    };
+    // a grid of rotations about the optical axis, scales and shifts of whole coarsest pixels,
+    // scored by the compensated residual alone; the best kGrid scored again with robust
+    // weights (an occluder over a part of the view pulls every candidate's light fit), the
+    // best kCandidates of them refined by Gauss-Newton there
+    constexpr int kGrid = 32, kCandidates = 8;
+    Best<kGrid> grid;
     const Photo unit;
     const int nscale =
         static_cast<int>(std::round(std::log2(m.params.acquisition_max_scale) * m.params.acquisition_scale_steps));
@@ -640,48 +719,61 @@ MomentStatus align_homography(const HomographyModel& m, HomographyData& d, const
           continue;
         for (int j = -shv; j <= shv; ++j)
           for (int i = -shu; i <= shu; ++i) {
-            Eigen::Matrix3d Gs;
-            Gs << sc * std::cos(th), -sc * std::sin(th), i / cc.fx, sc * std::sin(th), sc * std::cos(th), j / cc.fy, 0,
+            Candidate c;
+            c.G << sc * std::cos(th), -sc * std::sin(th), i / cc.fx, sc * std::sin(th), sc * std::cos(th), j / cc.fy, 0,
                 0, 1;
-            accumulate(Lt, d.current[lc].data(), d.clipped[lc].data(), cc, Gs, unit, false, &a);
+            c.offset = off;
+            accumulate(Lt, d.current[lc].data(), d.clipped[lc].data(), cc, c.G, unit, false, &a);
             if (overlap_of(a, tinterior) < m.params.min_overlap) continue;
-            Photo p;
             double msc = INFINITY;
-            if (fit_photometric(m.params, Lt.camera, a, &p, &msc)) keep(Gs, p, off, relative_score(a, msc));
+            if (fit_photometric(m.params, Lt.camera, a, &c.ph, &msc)) {
+              c.score = relative_score(a, msc);
+              grid.keep(c);
+            }
           }
       }
     }
-    const int ng = nc;
-    Eigen::Matrix3d grid[kCandidates];
-    Photo gph[kCandidates];
-    int goff[kCandidates];
-    for (int i = 0; i < ng; ++i) {
-      grid[i] = cand[i];
-      gph[i] = cph[i];
-      goff[i] = coff[i];
-    }
-    nc = 0;
-    for (int i = 0; i < ng; ++i) {
-      Eigen::Matrix3d Gs = grid[i];
-      Photo p = gph[i];
+    // a candidate's score on its level pair after one pass in its fitted light (the robust cut
+    // from its errors) and one weighted pass; false when it fits no longer
+    auto rescore = [&](Candidate* c, double cut) {
       int lt = top, lc = top;
-      start_pair(goff[i], &lt, &lc);
+      start_pair(c->offset, &lt, &lc);
       const HomographyLevel& Lt = m.levels[lt];
-      align_pair(lt, lc, 2 * m.params.iterations, &Gs, &p);
-      accumulate(Lt, d.current[lc].data(), d.clipped[lc].data(), m.levels[lc].camera, Gs, p, false, &a);
+      const Intrinsics& cc = m.levels[lc].camera;
+      if (!std::isfinite(cut)) {
+        accumulate(Lt, d.current[lc].data(), d.clipped[lc].data(), cc, c->G, c->ph, false, &a);
+        cut = robust_cut(m.params, a.median_abs);
+      }
+      accumulate(Lt, d.current[lc].data(), d.clipped[lc].data(), cc, c->G, c->ph, false, &a, cut);
       double msc = INFINITY;
       if (overlap_of(a, static_cast<long>(Lt.camera.width - 2) * (Lt.camera.height - 2)) < m.params.min_overlap ||
-          !Gs.allFinite() || !fit_photometric(m.params, Lt.camera, a, &p, &msc))
-        continue;
-      keep(Gs, p, goff[i], relative_score(a, msc));
+          !c->G.allFinite() || !fit_photometric(m.params, Lt.camera, a, &c->ph, &msc))
+        return false;
+      c->score = relative_score(a, msc);
+      return true;
+    };
+    Best<kCandidates> coarse;
+    for (int i = 0; i < grid.n; ++i) {
+      Candidate c = grid.at[i];
+      if (m.params.robust > 0 && !rescore(&c, INFINITY)) continue;
+      coarse.keep(c);
+    }
+    Best<kCandidates> cands;
+    for (int i = 0; i < coarse.n; ++i) {
+      Candidate c = coarse.at[i];
+      int lt = top, lc = top;
+      start_pair(c.offset, &lt, &lc);
+      double cut = INFINITY;
+      align_pair(lt, lc, 2 * m.params.iterations, &c.G, &c.ph, &cut);
+      if (rescore(&c, cut)) cands.keep(c);
     }
     const double accept = m.params.accept_residual / 255.0;
     bool best_verified = false;
-    for (int i = 0; i < nc; ++i) {
-      Eigen::Matrix3d Gc = cand[i];
-      Photo pc = cph[i];
+    for (int i = 0; i < cands.n; ++i) {
+      Eigen::Matrix3d Gc = cands.at[i].G;
+      Photo pc = cands.at[i].ph;
       int lt = top, lc = top;
-      start_pair(coff[i], &lt, &lc);
+      start_pair(cands.at[i].offset, &lt, &lc);
       const Verdict v = refine(&Gc, &pc, lt - 1, lc - 1);
       // a verified fit before any unverified one, then the smaller residual
       if ((v.verified && !best_verified) || (v.verified == best_verified && v.ms < best.ms)) {
@@ -698,6 +790,8 @@ MomentStatus align_homography(const HomographyModel& m, HomographyData& d, const
   std::copy(best.ph.c, best.ph.c + 4, out->photo);
   out->cells_textured = best.textured;
   out->cells_agreeing = best.agreeing;
+  out->cells_occluded = best.occluded;
+  out->outliers = best.outliers;
   out->min_zncc = best.min_zncc;
   out->verified = best.verified;
   out->ok = G.allFinite() && best.photometric_ok && best.verified && out->overlap >= m.params.min_overlap &&

@@ -28,6 +28,10 @@
 // in the taught image's units (divided by c0), so a residual threshold means the same in any
 // light, and a frame uncorrelated with the taught image cannot score well by a gain near 0.
 //
+// Pixels the taught image and the light do not explain (an occluder, a reflection, a changed
+// part of the scene) are left out by robust weights (Tukey's biweight at a scale from the
+// median absolute error of the previous pass): they neither move the pose nor the light.
+//
 // A fit is trusted only when verified by a measure it did not minimise: the finest level's
 // taught pixels are split into cells, and in each textured cell in view the zero-mean
 // normalized cross-correlation of T(x) and I(G x) is taken. A mirrored, occluded, outline-
@@ -85,10 +89,20 @@ struct HomographyParams {
   // of its pixels are; it agrees when the ZNCC of T and I(G x) in it is at least verify_zncc.
   // The alignment is verified when at least verify_fraction of the textured cells in view
   // (and at least 3 of them) agree. verify_cells 0: no verification.
+  // A disagreeing cell with more than a tenth of its pixels left out by the robust weights
+  // is occluded and not judged, up to verify_occluded of the textured cells (beyond: not
+  // verified).
   int verify_cells = 6;
   double verify_texture = 2.0;
   double verify_zncc = 0.6;
   double verify_fraction = 0.9;
+  double verify_occluded = 1.0 / 3.0;
+  // Robust weights (Tukey's biweight) at robust x sigma, sigma 1.4826 x the median absolute
+  // compensated error of the previous pass, at least robust_floor (0-255): pixels that the
+  // taught image and the light do not explain (an occluder, a change of the scene) are left
+  // out of the pose and of the light. robust 0: every pixel weighs 1.
+  double robust = 4.685;
+  double robust_floor = 1.0;
 };
 
 constexpr int kMaxVerifyCells = 8;
@@ -130,6 +144,8 @@ struct HomographyResult {
   double photo[4] = {1, 0, 0, 0};
   int cells_textured = 0;  // textured cells in view at the finest level
   int cells_agreeing = 0;  // of them, those whose ZNCC reaches verify_zncc
+  int cells_occluded = 0;  // of the others, those largely left out by the robust weights
+  double outliers = 0;     // the fraction of the finest level's pixels used left out by the robust weights
   double min_zncc = 0;     // the lowest ZNCC of a textured cell in view (1 when there is none)
   bool verified = false;   // the verification passed (or verify_cells is 0)
   int iterations = 0;    // Gauss-Newton iterations over all levels (acquisition included)

@@ -335,7 +335,7 @@ TEST(Homography, WrongViewsAreNotVerified) {
 
 // At the goal with part of the view hidden by a flat card (a strip of a fifth, a quarter in a
 // corner): the alignment is either refused (zero twist) or the identity: the camera is not
-// sent after the card. (A version that refitted without the disagreeing cells and judged
+// sent after the card; the strip is trusted (robust weights). (A version that refitted without the disagreeing cells and judged
 // texture against their median noise trusted these 11.7 mm and 13 cm off: this is its test.)
 TEST(Homography, PartlyOccludedGoalViewDoesNotMoveTheCamera) {
   Scene sc;
@@ -354,6 +354,12 @@ TEST(Homography, PartlyOccludedGoalViewDoesNotMoveTheCamera) {
       HomographyResult r;
       if (warm) align_homography(m, d, des.view(), &r);
       align_homography(m, d, img.view(), &r);
+      // the strip of a fifth is left out by the robust weights and its cells occluded: the
+      // rest of the view is trusted, cold and warm
+      if (kind == 0) {
+        EXPECT_TRUE(r.ok) << "warm " << warm << " cells " << r.cells_agreeing << "/" << r.cells_textured << " occluded "
+                          << r.cells_occluded;
+      }
       if (!r.ok) continue;
       ++trusted;
       const Pose est = decompose_homography(r.G, sc.z);
@@ -362,7 +368,69 @@ TEST(Homography, PartlyOccludedGoalViewDoesNotMoveTheCamera) {
       EXPECT_LT(angle_of(est.R), 0.05 * kDeg) << "kind " << kind << " warm " << warm;
     }
   }
-  (void)trusted;  // refused is safe; what must not happen is a trusted fit that moves the camera
+  EXPECT_GE(trusted, 2);  // refused is safe; what must not happen is a trusted fit that moves the camera
+}
+
+// Away from the goal, a flat card in front of part of the target (a strip of a fifth of the
+// view, a corner quarter; grey and near black): the robust weights leave its pixels out, the
+// pose is that of the rest of the view, the alignment is verified with the card's cells
+// occluded, warm started (the card arrives while the camera tracks); acquired from nothing,
+// the grey card is found and the near-black one either found or refused, never trusted off
+// (the search's first scores are unweighted: a dark card's pull on the light can push the
+// right candidate out of them). The same fit with every pixel weighing 1 is pulled
+// millimetres off: the card matters for this test.
+TEST(Homography, AnOccluderDoesNotBiasThePose) {
+  Scene sc;
+  const test::Rendered des = test::render_plane(sc.cam, sc.desired, sc.tex);
+  HomographyParams plain;
+  plain.robust = 0;
+  plain.verify_cells = 0;
+  const HomographyModel m = make_homography_model(sc.cam, HomographyParams{}, des.view(), sc.z);
+  const HomographyModel mp = make_homography_model(sc.cam, plain, des.view(), sc.z);
+  for (int sx : {-1, 1}) {
+    const Pose start = start_from(sc.desired, disp(0.05 * sx, 0.125, 0.10, 5, 5 * sx, 25));
+    const Pose tr = truth(start, sc.desired);
+    const test::Rendered clean = test::render_plane(sc.cam, start, sc.tex);
+    for (int kind = 0; kind < 2; ++kind)
+      for (double gray : {0.5, 0.05}) {
+        test::Rendered img = clean;
+        for (int v = 0; v < img.height; ++v)
+          for (int u = 0; u < img.width; ++u)
+            if (kind == 0 ? u >= img.width * 4 / 5 : (u >= img.width / 2 && v >= img.height / 2))
+              img.pixels[static_cast<std::size_t>(v) * img.width + u] = gray;
+        const std::string what = "sx " + std::to_string(sx) + " kind " + std::to_string(kind) + " gray " + std::to_string(gray);
+        for (bool warm : {false, true}) {
+          HomographyData d = make_homography_data(m);
+          HomographyResult r;
+          if (warm) {
+            align_homography(m, d, clean.view(), &r);
+            ASSERT_TRUE(r.ok) << what;
+            EXPECT_LT(r.outliers, 0.01) << what << " (clean)";
+          }
+          align_homography(m, d, img.view(), &r);
+          if (!warm && gray < 0.1 && !r.ok) continue;
+          ASSERT_TRUE(r.ok) << what << " warm " << warm << " residual " << r.residual << " cells " << r.cells_agreeing
+                            << "/" << r.cells_textured << " occluded " << r.cells_occluded << " outliers " << r.outliers
+                            << " gain " << r.photo[0] << " bias " << r.photo[3] << " overlap " << r.overlap << " t err "
+                            << (decompose_homography(r.G, sc.z).t - tr.t).norm();
+          EXPECT_GT(r.cells_occluded, 0) << what;
+          // the card's pixels are outliers (those of its texels that match its grey aside; the
+          // clean view has next to none)
+          EXPECT_GT(r.outliers, 0.02) << what;
+          const Pose est = decompose_homography(r.G, sc.z);
+          EXPECT_LT((est.t - tr.t).norm(), 5e-4) << what << " warm " << warm;
+          EXPECT_LT(angle_of(est.R.transpose() * tr.R), 0.02 * kDeg) << what << " warm " << warm;
+        }
+        // unweighted, warm started from the truth: the card pulls the fit
+        HomographyData d = make_homography_data(mp);
+        d.G = homography_of(tr, sc.z);
+        d.valid = true;
+        HomographyResult r;
+        align_homography(mp, d, img.view(), &r);
+        const Pose est = decompose_homography(r.G, sc.z);
+        EXPECT_GT((est.t - tr.t).norm(), 1e-3) << what << ": the card must bias an unweighted fit";
+      }
+  }
 }
 
 // Closed loop in pure kinematics (the camera integrated exactly): from the thesis's 4.5.1
