@@ -302,7 +302,7 @@ Spec parse_spec(const std::string& path) {
       c.features.set = FeatureSet::dof4;
       c.control.gain = 2.0;
       c.luminance_gain = m["gain"] ? m["gain"].as<double>() : 2.0;
-      c.control.max_linear = c.control.max_angular = 0.0;
+      c.control.max_linear = c.control.max_angular = INFINITY;  // kinematic: no speed limit
     }
     if (m["kind"] && !parse_method(m["kind"].as<std::string>(), &c.method))
       fail(s, key + "kind", "moments, luminance, hybrid or homography");
@@ -385,8 +385,8 @@ Spec parse_spec(const std::string& path) {
     need(finite_pos(c.control.gain), key + "gain", "must be positive");
     need(finite_pos(c.luminance_gain), key + "luminance_gain", "must be positive");
     need(c.weight.kind == WeightKind::none || (ms.border > 0 && ms.border < 1), key + "border", "must be in (0, 1)");
-    need(std::isfinite(c.control.max_linear) && c.control.max_linear >= 0, key + "max_linear", "must be >= 0 (0: none)");
-    need(std::isfinite(c.control.max_angular) && c.control.max_angular >= 0, key + "max_angular", "must be >= 0 (0: none)");
+    need(c.control.max_linear > 0, key + "max_linear", "must be > 0 (m/s; .inf: none; 0 would hold the camera still)");
+    need(c.control.max_angular > 0, key + "max_angular", "must be > 0 (rad/s; .inf: none; 0 would hold the camera still)");
     need(std::isfinite(c.luminance.mu) && c.luminance.mu >= 0, key + "mu", "must be >= 0");
     need(finite_pos(c.hybrid.to_luminance), key + "to_luminance", "must be positive");
     need(std::isfinite(c.hybrid.to_moments), key + "to_moments", "must be finite");

@@ -1,5 +1,6 @@
 #include "config.hpp"
 
+#include <cctype>
 #include <cmath>
 #include <fstream>
 #include <functional>
@@ -13,6 +14,30 @@
 namespace phomo {
 
 namespace {
+
+// The bounds of the settings that move the robot: a value outside is refused at start with its
+// key named (a typo of a factor of 1000 is the likeliest mistake; none of them can be switched
+// off).
+constexpr double kMaxLinear = 2.0, kMaxAngular = 6.3;              // m/s, rad/s
+constexpr double kMaxLinearAccel = 20.0, kMaxAngularAccel = 50.0;  // m/s^2, rad/s^2
+constexpr double kMaxGain = 50.0;                                  // 1/s
+constexpr double kMaxDepth = 100.0;                                // m
+constexpr double kMinWatchdogMs = 10.0, kMaxWatchdogMs = 2000.0;
+
+std::string fmt(double v) {
+  std::ostringstream o;
+  o << v;
+  return o.str();
+}
+
+// An LCM channel as phomo-ctl uses it: a literal name (a subscription is a regular expression:
+// ".*" would feed the controller its own output).
+bool literal_channel(const std::string& c) {
+  if (c.empty() || c.size() > 63) return false;
+  for (char ch : c)
+    if (!(std::isalnum(static_cast<unsigned char>(ch)) || ch == '_' || ch == '-' || ch == '/' || ch == ':')) return false;
+  return true;
+}
 
 const char* kDefault = R"(# phomo-ctl default configuration: matches phomo-sim's default scene (640x480, 45 deg).
 # The default is the best single configuration over every shipped study (docs/results.md):
@@ -37,12 +62,12 @@ control:
   gain: 2.0           # lambda of the moments and homography laws
   lhat: "mean"          # current | desired | mean ((L + L*) / 2, L at the plane below)
   zstar: 1.2          # desired depth, m
-  max_linear: 0.2     # m/s
-  max_angular: 0.5    # rad/s
+  max_linear: 0.2     # m/s, in (0, 2]: always applied (no value means unlimited)
+  max_angular: 0.5    # rad/s, in (0, 6.3]
   max_condition: 1.0e6
   max_damped_frames: 50 # damped steps in a row (no conditioned matrix) before the final hold
-  max_linear_accel: 0.0   # m/s^2 on the published twist, the change scaled whole; 0: none
-  max_angular_accel: 0.0  # rad/s^2; 0: none
+  max_linear_accel: 2.0   # m/s^2 on the published twist, the change scaled whole; in (0, 20]
+  max_angular_accel: 5.0  # rad/s^2, in (0, 50]
   plane: "zstar"        # the current L's plane: zstar (parallel at zstar) | estimated (online,
                         # from the features' motion under the published twist)
   plane_forgetting: 0.98
@@ -134,8 +159,11 @@ struct Reader {
   void only(const Node& n, const std::string& where, const std::set<std::string>& keys) const {
     if (absent(n)) return;
     if (!n.IsMap()) fail(where.empty() ? "configuration" : where, "must be a mapping");
+    std::set<std::string> seen;
     for (auto it = n.begin(); it != n.end(); ++it) {
       const std::string k = it->first.Scalar();
+      if (!seen.insert(k).second)
+        fail(where.empty() ? k : where + "." + k, "given twice (a duplicate key: which one was meant?)");
       if (!keys.count(k)) {
         std::string list;
         for (const auto& s : keys) list += (list.empty() ? "" : ", ") + s;
@@ -147,6 +175,7 @@ struct Reader {
     if (absent(n)) return;
     double v = 0;
     if (!n.IsScalar() || n.Tag() == "!" || !YAML::convert<double>::decode(n, v)) fail(key, "must be a number");
+    if (!std::isfinite(v)) fail(key, "must be a finite number (no setting of phomo-ctl is infinite or NaN)");
     *out = v;
   }
   void integer(const Node& n, const std::string& key, int* out) const {
@@ -226,9 +255,10 @@ void apply(const Node& root, const Reader& r, ControllerConfig& c) {
                          "max_damped_frames", "plane", "plane_forgetting", "max_linear_accel", "max_angular_accel"});
     r.num(n["max_linear_accel"], "control.max_linear_accel", &c.max_linear_accel);
     r.num(n["max_angular_accel"], "control.max_angular_accel", &c.max_angular_accel);
-    r.check(c.max_linear_accel >= 0 && std::isfinite(c.max_linear_accel), "control.max_linear_accel", "must be >= 0 (0: none)");
-    r.check(c.max_angular_accel >= 0 && std::isfinite(c.max_angular_accel), "control.max_angular_accel",
-            "must be >= 0 (0: none)");
+    r.check(c.max_linear_accel > 0 && c.max_linear_accel <= kMaxLinearAccel, "control.max_linear_accel",
+            "must be in (0, " + fmt(kMaxLinearAccel) + "] m/s^2 (there is no unlimited)");
+    r.check(c.max_angular_accel > 0 && c.max_angular_accel <= kMaxAngularAccel, "control.max_angular_accel",
+            "must be in (0, " + fmt(kMaxAngularAccel) + "] rad/s^2 (there is no unlimited)");
     bool estimated = s.plane_estimator.enabled;
     r.choice<bool>(n["plane"], "control.plane", {{"zstar", false}, {"estimated", true}}, &estimated);
     s.plane_estimator.enabled = estimated;
@@ -244,9 +274,12 @@ void apply(const Node& root, const Reader& r, ControllerConfig& c) {
     r.num(n["max_condition"], "control.max_condition", &s.control.max_condition);
     r.integer(n["max_damped_frames"], "control.max_damped_frames", &s.control.max_damped_frames);
     r.check(s.control.max_damped_frames >= 0, "control.max_damped_frames", "must be >= 0");
-    r.check(s.control.gain > 0, "control.gain", "must be positive");
-    r.check(s.z_star > 0, "control.zstar", "must be positive (m)");
-    r.check(s.control.max_linear >= 0 && s.control.max_angular >= 0, "control.max_linear/max_angular", "must be >= 0");
+    r.check(s.control.gain > 0 && s.control.gain <= kMaxGain, "control.gain", "must be in (0, " + fmt(kMaxGain) + "] (1/s)");
+    r.check(s.z_star > 0 && s.z_star <= kMaxDepth, "control.zstar", "must be in (0, " + fmt(kMaxDepth) + "] m");
+    r.check(s.control.max_linear > 0 && s.control.max_linear <= kMaxLinear, "control.max_linear",
+            "must be in (0, " + fmt(kMaxLinear) + "] m/s (there is no unlimited; 0 would never move)");
+    r.check(s.control.max_angular > 0 && s.control.max_angular <= kMaxAngular, "control.max_angular",
+            "must be in (0, " + fmt(kMaxAngular) + "] rad/s (there is no unlimited; 0 would never move)");
     r.check(s.control.max_condition > 1, "control.max_condition", "must be > 1");
   }
   if (const Node n = root["luminance"]; !absent(n)) {
@@ -300,13 +333,13 @@ void apply(const Node& root, const Reader& r, ControllerConfig& c) {
     r.check(h.coarsest_width >= 8 && h.coarsest_width <= 4096, "homography.coarsest_width", "must be in [8, 4096] (pixels)");
     r.check(h.finest_width >= 0 && h.finest_width <= 16384, "homography.finest_width", "must be in [0, 16384] (0: full resolution)");
     r.check(h.iterations >= 1 && h.iterations <= 1000, "homography.iterations", "must be in [1, 1000]");
-    r.check(h.tolerance > 0, "homography.tolerance", "must be positive");
+    r.check(h.tolerance > 0 && h.tolerance <= 10, "homography.tolerance", "must be in (0, 10] (level pixels)");
     r.check(h.acquisition_starts >= 1 && h.acquisition_starts <= 360, "homography.acquisition_starts", "must be in [1, 360]");
     r.check(h.acquisition_range >= 0 && h.acquisition_range <= 2, "homography.acquisition_range",
             "must be in [0, 2] (normalized units)");
     r.check(h.min_overlap > 0 && h.min_overlap <= 1, "homography.min_overlap", "must be in (0, 1]");
-    r.check(h.max_residual > 0, "homography.max_residual", "must be positive (0-255 scale)");
-    r.check(h.accept_residual > 0, "homography.accept_residual", "must be positive (0-255 scale)");
+    r.check(h.max_residual > 0 && h.max_residual <= 255, "homography.max_residual", "must be in (0, 255]");
+    r.check(h.accept_residual > 0 && h.accept_residual <= 255, "homography.accept_residual", "must be in (0, 255]");
     r.num(n["acquisition_max_scale"], "homography.acquisition_max_scale", &h.acquisition_max_scale);
     r.check(h.acquisition_max_scale >= 1 && h.acquisition_max_scale <= 8, "homography.acquisition_max_scale",
             "must be in [1, 8] (1: no scale search)");
@@ -338,10 +371,13 @@ void apply(const Node& root, const Reader& r, ControllerConfig& c) {
   if (const Node n = root["converged"]; !absent(n)) {
     r.only(n, "converged", {"error", "ssd", "pose_m", "pose_deg", "frames"});
     r.num(n["error"], "converged.error", &c.converged_error);
+    r.check(c.converged_error > 0, "converged.error", "must be positive");
     r.num(n["pose_m"], "converged.pose_m", &c.converged_pose_m);
     r.num(n["pose_deg"], "converged.pose_deg", &c.converged_pose_deg);
-    r.check(c.converged_pose_m > 0 && c.converged_pose_deg > 0, "converged.pose_m/pose_deg", "must be positive");
+    r.check(c.converged_pose_m > 0 && c.converged_pose_m <= 0.01, "converged.pose_m", "must be in (0, 0.01] m");
+    r.check(c.converged_pose_deg > 0 && c.converged_pose_deg <= 1, "converged.pose_deg", "must be in (0, 1] degrees");
     r.num(n["ssd"], "converged.ssd", &c.converged_ssd);
+    r.check(c.converged_ssd > 0, "converged.ssd", "must be positive");
     r.integer(n["frames"], "converged.frames", &c.converged_frames);
     r.check(c.converged_frames >= 1, "converged.frames", "must be >= 1");
   }
@@ -350,8 +386,10 @@ void apply(const Node& root, const Reader& r, ControllerConfig& c) {
     r.num(n["deadline_ms"], "timing.deadline_ms", &c.deadline_ms);
     r.num(n["watchdog_ms"], "timing.watchdog_ms", &c.watchdog_ms);
     r.integer(n["max_misses"], "timing.max_misses", &c.max_misses);
-    r.check(c.deadline_ms > 0, "timing.deadline_ms", "must be positive");
-    r.check(c.watchdog_ms > 0, "timing.watchdog_ms", "must be positive");
+    r.check(c.deadline_ms > 0 && c.deadline_ms <= 1000, "timing.deadline_ms", "must be in (0, 1000] ms");
+    r.check(c.watchdog_ms >= kMinWatchdogMs && c.watchdog_ms <= kMaxWatchdogMs, "timing.watchdog_ms",
+            "must be in [" + fmt(kMinWatchdogMs) + ", " + fmt(kMaxWatchdogMs) +
+                "] ms (the robot must be told to stop soon after the images stop, and not between two frames)");
     r.check(c.max_misses >= 1, "timing.max_misses", "must be >= 1");
   }
   if (const Node n = root["lcm"]; !absent(n)) {
@@ -361,6 +399,20 @@ void apply(const Node& root, const Reader& r, ControllerConfig& c) {
     r.str(n["image"], "lcm.image", &c.image_channel);
     r.str(n["twist"], "lcm.twist", &c.twist_channel);
     r.str(n["status"], "lcm.status", &c.status_channel);
+  }
+  {
+    const std::pair<const char*, const std::string*> ch[] = {{"lcm.image", &c.image_channel},
+                                                             {"lcm.twist", &c.twist_channel},
+                                                             {"lcm.status", &c.status_channel},
+                                                             {"lcm.flange_twist", &c.flange_twist_channel}};
+    for (int i = 0; i < 4; ++i) {
+      if (i == 3 && ch[i].second->empty()) continue;  // not published
+      r.check(literal_channel(*ch[i].second), ch[i].first,
+              "'" + *ch[i].second + "' is not a channel name (1-63 of A-Z a-z 0-9 _ - / :; no pattern)");
+      for (int j = 0; j < i; ++j)
+        r.check(*ch[i].second != *ch[j].second, ch[i].first,
+                "'" + *ch[i].second + "' is also " + ch[j].first + ": inputs and outputs may not share a channel");
+    }
   }
   if (const Node n = root["realtime"]; !absent(n)) {
     r.only(n, "realtime", {"mlockall", "priority", "cpu"});

@@ -33,10 +33,10 @@ struct ControllerConfig {
   int rt_priority = 0;       // SCHED_FIFO priority, 0: normal scheduling
   int cpu = -1;              // pin to this CPU, -1: any
   int teach_frames = 10;
-  // Acceleration limits on the published twist (m/s^2, rad/s^2; 0: none): each frame's
+  // Acceleration limits on the published twist (m/s^2, rad/s^2; always applied): each frame's
   // change from the last twist is scaled down whole. A fault's zero twist is not limited
   // (a safe stop is the driver's deceleration profile).
-  double max_linear_accel = 0.0, max_angular_accel = 0.0;
+  double max_linear_accel = 2.0, max_angular_accel = 5.0;  // m/s^2, rad/s^2: always applied
   // The flange twist for a driver that commands its end effector: with robot.hand_eye
   // (eMc, the camera in the flange frame: tx ty tz, theta-u) and lcm.flange_twist set, each
   // twist is also published on that channel mapped to the flange (frame_id "flange").

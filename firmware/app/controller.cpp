@@ -372,11 +372,10 @@ void Controller::on_image(const image_t& msg, std::int64_t arrival_us, std::int6
                   : r.mode == ServoMode::luminance              ? S::MODE_LUMINANCE
                                                                 : S::MODE_MOMENTS;
     Vector6d v = r.twist;
-    if (config_.max_linear_accel > 0 || config_.max_angular_accel > 0) {
-      // from the twist last published (zero after a hold), over the camera's frame time
-      if (data_.dt > 0) frame_dt_ = data_.dt;
-      limit_acceleration(twist_vector(twist), &v, frame_dt_, config_.max_linear_accel, config_.max_angular_accel);
-    }
+    // from the twist last published (zero after a hold), over the camera's frame time: always
+    // (a limit that is not a positive number allows no change)
+    if (data_.dt > 0) frame_dt_ = data_.dt;
+    limit_acceleration(twist_vector(twist), &v, frame_dt_, config_.max_linear_accel, config_.max_angular_accel);
     fill_twist(v, degraded ? kTwistDegraded : 0, decoded_us, msg.utime, seq);
   }
 }

@@ -93,23 +93,26 @@ ControlResult control_step(const ControlParams& c, const FeatureParams& f, const
   return r;
 }
 
+namespace {
+// The factor that brings a norm n within the limit lim (a limit that is not a positive number
+// allows nothing).
+double within(double n, double lim) {
+  if (!(lim > 0)) return n > 0 ? 0.0 : 1.0;
+  return n > lim ? lim / n : 1.0;
+}
+}  // namespace
+
 bool saturate(Vector6d* v, double max_linear, double max_angular) {
-  double k = 1.0;
-  const double nl = v->head<3>().norm(), na = v->tail<3>().norm();
-  if (max_linear > 0 && nl > max_linear) k = std::min(k, max_linear / nl);
-  if (max_angular > 0 && na > max_angular) k = std::min(k, max_angular / na);
+  const double k = std::min(within(v->head<3>().norm(), max_linear), within(v->tail<3>().norm(), max_angular));
   if (k < 1.0) *v *= k;
   return k < 1.0;
 }
 
 bool limit_acceleration(const Vector6d& previous, Vector6d* next, double dt, double max_linear_accel,
                         double max_angular_accel) {
-  if (!(dt > 0)) return false;
+  if (!(dt > 0)) dt = 0;  // no time: no change
   const Vector6d d = *next - previous;
-  double k = 1.0;
-  const double dl = d.head<3>().norm(), da = d.tail<3>().norm();
-  if (max_linear_accel > 0 && dl > max_linear_accel * dt) k = std::min(k, max_linear_accel * dt / dl);
-  if (max_angular_accel > 0 && da > max_angular_accel * dt) k = std::min(k, max_angular_accel * dt / da);
+  const double k = std::min(within(d.head<3>().norm(), max_linear_accel * dt), within(d.tail<3>().norm(), max_angular_accel * dt));
   if (k >= 1.0) return false;
   *next = previous + k * d;
   return true;

@@ -21,8 +21,10 @@ struct ControlParams {
   // Damped steps in a row (neither Lhat nor L* conditioned) before the final hold: a zero
   // twist until a conditioned frame comes (the operator moves the robot, or re-teaches).
   int max_damped_frames = 50;
-  double max_linear = 0.0;     // m/s, 0: no limit
-  double max_angular = 0.0;    // rad/s, 0: no limit
+  // Speed limits, always applied: 0 (or a negative or NaN limit) holds the camera still; only
+  // an infinite limit (a kinematic study's) lets any speed through.
+  double max_linear = 0.2;     // m/s
+  double max_angular = 0.5;    // rad/s
 };
 
 struct ControlResult {
@@ -40,11 +42,13 @@ void lhat_from(LhatMode mode, const FeatureMatrix& L, const FeatureMatrix& L_sta
 ControlResult control_step(const ControlParams& c, const FeatureParams& f, const FeatureMatrix& Lhat,
                            const FeatureVector& e);
 
-// Scale v so that |v_lin| <= max_linear and |w| <= max_angular (0 = unlimited).
+// Scale v so that |v_lin| <= max_linear and |w| <= max_angular (0, negative or NaN: v becomes
+// zero; INFINITY: no limit).
 bool saturate(Vector6d* v, double max_linear, double max_angular);
 // Acceleration limits a robot driver expects: the change from the previous twist to the
 // next over dt is scaled down whole (its direction kept) so that |dv|/dt <= max_linear_accel
-// and |dw|/dt <= max_angular_accel (0: no limit). Returns true when it limited.
+// and |dw|/dt <= max_angular_accel (0, negative or NaN: no change at all; INFINITY: no limit).
+// Returns true when it limited.
 bool limit_acceleration(const Vector6d& previous, Vector6d* next, double dt, double max_linear_accel,
                         double max_angular_accel);
 

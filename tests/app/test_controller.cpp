@@ -337,7 +337,7 @@ TEST(Config, DefaultsAndNamedErrors) {
   EXPECT_EQ(error_of("control:\n  gain: 2.0\n"), "");
   EXPECT_NE(error_of("control:\n  gian: 2.0\n").find("control.gian: unknown key"), std::string::npos);
   EXPECT_NE(error_of("control:\n  gain: fast\n").find("control.gain: must be a number"), std::string::npos);
-  EXPECT_NE(error_of("control:\n  gain: -1\n").find("control.gain: must be positive"), std::string::npos);
+  EXPECT_NE(error_of("control:\n  gain: -1\n").find("control.gain: must be in (0, 50]"), std::string::npos);
   EXPECT_NE(error_of("method:\n  kind: magic\n").find("method.kind: 'magic' is not one of"), std::string::npos);
   EXPECT_NE(error_of("method:\n  shift: [10, 10]\n").find("method.shift"), std::string::npos);
   EXPECT_NE(error_of("timing:\n  max_misses: 0\n").find("timing.max_misses"), std::string::npos);
@@ -357,6 +357,38 @@ TEST(Config, DefaultsAndNamedErrors) {
             std::string::npos);
   EXPECT_NE(error_of("homography:\n  acquisition_range: 3\n").find("homography.acquisition_range"), std::string::npos);
   EXPECT_EQ(error_of("homography:\n  finest_width: 0\n"), "");
+  // issue 21: what an integrator gets wrong, each measured moving the robot: a limit of 0 (it
+  // meant "none"), absurd gains and limits, infinite or NaN values, a watchdog that never or
+  // always fires, channels that feed the controller its own output, duplicate keys
+  struct Bad {
+    const char* yaml;
+    const char* key;
+  };
+  for (const Bad& b : {Bad{"control:\n  max_linear: 0\n", "control.max_linear: must be in (0, 2]"},
+                       Bad{"control:\n  max_angular: 0\n", "control.max_angular: must be in (0, 6.3]"},
+                       Bad{"control:\n  max_linear: 5\n", "control.max_linear"},
+                       Bad{"control:\n  max_linear: -0.1\n", "control.max_linear"},
+                       Bad{"control:\n  gain: 1.0e300\n", "control.gain: must be in (0, 50]"},
+                       Bad{"control:\n  max_linear_accel: 0\n", "control.max_linear_accel: must be in (0, 20]"},
+                       Bad{"control:\n  max_angular_accel: 0\n", "control.max_angular_accel"},
+                       Bad{"control:\n  max_linear: .nan\n", "control.max_linear: must be a finite number"},
+                       Bad{"homography:\n  max_residual: .inf\n", "homography.max_residual: must be a finite number"},
+                       Bad{"homography:\n  max_residual: 1000\n", "homography.max_residual: must be in (0, 255]"},
+                       Bad{"timing:\n  watchdog_ms: .inf\n", "timing.watchdog_ms: must be a finite number"},
+                       Bad{"timing:\n  watchdog_ms: 1.0e10\n", "timing.watchdog_ms: must be in [10, 2000]"},
+                       Bad{"timing:\n  watchdog_ms: 0.001\n", "timing.watchdog_ms: must be in [10, 2000]"},
+                       Bad{"converged:\n  pose_m: 0.5\n", "converged.pose_m: must be in (0, 0.01]"},
+                       Bad{"lcm:\n  twist: PHOMO_IMAGE\n", "lcm.twist: 'PHOMO_IMAGE' is also lcm.image"},
+                       Bad{"lcm:\n  status: PHOMO_TWIST\n", "lcm.status: 'PHOMO_TWIST' is also lcm.twist"},
+                       Bad{"lcm:\n  image: \".*\"\n", "lcm.image: '.*' is not a channel name"},
+                       Bad{"lcm:\n  image: \"\"\n", "lcm.image: '' is not a channel name"},
+                       Bad{"control:\n  gain: 2.0\n  gain: 9.0\n", "control.gain: given twice"},
+                       Bad{"control:\n  gain: 2.0\ncontrol:\n  gain: 9.0\n", "control: given twice"}}) {
+    const std::string e = error_of(b.yaml);
+    EXPECT_NE(e.find(b.key), std::string::npos) << b.yaml << " gave: '" << e << "'";
+  }
+  EXPECT_EQ(error_of("control:\n  max_linear: 2.0\n  max_angular: 6.3\n  max_linear_accel: 20\n"), "");
+  EXPECT_EQ(error_of("lcm:\n  image: robot/camera_1\n"), "");
   try {
     load_config("/nonexistent/phomo.yml");
     FAIL();

@@ -17,6 +17,7 @@ TEST(Control, SolvesTheSquareSystemOnTheControlledColumns) {
   FeatureVector e;
   for (int i = 0; i < 6; ++i) e[i] = U(rng);
   ControlParams c;
+  c.max_linear = c.max_angular = INFINITY;  // the solve, not the limits
   c.gain = 0.7;
   FeatureParams six;
   const ControlResult r6 = control_step(c, six, L, e);
@@ -43,6 +44,7 @@ TEST(Control, IllConditionedIsDampedFiniteAndFlagged) {
   L.row(4) = L.row(3);  // two equal rows: singular (the D1 = D2 case)
   FeatureVector e = FeatureVector::Constant(0.1);
   ControlParams c;
+  c.max_linear = c.max_angular = INFINITY;  // the solve, not the limits
   c.max_condition = 1e4;
   const ControlResult r = control_step(c, FeatureParams{}, L, e);
   EXPECT_TRUE(r.damped);
@@ -61,7 +63,7 @@ TEST(Control, SaturationKeepsTheDirection) {
   Vector6d v;
   v << 3, -4, 0, 0.2, 0.1, -0.2;  // |v| = 5, |w| = 0.3
   Vector6d s = v;
-  EXPECT_TRUE(saturate(&s, 1.0, 0.0));
+  EXPECT_TRUE(saturate(&s, 1.0, INFINITY));
   EXPECT_NEAR(s.head<3>().norm(), 1.0, 1e-12);
   EXPECT_NEAR((s / s.norm() - v / v.norm()).norm(), 0.0, 1e-12);
   s = v;
@@ -70,6 +72,31 @@ TEST(Control, SaturationKeepsTheDirection) {
   s = v;
   EXPECT_FALSE(saturate(&s, 10.0, 1.0));
   EXPECT_EQ(s, v);
+  s = v;
+  EXPECT_FALSE(saturate(&s, INFINITY, INFINITY));  // only an infinite limit lets anything through
+  EXPECT_EQ(s, v);
+}
+
+// A limit of 0, a negative or a NaN one is no licence: the twist becomes zero, and a zero
+// twist stays zero (issue 21: 0 meant "unlimited" and let 0.33-1.6 m/s through).
+TEST(Control, AZeroOrNaNSpeedLimitHoldsStill) {
+  Vector6d v;
+  v << 3, -4, 0, 0.2, 0.1, -0.2;
+  for (double bad : {0.0, -1.0, std::nan("")}) {
+    Vector6d s = v;
+    EXPECT_TRUE(saturate(&s, bad, 1.0)) << bad;
+    EXPECT_EQ(s.norm(), 0.0) << bad;
+    s = v;
+    EXPECT_TRUE(saturate(&s, 10.0, bad)) << bad;
+    EXPECT_EQ(s.norm(), 0.0) << bad;
+    Vector6d z = Vector6d::Zero();
+    EXPECT_FALSE(saturate(&z, bad, bad));
+    EXPECT_EQ(z.norm(), 0.0);
+    // and an acceleration limit that is no number allows no change at all
+    Vector6d next = v;
+    EXPECT_TRUE(limit_acceleration(Vector6d::Zero(), &next, 0.04, bad, 1.0)) << bad;
+    EXPECT_EQ(next.norm(), 0.0) << bad;
+  }
 }
 
 // A step to a large twist ramps at the limits, direction kept; a small change passes.
@@ -95,6 +122,8 @@ TEST(Control, AccelerationLimitRampsAStepWholeAndKeepsItsDirection) {
   Vector6d small = target + Vector6d::Constant(1e-3);
   EXPECT_FALSE(limit_acceleration(target, &small, dt, a_lin, a_ang));
   Vector6d any = -target;
-  EXPECT_FALSE(limit_acceleration(target, &any, dt, 0.0, 0.0));  // 0: no limit
-  EXPECT_FALSE(limit_acceleration(target, &any, 0.0, a_lin, a_ang));  // no time: nothing to limit against
+  EXPECT_FALSE(limit_acceleration(target, &any, dt, INFINITY, INFINITY));  // only infinite: no limit
+  EXPECT_EQ(any, -target);
+  EXPECT_TRUE(limit_acceleration(target, &any, 0.0, a_lin, a_ang));  // no time: no change
+  EXPECT_EQ(any, target);
 }

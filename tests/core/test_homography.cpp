@@ -103,7 +103,7 @@ ServoConfig homography_config(const Scene& sc, int dof = 0, bool speed_limits = 
   cfg.method = Method::homography;
   cfg.z_star = sc.z;
   cfg.dof = dof;
-  if (!speed_limits) cfg.control.max_linear = cfg.control.max_angular = 0.0;
+  if (!speed_limits) cfg.control.max_linear = cfg.control.max_angular = INFINITY;
   return cfg;
 }
 

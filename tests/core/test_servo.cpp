@@ -80,6 +80,7 @@ ServoConfig quartic6(const Intrinsics& cam, Method method) {
   cfg.method = method;
   cfg.features.set = FeatureSet::dof6;
   cfg.weight = Weight{WeightKind::quartic, 1.0, weight_a_for_border(WeightKind::quartic, 1.0, 1e-8, cam.r_border())};
+  cfg.control.max_linear = cfg.control.max_angular = INFINITY;  // the law's own twist, not the limits
   return cfg;
 }
 
@@ -97,6 +98,7 @@ TEST(Servo, CurrentLWithTruePlaneDecreasesExponentially) {
   const Intrinsics cam = intrinsics_from_fovy(320, 240, 50.0);
   ServoConfig cfg;
   cfg.method = Method::moments;
+  cfg.control.max_linear = cfg.control.max_angular = INFINITY;  // the law's own twist, not the limits
   cfg.weight = Weight{WeightKind::quartic, 1.0, weight_a_for_border(WeightKind::quartic, 1.0, 1e-8, cam.r_border())};
   cfg.features.set = FeatureSet::dof6;
   cfg.control.gain = 1.5;  // thesis 4.5.1
@@ -291,6 +293,8 @@ TEST(Servo, Thesis252DefaultAgainstTunedShiftAngles) {
     cfg.weight = Weight{};
     cfg.features.set = FeatureSet::dof6;
     cfg.features.rs = rs;
+    cfg.control.max_linear = cfg.control.max_angular = INFINITY;  // the law's own twist, not the limits
+
     cfg.control.gain = 2.0;
     cfg.control.lhat = LhatMode::desired;
     cfg.z_star = 1.2;
