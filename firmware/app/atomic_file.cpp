@@ -78,3 +78,28 @@ void write_text_atomically(const std::string& path, const std::string& text) {
 }
 
 }  // namespace phomo
+
+namespace phomo {
+
+std::string read_bounded(const std::string& path, std::size_t max_bytes, const std::string& what) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  const fs::file_status st = fs::status(path, ec);
+  if (ec || !fs::exists(st)) throw std::runtime_error(path + ": cannot read " + what + " (no such file)");
+  if (!fs::is_regular_file(st))
+    throw std::runtime_error(path + ": cannot read " + what + " (not a regular file: a directory, a device or a pipe)");
+  std::ifstream f(path, std::ios::binary);
+  if (!f.good()) throw std::runtime_error(path + ": cannot read " + what + " (cannot open it)");
+  // read one byte past the limit: a file that grows while read is caught too
+  std::string text(max_bytes + 1, '\0');
+  f.read(text.data(), static_cast<std::streamsize>(text.size()));
+  const std::size_t got = static_cast<std::size_t>(f.gcount());
+  if (got > max_bytes)
+    throw std::runtime_error(path + ": " + what + " larger than " + std::to_string(max_bytes) +
+                             " bytes: not a " + what + " (the limit of phomo's readers)");
+  if (f.bad()) throw std::runtime_error(path + ": cannot read " + what + " (read error)");
+  text.resize(got);
+  return text;
+}
+
+}  // namespace phomo

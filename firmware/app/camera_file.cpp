@@ -1,5 +1,7 @@
 #include "camera_file.hpp"
 
+#include "atomic_file.hpp"
+
 #include <cmath>
 #include <cstdlib>
 #include <cstdio>
@@ -46,6 +48,15 @@ Raw read_yaml(const std::string& path, std::string text) {
   Raw r;
   try {
     if (!root.IsMap()) fail(path, "not a camera file (a mapping with image_width, image_height, camera_matrix)");
+    {
+      std::vector<std::string> seen;
+      for (auto it = root.begin(); it != root.end(); ++it) {
+        const std::string k = it->first.Scalar();
+        for (const std::string& s : seen)
+          if (s == k) fail(path, k + " given twice (a duplicate key: which one was meant?)");
+        seen.push_back(k);
+      }
+    }
     if (!root["image_width"]) fail(path, "missing image_width");
     if (!root["image_height"]) fail(path, "missing image_height");
     if (!root["camera_matrix"]) fail(path, "missing camera_matrix");
@@ -82,6 +93,10 @@ Raw read_xml(const std::string& path, const std::string& text) {
     fail(path, std::string("not a readable XML file (") + doc.ErrorStr() + ")");
   const tinyxml2::XMLElement* root = doc.FirstChildElement("opencv_storage");
   if (!root) fail(path, "not an OpenCV calibration XML file (no <opencv_storage>)");
+  for (const tinyxml2::XMLElement* e = root->FirstChildElement(); e; e = e->NextSiblingElement())
+    for (const tinyxml2::XMLElement* f = e->NextSiblingElement(); f; f = f->NextSiblingElement())
+      if (std::string(e->Name()) == f->Name())
+        fail(path, std::string(e->Name()) + " given twice (a duplicate element: which one was meant?)");
   const auto numbers = [&](const tinyxml2::XMLElement* e, const std::string& key) {
     std::vector<double> v;
     const char* t = e && e->GetText() ? e->GetText() : "";
@@ -129,11 +144,7 @@ bool Calibration::distorted() const {
 }
 
 Calibration load_calibration(const std::string& path) {
-  std::ifstream f(path);
-  if (!f.good()) fail(path, "cannot open camera file");
-  std::stringstream ss;
-  ss << f.rdbuf();
-  const std::string text = ss.str();
+  const std::string text = read_bounded(path, kMaxSettingsFile, "camera file");
   const bool xml = text.rfind("<?xml", 0) == 0 || text.rfind("<opencv_storage", 0) == 0;
   const Raw r = xml ? read_xml(path, text) : read_yaml(path, text);
   Intrinsics k;
@@ -147,6 +158,18 @@ Calibration load_calibration(const std::string& path) {
   if (r.K[3] != 0.0 || r.K[6] != 0.0 || r.K[7] != 0.0 || r.K[8] != 1.0) fail(path, "camera_matrix is not [fx 0 cx; 0 fy cy; 0 0 1]");
   if (!k.valid() || !std::isfinite(k.fx) || !std::isfinite(k.fy) || !std::isfinite(k.cx) || !std::isfinite(k.cy))
     fail(path, "image size and focal lengths must be positive and finite");
+  if (k.width < 8 || k.height < 8 || k.width > 16384 || k.height > 16384)
+    fail(path, "image size " + std::to_string(k.width) + " x " + std::to_string(k.height) +
+                   " is not a camera's (8 to 16384 pixels a side)");
+  // a lens sees between 1 and 170 degrees across: fx within [0.044, 57] image widths
+  const auto sane_focal = [](double f, int side) { return f >= 0.044 * side && f <= 57.3 * side; };
+  if (!sane_focal(k.fx, k.width) || !sane_focal(k.fy, k.height))
+    fail(path, "focal lengths fx " + std::to_string(k.fx) + ", fy " + std::to_string(k.fy) +
+                   " (pixels) are no lens's for a " + std::to_string(k.width) + " x " + std::to_string(k.height) +
+                   " image (a field of view between 1 and 170 degrees: fx in [0.044, 57] widths)");
+  if (!(k.cx >= 0 && k.cx <= k.width && k.cy >= 0 && k.cy <= k.height))
+    fail(path, "principal point (" + std::to_string(k.cx) + ", " + std::to_string(k.cy) + ") outside the " +
+                   std::to_string(k.width) + " x " + std::to_string(k.height) + " image");
   Calibration c;
   c.camera = k;
   c.distortion = r.dist;

@@ -1,5 +1,7 @@
 #include "config.hpp"
 
+#include "atomic_file.hpp"
+
 #include <cctype>
 #include <cmath>
 #include <fstream>
@@ -472,12 +474,8 @@ ControllerConfig load_config(const std::string& path) {
   c.servo.weight.kind = WeightKind::quartic;
   parse_into(kDefault, "<default>", c);
   if (path.empty()) return c;
-  std::ifstream f(path);
-  if (!f.good()) throw std::runtime_error(path + ": cannot read config file");
-  std::stringstream ss;
-  ss << f.rdbuf();
   c.source = path;
-  c.text = ss.str();
+  c.text = read_bounded(path, kMaxSettingsFile, "config file");
   parse_into(c.text, path, c);
   return c;
 }

@@ -4,12 +4,15 @@
 // centres); the controller servoes the same on a distorted stream as on the pinhole one.
 #include <gtest/gtest.h>
 
+#include <sstream>
+
 #include <cmath>
 #include <fstream>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 #include <vector>
 
+#include "atomic_file.hpp"
 #include "camera_file.hpp"
 #include "config.hpp"
 #include "controller.hpp"
@@ -262,6 +265,69 @@ TEST(Undistort, CalibrationFilesWithDistortion) {
       ADD_FAILURE() << "accepted " << bad.size();
     } catch (const std::runtime_error& e) {
       EXPECT_NE(std::string(e.what()).find("distortion_coefficients"), std::string::npos) << e.what();
+    }
+  }
+}
+
+// Calibration files an integrator gets wrong (issue 21): each refused with the reason named,
+// none read past the size limit (a 2 MB file, /dev/zero), none accepted with a duplicate key.
+TEST(Undistort, CalibrationFilesThatAreNoCameraAreRefusedWithTheReason) {
+  const std::string p = ::testing::TempDir() + "/bad_cam.yml";
+  const auto refusal = [&](const std::string& text) {
+    FILE* f = std::fopen(p.c_str(), "w");
+    std::fputs(text.c_str(), f);
+    std::fclose(f);
+    try {
+      load_calibration(p);
+    } catch (const std::runtime_error& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  const auto yml = [](double fx, double fy, double cx, double cy, int w = 640, int h = 480) {
+    std::ostringstream o;
+    o << "image_width: " << w << "\nimage_height: " << h << "\ncamera_matrix: {rows: 3, cols: 3, data: [" << fx << ", 0, "
+      << cx << ", 0, " << fy << ", " << cy << ", 0, 0, 1]}\n";
+    return o.str();
+  };
+  EXPECT_EQ(refusal(yml(580, 580, 319.5, 239.5)), "");
+  struct Bad {
+    std::string text;
+    const char* says;
+  };
+  for (const Bad& b : {Bad{yml(580, 580, 5120, -2880), "principal point (5120"},
+                       Bad{yml(1e9, 1e9, 319.5, 239.5), "are no lens's"},
+                       Bad{yml(0.5, 0.5, 319.5, 239.5), "are no lens's"},
+                       Bad{yml(580, 580, 2, 2, 4, 4), "is not a camera's"},
+                       Bad{yml(580, 580, 319.5, 239.5) + "image_width: 1280\n", "image_width given twice"},
+                       Bad{std::string(kMaxSettingsFile + 10, '#'), "larger than 1048576 bytes"}}) {
+    const std::string e = refusal(b.text);
+    EXPECT_NE(e.find(b.says), std::string::npos) << "gave '" << e << "'";
+    EXPECT_NE(e.find(p), std::string::npos) << "the file is named: '" << e << "'";
+  }
+  // an XML element twice
+  const std::string x = ::testing::TempDir() + "/bad_cam.xml";
+  {
+    FILE* f = std::fopen(x.c_str(), "w");
+    std::fputs("<?xml version=\"1.0\"?>\n<opencv_storage><image_width>640</image_width><image_width>64</image_width>"
+               "<image_height>480</image_height><camera_matrix type_id=\"opencv-matrix\"><rows>3</rows><cols>3</cols>"
+               "<dt>d</dt><data>580 0 319.5 0 580 239.5 0 0 1</data></camera_matrix></opencv_storage>\n",
+               f);
+    std::fclose(f);
+  }
+  try {
+    load_calibration(x);
+    ADD_FAILURE() << "accepted a duplicate element";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("image_width given twice"), std::string::npos) << e.what();
+  }
+  // a device that never ends and a directory: refused at once, not read
+  for (const std::string& dev : {std::string("/dev/zero"), ::testing::TempDir()}) {
+    try {
+      load_calibration(dev);
+      ADD_FAILURE() << "accepted " << dev;
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find("not a regular file"), std::string::npos) << e.what();
     }
   }
 }

@@ -57,7 +57,7 @@ TEST(CameraFile, ReadsOpenCvCalibrationAndRoundTrips) {
 }
 
 TEST(CameraFile, BadFilesGiveNamedErrors) {
-  EXPECT_NE(error_of("/nonexistent/cam.yml").find("cannot open"), std::string::npos);
+  EXPECT_NE(error_of("/nonexistent/cam.yml").find("cannot read camera file (no such file)"), std::string::npos);
   std::string s = kGood;
   EXPECT_NE(error_of(write_tmp("nowidth.yml", std::string(s).replace(s.find("image_width"), 11, "image_widht")))
                 .find("image_width"),

@@ -125,7 +125,7 @@ def test_quartic_interaction_needs_five_more_orders(scene):
 
 @pytest.mark.parametrize("args, needle", [
     (["MISSING.png", "--camera", "{d}/cam.yml"], "cannot read image"),
-    (["{d}/img.pgm", "--camera", "{d}/nope.yml"], "cannot open camera file"),
+    (["{d}/img.pgm", "--camera", "{d}/nope.yml"], "cannot read camera file"),
     (["{d}/img.pgm"], "missing --camera"),
     (["{d}/img.pgm", "--camera", "{d}/cam.yml", "--weight", "gaussian"], "--weight must be"),
     (["{d}/img.pgm", "--camera", "{d}/cam.yml", "--order", "x"], "not an integer"),
