@@ -1,5 +1,7 @@
 #include "bridge.hpp"
 
+#include "image_stamp.hpp"
+
 #include <chrono>
 #include <cstdio>
 #include <cstring>
@@ -7,7 +9,8 @@
 
 namespace phomo::sim {
 
-Bridge::Bridge(const std::string& url, const Channels& channels, int width, int height) : lcm_(url), ch_(channels) {
+Bridge::Bridge(const std::string& url, const Channels& channels, int width, int height)
+    : lcm_(url), ch_(channels), source_(random_source_id()) {
   if (!lcm_.good()) throw std::runtime_error("LCM: cannot open " + url);
   lcm_.subscribe(ch_.twist, &Bridge::on_twist, this);
   image_.width = width;
@@ -16,11 +19,7 @@ Bridge::Bridge(const std::string& url, const Channels& channels, int width, int 
   image_.pixelformat = bot_core::image_t::PIXEL_FORMAT_GRAY;
   image_.size = width * height;
   image_.data.resize(image_.size);
-  image_.nmetadata = 1;
-  image_.metadata.resize(1);
-  image_.metadata[0].key = "seq";
-  image_.metadata[0].n = 8;
-  image_.metadata[0].value.resize(8);
+  stamp_image(&image_, source_, 0);
 }
 
 void Bridge::publish(const unsigned char* gray, int stride, std::int64_t utime, std::int64_t seq, const Pose& cMo,
@@ -29,7 +28,7 @@ void Bridge::publish(const unsigned char* gray, int stride, std::int64_t utime, 
   for (int v = 0; v < image_.height; ++v)
     std::memcpy(image_.data.data() + static_cast<std::size_t>(v) * image_.width, gray + static_cast<std::size_t>(v) * stride,
                 image_.width);
-  for (int i = 0; i < 8; ++i) image_.metadata[0].value[i] = static_cast<std::uint8_t>((seq >> (8 * i)) & 0xff);
+  stamp_image(&image_, source_, seq);
   phomo::pose_t p;
   p.utime = utime;
   p.seq = seq;

@@ -43,12 +43,14 @@ class Bridge {
   // after 1 s without a twist from the current one, a new instance takes over (counted).
   long foreign_twists() const { return foreign_; }
   long instance_changes() const { return instance_changes_; }
+  std::uint64_t source() const { return source_; }
 
  private:
   void on_twist(const lcm::ReceiveBuffer*, const std::string&, const phomo::twist_t* msg);
   lcm::LCM lcm_;
   Channels ch_;
   bot_core::image_t image_;  // preallocated message
+  std::uint64_t source_ = 0;  // this simulator's image source id (image_stamp.hpp)
   std::optional<phomo::twist_t> latest_;
   long stale_ = 0, foreign_ = 0, instance_changes_ = 0;
   std::int64_t instance_ = 0;

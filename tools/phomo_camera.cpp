@@ -22,13 +22,14 @@
 
 #include "bot_core/image_t.hpp"
 #include "cli.hpp"
+#include "image_stamp.hpp"
 
 using namespace phomo;
 namespace fs = std::filesystem;
 
 static const char* kUsage =
     "phomo-camera (--device N | --pipeline GST | --video FILE | --images DIR) [--rate HZ] [--frames N] [--loop] "
-    "[--save-video OUT.avi] [--lcm-url URL] [--channel NAME]";
+    "[--save-video OUT.avi] [--lcm-url URL] [--channel NAME] [--source-id HEX] [--max-frame-mib N]";
 
 namespace {
 std::atomic<bool> g_stop{false};
@@ -45,27 +46,55 @@ struct Source {
   std::size_t next = 0;
   bool loop = false;
   bool is_files = false;
+  long pass_good = 0;  // frames read in the current pass over the files
+  std::string error;   // why the source ended early (empty: it ended, or was stopped)
 
-  // false at the end of the source; *failed when a frame could not be read (skipped)
+  // false at the end of the source (error says why, if it is not a plain end); *failed when a
+  // frame could not be read (skipped, named on stderr)
   bool read(cv::Mat* out, bool* failed) {
     *failed = false;
     if (!files.empty()) {
       if (next >= files.size()) {
+        if (pass_good == 0) {  // a whole pass and not one frame: stop, never spin
+          error = "no readable image in " + std::to_string(files.size()) + " file(s) (every one failed)";
+          return false;
+        }
         if (!loop) return false;
         next = 0;
+        pass_good = 0;
       }
-      *out = cv::imread(files[next++], cv::IMREAD_UNCHANGED);
+      const std::string& f = files[next++];
+      try {
+        *out = cv::imread(f, cv::IMREAD_UNCHANGED);
+      } catch (const cv::Exception& e) {  // e.g. a header of 65535 x 65535 pixels
+        out->release();
+        std::fprintf(stderr, "phomo-camera: %s: OpenCV refused it (%s); skipped\n", f.c_str(), e.what());
+        *failed = true;
+        return true;
+      }
       *failed = out->empty();
+      if (*failed) std::fprintf(stderr, "phomo-camera: %s: cannot read it (gone, or not an image); skipped\n", f.c_str());
+      else ++pass_good;
       return true;
     }
     if (cap.read(*out) && !out->empty()) return true;
-    if (is_files && loop && cap.set(cv::CAP_PROP_POS_FRAMES, 0) && cap.read(*out) && !out->empty()) return true;
+    if (is_files) {
+      // a video that ends before the frame count its header gives is broken (truncated,
+      // corrupt in the middle): said, not taken for its end
+      const double pos = cap.get(cv::CAP_PROP_POS_FRAMES), count = cap.get(cv::CAP_PROP_FRAME_COUNT);
+      if (count > 0 && pos + 1 < count) {
+        error = "the video stopped at frame " + std::to_string(static_cast<long>(pos)) + " of " +
+                std::to_string(static_cast<long>(count)) + " (truncated or corrupt)";
+        return false;
+      }
+      if (loop && cap.set(cv::CAP_PROP_POS_FRAMES, 0) && cap.read(*out) && !out->empty()) return true;
+    }
     return false;
   }
 };
 
 // The message for one frame, filled in place (buffers kept across frames).
-bool fill(const cv::Mat& m, std::int64_t utime, std::int64_t seq, bot_core::image_t* msg) {
+bool fill(const cv::Mat& m, std::int64_t utime, std::uint64_t source, std::int64_t seq, bot_core::image_t* msg) {
   cv::Mat img = m;
   if (img.depth() != CV_8U && img.depth() != CV_16U) return false;
   if (img.channels() == 4) cv::cvtColor(img, img, cv::COLOR_BGRA2BGR);  // not in phomo's formats with alpha first
@@ -85,12 +114,7 @@ bool fill(const cv::Mat& m, std::int64_t utime, std::int64_t seq, bot_core::imag
     std::memcpy(msg->data.data() + static_cast<std::size_t>(y) * msg->row_stride, img.ptr(y),
                 static_cast<std::size_t>(msg->row_stride));  // little-endian host: LE_GRAY16 as stored
   msg->size = static_cast<std::int32_t>(msg->data.size());
-  msg->nmetadata = 1;
-  msg->metadata.resize(1);
-  msg->metadata[0].key = "seq";
-  msg->metadata[0].n = 8;
-  msg->metadata[0].value.resize(8);
-  for (int i = 0; i < 8; ++i) msg->metadata[0].value[i] = static_cast<std::uint8_t>((seq >> (8 * i)) & 0xff);
+  stamp_image(msg, source, seq);
   return true;
 }
 }  // namespace
@@ -136,11 +160,35 @@ int main(int argc, char** argv) {
     p.option("--save-video", save, "also write the published frames to this file (MJPG AVI)")->type_name("OUT.avi");
     p.option("--lcm-url", url, "LCM URL")->type_name("URL");
     p.option("--channel", channel, "image channel")->type_name("NAME");
+    std::string source_hex;
+    p.option("--source-id", source_hex,
+             "the id stamped on every frame (metadata \"source\"; default: random, printed at start), for phomo-ctl's "
+             "lcm.image_source")
+        ->type_name("HEX");
+    double max_mib = 32;
+    p.option("--max-frame-mib", max_mib,
+             "a frame larger than this many MiB is refused with its size (default 32: a 4K RGB frame is 24)");
     if (!p.parse(argc, argv)) return 0;
     if (sources != 1) throw cli::UsageError("give one source: --device, --pipeline, --video or --images");
     if (!rate_given) rate = device >= 0 || !pipeline.empty() ? 0.0 : 30.0;
     if (rate < 0 || rate > 1000) throw cli::UsageError("--rate must be in [0, 1000] Hz");
     if (frames == 0 || frames < -1) throw cli::UsageError("--frames must be positive");
+    if (!(max_mib >= 0.001 && max_mib <= 1024)) throw cli::UsageError("--max-frame-mib must be in [0.001, 1024]");
+    const long long max_bytes = static_cast<long long>(max_mib * 1048576.0);
+    std::uint64_t source = 0;
+    if (source_hex.empty()) {
+      source = random_source_id();
+    } else {
+      std::size_t used = 0;
+      try {
+        source = std::stoull(source_hex, &used, 16);
+      } catch (const std::exception&) {
+        used = 0;
+      }
+      if (used != source_hex.size() || source == 0 || source_hex.size() > 16)
+        throw cli::UsageError("--source-id must be 1-16 hex digits, not 0");
+    }
+    std::fprintf(stderr, "phomo-camera: source id %016llx\n", static_cast<unsigned long long>(source));
     Source src;
     src.loop = loop;
     if (!images.empty()) {
@@ -171,7 +219,7 @@ int main(int argc, char** argv) {
     std::signal(SIGTERM, on_signal);
     bot_core::image_t msg;
     std::vector<std::uint8_t> buf;
-    long read = 0, published = 0, dropped = 0, failures = 0, unsupported = 0;
+    long read = 0, published = 0, dropped = 0, failures = 0, unsupported = 0, too_large = 0;
     const std::int64_t period = rate > 0 ? static_cast<std::int64_t>(1e6 / rate) : 0;
     const std::int64_t t0 = now_us();
     std::int64_t due = t0;
@@ -194,8 +242,17 @@ int main(int argc, char** argv) {
         if (captured < due) std::this_thread::sleep_for(std::chrono::microseconds(due - captured));
         due += period;
       }
-      if (!fill(frame, period > 0 ? now_us() : captured, read - 1, &msg)) {
-        ++unsupported;
+      const long long bytes = static_cast<long long>(frame.total() * frame.elemSize());
+      if (bytes > max_bytes) {
+        if (too_large++ == 0)
+          std::fprintf(stderr, "phomo-camera: frame %ld is %d x %d (%lld bytes), larger than --max-frame-mib (%lld bytes): refused\n",
+                       read - 1, frame.cols, frame.rows, bytes, max_bytes);
+        continue;
+      }
+      if (!fill(frame, period > 0 ? now_us() : captured, source, read - 1, &msg)) {
+        if (unsupported++ == 0)
+          std::fprintf(stderr, "phomo-camera: frame %ld has a pixel type phomo does not carry (%s): refused\n", read - 1,
+                       cv::typeToString(frame.type()).c_str());
         continue;
       }
       const int n = msg.getEncodedSize();
@@ -217,9 +274,23 @@ int main(int argc, char** argv) {
     const double secs = (now_us() - t0) * 1e-6;
     nlohmann::ordered_json o{{"frames_read", read},        {"frames_published", published},
                              {"frames_dropped", dropped},  {"read_failures", failures},
-                             {"unsupported_frames", unsupported},
+                             {"unsupported_frames", unsupported}, {"too_large_frames", too_large},
                              {"rate_hz", secs > 0 ? published / secs : 0.0}, {"seconds", secs}};
+    char sid[17];
+    std::snprintf(sid, sizeof sid, "%016llx", static_cast<unsigned long long>(source));
+    o["source_id"] = sid;
+    if (!src.error.empty()) o["error"] = src.error;
     std::printf("%s\n", o.dump(2).c_str());
+    // a source that yielded nothing, or broke, is an error: never a silent exit 0
+    if (!src.error.empty()) {
+      std::fprintf(stderr, "phomo-camera: %s\n", src.error.c_str());
+      return 1;
+    }
+    if (published == 0 && !g_stop) {
+      std::fprintf(stderr, "phomo-camera: no frame published (%ld read, %ld failed, %ld too large, %ld unsupported)\n", read,
+                   failures, too_large, unsupported);
+      return 1;
+    }
     return 0;
   });
 }

@@ -130,11 +130,14 @@ timing:
   deadline_ms: 25.0
   watchdog_ms: 200.0
   max_misses: 3
+  max_age_ms: 100.0     # a frame arriving this much later than the stream's frames do is refused
+
 lcm:
   url: "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304"
   image: "PHOMO_IMAGE"
   twist: "PHOMO_TWIST"
   status: "PHOMO_STATUS"
+  image_source: ""      # the camera served: its id (hex, as phomo-camera prints it); "": the first heard
   flange_twist: ""      # with robot.hand_eye: the flange twist too, on this channel ("": not published)
 # robot:
 #   hand_eye: [0.0, 0.03, 0.05, 0.0, 0.0, 0.0]  # eMc: the camera in the flange frame (m, theta-u rad)
@@ -384,7 +387,9 @@ void apply(const Node& root, const Reader& r, ControllerConfig& c) {
     r.check(c.converged_frames >= 1, "converged.frames", "must be >= 1");
   }
   if (const Node n = root["timing"]; !absent(n)) {
-    r.only(n, "timing", {"deadline_ms", "watchdog_ms", "max_misses"});
+    r.only(n, "timing", {"deadline_ms", "watchdog_ms", "max_misses", "max_age_ms"});
+    r.num(n["max_age_ms"], "timing.max_age_ms", &c.max_age_ms);
+    r.check(c.max_age_ms >= 5 && c.max_age_ms <= 1000, "timing.max_age_ms", "must be in [5, 1000] ms");
     r.num(n["deadline_ms"], "timing.deadline_ms", &c.deadline_ms);
     r.num(n["watchdog_ms"], "timing.watchdog_ms", &c.watchdog_ms);
     r.integer(n["max_misses"], "timing.max_misses", &c.max_misses);
@@ -395,7 +400,21 @@ void apply(const Node& root, const Reader& r, ControllerConfig& c) {
     r.check(c.max_misses >= 1, "timing.max_misses", "must be >= 1");
   }
   if (const Node n = root["lcm"]; !absent(n)) {
-    r.only(n, "lcm", {"url", "image", "twist", "status", "flange_twist"});
+    r.only(n, "lcm", {"url", "image", "twist", "status", "flange_twist", "image_source"});
+    std::string src;
+    r.str(n["image_source"], "lcm.image_source", &src);
+    if (!src.empty()) {
+      std::size_t used = 0;
+      unsigned long long id = 0;
+      try {
+        id = std::stoull(src, &used, 16);
+      } catch (const std::exception&) {
+        used = 0;
+      }
+      r.check(used == src.size() && id != 0 && src.size() <= 16, "lcm.image_source",
+              "'" + src + "' is not a source id (1-16 hex digits, not 0, as phomo-camera prints it; \"\": the first heard)");
+      c.image_source = id;
+    }
     r.str(n["flange_twist"], "lcm.flange_twist", &c.flange_twist_channel);
     r.str(n["url"], "lcm.url", &c.lcm_url);
     r.str(n["image"], "lcm.image", &c.image_channel);

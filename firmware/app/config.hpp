@@ -4,6 +4,8 @@
 // anything moves. An embedded default matches the simulator's default scene.
 #pragma once
 
+#include <cstdint>
+
 #include <array>
 #include <string>
 
@@ -26,6 +28,12 @@ struct ControllerConfig {
   double converged_pose_m = 2e-5, converged_pose_deg = 0.002;
   int converged_frames = 10;
   double deadline_ms = 25.0, watchdog_ms = 200.0;
+  // A frame that arrives more than this later than the stream's frames do (its delay, arrival
+  // against its own stamp, over the least delay seen) is old: refused with a zero twist.
+  double max_age_ms = 100.0;
+  // The camera served: its id (image metadata "source", as phomo-camera and phomo-sim print it);
+  // 0: the first one heard (again after it was silent for a second).
+  std::uint64_t image_source = 0;
   int max_misses = 3;        // deadline misses in a row before holding
   std::string lcm_url = "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304";
   std::string image_channel = "PHOMO_IMAGE", twist_channel = "PHOMO_TWIST", status_channel = "PHOMO_STATUS";

@@ -27,6 +27,9 @@ const char* fault_name(std::int32_t f) {
     case S::FAULT_STALE_FRAME: return "stale_frame";
     case S::FAULT_NO_STRUCTURE: return "no_structure";
     case S::FAULT_FOREIGN_PUBLISHER: return "foreign_publisher";
+    case S::FAULT_NOT_ALIGNED: return "not_aligned";
+    case S::FAULT_SECOND_CAMERA: return "second_camera";
+    case S::FAULT_OLD_FRAME: return "old_frame";
   }
   return "?";
 }
@@ -279,17 +282,43 @@ std::int32_t exposure_fault(const ImageView& v) {
 }
 
 void Controller::on_image(const image_t& msg, std::int64_t arrival_us, std::int64_t decoded_us) {
-  std::int64_t seq = -1;
-  for (const auto& md : msg.metadata)
-    if (md.key == "seq" && md.n == 8) {
-      seq = 0;
-      for (int i = 0; i < 8; ++i) seq |= static_cast<std::int64_t>(md.value[i]) << (8 * i);
-    }
+  std::int64_t seq = -1, source = 0;
+  for (const auto& md : msg.metadata) {
+    if (md.n != 8 || md.value.size() < 8) continue;
+    std::uint64_t v = 0;
+    for (int i = 0; i < 8; ++i) v |= static_cast<std::uint64_t>(md.value[i]) << (8 * i);
+    if (md.key == "seq") seq = static_cast<std::int64_t>(v);
+    if (md.key == "source") source = static_cast<std::int64_t>(v);
+  }
   status.decode_us = static_cast<float>(decoded_us - arrival_us);
   twist_due = true;
+  excess_us_ = 0;
   // Another controller publishes on this one's output: neither may drive the robot.
   if (last_foreign_us_ >= 0 && arrival_us - last_foreign_us_ < kForeignQuietUs) {
     fault(S::FAULT_FOREIGN_PUBLISHER, decoded_us, msg.utime, seq);
+    return;
+  }
+  // One camera: the source named in the configuration, or the first heard (again once it has
+  // been silent for kStreamRestartUs: a restarted camera draws a new id). A frame of another
+  // source (or one without an id beside one with) is a second camera: its frames and the
+  // served stream's are answered with zero twists until the served one alone was heard for
+  // kForeignQuietUs.
+  if (config_.image_source != 0) {
+    source_locked_ = true;
+    status.image_source = static_cast<std::int64_t>(config_.image_source);
+  } else if (!source_locked_ || arrival_us - last_own_us_ > kStreamRestartUs) {
+    source_locked_ = true;
+    status.image_source = source;
+  }
+  if (source != status.image_source) {
+    ++status.foreign_images;
+    last_foreign_image_us_ = arrival_us;
+    fault(S::FAULT_SECOND_CAMERA, decoded_us, msg.utime, seq);
+    return;
+  }
+  last_own_us_ = arrival_us;
+  if (last_foreign_image_us_ >= 0 && arrival_us - last_foreign_image_us_ < kForeignQuietUs) {
+    fault(S::FAULT_SECOND_CAMERA, decoded_us, msg.utime, seq);
     return;
   }
   // A run of deadline misses holds a zero twist until a frame is on time again.
@@ -331,8 +360,30 @@ void Controller::on_image(const image_t& msg, std::int64_t arrival_us, std::int6
     }
     last_step_utime_ = 0;  // a new stream: no frame-to-frame change to learn the plane from
     data_.plane_est.have_prev = false;
+    have_latency_ = false;  // and a new camera clock
   }
   last_frame_utime_ = msg.utime;
+  // Fresh frames: the camera's clock and this one's differ by an unknown offset, so a frame's
+  // delay (arrival - utime) is judged against the least delay of the stream, which may rise by
+  // kClockDriftPerUs (a clock running 0.1 % apart, a slower route); a frame more than
+  // max_age_ms over it waited somewhere (this process paused, a backlog): not served.
+  {
+    const double lat = static_cast<double>(arrival_us) - static_cast<double>(msg.utime);
+    constexpr double kClockDriftPerUs = 1e-3;
+    const double floor =
+        have_latency_ ? min_latency_ + kClockDriftPerUs * static_cast<double>(arrival_us - min_latency_at_) : lat;
+    if (!have_latency_ || lat <= floor) {
+      have_latency_ = true;
+      min_latency_ = lat;
+      min_latency_at_ = arrival_us;
+    }
+    excess_us_ = lat > floor ? lat - floor : 0.0;
+    if (excess_us_ > config_.max_age_ms * 1e3) {
+      ++status.old_frames;
+      fault(S::FAULT_OLD_FRAME, decoded_us, msg.utime, seq);
+      return;
+    }
+  }
   // the camera time between the two frames the plane estimate compares (0: none, or odd)
   const double dt = last_step_utime_ > 0 ? (static_cast<double>(msg.utime) - static_cast<double>(last_step_utime_)) * 1e-6 : 0.0;
   data_.dt = dt > 0 && dt < 1.0 ? dt : 0.0;
@@ -401,6 +452,7 @@ void Controller::on_output_twist(const phomo::twist_t& t, std::int64_t now_us) {
 void Controller::published(std::int64_t arrival_us, std::int64_t publish_us) {
   const double total = static_cast<double>(publish_us - arrival_us);
   status.total_us = static_cast<float>(total);
+  status.image_age_us = static_cast<float>(excess_us_ + total);
   if (total > config_.deadline_ms * 1e3) {
     ++status.deadline_misses;
     ++status.misses_in_row;

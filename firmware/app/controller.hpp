@@ -54,6 +54,8 @@ class Controller {
   bool twist_due = true;
   static constexpr std::int64_t kStreamRestartUs = 1000000;
   static constexpr std::int64_t kForeignQuietUs = 1000000;
+  // Frames the process skipped because a newer one was waiting (it serves the newest).
+  void dropped(std::int64_t n) { status.frames_dropped += n; }
 
  private:
   void fault(std::int32_t code, std::int64_t now_us, std::int64_t image_utime, std::int64_t seq);
@@ -75,6 +77,13 @@ class Controller {
   Pose eMc_;                   // robot.hand_eye
   double frame_dt_ = 1.0 / 30; // the camera's frame time for the acceleration limit (measured)
   std::int64_t last_foreign_us_ = -1;  // when a foreign twist was last seen (-1: never)
+  // One camera: the source served, when it was last heard, when another was last heard
+  bool source_locked_ = false;
+  std::int64_t last_own_us_ = 0, last_foreign_image_us_ = -1;
+  // Fresh frames: the least delay (arrival - image utime, us) seen, when, and this frame's excess
+  bool have_latency_ = false;
+  double min_latency_ = 0, excess_us_ = 0;
+  std::int64_t min_latency_at_ = 0;
 };
 
 // Checks an encoded bot_core.image_t before it is decoded: the generated decoder resizes

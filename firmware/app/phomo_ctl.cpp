@@ -184,12 +184,30 @@ int run_live(const Setup& s, double inject_ms, int inject_every, long inject_cou
     std::vector<bot_core::image_metadata_t>* spare;  // metadata entries kept across frames
     bool flange;  // also publish the flange twist
     long injected = 0;
+    // The newest message heard and not yet served (the loop drains what is waiting first: after
+    // a pause, a flood or a burst only the newest is served, the others counted as dropped).
+    std::vector<std::uint8_t> pending{};
+    std::size_t pending_size = 0;
+    std::int64_t pending_arrival = 0;
+    bool has_pending = false, pending_too_large = false;
+    std::int64_t dropped = 0;
     void on(const lcm::ReceiveBuffer* rbuf, const std::string&) {
-      const std::int64_t arrival = now_us();
+      if (has_pending) ++dropped;
+      has_pending = true;
+      pending_arrival = now_us();
+      pending_too_large = rbuf->data_size > pending.size();
+      pending_size = pending_too_large ? 0 : rbuf->data_size;
+      if (!pending_too_large) std::memcpy(pending.data(), rbuf->data, pending_size);
+    }
+    void serve() {
+      if (!has_pending) return;
+      has_pending = false;
+      if (dropped > 0) ctl->dropped(dropped);
+      dropped = 0;
+      const std::int64_t arrival = pending_arrival;
       // this thread's allocations only: LCM's receive thread allocates on its own
       const std::size_t a0 = test::alloc_count_this_thread();
-      const int n = decode_image_message(static_cast<const std::uint8_t*>(rbuf->data), static_cast<int>(rbuf->data_size),
-                                         max_data, msg, spare)
+      const int n = !pending_too_large && decode_image_message(pending.data(), static_cast<int>(pending_size), max_data, msg, spare)
                         ? 0
                         : -1;
       if (n >= 0) *last_image = arrival;  // a corrupt stream does not feed the watchdog
@@ -222,6 +240,7 @@ int run_live(const Setup& s, double inject_ms, int inject_every, long inject_cou
   } handler{&ctl, &publish, &c, &msg, &last_image, &frames, &lcm_allocs, inject_ms, inject_every, inject_count,
             8ll * s.camera.width * s.camera.height + 4096, &spare,
             c.has_hand_eye && !c.flange_twist_channel.empty()};
+  handler.pending.assign(static_cast<std::size_t>(handler.max_data) + 65536, 0);  // the image and its metadata
   lc.subscribe(c.image_channel, &Handler::on, &handler);
   // our own output channel: a twist there from another instance is a second controller
   struct Output {
@@ -289,7 +308,14 @@ int run_live(const Setup& s, double inject_ms, int inject_every, long inject_cou
   };
   const int wd_ms = static_cast<int>(c.watchdog_ms);
   while (!g_stop) {
-    lc.handleTimeout(std::min(wd_ms, 500));
+    if (lc.handleTimeout(std::min(wd_ms, 500)) > 0) {
+      // what else is waiting, at once: the newest frame is served, the rest dropped (bounded:
+      // a flood faster than this loop still gets a frame served every kMaxDrain messages)
+      constexpr int kMaxDrain = 256;
+      for (int k = 0; k < kMaxDrain && lc.handleTimeout(0) > 0; ++k) {
+      }
+      handler.serve();
+    }
     const std::int64_t t = now_us();
     announce(t);
     if (t - last_image > c.watchdog_ms * 1e3 && t - last_watchdog > c.watchdog_ms * 1e3) {
@@ -306,8 +332,10 @@ int run_live(const Setup& s, double inject_ms, int inject_every, long inject_cou
   publish(c.status_channel, ctl.status);
   std::fprintf(stderr,
                "phomo-ctl: stopped after %ld frames; per-frame path allocations %lld, LCM publish allocations %zu, foreign "
-               "twists %lld\n",
-               frames, static_cast<long long>(ctl.allocations), lcm_allocs, static_cast<long long>(ctl.foreign_twists));
+               "twists %lld, frames from a second camera %lld, dropped for a newer one %lld, refused as old %lld\n",
+               frames, static_cast<long long>(ctl.allocations), lcm_allocs, static_cast<long long>(ctl.foreign_twists),
+               static_cast<long long>(ctl.status.foreign_images), static_cast<long long>(ctl.status.frames_dropped),
+               static_cast<long long>(ctl.status.old_frames));
   return 0;
 }
 

@@ -9,6 +9,7 @@
 
 #include "config.hpp"
 #include "controller.hpp"
+#include "image_stamp.hpp"
 #include "test_pattern.hpp"
 
 using namespace phomo;
@@ -154,23 +155,126 @@ TEST(Controller, ForeignPublisherHoldsUntilQuiet) {
   EXPECT_EQ(c.twist.seq, 0);
   phomo::twist_t own = c.twist;
   c.on_output_twist(own, 10);
-  c.on_image(gray_msg(pattern(1.0), 80000), 20, 21);
+  // (image times 40 ms ahead of the arrivals: a camera clock apart from this one, no frame late)
+  c.on_image(gray_msg(pattern(1.0), 40020), 20, 21);
   EXPECT_EQ(c.status.fault, +S::FAULT_NONE) << "our own twist looped back is not foreign";
   EXPECT_EQ(c.twist.seq, 1);
   phomo::twist_t other = own;
   other.instance = 7;
   c.on_output_twist(other, 100);
   EXPECT_EQ(c.foreign_twists, 1);
-  c.on_image(gray_msg(pattern(1.0), 120000), 200, 201);
+  c.on_image(gray_msg(pattern(1.0), 40200), 200, 201);
   EXPECT_EQ(c.status.fault, +S::FAULT_FOREIGN_PUBLISHER);
   EXPECT_EQ(c.twist.status, twist_fault(S::FAULT_FOREIGN_PUBLISHER));
   expect_zero_twist(c);
   EXPECT_EQ(c.twist.seq, 2);
-  c.on_image(gray_msg(pattern(1.0), 160000), 100 + Controller::kForeignQuietUs - 1, 100 + Controller::kForeignQuietUs);
+  c.on_image(gray_msg(pattern(1.0), 40099 + Controller::kForeignQuietUs), 100 + Controller::kForeignQuietUs - 1,
+             100 + Controller::kForeignQuietUs);
   EXPECT_EQ(c.status.fault, +S::FAULT_FOREIGN_PUBLISHER) << "still within the quiet time";
-  c.on_image(gray_msg(pattern(1.0), 200000), 100 + Controller::kForeignQuietUs, 100 + Controller::kForeignQuietUs + 1);
+  c.on_image(gray_msg(pattern(1.0), 40100 + Controller::kForeignQuietUs), 100 + Controller::kForeignQuietUs,
+             100 + Controller::kForeignQuietUs + 1);
   EXPECT_EQ(c.status.fault, +S::FAULT_NONE) << "quiet for a second: served again";
   EXPECT_EQ(c.twist.seq, 4);
+}
+
+// A second camera on the image channel (issue 21: the plant was driven 0.18-0.52 m off): the
+// first source heard is served; a frame of another id, or one without an id beside the
+// stamped stream, is answered with a zero twist and FAULT_SECOND_CAMERA, and so is the
+// served stream until it alone was heard for kForeignQuietUs. A camera restarted (silent for
+// a second, a new id) is served again; a source named in the configuration is the only one.
+TEST(Controller, ASecondCameraHoldsUntilTheStreamIsSingleAgain) {
+  Fixture f;
+  Controller c = f.make();
+  const std::vector<std::uint8_t> own = pattern(1.0), other = pattern(4.0);
+  std::int64_t t = 0;
+  auto frame = [&](const std::vector<std::uint8_t>& img, std::uint64_t source, bool stamped = true) {
+    t += 20000;  // 50 Hz of the two together
+    image_t m = gray_msg(img, t + 5000);
+    if (stamped) stamp_image(&m, source, t / 20000);
+    c.on_image(m, t, t + 1);
+    c.published(t, t + 2);
+    return c.status.fault;
+  };
+  EXPECT_EQ(frame(own, 0xA1), +S::FAULT_NONE);
+  EXPECT_EQ(c.status.image_source, 0xA1);
+  EXPECT_NE(c.twist.linear[0], 0.0) << "the served stream moves the robot";
+  int moved_while_two = 0, frames_while_two = 0;
+  for (int k = 0; k < 25; ++k) {  // interleaved for 1 s
+    for (std::uint64_t src : {std::uint64_t{0xB2}, std::uint64_t{0xA1}}) {
+      const std::int32_t fault = frame(src == 0xA1 ? own : other, src);
+      ++frames_while_two;
+      EXPECT_EQ(fault, +S::FAULT_SECOND_CAMERA) << "frame " << frames_while_two;
+      moved_while_two += c.twist.linear[0] != 0.0 || c.twist.angular[2] != 0.0;
+    }
+  }
+  EXPECT_EQ(moved_while_two, 0);
+  EXPECT_EQ(c.status.foreign_images, 25);
+  // the second camera stops: the served one alone for less than a second still holds ...
+  int held = 0;
+  while (frame(own, 0xA1) == S::FAULT_SECOND_CAMERA) ++held;
+  // (the last frame of the second camera was 20 ms before the served one's last held frame)
+  EXPECT_EQ(held, Controller::kForeignQuietUs / 20000 - 2);  // ... then it is served again
+  EXPECT_EQ(c.status.fault, +S::FAULT_NONE);
+  // a frame without an id beside the stamped stream is a second camera too
+  EXPECT_EQ(frame(other, 0, false), +S::FAULT_SECOND_CAMERA);
+  EXPECT_EQ(c.status.foreign_images, 26);
+  // the served camera restarts with a new id after a second of silence: served afresh
+  t += Controller::kStreamRestartUs + Controller::kForeignQuietUs;
+  EXPECT_EQ(frame(own, 0xC3), +S::FAULT_NONE);
+  EXPECT_EQ(c.status.image_source, 0xC3);
+  // named in the configuration: that one only, whoever speaks first
+  f.config.image_source = 0xD4;
+  Controller named = f.make();
+  image_t m = gray_msg(own, 1000);
+  stamp_image(&m, 0xA1, 1);
+  named.on_image(m, 0, 1);
+  EXPECT_EQ(named.status.fault, +S::FAULT_SECOND_CAMERA);
+  expect_zero_twist(named);
+  stamp_image(&m, 0xD4, 2);
+  m.utime = 1000 + 2 * Controller::kForeignQuietUs;
+  named.on_image(m, 2 * Controller::kForeignQuietUs, 2 * Controller::kForeignQuietUs + 1);
+  EXPECT_EQ(named.status.fault, +S::FAULT_NONE);
+}
+
+// Old frames (issue 21: after SIGSTOP 2 s, 26-31 non-zero twists answered images 0.2-2 s old):
+// the camera's clock is not this one's, so a frame's delay is judged against the stream's
+// least: a frame that waited more than max_age_ms (a paused process, a backlog) gets a zero
+// twist and FAULT_OLD_FRAME; on time again, served. The age goes out on the status.
+TEST(Controller, FramesThatWaitedAreNotServed) {
+  Fixture f;
+  f.config.max_age_ms = 100;
+  Controller c = f.make();
+  const std::vector<std::uint8_t> img = pattern(1.5);
+  const std::int64_t offset = 123456789;  // the camera's clock, far from this one
+  std::int64_t now = 0;
+  auto frame = [&](std::int64_t capture, std::int64_t arrival) {
+    now = arrival;
+    c.on_image(gray_msg(img, capture + offset), arrival, arrival + 1);
+    c.published(arrival, arrival + 500);
+    return c.status.fault;
+  };
+  // 25 Hz, 3-7 ms transport jitter: all served, the age is the jitter plus the time here
+  for (int k = 0; k < 50; ++k) ASSERT_EQ(frame(40000 * k, 40000 * k + 3000 + (k * 37) % 5000), +S::FAULT_NONE) << k;
+  EXPECT_LT(c.status.image_age_us, 5000 + 500 + 1);
+  EXPECT_GE(c.status.image_age_us, 500);
+  // paused for 2 s: the 50 frames captured meanwhile arrive at once afterwards; those that
+  // waited more than 100 ms beyond the least delay (3 ms) are old: all but the last captured
+  int refused = 0, moved = 0, old = 0;
+  const std::int64_t resume = 40000 * 50 + 2000000;
+  for (int k = 50; k < 100; ++k) {
+    const std::int64_t arrival = resume + (k - 50) * 10;
+    old += arrival - 40000 * k - 3000 > 100000;
+    refused += frame(40000 * k, arrival) == S::FAULT_OLD_FRAME;
+    moved += c.twist.linear[0] != 0.0;
+  }
+  EXPECT_EQ(old, 48);
+  EXPECT_EQ(refused, old);
+  EXPECT_EQ(moved, 50 - old) << "only the frames that did not wait move the robot";
+  EXPECT_EQ(c.status.old_frames, old);
+  // live again: the next frame on time is served
+  EXPECT_EQ(frame(40000 * 100, 40000 * 100 + 2000000 + 4000), +S::FAULT_OLD_FRAME)
+      << "still 2 s behind the stream: the camera clock did not pause";
+  EXPECT_EQ(frame(resume + 100000, resume + 100000 + 4000), +S::FAULT_NONE);
 }
 
 TEST(Controller, MessagesThatDoNotDecode) {
@@ -273,7 +377,7 @@ TEST(Controller, DeadlineMissesHoldThenRecover) {
   std::vector<std::int32_t> faults;
   for (int k = 1; k <= 8; ++k) {
     const std::int64_t t = 100000 * k;
-    c.on_image(gray_msg(img, k), t, t);
+    c.on_image(gray_msg(img, t), t, t);
     faults.push_back(c.status.fault);
     c.published(t, t + (k <= 5 ? 15000 : 1000));
   }

@@ -28,8 +28,9 @@ lc = lcm.LCM(sys.argv[1])
 got = []
 def on(c, d):
     m = image_t.decode(d)
-    seq = int.from_bytes(bytes(m.metadata[0].value), "little") if m.nmetadata else None
-    got.append({"w": m.width, "h": m.height, "fmt": m.pixelformat, "stride": m.row_stride, "seq": seq,
+    md = {x.key: int.from_bytes(bytes(x.value), "little") for x in m.metadata}
+    got.append({"w": m.width, "h": m.height, "fmt": m.pixelformat, "stride": m.row_stride, "seq": md.get("seq"),
+                "source": md.get("source"),
                 "utime": m.utime, "data": bytes(m.data).hex()})
 lc.subscribe("PHOMO_IMAGE", on)
 end = time.time() + float(sys.argv[2])
@@ -73,6 +74,8 @@ def test_image_directory_then_the_video_it_recorded(tmp_path):
     summary, got = publish_and_listen(tmp_path, ["--images", d, "--rate", "25", "--save-video", tmp_path / "v.avi"])
     assert summary["frames_read"] == 6 and summary["frames_published"] == 6 and summary["frames_dropped"] == 0
     assert [g["seq"] for g in got] == list(range(6))
+    # every frame carries the publisher's id (phomo-ctl serves one source), the one it printed
+    assert len({g["source"] for g in got}) == 1 and f'{got[0]["source"]:016x}' == summary["source_id"]
     assert all(g["w"] == 64 and g["h"] == 48 and g["fmt"] == 1497715271 and g["stride"] == 64 for g in got)  # GRAY
     for g, a in zip(got, imgs):
         assert bytes.fromhex(g["data"]) == a.tobytes()  # pixel for pixel
@@ -115,3 +118,74 @@ def test_sixteen_bit_and_colour_frames_keep_their_format(tmp_path):
 def test_bad_sources_are_named(args, needle, tmp_path):
     res = subprocess.run([TOOL, *args], capture_output=True, text=True, timeout=20)
     assert res.returncode in (1, 2) and needle in res.stderr, res.stderr
+
+
+def run_camera(args, timeout=60):
+    """phomo-camera on loopback only; its exit code, summary (or None) and stderr."""
+    with private_network() as prefix:
+        res = subprocess.run([*prefix, TOOL, *map(str, args), "--lcm-url", URL], capture_output=True, text=True,
+                             timeout=timeout)
+    try:
+        summary = json.loads(res.stdout)
+    except json.JSONDecodeError:
+        summary = None
+    return res.returncode, summary, res.stderr
+
+
+def test_a_directory_of_only_bad_files_is_an_error_not_a_spin(tmp_path):
+    """Issue 21: with --loop it spun for ever (millions of failed reads, nothing said); without,
+    it exited 0 having published nothing. Now each bad file is named, and a pass that reads
+    nothing ends the run with exit 1 (the timeout of the call is the hang detector)."""
+    d = tmp_path / "bad"
+    d.mkdir()
+    (d / "a.png").write_bytes(b"not a png at all")
+    (d / "b.pgm").write_bytes(b"P5\n64 48\n255\n")  # header, no pixels
+    for loop in ([], ["--loop"]):
+        code, summary, err = run_camera(["--images", d, "--rate", "100", *loop], timeout=30)
+        assert code == 1, (loop, err)
+        assert "a.png" in err and "b.pgm" in err, err
+        assert summary["frames_published"] == 0 and summary["read_failures"] == 2, summary
+        assert "no readable image" in summary["error"]
+
+
+def test_a_bad_file_among_good_ones_is_named_and_skipped(tmp_path):
+    d = tmp_path / "mixed"
+    d.mkdir()
+    for k, a in enumerate(frames(3)):
+        Image.fromarray(a).save(d / f"f{k}.png")
+    # a header announcing 65535 x 65535 pixels: OpenCV refuses it (it aborted the directory)
+    (d / "f1b.pgm").write_bytes(b"P5\n65535 65535\n255\n" + bytes(100))
+    code, summary, err = run_camera(["--images", d, "--rate", "100"])
+    assert code == 0, err
+    assert "f1b.pgm" in err and summary["frames_published"] == 3 and summary["read_failures"] == 1, (summary, err)
+
+
+def test_a_frame_too_large_is_refused_with_its_size(tmp_path):
+    d = tmp_path / "large"
+    d.mkdir()
+    Image.fromarray(np.full((1200, 1600), 128, np.uint8)).save(d / "big.png")
+    Image.fromarray(frames(1)[0]).save(d / "small.png")
+    code, summary, err = run_camera(["--images", d, "--rate", "100", "--max-frame-mib", "1"])
+    assert code == 0, err
+    assert summary["too_large_frames"] == 1 and summary["frames_published"] == 1, summary
+    assert "1600 x 1200 (1920000 bytes)" in err, err
+
+
+def test_a_video_broken_in_the_middle_is_reported(tmp_path):
+    """Issue 21: a corrupt middle stopped the stream at frame 12-18 of 40 with exit 0 and
+    read_failures 0."""
+    d = tmp_path / "src"
+    d.mkdir()
+    for k in range(40):
+        Image.fromarray(frames(1)[0] if k % 2 else frames(2)[1]).save(d / f"f{k:03d}.png")
+    video = tmp_path / "v.avi"
+    code, _, err = run_camera(["--images", d, "--rate", "200", "--save-video", video])
+    assert code == 0, err
+    data = bytearray(video.read_bytes())
+    mid = len(data) // 3
+    data[mid:mid + len(data) // 3] = bytes(len(data) // 3)  # the middle third zeroed
+    broken = tmp_path / "broken.avi"
+    broken.write_bytes(bytes(data))
+    code, summary, err = run_camera(["--video", broken, "--rate", "200"])
+    assert code == 1, (summary, err)
+    assert "of 40" in summary["error"] and summary["frames_published"] < 40, summary

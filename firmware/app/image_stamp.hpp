@@ -1,0 +1,37 @@
+// The stamps a phomo publisher puts on its image messages (bot_core.image_t keeps its
+// fingerprint: they ride in its metadata), so that a consumer can tell streams apart:
+//   "source": the publisher's id (random, never 0, fixed for its life; or given), 8 bytes
+//   "seq":    its frame count, 8 bytes
+// both little-endian. phomo-ctl serves one source and holds on a second one (FAULT_SECOND_CAMERA).
+#pragma once
+
+#include <cstdint>
+#include <random>
+
+#include "bot_core/image_t.hpp"
+
+namespace phomo {
+
+// A random 64-bit id, never 0.
+inline std::uint64_t random_source_id() {
+  std::random_device rd;
+  const std::uint64_t id = (std::uint64_t{rd()} << 32) ^ rd();
+  return id != 0 ? id : 1;
+}
+
+// Sets the two stamps (the metadata's first two entries; buffers reused frame to frame).
+inline void stamp_image(bot_core::image_t* m, std::uint64_t source, std::int64_t seq) {
+  static const char* const keys[2] = {"source", "seq"};
+  const std::uint64_t values[2] = {source, static_cast<std::uint64_t>(seq)};
+  if (m->metadata.size() != 2) m->metadata.resize(2);
+  for (int k = 0; k < 2; ++k) {
+    bot_core::image_metadata_t& md = m->metadata[k];
+    if (md.key != keys[k]) md.key = keys[k];
+    md.n = 8;
+    if (md.value.size() != 8) md.value.resize(8);
+    for (int i = 0; i < 8; ++i) md.value[i] = static_cast<std::uint8_t>(values[k] >> (8 * i));
+  }
+  m->nmetadata = 2;
+}
+
+}  // namespace phomo
