@@ -275,7 +275,7 @@ Spec parse_spec(const std::string& path) {
         "mu", "max_linear", "max_angular", "dof", "luminance_scale", "to_luminance", "to_moments", "ssd_growth",
         "plane", "luminance_refine", "luminance_level_width", "homography_coarsest_width", "homography_finest_width",
         "homography_range", "homography_starts", "homography_photometric", "homography_verify_cells",
-        "homography_max_scale", "homography_robust"};
+        "homography_max_scale", "homography_robust", "homography_robust_floor"};
     std::string known;
     for (const auto& k : method_keys) known += (known.empty() ? "" : ", ") + k;
     for (const auto& kv : m)
@@ -361,6 +361,9 @@ Spec parse_spec(const std::string& path) {
     if (m["homography_verify_cells"]) c.homography.verify_cells = m["homography_verify_cells"].as<int>();
     if (m["homography_max_scale"]) c.homography.acquisition_max_scale = m["homography_max_scale"].as<double>();
     if (m["homography_robust"]) c.homography.robust = m["homography_robust"].as<double>();
+    if (m["homography_robust_floor"]) c.homography.robust_floor = m["homography_robust_floor"].as<double>();
+    need(std::isfinite(c.homography.robust_floor) && c.homography.robust_floor > 0, key + "homography_robust_floor",
+         "must be finite and > 0 (0-255 scale)");
     need(std::isfinite(c.homography.robust) && (c.homography.robust == 0 || c.homography.robust >= 1),
          key + "homography_robust", "must be 0 (no robust weights) or a finite number of sigmas >= 1");
     need(c.homography.acquisition_max_scale >= 1 && c.homography.acquisition_max_scale <= 8, key + "homography_max_scale",
