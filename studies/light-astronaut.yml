@@ -8,7 +8,7 @@ scene: painting.scene.yml
 desired: [0.0, 0.0, 1.2, 0.0, 0.0, 0.0]
 displacement: {translation: [0.05, 0.125, 0.10], rotation_deg: [5, 5, 25]}
 control: {iterations: 300, dt: 0.04}
-criteria: {error: 1.0e-10, ssd: 1.0, pose_m: 1.0e-3, pose_deg: 0.1}
+criteria: {error: 1.0e-10, ssd: 1.0, pose_m: 1.0e-4, pose_deg: 0.01}  # the goal of issue 20: 0.1 mm, 0.01 deg
 conditions:
   - {name: clean}
   - {name: gain0.6, faults: {gain: 0.6}}

@@ -43,8 +43,27 @@ Controller::Controller(const ControllerConfig& config, const Intrinsics& camera,
   ServoConfig sc = config.servo;
   if (sc.weight.kind != WeightKind::none && sc.weight.a == 0.0)
     sc.weight.a = weight_a_for_border(sc.weight.kind, sc.weight.K, config.border, camera.r_border());
+  // The taught image must be one a frame could be served on, by the same measures: exposure
+  // and structure (a uniform grey, a white or a noise image), before anything is built on it ...
+  if (const std::int32_t e = exposure_fault(desired); e != S::FAULT_NONE)
+    throw std::invalid_argument(std::string("the taught image is not fit to servo on: ") + fault_name(e) +
+                                (e == S::FAULT_EXPOSURE ? " (flat, black or saturated)"
+                                                        : " (no spatial structure: neighbouring pixels as unlike as any two)"));
   model_ = make_servo_model(camera, sc, desired);
   data_ = make_servo_data(model_);
+  // ... and for the homography its own alignment verified (enough texture in enough cells to
+  // tell a right fit from a wrong one).
+  if (model_.config.method == Method::homography) {
+    HomographyData self = make_homography_data(model_.homography);
+    self.valid = true;  // warm from the identity: the taught image against itself
+    HomographyResult r;
+    align_homography(model_.homography, self, desired, &r);
+    if (!r.ok)
+      throw std::invalid_argument("the taught image is not fit to servo on: its own alignment does not verify (" +
+                                  std::to_string(r.cells_agreeing) + " of " + std::to_string(r.cells_textured) +
+                                  " textured cells agree; too little texture for homography.verify_texture " +
+                                  std::to_string(model_.config.homography.verify_texture) + ")");
+  }
   gray8_.assign(static_cast<std::size_t>(camera.width) * camera.height, 0);
   gray16_.assign(static_cast<std::size_t>(camera.width) * camera.height, 0);
   twist.frame_id = "camera";

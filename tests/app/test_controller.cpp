@@ -277,6 +277,38 @@ TEST(Controller, FramesThatWaitedAreNotServed) {
   EXPECT_EQ(frame(resume + 100000, resume + 100000 + 4000), +S::FAULT_NONE);
 }
 
+// A taught image nothing can be served on (issue 21: a uniform grey, an all-white and a noise
+// image started without complaint; with the grey one a half-grey frame was served at 0.2 m/s):
+// refused at start, for every kind, with the reason; a textured one is accepted.
+TEST(Controller, ATaughtImageWithoutStructureIsRefused) {
+  const Intrinsics cam = intrinsics_from_fovy(W, H, 45.0);
+  std::vector<std::uint8_t> grey(static_cast<std::size_t>(W) * H, 128), white(grey.size(), 255), noise(grey.size());
+  std::uint32_t x = 12345;
+  for (auto& p : noise) {
+    x = x * 1664525u + 1013904223u;
+    p = static_cast<std::uint8_t>(x >> 24);
+  }
+  struct Case {
+    const std::vector<std::uint8_t>* img;
+    const char* says;
+  };
+  for (Method method : {Method::moments, Method::homography})
+    for (const Case& k : {Case{&grey, "exposure"}, Case{&white, "exposure"}, Case{&noise, "no_structure"}}) {
+      ControllerConfig cfg = load_config("");
+      cfg.servo.method = method;
+      try {
+        Controller c(cfg, cam, ImageView{k.img->data(), W, H, W, PixelType::u8});
+        ADD_FAILURE() << method_name(method) << ": accepted a taught image that is " << k.says;
+      } catch (const std::invalid_argument& e) {
+        EXPECT_NE(std::string(e.what()).find(k.says), std::string::npos) << e.what();
+        EXPECT_NE(std::string(e.what()).find("not fit to servo on"), std::string::npos) << e.what();
+      }
+    }
+  ControllerConfig cfg = load_config("");
+  const std::vector<std::uint8_t> good = pattern(0);
+  EXPECT_NO_THROW(Controller(cfg, cam, ImageView{good.data(), W, H, W, PixelType::u8}));
+}
+
 TEST(Controller, MessagesThatDoNotDecode) {
   // truncated bytes and a wrong fingerprint are refused by the generated decoder
   image_t m = gray_msg(pattern(0), 9);
