@@ -16,7 +16,7 @@ PREFIX ?= /usr/local
 APT_PACKAGES := build-essential cmake ninja-build pkg-config git \
   libeigen3-dev libopencv-dev liblcm-dev liblcm-bin libglib2.0-dev \
   libmujoco-dev libosmesa6-dev libgtest-dev nlohmann-json3-dev libyaml-cpp-dev libcli11-dev libtinyxml2-dev libpng-dev \
-  python3 python3-venv python3-pip iproute2 clang libclang-rt-14-dev \
+  python3 python3-venv python3-pip iproute2 systemd clang libclang-rt-14-dev \
   liblcm-java libjchart2d-java default-jdk-headless
 
 .PHONY: all build install lcm-spy-types lcm-spy setup setup-apt setup-venv test test-cpp test-py test-sanitize bench clean demo tune-example fuzz study
@@ -40,7 +40,7 @@ lcm-spy: lcm-spy-types
 	BUILD=$(BUILD) tools/lcm_spy.sh $(LCM_URL)
 
 install: build
-	cmake --install $(BUILD) --prefix $(abspath $(PREFIX))
+	cmake --install "$(BUILD)" --prefix "$$(realpath -m -- "$(PREFIX)")"
 
 setup-apt:
 	@missing=$$(for p in $(APT_PACKAGES); do dpkg-query -W -f='$${Status}\n' $$p 2>/dev/null | grep -q "install ok installed" || echo $$p; done); \

@@ -7,6 +7,8 @@ import os
 import re
 import shutil
 import subprocess
+
+import pytest
 import sys
 from pathlib import Path
 
@@ -104,3 +106,27 @@ def test_installed_tree_is_complete_relocatable_and_self_contained(tmp_path):
     r = subprocess.run([prefix / "bin" / "phomo-sim", "--scene", scene, "--snapshot", work / "h.png"], env=env,
                        cwd=work, capture_output=True, text=True, timeout=120)
     assert r.returncode == 1 and str(prefix / "share" / "phomo" / "assets") in r.stderr, r.stderr
+
+
+def test_a_prefix_with_spaces_installs_and_its_unit_verifies(tmp_path):
+    """Issue 21: make install PREFIX="/x/inst dir" split the prefix (nothing installed) and the
+    unit's unquoted ExecStart failed systemd-analyze verify."""
+    prefix = tmp_path / "inst dir" / "phomo prefix"
+    # the build's own settings, so that make's build step finds nothing to do
+    cache = (BUILD / "CMakeCache.txt").read_text()
+    werror = re.search(r"^PHOMO_WERROR:\w+=(\S+)", cache, re.M).group(1)
+    run(["make", "-C", ROOT, "install", f"BUILD={BUILD}", f"PREFIX={prefix}", f"WERROR={werror}"])
+    ctl = prefix / "bin" / "phomo-ctl"
+    assert ctl.is_file()
+    assert run([ctl, "--version"], env=clean_env()).stdout.strip() == "phomo-ctl 0.4.0"
+    unit = prefix / "lib" / "systemd" / "system" / "phomo-ctl.service"
+    assert f'ExecStart="{ctl}" --config' in unit.read_text()
+    if shutil.which("systemd-analyze") is None:
+        pytest.fail("systemd-analyze is needed to verify the unit (Debian: systemd)")
+    r = subprocess.run(["systemd-analyze", "verify", str(unit)], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    # the check can fail: the same unit with the path unquoted does not verify
+    bad = tmp_path / "unquoted.service"
+    bad.write_text(unit.read_text().replace(f'"{ctl}"', str(ctl)))
+    r = subprocess.run(["systemd-analyze", "verify", str(bad)], capture_output=True, text=True, timeout=60)
+    assert r.returncode != 0 and "not executable" in r.stderr, r.stderr
