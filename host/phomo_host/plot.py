@@ -174,8 +174,8 @@ def explain(v):
     f = v.get("faults", {})
     if v.get("deadline_misses"):
         why.append(f"{v['deadline_misses']} deadline misses")
-    for name in ("foreign_publisher", "ill_conditioned", "damped", "fallback_desired", "exposure", "no_structure",
-                 "size", "layout", "decode", "stale_frame", "deadline"):
+    for name in ("foreign_publisher", "second_camera", "old_frame", "not_aligned", "ill_conditioned", "damped",
+                 "fallback_desired", "exposure", "no_structure", "size", "layout", "decode", "stale_frame", "deadline"):
         if f.get(name):
             why.append(f"{name} on {f[name]} status messages")
     if not v["converged"]:
