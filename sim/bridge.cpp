@@ -23,12 +23,12 @@ Bridge::Bridge(const std::string& url, const Channels& channels, int width, int 
 }
 
 void Bridge::publish(const unsigned char* gray, int stride, std::int64_t utime, std::int64_t seq, const Pose& cMo,
-                     const Vector6d& applied, const Pose& desired) {
+                     const Vector6d& applied, const Pose& desired, bool virtual_clock) {
   image_.utime = utime;
   for (int v = 0; v < image_.height; ++v)
     std::memcpy(image_.data.data() + static_cast<std::size_t>(v) * image_.width, gray + static_cast<std::size_t>(v) * stride,
                 image_.width);
-  stamp_image(&image_, source_, seq);
+  stamp_image(&image_, source_, seq, virtual_clock);
   phomo::pose_t p;
   p.utime = utime;
   p.seq = seq;

@@ -23,8 +23,9 @@ struct Channels {
 class Bridge {
  public:
   Bridge(const std::string& url, const Channels& channels, int width, int height);
+  // virtual_clock: utime is simulated time (lockstep), not a clock's
   void publish(const unsigned char* gray, int stride, std::int64_t utime, std::int64_t seq, const Pose& cMo,
-               const Vector6d& applied, const Pose& desired);
+               const Vector6d& applied, const Pose& desired, bool virtual_clock = false);
   // Waits up to timeout_s for a twist answering image_utime (others are counted and dropped).
   std::optional<Vector6d> wait_twist(std::int64_t image_utime, double timeout_s);
   // status field of the last twist returned by wait_twist (1: the controller converged)

@@ -70,7 +70,7 @@ int run_loop(sim::World& world, bool lockstep, long frames, double timeout_s, do
     if (!drop) {
       world.render(gray, k);
       if (sc.faults.latency_ms > 0) std::this_thread::sleep_for(std::chrono::duration<double, std::milli>(sc.faults.latency_ms));
-      bridge.publish(gray.data, static_cast<int>(gray.step[0]), utime, k, world.camera(), applied, desired);
+      bridge.publish(gray.data, static_cast<int>(gray.step[0]), utime, k, world.camera(), applied, desired, lockstep);
     } else {
       ++dropped;
     }
@@ -83,7 +83,7 @@ int run_loop(sim::World& world, bool lockstep, long frames, double timeout_s, do
         if (k == 0) {
           for (double waited = 0; !answer && waited < timeout_s && !g_stop; waited += 0.5) {
             answer = bridge.wait_twist(utime, std::min(0.5, timeout_s - waited));
-            if (!answer) bridge.publish(gray.data, static_cast<int>(gray.step[0]), utime, k, world.camera(), applied, desired);
+            if (!answer) bridge.publish(gray.data, static_cast<int>(gray.step[0]), utime, k, world.camera(), applied, desired, lockstep);
           }
         } else {
           answer = bridge.wait_twist(utime, timeout_s);

@@ -302,12 +302,14 @@ std::int32_t exposure_fault(const ImageView& v) {
 
 void Controller::on_image(const image_t& msg, std::int64_t arrival_us, std::int64_t decoded_us) {
   std::int64_t seq = -1, source = 0;
+  bool virtual_clock = false;
   for (const auto& md : msg.metadata) {
     if (md.n != 8 || md.value.size() < 8) continue;
     std::uint64_t v = 0;
     for (int i = 0; i < 8; ++i) v |= static_cast<std::uint64_t>(md.value[i]) << (8 * i);
     if (md.key == "seq") seq = static_cast<std::int64_t>(v);
     if (md.key == "source") source = static_cast<std::int64_t>(v);
+    if (md.key == "clock") virtual_clock = v == 1;
   }
   status.decode_us = static_cast<float>(decoded_us - arrival_us);
   twist_due = true;
@@ -385,8 +387,9 @@ void Controller::on_image(const image_t& msg, std::int64_t arrival_us, std::int6
   // Fresh frames: the camera's clock and this one's differ by an unknown offset, so a frame's
   // delay (arrival - utime) is judged against the least delay of the stream, which may rise by
   // kClockDriftPerUs (a clock running 0.1 % apart, a slower route); a frame more than
-  // max_age_ms over it waited somewhere (this process paused, a backlog): not served.
-  {
+  // max_age_ms over it waited somewhere (this process paused, a backlog): not served. A
+  // virtual clock (the lockstep simulator's, metadata "clock") has no age to judge.
+  if (!virtual_clock) {
     const double lat = static_cast<double>(arrival_us) - static_cast<double>(msg.utime);
     constexpr double kClockDriftPerUs = 1e-3;
     const double floor =

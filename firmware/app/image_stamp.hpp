@@ -2,7 +2,9 @@
 // fingerprint: they ride in its metadata), so that a consumer can tell streams apart:
 //   "source": the publisher's id (random, never 0, fixed for its life; or given), 8 bytes
 //   "seq":    its frame count, 8 bytes
-// both little-endian. phomo-ctl serves one source and holds on a second one (FAULT_SECOND_CAMERA).
+//   "clock":  1 when utime is virtual (the lockstep simulator's time, which does not run at the
+//             rate of any clock), absent otherwise: a receiver cannot judge such a frame's age
+// all little-endian. phomo-ctl serves one source and holds on a second one (FAULT_SECOND_CAMERA).
 #pragma once
 
 #include <cstdint>
@@ -19,19 +21,20 @@ inline std::uint64_t random_source_id() {
   return id != 0 ? id : 1;
 }
 
-// Sets the two stamps (the metadata's first two entries; buffers reused frame to frame).
-inline void stamp_image(bot_core::image_t* m, std::uint64_t source, std::int64_t seq) {
-  static const char* const keys[2] = {"source", "seq"};
-  const std::uint64_t values[2] = {source, static_cast<std::uint64_t>(seq)};
-  if (m->metadata.size() != 2) m->metadata.resize(2);
-  for (int k = 0; k < 2; ++k) {
+// Sets the stamps (the metadata's first entries; buffers reused frame to frame).
+inline void stamp_image(bot_core::image_t* m, std::uint64_t source, std::int64_t seq, bool virtual_clock = false) {
+  static const char* const keys[3] = {"source", "seq", "clock"};
+  const std::uint64_t values[3] = {source, static_cast<std::uint64_t>(seq), 1};
+  const std::size_t n = virtual_clock ? 3 : 2;
+  if (m->metadata.size() != n) m->metadata.resize(n);
+  for (std::size_t k = 0; k < n; ++k) {
     bot_core::image_metadata_t& md = m->metadata[k];
     if (md.key != keys[k]) md.key = keys[k];
     md.n = 8;
     if (md.value.size() != 8) md.value.resize(8);
     for (int i = 0; i < 8; ++i) md.value[i] = static_cast<std::uint8_t>(values[k] >> (8 * i));
   }
-  m->nmetadata = 2;
+  m->nmetadata = static_cast<std::int32_t>(n);
 }
 
 }  // namespace phomo

@@ -275,6 +275,16 @@ TEST(Controller, FramesThatWaitedAreNotServed) {
   EXPECT_EQ(frame(40000 * 100, 40000 * 100 + 2000000 + 4000), +S::FAULT_OLD_FRAME)
       << "still 2 s behind the stream: the camera clock did not pause";
   EXPECT_EQ(frame(resume + 100000, resume + 100000 + 4000), +S::FAULT_NONE);
+  // a virtual clock (the lockstep simulator's time, slower or faster than any clock) has no
+  // age: such a frame is not judged by it
+  image_t m = gray_msg(img, offset + resume + 200000);
+  stamp_image(&m, 0, 101, true);
+  Controller v = f.make();
+  v.on_image(m, 0, 1);
+  m.utime += 40000;
+  stamp_image(&m, 0, 102, true);
+  v.on_image(m, 5000000, 5000001);  // 5 s later for a frame time of 40 ms
+  EXPECT_EQ(v.status.fault, +S::FAULT_NONE);
 }
 
 // A taught image nothing can be served on (issue 21: a uniform grey, an all-white and a noise
