@@ -66,13 +66,14 @@ def status_json(s):
 def main():
     cmd = sys.argv[2]
     time.sleep(0.3)  # let the controller subscribe
-    if cmd == "sequence":  # publish the same frame N times, one at a time
+    if cmd == "sequence":  # publish the same frame N times, one at a time, stamped as a camera does
         img = read_pgm(sys.argv[3])
         n = int(sys.argv[4])
         out = []
         for k in range(1, n + 1):
-            lc.publish("PHOMO_IMAGE", image(img, 1000 * k, k))
-            s = wait_answer(1000 * k)
+            utime = time.monotonic_ns() // 1000  # the capture time on the monotonic clock
+            lc.publish("PHOMO_IMAGE", image(img, utime, k))
+            s = wait_answer(utime)
             out.append(status_json(s) if s else None)
         print(json.dumps(out))
     elif cmd == "bad":  # malformed messages, then a good frame
