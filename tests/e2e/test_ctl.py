@@ -175,7 +175,7 @@ def test_two_controllers_on_one_url_both_hold(taught):
     assert out["foreign_twists"] >= 15, out
     for rc, err in ((rca, erra), (rcb, errb)):
         assert rc == 0 and "another publisher" in err, err
-        foreign = int(err.split("foreign twists ")[1].split()[0])
+        foreign = int(err.split("foreign twists ")[1].split()[0].rstrip(","))
         assert foreign >= 15, err
     # held: at most the first frame or two moved the camera before each heard the other
     start = [0.01, -0.02, 1.23, 0.02, -0.02, 0.25]
@@ -273,7 +273,8 @@ def test_teach_is_not_sized_by_a_bogus_frame(taught):
 
 @pytest.mark.parametrize("config, needle", [
     ("control:\n  gian: 2\n", "control.gian: unknown key"),
-    ("control:\n  gain: -2\n", "control.gain: must be positive"),
+    ("control:\n  gain: -2\n", "control.gain: must be in (0, 50]"),
+    ("control:\n  max_linear: 0\n", "control.max_linear: must be in (0, 2]"),
     ("desired: \"/nonexistent\"\n", "desired: /nonexistent/desired.png does not exist"),
 ])
 def test_config_errors_stop_before_anything_moves(tmp_path, config, needle):

@@ -35,7 +35,7 @@ def test_installed_tree_is_complete_relocatable_and_self_contained(tmp_path):
     first = tmp_path / "first"
     run(["cmake", "--install", BUILD, "--prefix", first])
     unit = (first / "lib" / "systemd" / "system" / "phomo-ctl.service").read_text()
-    assert f"ExecStart={first}/bin/phomo-ctl --config /etc/phomo/ctl.yml" in unit
+    assert f'ExecStart="{first}/bin/phomo-ctl" --config /etc/phomo/ctl.yml' in unit
     prefix = tmp_path / "moved" / "opt-phomo"
     prefix.parent.mkdir()
     shutil.move(first, prefix)  # from here on the tree is used where it was not installed

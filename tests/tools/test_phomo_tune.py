@@ -39,7 +39,7 @@ def test_rectangle_maxima_and_outputs(tmp_path):
 def test_errors(tmp_path):
     for args, needle in [([], "missing DESIRED"), (["x.png", "--camera", "c.yml"], "missing --out"),
                          (["x.png", "--camera", "c.yml", "--out", str(tmp_path), "--step", "7"], "--step must divide"),
-                         (["x.png", "--camera", str(tmp_path / "none.yml"), "--out", str(tmp_path)], "cannot open")]:
+                         (["x.png", "--camera", str(tmp_path / "none.yml"), "--out", str(tmp_path)], "cannot read camera file")]:
         res = subprocess.run([TOOL, *args], capture_output=True, text=True)
         assert res.returncode != 0
         assert needle in res.stderr.splitlines()[0], res.stderr
