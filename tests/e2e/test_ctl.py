@@ -288,3 +288,72 @@ def test_config_errors_stop_before_anything_moves(tmp_path, config, needle):
 def test_missing_desired_is_named():
     res = subprocess.run([BUILD / "bin" / "phomo-ctl"], capture_output=True, text=True, timeout=10)
     assert res.returncode != 0 and "desired: no taught directory" in res.stderr
+
+
+def test_a_second_camera_on_the_image_channel_holds_the_robot(taught):
+    """Issue 21: with the plant at the goal and phomo-camera publishing the start view on the
+    same channel at 25 Hz, the plant was driven 0.18-0.52 m off in 4 s. Now every frame, of
+    either source, is answered with a zero twist and FAULT_SECOND_CAMERA: the plant stays
+    where it was (within a millimetre), and phomo-ctl counts the second camera's frames."""
+    goal = [0.0, 0.0, 1.2, 0.0, 0.0, 0.1745]
+    (taught / "at_goal.yml").write_text(SCENE.replace("start: [0.01, -0.02, 1.23, 0.02, -0.02, 0.25]",
+                                                      "start: " + json.dumps(goal)))
+    views = taught / "views"
+    views.mkdir()
+    subprocess.run([BUILD / "bin" / "phomo-sim", "--scene", taught / "scene.yml", "--snapshot", views / "start.png",
+                    "--at", "start"], check=True, capture_output=True)
+    (views / "start.png.yml").unlink()
+    with private_network() as prefix:
+        ctl = start_ctl(prefix, taught)
+        cam = subprocess.Popen([*prefix, BUILD / "bin" / "phomo-camera", "--images", views, "--rate", "25", "--loop",
+                                "--lcm-url", URL], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            time.sleep(0.5)
+            sim = subprocess.run([*prefix, BUILD / "bin" / "phomo-sim", "--scene", taught / "at_goal.yml", "--lockstep",
+                                  "--frames", "60", "--lcm-url", URL], capture_output=True, text=True, timeout=120)
+        finally:
+            cam.send_signal(signal.SIGINT)
+            cam_out, _ = cam.communicate(timeout=10)
+            rc, err = stop(ctl)
+    assert sim.returncode == 0, sim.stderr
+    assert rc == 0, err
+    out = json.loads(sim.stdout)
+    moved = sum((x - y) ** 2 for x, y in zip(out["final_cMo"][:3], goal[:3])) ** 0.5
+    assert moved < 1e-3, out
+    second = int(err.split("frames from a second camera ")[1].split(",")[0])
+    assert second >= 10, err
+    assert json.loads(cam_out)["frames_published"] >= 10
+
+
+def test_after_a_pause_old_frames_do_not_move_the_robot(taught):
+    """Issue 21: after SIGSTOP for 2 s and SIGCONT, 26-31 non-zero twists answered images
+    0.2-2.0 s old. Now the newest waiting frame is served and the rest dropped (counted), a
+    frame that waited beyond timing.max_age_ms gets a zero twist: no twist that moves the
+    robot answers an image older than 200 ms."""
+    with private_network() as prefix:
+        ctl = start_ctl(prefix, taught)
+        rec = subprocess.Popen([*prefix, sys.executable, ROOT / "tests" / "e2e" / "client.py", URL, "record", "8"],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+        assert rec.stdout.readline().strip() == "ready"
+        sim = subprocess.Popen([*prefix, BUILD / "bin" / "phomo-sim", "--scene", taught / "scene.yml", "--realtime",
+                                "--frames", "150", "--lcm-url", URL], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               text=True)
+        try:
+            assert rec.stdout.readline().strip() == "first"  # the controller answers: pause it now
+            os.kill(ctl.pid, signal.SIGSTOP)
+            time.sleep(1.5)  # the fault itself: a process that does not run for 1.5 s
+            os.kill(ctl.pid, signal.SIGCONT)
+            sim.communicate(timeout=60)
+            out, _ = rec.communicate(timeout=30)
+        finally:
+            if sim.poll() is None:
+                sim.kill()
+            rc, err = stop(ctl)
+    assert rc == 0, err
+    got = json.loads(out)
+    moving_old = [t for t in got["twists"] if not t["zero"] and t["arrival"] - t["image_utime"] > 200000]
+    assert moving_old == [], moving_old[:5]
+    # the frames that queued while it was stopped were dropped or refused as old, and counted
+    assert got["last"]["frames_dropped"] + got["last"]["old_frames"] >= 10, got["last"]
+    # and it served again afterwards
+    assert any(not t["zero"] for t in got["twists"][-20:]), got["twists"][-20:]
