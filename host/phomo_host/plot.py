@@ -162,6 +162,13 @@ def verdict(run):
             lat = np.array([s.total_us for s in frames]) / 1e3
             v["latency_ms_p50"] = float(np.median(lat))
             v["latency_ms_p99"] = float(np.percentile(lat, 99))
+            # the served frames' age when their twist went out (issue 21), and what was skipped
+            age = np.array([getattr(s, "image_age_us", 0.0) for s in frames if s.fault == 0]) / 1e3
+            if age.size:
+                v["image_age_ms_p50"] = float(np.median(age))
+                v["image_age_ms_max"] = float(age.max())
+            for k in ("frames_dropped", "old_frames", "foreign_images"):
+                v[k] = int(max(getattr(s, k, 0) for s in run.status))
     if run.pose:
         v["final_translation_error_m"], v["final_rotation_error_deg"] = pose_errors(run.pose[-1])
     v["log_damage"] = [d.as_dict() for d in run.damage]
@@ -174,6 +181,10 @@ def explain(v):
     f = v.get("faults", {})
     if v.get("deadline_misses"):
         why.append(f"{v['deadline_misses']} deadline misses")
+    for k, what in (("frames_dropped", "frames dropped for a newer one"), ("old_frames", "frames refused as old"),
+                    ("foreign_images", "frames from a second camera")):
+        if v.get(k):
+            why.append(f"{v[k]} {what}")
     for name in ("foreign_publisher", "second_camera", "old_frame", "not_aligned", "ill_conditioned", "damped",
                  "fallback_desired", "exposure", "no_structure", "size", "layout", "decode", "stale_frame", "deadline"):
         if f.get(name):
