@@ -129,6 +129,22 @@ def main():
                           "faults": sorted({x.fault for x in statuses}),
                           "last": {"frames_dropped": s.frames_dropped, "old_frames": s.old_frames,
                                    "image_age_us": s.image_age_us} if s else None}))
+    elif cmd == "flood":  # the same frame as fast as this process can publish for S seconds, stamped with the clock
+        img = read_pgm(sys.argv[3])
+        got = []
+        lc.subscribe("PHOMO_TWIST", lambda c, d: got.append((time.monotonic_ns() // 1000, twist_t.decode(d))))
+        end = time.time() + float(sys.argv[4])
+        sent = 0
+        while time.time() < end:
+            sent += 1
+            lc.publish("PHOMO_IMAGE", image(img, time.monotonic_ns() // 1000, sent))
+            if select.select([lc.fileno()], [], [], 0)[0]:
+                lc.handle()
+        pump(0.5)
+        s = statuses[-1] if statuses else None
+        print(json.dumps({"sent": sent, "twists": [{"age_us": a - t.image_utime, "status": t.status}
+                                                   for a, t in got if t.image_utime > 0],
+                          "last": {"frames_dropped": s.frames_dropped, "old_frames": s.old_frames} if s else None}))
     elif cmd == "listen":  # record what arrives for S seconds
         pump(float(sys.argv[3]))
         print(json.dumps([{"status": t.status, "zero": all(v == 0 for v in list(t.linear) + list(t.angular)),

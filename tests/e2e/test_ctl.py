@@ -357,3 +357,20 @@ def test_after_a_pause_old_frames_do_not_move_the_robot(taught):
     assert got["last"]["frames_dropped"] + got["last"]["old_frames"] >= 10, got["last"]
     # and it served again afterwards
     assert any(not t["zero"] for t in got["twists"][-20:]), got["twists"][-20:]
+
+
+def test_a_flood_of_frames_is_served_newest_first(taught):
+    """Issue 21: under a 1.6-2 kHz image flood the answered images were 178-206 ms old
+    (median) while total_us said 6 ms. Now what waits is drained and the newest served: the
+    answered images are young, and the skipped ones counted."""
+    with private_network() as prefix:
+        ctl = start_ctl(prefix, taught)
+        try:
+            got = client(prefix, "flood", taught / "desired.pgm", 2.0)
+        finally:
+            rc, err = stop(ctl)
+    assert rc == 0, err
+    ages = sorted(t["age_us"] for t in got["twists"])
+    assert got["sent"] > 1000 and len(ages) >= 20, (got["sent"], len(ages))
+    assert got["last"]["frames_dropped"] >= got["sent"] // 4, (got["sent"], got["last"])
+    assert ages[len(ages) // 2] < 50000, ages[len(ages) // 2]  # the median answered image is younger than 50 ms
