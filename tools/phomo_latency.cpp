@@ -69,7 +69,10 @@ int main(int argc, char** argv) {
     for (int k = 0; k < frames + 20; ++k) {
       const cv::Mat& src = k % 2 ? shifted : img;
       msg.data.assign(src.data, src.data + msg.size);
-      msg.utime = k + 1;
+      // the capture time on the monotonic clock (the controller's): frames of a second run
+      // against the same controller are newer than the first run's, and their age is true
+      msg.utime = std::chrono::duration_cast<std::chrono::microseconds>(std::chrono::steady_clock::now().time_since_epoch())
+                      .count();
       buf.resize(msg.getEncodedSize());
       msg.encode(buf.data(), 0, static_cast<int>(buf.size()));
       const auto t0 = std::chrono::steady_clock::now();
