@@ -274,6 +274,7 @@ void apply(const Node& root, const Reader& r, ControllerConfig& c) {
     r.choice<LhatMode>(n["lhat"], "control.lhat",
                        {{"current", LhatMode::current}, {"desired", LhatMode::desired}, {"mean", LhatMode::mean}}, &s.control.lhat);
     r.num(n["zstar"], "control.zstar", &s.z_star);
+    if (!absent(n["zstar"])) c.zstar_given = true;
     r.num(n["max_linear"], "control.max_linear", &s.control.max_linear);
     r.num(n["max_angular"], "control.max_angular", &s.control.max_angular);
     r.num(n["max_condition"], "control.max_condition", &s.control.max_condition);
@@ -492,6 +493,7 @@ ControllerConfig load_config(const std::string& path) {
   ControllerConfig c;
   c.servo.weight.kind = WeightKind::quartic;
   parse_into(kDefault, "<default>", c);
+  c.zstar_given = false;  // the default's depth is nobody's measurement
   if (path.empty()) return c;
   c.source = path;
   c.text = read_bounded(path, kMaxSettingsFile, "config file");

@@ -17,6 +17,7 @@ namespace phomo {
 struct ControllerConfig {
   std::string source = "<default>";
   std::string text;          // the file's text as read ("" for the embedded default)
+  bool zstar_given = false;  // the file set control.zstar (the goal depth; else the default's 1.2 m)
   std::string camera_file;   // "" : the taught directory's camera.yml
   std::string desired_dir;   // taught directory: desired.png (+ camera.yml)
   ServoConfig servo;

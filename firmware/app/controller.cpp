@@ -471,6 +471,22 @@ void Controller::on_output_twist(const phomo::twist_t& t, std::int64_t now_us) {
   last_foreign_us_ = now_us;
 }
 
+bool Controller::expire_if_old(std::int64_t arrival_us, std::int64_t now_us) {
+  if (!twist_due || twist.status >= 100) return false;  // no twist, or already a fault's zero one
+  if (excess_us_ + static_cast<double>(now_us - arrival_us) <= config_.max_age_ms * 1e3) return false;
+  ++status.old_frames;
+  // the twist already filled (its seq kept: one twist per publication) made a zero one
+  for (phomo::twist_t* t : {&twist, &flange_twist})
+    for (int i = 0; i < 3; ++i) t->linear[i] = t->angular[i] = 0.0;
+  twist.status = flange_twist.status = twist_fault(S::FAULT_OLD_FRAME);
+  status.mode = S::MODE_HOLD;
+  status.fault = S::FAULT_OLD_FRAME;
+  converged_count_ = 0;
+  data_.plane_est.have_prev = false;
+  (void)now_us;
+  return true;
+}
+
 void Controller::published(std::int64_t arrival_us, std::int64_t publish_us) {
   const double total = static_cast<double>(publish_us - arrival_us);
   status.total_us = static_cast<float>(total);

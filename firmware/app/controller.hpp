@@ -35,6 +35,11 @@ class Controller {
   // The instance id stamped on every twist (the process draws a random one; replay and
   // tests may set their own). Never 0.
   void set_instance(std::int64_t id) { twist.instance = flange_twist.instance = id != 0 ? id : 1; }
+  // Just before the twist of the frame that arrived at arrival_us goes out at now_us: a
+  // moving twist whose frame has grown older than timing.max_age_ms meanwhile (the process
+  // was stopped or starved after the frame's checks) becomes a zero twist with
+  // FAULT_OLD_FRAME. Returns true when it did.
+  bool expire_if_old(std::int64_t arrival_us, std::int64_t now_us);
   // After the twist of the current frame went out: deadline bookkeeping.
   void published(std::int64_t arrival_us, std::int64_t publish_us);
   // A twist on this controller's own output channel: from another instance, it is a

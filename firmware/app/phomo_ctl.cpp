@@ -230,6 +230,7 @@ int run_live(const Setup& s, double inject_ms, int inject_every, long inject_cou
       }
       const std::size_t b0 = test::alloc_count_this_thread();
       if (ctl->twist_due) {  // a stale frame gets its status only
+        ctl->expire_if_old(arrival, now_us());  // stopped or starved since its checks: no motion on it
         (*publish)(c->twist_channel, ctl->twist);
         ctl->published(arrival, now_us());
         if (flange) (*publish)(c->flange_twist_channel, ctl->flange_twist);
@@ -593,6 +594,12 @@ int main(int argc, char** argv) {
     if (!desired.empty()) c.desired_dir = desired;
     if (!camera.empty()) c.camera_file = camera;
     if (!url.empty()) c.lcm_url = url;
+    if (!c.zstar_given && replay.empty())
+      std::fprintf(stderr,
+                   "phomo-ctl: warning: control.zstar is not set: the goal depth is taken as %.3g m. It must be the "
+                   "camera's distance to the target plane at the taught pose: the translation of the default "
+                   "(homography) scales with it, and the moments' interaction matrix; set it in the configuration\n",
+                   c.servo.z_star);
     if (!teach.empty()) return run_teach(c, teach);
     const Setup s = resolve(c);
     if (!replay.empty()) return run_replay(s, replay, out);

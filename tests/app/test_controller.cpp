@@ -275,6 +275,16 @@ TEST(Controller, FramesThatWaitedAreNotServed) {
   EXPECT_EQ(frame(40000 * 100, 40000 * 100 + 2000000 + 4000), +S::FAULT_OLD_FRAME)
       << "still 2 s behind the stream: the camera clock did not pause";
   EXPECT_EQ(frame(resume + 100000, resume + 100000 + 4000), +S::FAULT_NONE);
+  // a frame checked on time, then the process stopped before its twist went out: the moving
+  // twist becomes a zero one (same seq: one twist per publication)
+  ASSERT_EQ(frame(resume + 140000, resume + 140000 + 4000), +S::FAULT_NONE);
+  ASSERT_NE(c.twist.linear[0], 0.0);
+  const std::int64_t seq = c.twist.seq;
+  EXPECT_FALSE(c.expire_if_old(resume + 144000, resume + 144000 + 50000));  // 50 ms later: still young
+  EXPECT_TRUE(c.expire_if_old(resume + 144000, resume + 144000 + 900000));  // 0.9 s later
+  expect_zero_twist(c);
+  EXPECT_EQ(c.status.fault, +S::FAULT_OLD_FRAME);
+  EXPECT_EQ(c.twist.seq, seq);
   // a virtual clock (the lockstep simulator's time, slower or faster than any clock) has no
   // age: such a frame is not judged by it
   image_t m = gray_msg(img, offset + resume + 200000);
@@ -540,6 +550,24 @@ TEST(Config, DefaultsAndNamedErrors) {
     FAIL();
   } catch (const std::runtime_error& e) {
     EXPECT_NE(std::string(e.what()).find("cannot read config file"), std::string::npos);
+  }
+}
+
+// The goal depth is asked for (issue 24: --teach and the start took 1.2 m silently, and the
+// default's translation scales with it): the configuration says whether the file set it.
+TEST(Config, TheGoalDepthIsKnownToBeGivenOrNot) {
+  EXPECT_FALSE(load_config("").zstar_given);
+  const std::string path = ::testing::TempDir() + "zstar.yml";
+  for (const auto& [text, given] : {std::pair<const char*, bool>{"control:\n  gain: 2.0\n", false},
+                                    std::pair<const char*, bool>{"control:\n  zstar: 0.8\n", true}}) {
+    FILE* fp = std::fopen(path.c_str(), "w");
+    std::fputs(text, fp);
+    std::fclose(fp);
+    const ControllerConfig c = load_config(path);
+    EXPECT_EQ(c.zstar_given, given) << text;
+    if (given) {
+      EXPECT_DOUBLE_EQ(c.servo.z_star, 0.8);
+    }
   }
 }
 

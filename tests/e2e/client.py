@@ -112,7 +112,7 @@ def main():
             lc.publish("PHOMO_IMAGE", image(img, 10000 + k, 100 + k))
             pump(0.05)
         print(json.dumps({"sent": 24}))
-    elif cmd == "record":  # twists with their arrival time and statuses for S seconds; "first" at the first twist
+    elif cmd == "record":  # twists with their arrival time and statuses for S seconds; "first" after N twists
         end = time.time() + float(sys.argv[3])
         got, said = [], False
         lc.subscribe("PHOMO_TWIST", lambda c, d: got.append((time.monotonic_ns() // 1000, twist_t.decode(d))))
@@ -120,13 +120,16 @@ def main():
         while time.time() < end:
             if select.select([lc.fileno()], [], [], 0.01)[0]:
                 lc.handle()
-            if got and not said:
+            if len(got) >= int(sys.argv[4]) and not said:
                 print("first", flush=True)
                 said = True
         s = statuses[-1] if statuses else None
         print(json.dumps({"twists": [{"arrival": a, "image_utime": t.image_utime, "status": t.status,
                                       "zero": all(v == 0 for v in list(t.linear) + list(t.angular))} for a, t in got],
                           "faults": sorted({x.fault for x in statuses}),
+                          "statuses": [{"image_utime": x.image_utime, "fault": x.fault, "age": x.image_age_us,
+                                        "total": x.total_us, "dropped": x.frames_dropped, "old": x.old_frames}
+                                       for x in statuses],
                           "last": {"frames_dropped": s.frames_dropped, "old_frames": s.old_frames,
                                    "image_age_us": s.image_age_us} if s else None}))
     elif cmd == "flood":  # the same frame as fast as this process can publish for S seconds, stamped with the clock

@@ -332,7 +332,9 @@ def test_after_a_pause_old_frames_do_not_move_the_robot(taught):
     robot answers an image older than 200 ms."""
     with private_network() as prefix:
         ctl = start_ctl(prefix, taught)
-        rec = subprocess.Popen([*prefix, sys.executable, ROOT / "tests" / "e2e" / "client.py", URL, "record", "8"],
+        # paused after the 10th twist: the controller has learned the stream's least delay (the
+        # simulator's first frame, stamped before its first render, arrives about a second late)
+        rec = subprocess.Popen([*prefix, sys.executable, ROOT / "tests" / "e2e" / "client.py", URL, "record", "8", "10"],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
         assert rec.stdout.readline().strip() == "ready"
         sim = subprocess.Popen([*prefix, BUILD / "bin" / "phomo-sim", "--scene", taught / "scene.yml", "--realtime",
