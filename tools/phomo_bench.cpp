@@ -182,11 +182,16 @@ void bench_size(int w, int h, int frames, std::vector<Result>& out, double* sink
   ServoConfig hom_cfg = servo_config(Method::homography, WeightKind::none, FeatureSet::dof4, false);
   hom_cfg.homography.finest_width = 320;
   const ServoModel hom = make_servo_model(cam, hom_cfg, view);
+  hom_cfg.homography.robust = 0;  // the robust weights' cost, in the same run
+  const ServoModel hom_plain = make_servo_model(cam, hom_cfg, view);
+  hom_cfg.homography.robust = HomographyParams{}.robust;
   hom_cfg.homography.finest_width = 160;
   const ServoModel hom160 = make_servo_model(cam, hom_cfg, view);
-  ServoData d_hom = make_servo_data(hom), d_hom160 = make_servo_data(hom160), d_homa = make_servo_data(hom);
+  ServoData d_hom = make_servo_data(hom), d_hom160 = make_servo_data(hom160), d_homa = make_servo_data(hom),
+            d_hom_plain = make_servo_data(hom_plain);
   std::vector<Case> steps;
   steps.push_back({"frame_homography", frames, [&] { return servo_step(hom, d_hom, cur, nullptr).twist[0]; }, {}});
+  steps.push_back({"frame_homography_unweighted", frames, [&] { return servo_step(hom_plain, d_hom_plain, cur, nullptr).twist[0]; }, {}});
   steps.push_back({"frame_homography_finest160", frames, [&] { return servo_step(hom160, d_hom160, cur, nullptr).twist[0]; }, {}});
   steps.push_back({"frame_homography_acquisition", few, [&] {
                      d_homa.homography.valid = false;
