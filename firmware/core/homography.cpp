@@ -114,6 +114,8 @@ struct CellSums {
 // scene is left out of the geometry and of the light alike.
 constexpr int kErrorBins = 1024, kErrorHistogram = 512;  // |e| up to 0.5 binned, beyond in the last
 constexpr double kMadToSigma = 1.4826;
+// A tracked frame is weighted when at least this fraction of its start's pixels are outliers.
+constexpr double kMinOutliers = 0.02;
 // A cell that disagrees with more than this fraction of its pixels left out is occluded (a card
 // edge across a cell leaves out a part of it and darkens its correlation). A wrong fit still needs
 // verify_fraction of the cells not occluded, and at most verify_occluded of them are.
@@ -425,15 +427,15 @@ double robust_cut(const HomographyParams& p, double median_abs) {
 // gradient vanishes, does not depend on the Hessian). The coefficients are fitted again on
 // every pass; a first pass that changes them much (a new light, a new candidate) only updates
 // them, so that no geometric step is taken on an error of the wrong light. cut: the robust
-// cut of the first pass (infinite: unweighted), updated from every pass's errors.
+// cut of the first pass, updated from every pass's errors; nullptr: unweighted throughout.
 int align_level(const HomographyModel& m, const HomographyLevel& L, const double* I, const double* clip,
                 const Intrinsics& ic, int iterations, Eigen::Matrix3d* G, Photo* ph, Accum* a, double* cut) {
   const long interior = static_cast<long>(L.camera.width - 2) * (L.camera.height - 2);
   int it = 0;
   Cholesky<8> solver;
   for (; it < iterations; ++it) {
-    accumulate(L, I, clip, ic, *G, *ph, it == 0, a, *cut);
-    *cut = robust_cut(m.params, a->median_abs);
+    accumulate(L, I, clip, ic, *G, *ph, it == 0, a, cut ? *cut : INFINITY);
+    if (cut) *cut = robust_cut(m.params, a->median_abs);
     if (a->count < 16 || overlap_of(*a, interior) < m.params.min_overlap) return it + 1;
     if (it == 0) solver.compute(a->H);
     if (!solver.ok) return it + 1;  // no texture in view to fix the eight parameters
@@ -657,15 +659,27 @@ MomentStatus align_homography(const HomographyModel& m, HomographyData& d, const
   // comes from a pass at the start (the previous frame's alignment and light, or the
   // candidate's): an occluder that arrived since is left out from the first step, before it
   // can pull the light and the pose.
-  auto refine = [&](Eigen::Matrix3d* Gc, Photo* pc, int lt, int lc) {
+  // A tracked frame (tracking true) is weighted only when its start shows outliers: at least
+  // kMinOutliers of the start level's pixels beyond the cut. A clean view is then the plain
+  // least-squares fit, frame after frame (the weights, coming and going on a few pixels near
+  // the cut, made the estimate jitter at the goal and tripled a frame's cost); a frame acquired
+  // afresh is always weighted.
+  auto refine = [&](Eigen::Matrix3d* Gc, Photo* pc, int lt, int lc, bool tracking = false) {
     const bool paired = lt == lc;
     double cut = INFINITY;
     if (m.params.robust > 0) {
-      accumulate(m.levels[lt], d.current[lc].data(), d.clipped[lc].data(), m.levels[lc].camera, *Gc, *pc, false, &a);
+      const HomographyLevel& Ls = m.levels[lt];
+      accumulate(Ls, d.current[lc].data(), d.clipped[lc].data(), m.levels[lc].camera, *Gc, *pc, false, &a);
       cut = robust_cut(m.params, a.median_abs);
+      if (tracking) {
+        accumulate(Ls, d.current[lc].data(), d.clipped[lc].data(), m.levels[lc].camera, *Gc, *pc, false, &a, cut);
+        if (!(a.outliers >= kMinOutliers * a.count)) cut = INFINITY;
+      }
     }
-    for (; lt >= 0 && lc >= 0; --lt, --lc) align_pair(lt, lc, m.params.iterations, Gc, pc, &cut);
-    if (!paired) align_pair(0, 0, m.params.iterations, Gc, pc, &cut);
+    // unweighted stays unweighted for the frame: align_level's passes keep the cut they are given
+    const bool weighted = std::isfinite(cut);
+    for (; lt >= 0 && lc >= 0; --lt, --lc) align_pair(lt, lc, m.params.iterations, Gc, pc, weighted ? &cut : nullptr);
+    if (!paired) align_pair(0, 0, m.params.iterations, Gc, pc, weighted ? &cut : nullptr);
     return judge_alignment(m, d.current[0].data(), d.clipped[0].data(), *Gc, *pc, cut, &a);
   };
   // the pair a scale s (frame over taught) starts on: the level offset round(log2 s), as
@@ -683,7 +697,7 @@ MomentStatus align_homography(const HomographyModel& m, HomographyData& d, const
     const int off = mag > 0 && std::isfinite(mag) ? static_cast<int>(std::lround(0.5 * std::log2(mag))) : 0;
     int lt = top, lc = top;
     start_pair(off, &lt, &lc);
-    best = refine(&G, &ph, lt, lc);
+    best = refine(&G, &ph, lt, lc, true);
   } else {
     // acquisition: every start at the coarsest level; the candidates with the smallest
     // residuals there refined in turn, the first that fits at the finest level and is
