@@ -9,6 +9,7 @@
 #include <thread>
 
 #include "bridge.hpp"
+#include "image_stamp.hpp"
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
@@ -136,11 +137,7 @@ int run_loop(sim::World& world, bool lockstep, long frames, double timeout_s, do
                              {"stale_twists", bridge.stale_twists()},
                              {"foreign_twists", bridge.foreign_twists()},
                              {"instance_changes", bridge.instance_changes()},
-                             {"image_source", [&] {
-                                char b[17];
-                                std::snprintf(b, sizeof b, "%016llx", static_cast<unsigned long long>(bridge.source()));
-                                return std::string(b);
-                              }()},
+                             {"image_source", source_id_hex(bridge.source())},
                              {"limited_twists", world.limited_twists()},
                              {"refused_twists", world.refused_twists()},
                              {"expired_twists", expired},

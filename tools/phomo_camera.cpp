@@ -176,19 +176,9 @@ int main(int argc, char** argv) {
     if (!(max_mib >= 0.001 && max_mib <= 1024)) throw cli::UsageError("--max-frame-mib must be in [0.001, 1024]");
     const long long max_bytes = static_cast<long long>(max_mib * 1048576.0);
     std::uint64_t source = 0;
-    if (source_hex.empty()) {
-      source = random_source_id();
-    } else {
-      std::size_t used = 0;
-      try {
-        source = std::stoull(source_hex, &used, 16);
-      } catch (const std::exception&) {
-        used = 0;
-      }
-      if (used != source_hex.size() || source == 0 || source_hex.size() > 16)
-        throw cli::UsageError("--source-id must be 1-16 hex digits, not 0");
-    }
-    std::fprintf(stderr, "phomo-camera: source id %016llx\n", static_cast<unsigned long long>(source));
+    if (source_hex.empty()) source = random_source_id();
+    else if (!parse_source_id(source_hex, &source)) throw cli::UsageError("--source-id must be 1-16 hex digits, not 0");
+    std::fprintf(stderr, "phomo-camera: source id %s\n", source_id_hex(source).c_str());
     Source src;
     src.loop = loop;
     if (!images.empty()) {
@@ -276,9 +266,7 @@ int main(int argc, char** argv) {
                              {"frames_dropped", dropped},  {"read_failures", failures},
                              {"unsupported_frames", unsupported}, {"too_large_frames", too_large},
                              {"rate_hz", secs > 0 ? published / secs : 0.0}, {"seconds", secs}};
-    char sid[17];
-    std::snprintf(sid, sizeof sid, "%016llx", static_cast<unsigned long long>(source));
-    o["source_id"] = sid;
+    o["source_id"] = source_id_hex(source);
     if (!src.error.empty()) o["error"] = src.error;
     std::printf("%s\n", o.dump(2).c_str());
     // a source that yielded nothing, or broke, is an error: never a silent exit 0

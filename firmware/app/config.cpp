@@ -1,6 +1,7 @@
 #include "config.hpp"
 
 #include "atomic_file.hpp"
+#include "source_id.hpp"
 
 #include <cctype>
 #include <cmath>
@@ -404,18 +405,9 @@ void apply(const Node& root, const Reader& r, ControllerConfig& c) {
     r.only(n, "lcm", {"url", "image", "twist", "status", "flange_twist", "image_source"});
     std::string src;
     r.str(n["image_source"], "lcm.image_source", &src);
-    if (!src.empty()) {
-      std::size_t used = 0;
-      unsigned long long id = 0;
-      try {
-        id = std::stoull(src, &used, 16);
-      } catch (const std::exception&) {
-        used = 0;
-      }
-      r.check(used == src.size() && id != 0 && src.size() <= 16, "lcm.image_source",
+    if (!src.empty())
+      r.check(parse_source_id(src, &c.image_source), "lcm.image_source",
               "'" + src + "' is not a source id (1-16 hex digits, not 0, as phomo-camera prints it; \"\": the first heard)");
-      c.image_source = id;
-    }
     r.str(n["flange_twist"], "lcm.flange_twist", &c.flange_twist_channel);
     r.str(n["url"], "lcm.url", &c.lcm_url);
     r.str(n["image"], "lcm.image", &c.image_channel);

@@ -120,11 +120,15 @@ void Controller::fill_twist(const Vector6d& v, std::int32_t code, std::int64_t n
   status.allocations = allocations;
 }
 
-void Controller::fault(std::int32_t code, std::int64_t now_us, std::int64_t image_utime, std::int64_t seq) {
+void Controller::hold(std::int32_t code) {
   status.mode = S::MODE_HOLD;
   status.fault = code;
   converged_count_ = 0;
   data_.plane_est.have_prev = false;  // the next frame's change is not one twist's
+}
+
+void Controller::fault(std::int32_t code, std::int64_t now_us, std::int64_t image_utime, std::int64_t seq) {
+  hold(code);
   fill_twist(Vector6d::Zero(), twist_fault(code), now_us, image_utime, seq);
 }
 
@@ -479,11 +483,7 @@ bool Controller::expire_if_old(std::int64_t arrival_us, std::int64_t now_us) {
   for (phomo::twist_t* t : {&twist, &flange_twist})
     for (int i = 0; i < 3; ++i) t->linear[i] = t->angular[i] = 0.0;
   twist.status = flange_twist.status = twist_fault(S::FAULT_OLD_FRAME);
-  status.mode = S::MODE_HOLD;
-  status.fault = S::FAULT_OLD_FRAME;
-  converged_count_ = 0;
-  data_.plane_est.have_prev = false;
-  (void)now_us;
+  hold(S::FAULT_OLD_FRAME);
   return true;
 }
 

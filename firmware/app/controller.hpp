@@ -63,6 +63,7 @@ class Controller {
   void dropped(std::int64_t n) { status.frames_dropped += n; }
 
  private:
+  void hold(std::int32_t code);  // the status and state of a fault's hold (no twist filled)
   void fault(std::int32_t code, std::int64_t now_us, std::int64_t image_utime, std::int64_t seq);
   void fill_twist(const Vector6d& v, std::int32_t code, std::int64_t now_us, std::int64_t image_utime, std::int64_t seq);
 

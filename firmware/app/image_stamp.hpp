@@ -8,18 +8,11 @@
 #pragma once
 
 #include <cstdint>
-#include <random>
 
 #include "bot_core/image_t.hpp"
+#include "source_id.hpp"
 
 namespace phomo {
-
-// A random 64-bit id, never 0.
-inline std::uint64_t random_source_id() {
-  std::random_device rd;
-  const std::uint64_t id = (std::uint64_t{rd()} << 32) ^ rd();
-  return id != 0 ? id : 1;
-}
 
 // Sets the stamps (the metadata's first entries; buffers reused frame to frame).
 inline void stamp_image(bot_core::image_t* m, std::uint64_t source, std::int64_t seq, bool virtual_clock = false) {

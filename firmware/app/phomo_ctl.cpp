@@ -26,6 +26,7 @@
 #include "cli.hpp"
 #include "config.hpp"
 #include "controller.hpp"
+#include "image_stamp.hpp"
 #include "event_log.hpp"
 #include "phomo/config_t.hpp"
 #include "png_file.hpp"
@@ -155,7 +156,7 @@ Setup resolve(ControllerConfig config) {
 int run_live(const Setup& s, double inject_ms, int inject_every, long inject_count) {
   const ControllerConfig& c = s.config;
   Controller ctl(c, s.camera, s.desired.view(), s.undistort);
-  const std::int64_t instance = static_cast<std::int64_t>((std::uint64_t{std::random_device{}()} << 32) ^ std::random_device{}());
+  const std::int64_t instance = static_cast<std::int64_t>(random_source_id());  // never 0
   ctl.set_instance(instance);
   lcm::LCM lc(c.lcm_url);
   if (!lc.good()) throw std::runtime_error("LCM: cannot open " + c.lcm_url);

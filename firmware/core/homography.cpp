@@ -161,7 +161,7 @@ struct Accum {
   long count = 0;    // pixels used (in view, neither clipped)
   double wsum = 0;   // their robust weights' sum (count when unweighted)
   long outliers = 0;  // pixels used with weight 0
-  double median_abs = 0;  // the median |e| of the pixels used (their weights aside)
+  double median_abs = 0;  // the median |e| of the pixels used (their weights aside); NaN when not asked for
   long in_view = 0;  // taught pixels in view
   double covered = 0;  // the fraction of the frame's level they cover
   // the photometric normal equations: P (upper triangle of phi phi^T, phi = (T, x T, y T, 1)),
@@ -172,12 +172,13 @@ struct Accum {
 // One pass over the level's interior taught pixels at G: H = sum w SD^T SD, b = sum w SD^T e
 // with the compensated error e = (I(G x) - (c0 + c1 x + c2 y) T(x) - c3) / c0 of the
 // coefficients c and the robust weight w of e (cut: infinite for none), the weighted sums
-// that fit the coefficients again, and the median |e|. cells: the verification's sums
+// that fit the coefficients again, and (median: when asked, for the next pass's cut) the
+// median |e|. cells: the verification's sums
 // (ncell x ncell cells), or nullptr.
 // L: the taught level; I, clip and c: the frame's level (the same level, or another on
 // acquisition at another scale).
 void accumulate(const HomographyLevel& L, const double* I, const double* clip, const Intrinsics& c,
-                const Eigen::Matrix3d& G, const Photo& ph, bool with_H, Accum* a, double cut = INFINITY,
+                const Eigen::Matrix3d& G, const Photo& ph, bool with_H, bool median, Accum* a, double cut = INFINITY,
                 CellSums* cells = nullptr, int ncell = 0) {
   const int W = L.camera.width, Hh = L.camera.height;  // the taught level's
   const int Wc = c.width, Hc = c.height;                 // the frame's
@@ -189,7 +190,8 @@ void accumulate(const HomographyLevel& L, const double* I, const double* clip, c
   double area = 0, wsum = 0;
   const bool weighted = std::isfinite(cut);
   const double icut = weighted ? 1.0 / cut : 0.0;
-  long hist[kErrorHistogram + 1] = {};
+  long hist[kErrorHistogram + 1];
+  if (median) std::fill(hist, hist + kErrorHistogram + 1, 0L);
   const double* tclip = L.clipped.data();
   const double lim = L.index == 0 ? kMaxClippedFinest : kMaxClippedCoarse;
   const double c0 = ph.c[0], c1 = ph.c[1], c2 = ph.c[2], c3 = ph.c[3], ic0 = 1.0 / c0;
@@ -228,7 +230,7 @@ void accumulate(const HomographyLevel& L, const double* I, const double* clip, c
       const double e = (Iw - (gy + c1 * x) * t - c3) * ic0;
       ++count;
       const double ae = std::abs(e);
-      ++hist[std::min(kErrorHistogram, static_cast<int>(ae * kErrorBins))];
+      if (median) ++hist[std::min(kErrorHistogram, static_cast<int>(ae * kErrorBins))];
       double wt = 1;
       if (weighted) {
         const double r = ae * icut;
@@ -290,10 +292,13 @@ void accumulate(const HomographyLevel& L, const double* I, const double* clip, c
   a->wsum = wsum;
   a->outliers = outliers;
   a->in_view = in_view;
-  long seen = 0;
-  int bin = 0;
-  for (; bin < kErrorHistogram && 2 * (seen + hist[bin]) < count; ++bin) seen += hist[bin];
-  a->median_abs = (bin + 0.5) / kErrorBins;
+  a->median_abs = NAN;
+  if (median) {
+    long seen = 0;
+    int bin = 0;
+    for (; bin < kErrorHistogram && 2 * (seen + hist[bin]) < count; ++bin) seen += hist[bin];
+    a->median_abs = (bin + 0.5) / kErrorBins;
+  }
   // the view covered: det(G) / w^3 per taught pixel, in frame pixels
   a->covered = std::abs(G.determinant()) * area * (c.fx * c.fy) / (L.camera.fx * L.camera.fy) /
                (static_cast<double>(Wc - 2) * (Hc - 2));
@@ -434,7 +439,7 @@ int align_level(const HomographyModel& m, const HomographyLevel& L, const double
   int it = 0;
   Cholesky<8> solver;
   for (; it < iterations; ++it) {
-    accumulate(L, I, clip, ic, *G, *ph, it == 0, a, cut ? *cut : INFINITY);
+    accumulate(L, I, clip, ic, *G, *ph, it == 0, cut != nullptr, a, cut ? *cut : INFINITY);
     if (cut) *cut = robust_cut(m.params, a->median_abs);
     if (a->count < 16 || overlap_of(*a, interior) < m.params.min_overlap) return it + 1;
     if (it == 0) solver.compute(a->H);
@@ -504,7 +509,7 @@ Verdict judge_alignment(const HomographyModel& m, const double* I, const double*
   const HomographyLevel& L = m.levels[0];
   const int nc = std::min(p.verify_cells, kMaxVerifyCells);
   CellSums cells[kMaxVerifyCells * kMaxVerifyCells];
-  accumulate(L, I, clip, L.camera, G, ph, false, a, cut, nc > 0 ? cells : nullptr, nc);
+  accumulate(L, I, clip, L.camera, G, ph, false, false, a, cut, nc > 0 ? cells : nullptr, nc);
   Verdict v;
   v.outliers = a->count > 0 ? static_cast<double>(a->outliers) / a->count : 0.0;
   v.overlap = overlap_of(*a, static_cast<long>(L.camera.width - 2) * (L.camera.height - 2));
@@ -669,10 +674,10 @@ MomentStatus align_homography(const HomographyModel& m, HomographyData& d, const
     double cut = INFINITY;
     if (m.params.robust > 0) {
       const HomographyLevel& Ls = m.levels[lt];
-      accumulate(Ls, d.current[lc].data(), d.clipped[lc].data(), m.levels[lc].camera, *Gc, *pc, false, &a);
+      accumulate(Ls, d.current[lc].data(), d.clipped[lc].data(), m.levels[lc].camera, *Gc, *pc, false, true, &a);
       cut = robust_cut(m.params, a.median_abs);
       if (tracking) {
-        accumulate(Ls, d.current[lc].data(), d.clipped[lc].data(), m.levels[lc].camera, *Gc, *pc, false, &a, cut);
+        accumulate(Ls, d.current[lc].data(), d.clipped[lc].data(), m.levels[lc].camera, *Gc, *pc, false, false, &a, cut);
         if (!(a.outliers >= kMinOutliers * a.count)) cut = INFINITY;
       }
     }
@@ -737,7 +742,7 @@ MomentStatus align_homography(const HomographyModel& m, HomographyData& d, const
             c.G << sc * std::cos(th), -sc * std::sin(th), i / cc.fx, sc * std::sin(th), sc * std::cos(th), j / cc.fy, 0,
                 0, 1;
             c.offset = off;
-            accumulate(Lt, d.current[lc].data(), d.clipped[lc].data(), cc, c.G, unit, false, &a);
+            accumulate(Lt, d.current[lc].data(), d.clipped[lc].data(), cc, c.G, unit, false, false, &a);
             if (overlap_of(a, tinterior) < m.params.min_overlap) continue;
             double msc = INFINITY;
             if (fit_photometric(m.params, Lt.camera, a, &c.ph, &msc)) {
@@ -755,10 +760,10 @@ MomentStatus align_homography(const HomographyModel& m, HomographyData& d, const
       const HomographyLevel& Lt = m.levels[lt];
       const Intrinsics& cc = m.levels[lc].camera;
       if (!std::isfinite(cut)) {
-        accumulate(Lt, d.current[lc].data(), d.clipped[lc].data(), cc, c->G, c->ph, false, &a);
+        accumulate(Lt, d.current[lc].data(), d.clipped[lc].data(), cc, c->G, c->ph, false, true, &a);
         cut = robust_cut(m.params, a.median_abs);
       }
-      accumulate(Lt, d.current[lc].data(), d.clipped[lc].data(), cc, c->G, c->ph, false, &a, cut);
+      accumulate(Lt, d.current[lc].data(), d.clipped[lc].data(), cc, c->G, c->ph, false, false, &a, cut);
       double msc = INFINITY;
       if (overlap_of(a, static_cast<long>(Lt.camera.width - 2) * (Lt.camera.height - 2)) < m.params.min_overlap ||
           !c->G.allFinite() || !fit_photometric(m.params, Lt.camera, a, &c->ph, &msc))

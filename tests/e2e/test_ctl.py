@@ -309,7 +309,10 @@ def test_a_second_camera_on_the_image_channel_holds_the_robot(taught):
                                 "--lcm-url", URL], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         try:
             time.sleep(0.5)
-            sim = subprocess.run([*prefix, BUILD / "bin" / "phomo-sim", "--scene", taught / "at_goal.yml", "--lockstep",
+            # real time: a plant frame drained behind a newer frame of the other camera gets no
+            # twist (only the newest waiting frame is answered), which a lockstep plant would
+            # wait for; this one goes on at its rate with the newest twist
+            sim = subprocess.run([*prefix, BUILD / "bin" / "phomo-sim", "--scene", taught / "at_goal.yml", "--realtime",
                                   "--frames", "60", "--lcm-url", URL], capture_output=True, text=True, timeout=120)
         finally:
             cam.send_signal(signal.SIGINT)
