@@ -17,7 +17,9 @@ option(PHOMO_WERROR "Treat warnings as errors" OFF)
 set(PHOMO_ARCH "native" CACHE STRING "value for -march (empty: compiler default)")
 
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
-add_compile_options(-Wall -Wextra)
+# -Wno-psabi: simd.hpp's blocks are wider than the baseline's registers; they never cross a
+# translation unit or the library's interface (static inline helpers), so the ABI note is moot.
+add_compile_options(-Wall -Wextra -Wno-psabi)
 if(PHOMO_WERROR)
   add_compile_options(-Werror)
 endif()
