@@ -11,10 +11,13 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 
 option(PHOMO_WERROR "Treat warnings as errors" OFF)
-# The moment kernel is written so the compiler can vectorize it; the target ISA decides
-# how wide. "native" suits a controller built where it runs; set e.g. x86-64-v3 for a
-# portable AVX2 build, or empty for the compiler's baseline (scalar fallback).
-set(PHOMO_ARCH "native" CACHE STRING "value for -march (empty: compiler default)")
+# The target CPU. The default, x86-64-v2 (SSE4.2, POPCNT: every x86-64 CPU since 2009), runs
+# on any robot PC; its hot kernels (PHOMO_HOT in simd.hpp) are also compiled for x86-64-v3
+# (AVX2, FMA) and x86-64-v4 (AVX-512) and picked at load time by the CPU present, so the
+# portable build loses nothing where the CPU is newer. "native" builds for the machine it is
+# built on (the kernels compiled once for it); empty: the compiler's own default.
+set(PHOMO_ARCH_BASELINE "x86-64-v2")
+set(PHOMO_ARCH "${PHOMO_ARCH_BASELINE}" CACHE STRING "value for -march (empty: compiler default)")
 
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 # -Wno-psabi: simd.hpp's blocks are wider than the baseline's registers; they never cross a
@@ -25,6 +28,9 @@ if(PHOMO_WERROR)
 endif()
 if(PHOMO_ARCH)
   add_compile_options(-march=${PHOMO_ARCH} -mprefer-vector-width=512)
+endif()
+if(PHOMO_ARCH STREQUAL PHOMO_ARCH_BASELINE AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
+  add_compile_definitions(PHOMO_DISPATCH=1)
 endif()
 # make fuzz: everything instrumented for libFuzzer (clang), the fuzz target added below
 option(PHOMO_FUZZ "Build the libFuzzer targets (clang only)" OFF)
@@ -38,8 +44,12 @@ if(PHOMO_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
 endif()
-# Release flags: -O3 without -ffast-math, so results are reproducible bit for bit.
+# Release flags: -O3 without -ffast-math, and no contraction of a * b + c into one FMA (GCC's
+# default, which only the x86-64-v3 and -v4 kernels could do): every instruction set rounds the
+# same operations the same way, so a log recorded on the robot's CPU replays bit for bit on
+# another (tests/tools/test_portable.py, under emulated CPUs).
 set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG")
+add_compile_options(-ffp-contract=off)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(OpenCV REQUIRED COMPONENTS core imgcodecs imgproc videoio calib3d)

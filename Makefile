@@ -17,7 +17,7 @@ APT_PACKAGES := build-essential cmake ninja-build pkg-config git \
   libeigen3-dev libopencv-dev liblcm-dev liblcm-bin libglib2.0-dev \
   libmujoco-dev libosmesa6-dev libgtest-dev nlohmann-json3-dev libyaml-cpp-dev libcli11-dev libtinyxml2-dev libpng-dev \
   python3 python3-venv python3-pip iproute2 systemd clang libclang-rt-14-dev \
-  liblcm-java libjchart2d-java default-jdk-headless
+  liblcm-java libjchart2d-java default-jdk-headless qemu-user
 
 .PHONY: all build install lcm-spy-types lcm-spy setup setup-apt setup-venv test test-cpp test-py test-sanitize bench clean demo tune-example fuzz study
 

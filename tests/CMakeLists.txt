@@ -34,14 +34,15 @@ phomo_test(test_control core/test_control.cpp)
 phomo_test(test_homography core/test_homography.cpp)
 phomo_test(test_atomic_file app/test_atomic_file.cpp)
 
-# The same moment tests against a core built for the x86-64 baseline (SSE2, no AVX):
-# proves the portable path of the kernel, which a -march=native build never runs.
+# The same moment tests against a core built for the x86-64 baseline (SSE2, no AVX) and without
+# the kernels for newer CPUs: proves the portable path of the kernel, which a CPU with AVX2 never
+# runs in the default build (its dispatch picks the x86-64-v3 kernel).
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
   add_library(phomo_core_portable STATIC
     ../firmware/core/camera.cpp ../firmware/core/weights.cpp ../firmware/core/moments.cpp
     ../firmware/core/interaction.cpp ../firmware/core/pose.cpp)
   target_include_directories(phomo_core_portable PUBLIC ../firmware/core)
-  target_compile_options(phomo_core_portable PRIVATE -march=x86-64 -mtune=generic -Wno-psabi)
+  target_compile_options(phomo_core_portable PRIVATE -march=x86-64 -mtune=generic -Wno-psabi -UPHOMO_DISPATCH)
   target_link_libraries(phomo_core_portable PUBLIC Eigen3::Eigen)
   add_executable(test_moments_portable core/test_moments.cpp support/plane_render.cpp)
   target_include_directories(test_moments_portable PRIVATE support)

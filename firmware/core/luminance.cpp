@@ -12,7 +12,7 @@ namespace phomo {
 namespace {
 
 // Image into a dense [0, 1] buffer (vectorizable per row).
-void to_unit(const ImageView& img, double* out) {
+PHOMO_HOT void to_unit(const ImageView& img, double* out) {
   const double s = pixel_scale(img.type);
   for (int v = 0; v < img.height; ++v) {
     const std::uint8_t* r = img.row(v);
@@ -44,7 +44,7 @@ void to_unit(const ImageView& img, double* out) {
 // k = 1 is to_unit. Fixed work per frame: every full-resolution pixel of the used blocks
 // is read once, a row at a time.
 template <typename P>
-void block_average(const ImageView& img, int k, double scale, double* out, int W, int H) {
+PHOMO_HOT void block_average(const ImageView& img, int k, double scale, double* out, int W, int H) {
   for (int v = 0; v < H; ++v) {
     double* o = out + static_cast<std::size_t>(v) * W;
     for (int u = 0; u < W; ++u) o[u] = 0.0;
@@ -67,7 +67,7 @@ constexpr int kH = 21;  // upper triangle of the 6x6 H
 // a time. G supplies the gradients (current or desired image), I and Is the error.
 // Unit-stride rows load blocks directly; subsampled ones gather into a block first; the
 // last partial block is zero-padded (zero gradient and error add nothing).
-void accumulate(const LuminanceModel& m, const double* G, const double* I, const double* Is,
+PHOMO_HOT void accumulate(const LuminanceModel& m, const double* G, const double* I, const double* Is,
                 const Plane& pl, bool with_H, LuminanceResult* out) {
   const int W = m.camera.width, H = m.camera.height, st = m.params.step;
   const Block hfx = splat(0.5 * m.camera.fx), hfy = splat(0.5 * m.camera.fy);

@@ -8,7 +8,7 @@
 #include <stdexcept>
 #include <type_traits>
 
-#if defined(__AVX2__)
+#if defined(__x86_64__)
 #include <immintrin.h>
 #endif
 
@@ -129,133 +129,60 @@ MomentData make_moment_data(const MomentModel& model) {
 
 namespace {
 
-static_assert(kLanes == 8, "the AVX2 loads below widen 8 values");
-
-// Widen kLanes stored values to doubles. GCC 12 does not vectorize the integer widening
-// of __builtin_convertvector well, so where AVX2 is available the two integer types use
-// its zero-extension instructions; everything else (and every type without AVX2) is the
-// portable conversion.
-template <typename T>
-inline Block load_block(const T* p) {
-  typedef T Raw __attribute__((vector_size(kLanes * sizeof(T))));
-  Raw r;
-  std::memcpy(&r, p, sizeof r);
-  if constexpr (std::is_integral_v<T>) {
-    typedef std::int32_t Wide __attribute__((vector_size(kLanes * sizeof(std::int32_t))));
-    return __builtin_convertvector(__builtin_convertvector(r, Wide), Block);
-  } else {
-    return __builtin_convertvector(r, Block);
-  }
-}
-
+// The kernel for the build's own target, and (PHOMO_DISPATCH) for x86-64-v3 and -v4 as well,
+// picked at run time by the CPU present (simd.hpp). A C++ front end reads the whole file
+// before it applies a target pragma, so the ISA macros (__AVX2__) do not follow the pragma:
+// the kernel is told by PHOMO_KERNEL_* which intrinsics its target has.
+namespace isa_base {
 #if defined(__AVX2__)
-inline Block widen_i32(__m256i i32) {
-#if defined(__AVX512F__)
-  return _mm512_maskz_cvtepi32_pd(0xFF, i32);  // the unmasked form trips GCC 12 -Wmaybe-uninitialized
+#define PHOMO_KERNEL_AVX2 1
 #else
-  const __m256d lo = _mm256_cvtepi32_pd(_mm256_castsi256_si128(i32));
-  const __m256d hi = _mm256_cvtepi32_pd(_mm256_extracti128_si256(i32, 1));
-  Block b;
-  std::memcpy(&b, &lo, sizeof lo);
-  std::memcpy(reinterpret_cast<char*>(&b) + sizeof lo, &hi, sizeof hi);
-  return b;
+#define PHOMO_KERNEL_AVX2 0
 #endif
-}
-template <>
-inline Block load_block<std::uint8_t>(const std::uint8_t* p) {
-  return widen_i32(_mm256_cvtepu8_epi32(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(p))));
-}
-template <>
-inline Block load_block<std::uint16_t>(const std::uint16_t* p) {
-  return widen_i32(_mm256_cvtepu16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(p))));
-}
+#if defined(__AVX512F__)
+#define PHOMO_KERNEL_AVX512 1
+#else
+#define PHOMO_KERNEL_AVX512 0
 #endif
+#include "moments_kernel.inc"
+#undef PHOMO_KERNEL_AVX2
+#undef PHOMO_KERNEL_AVX512
+}  // namespace isa_base
+#if defined(PHOMO_DISPATCH) && defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#pragma GCC push_options
+#pragma GCC target("arch=x86-64-v3")
+namespace isa_v3 {
+#define PHOMO_KERNEL_AVX2 1
+#define PHOMO_KERNEL_AVX512 0
+#include "moments_kernel.inc"
+#undef PHOMO_KERNEL_AVX2
+#undef PHOMO_KERNEL_AVX512
+}  // namespace isa_v3
+#pragma GCC pop_options
+#pragma GCC push_options
+#pragma GCC target("arch=x86-64-v4")
+namespace isa_v4 {
+#define PHOMO_KERNEL_AVX2 1
+#define PHOMO_KERNEL_AVX512 1
+#include "moments_kernel.inc"
+#undef PHOMO_KERNEL_AVX2
+#undef PHOMO_KERNEL_AVX512
+}  // namespace isa_v4
+#pragma GCC pop_options
+#define PHOMO_MOMENTS_DISPATCH 1
+#endif
+using isa_base::RowSumsFn;
 
-// R_r[p] = sum_i x_i^p w_r[i] src_r[i] for p = 0..N over n pixels of ROWS rows at once.
-// Rows share the loads of the x-power table; each lane accumulates independently, so the
-// order of additions is fixed by the code (bit-identical results for identical input).
-// The last partial block is copied into a zero-padded buffer, never read past the row.
-template <int N, typename T, bool Weighted, int ROWS>
-void row_sums(const std::uint8_t* const* raw, const double* const* w, const double* xp,
-              int xp_stride, int n, double* const* R) {
-  Block acc[ROWS][N + 1];
-  for (int r = 0; r < ROWS; ++r)
-    for (int p = 0; p <= N; ++p) acc[r][p] = Block{};
-  const T* src[ROWS];
-  for (int r = 0; r < ROWS; ++r) src[r] = reinterpret_cast<const T*>(raw[r]);
-  auto block = [&](int b, const T* const* s, const double* const* wr) {
-    Block J[ROWS];
-    for (int r = 0; r < ROWS; ++r) {
-      J[r] = load_block(s[r]);
-      if (Weighted) {
-        Block wb;
-        std::memcpy(&wb, wr[r], sizeof wb);
-        J[r] *= wb;
-      }
-    }
-#pragma GCC unroll 16
-    for (int p = 0; p <= N; ++p) {
-      Block x;
-      std::memcpy(&x, xp + p * xp_stride + b, sizeof x);
-      for (int r = 0; r < ROWS; ++r) acc[r][p] += x * J[r];
-    }
-  };
-  const int full = n / kLanes * kLanes;
-  for (int b = 0; b < full; b += kLanes) {
-    const T* s[ROWS];
-    const double* wr[ROWS];
-    for (int r = 0; r < ROWS; ++r) {
-      s[r] = src[r] + b;
-      wr[r] = Weighted ? w[r] + b : nullptr;
-    }
-    block(b, s, wr);
-  }
-  if (full < n) {
-    T tail[ROWS][kLanes] = {};
-    double wtail[ROWS][kLanes] = {};
-    const T* s[ROWS];
-    const double* wr[ROWS];
-    for (int r = 0; r < ROWS; ++r) {
-      for (int l = 0; full + l < n; ++l) {
-        tail[r][l] = src[r][full + l];
-        if (Weighted) wtail[r][l] = w[r][full + l];
-      }
-      s[r] = tail[r];
-      wr[r] = wtail[r];
-    }
-    block(full, s, wr);
-  }
-  for (int r = 0; r < ROWS; ++r)
-    for (int p = 0; p <= N; ++p) {
-      double sum = 0.0;
-      for (int l = 0; l < kLanes; ++l) sum += acc[r][p][l];
-      R[r][p] = sum;
-    }
-}
-
-using RowSumsFn = void (*)(const std::uint8_t* const*, const double* const*, const double*, int,
-                           int, double* const*);
-
-template <int N, int ROWS>
-RowSumsFn pick_type(PixelType t, bool weighted) {
-  switch (t) {
-    case PixelType::u8:
-      return weighted ? &row_sums<N, std::uint8_t, true, ROWS> : &row_sums<N, std::uint8_t, false, ROWS>;
-    case PixelType::u16:
-      return weighted ? &row_sums<N, std::uint16_t, true, ROWS> : &row_sums<N, std::uint16_t, false, ROWS>;
-    case PixelType::f32:
-      return weighted ? &row_sums<N, float, true, ROWS> : &row_sums<N, float, false, ROWS>;
-    case PixelType::f64:
-      return weighted ? &row_sums<N, double, true, ROWS> : &row_sums<N, double, false, ROWS>;
-  }
-  return nullptr;
-}
-
-template <int ROWS, int... Ns>
-RowSumsFn pick(int order, PixelType t, bool weighted, std::integer_sequence<int, Ns...>) {
-  RowSumsFn found = nullptr;
-  ((Ns == order ? (found = pick_type<Ns, ROWS>(t, weighted), 0) : 0), ...);
-  return found;
+// The kernel of the best instruction set this CPU has.
+template <int ROWS>
+RowSumsFn pick_kernel(int order, PixelType t, bool weighted) {
+  const auto orders = std::make_integer_sequence<int, kMaxOrder + 1>{};
+#if PHOMO_MOMENTS_DISPATCH
+  static const int isa = __builtin_cpu_supports("x86-64-v4") ? 4 : __builtin_cpu_supports("x86-64-v3") ? 3 : 2;
+  if (isa == 4) return isa_v4::pick<ROWS>(order, t, weighted, orders);
+  if (isa == 3) return isa_v3::pick<ROWS>(order, t, weighted, orders);
+#endif
+  return isa_base::pick<ROWS>(order, t, weighted, orders);
 }
 
 // Accumulate one row's x-sums into the moments: m_pq += y^q R_p.
@@ -280,9 +207,8 @@ MomentStatus compute_moments_roi(const MomentModel& model, MomentData& data,
 
   const int N = model.order;
   const bool weighted = !model.w.empty();
-  const auto orders = std::make_integer_sequence<int, kMaxOrder + 1>{};
-  const RowSumsFn two = pick<2>(N, image.type, weighted, orders);
-  const RowSumsFn one = pick<1>(N, image.type, weighted, orders);
+  const RowSumsFn two = pick_kernel<2>(N, image.type, weighted);
+  const RowSumsFn one = pick_kernel<1>(N, image.type, weighted);
   const int n = roi.width();
   const std::size_t off = roi.u0 * pixel_bytes(image.type);
   const int pw = model.padded_width;

@@ -1,5 +1,7 @@
 #include "remap.hpp"
 
+#include "simd.hpp"  // PHOMO_HOT
+
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
@@ -83,7 +85,7 @@ RemapData make_remap_data(const RemapModel& model) {
 namespace {
 
 template <typename T>
-void remap_rows(const RemapModel& m, const ImageView& in, T* out) {
+PHOMO_HOT void remap_rows(const RemapModel& m, const ImageView& in, T* out) {
   const int W = m.width, H = m.height;
   const std::size_t stride = in.stride;
   const bool two_x = W > 1, two_y = H > 1;

@@ -6,6 +6,18 @@
 
 #include <cstring>
 
+// PHOMO_HOT: a hot kernel compiled for several instruction sets and picked at load time by
+// the CPU it runs on (GCC's function multiversioning: an ifunc resolver). The build's
+// baseline (PHOMO_ARCH, x86-64-v2 by default: any x86-64 CPU since 2009) runs everywhere;
+// the x86-64-v3 (AVX2, FMA) and x86-64-v4 (AVX-512) clones run where the CPU has them.
+// A build for one CPU (PHOMO_ARCH=native) or by a compiler without clones of templates
+// (Clang 14: the fuzz build) compiles the kernel once.
+#if defined(PHOMO_DISPATCH) && defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define PHOMO_HOT __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
+#else
+#define PHOMO_HOT
+#endif
+
 namespace phomo {
 
 constexpr int kLanes = 8;
