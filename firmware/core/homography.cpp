@@ -5,6 +5,7 @@
 #include <stdexcept>
 
 #include "luminance.hpp"  // coarse_camera, image_to_level
+#include "simd.hpp"      // PHOMO_HOT
 
 namespace phomo {
 
@@ -13,13 +14,13 @@ namespace {
 // A level pixel whose support is clipped for more than this fraction is left out: strictly
 // at the finest level, where the pose is decided; loosely on the coarser ones, whose wide
 // supports would otherwise leave nothing of a partly overexposed view to acquire on.
-constexpr double kMaxClippedFinest = 0.1, kMaxClippedCoarse = 0.5;
+constexpr double kMaxClippedFinest = 0.0, kMaxClippedCoarse = 0.5;
 
 using Vector8d = Eigen::Matrix<double, 8, 1>;
 using Matrix8d = Eigen::Matrix<double, 8, 8>;
 
 // 2 x 2 block averages of a W x H buffer into (W / 2) x (H / 2).
-void halve(const double* in, int W, double* out, int w, int h) {
+PHOMO_HOT void halve(const double* in, int W, double* out, int w, int h) {
   for (int v = 0; v < h; ++v) {
     const double* a = in + static_cast<std::size_t>(2 * v) * W;
     const double* b = a + W;
@@ -29,7 +30,7 @@ void halve(const double* in, int W, double* out, int w, int h) {
 }
 
 // Separable [1 2 1] / 4 smoothing, the border replicated. tmp: W x H.
-void smooth(const double* in, int W, int H, double* tmp, double* out) {
+PHOMO_HOT void smooth(const double* in, int W, int H, double* tmp, double* out) {
   for (int v = 0; v < H; ++v) {
     const double* r = in + static_cast<std::size_t>(v) * W;
     double* t = tmp + static_cast<std::size_t>(v) * W;
@@ -114,6 +115,8 @@ struct CellSums {
 // scene is left out of the geometry and of the light alike.
 constexpr int kErrorBins = 1024, kErrorHistogram = 512;  // |e| up to 0.5 binned, beyond in the last
 constexpr double kMadToSigma = 1.4826;
+// A tracked frame starts on the pair this many levels above the finest (align_homography).
+constexpr int kTrackLevels = 3;
 // A tracked frame is weighted when at least this fraction of its start's pixels are outliers.
 constexpr double kMinOutliers = 0.02;
 // A cell that disagrees with more than this fraction of its pixels left out is occluded (a card
@@ -123,7 +126,7 @@ constexpr double kOccludedCell = 0.1;
 
 // The fraction of each k x k block of an integer image at the type's black or white.
 template <typename P>
-void clipped_blocks(const ImageView& img, int k, double hi, double* out, int W, int H) {
+PHOMO_HOT void clipped_blocks(const ImageView& img, int k, double hi, double* out, int W, int H) {
   const double s = 1.0 / (k * k);
   for (int v = 0; v < H; ++v) {
     double* o = out + static_cast<std::size_t>(v) * W;
@@ -177,7 +180,7 @@ struct Accum {
 // (ncell x ncell cells), or nullptr.
 // L: the taught level; I, clip and c: the frame's level (the same level, or another on
 // acquisition at another scale).
-void accumulate(const HomographyLevel& L, const double* I, const double* clip, const Intrinsics& c,
+PHOMO_HOT void accumulate(const HomographyLevel& L, const double* I, const double* clip, const Intrinsics& c,
                 const Eigen::Matrix3d& G, const Photo& ph, bool with_H, bool median, Accum* a, double cut = INFINITY,
                 CellSums* cells = nullptr, int ncell = 0) {
   const int W = L.camera.width, Hh = L.camera.height;  // the taught level's
@@ -195,7 +198,7 @@ void accumulate(const HomographyLevel& L, const double* I, const double* clip, c
   const double* tclip = L.clipped.data();
   const double lim = L.index == 0 ? kMaxClippedFinest : kMaxClippedCoarse;
   const double c0 = ph.c[0], c1 = ph.c[1], c2 = ph.c[2], c3 = ph.c[3], ic0 = 1.0 / c0;
-  const double* sd = L.sd.data();
+  const float* sd = L.sd.data();
   for (int v = 1; v < Hh - 1; ++v) {
     const double y = L.y[v];
     const double* T = L.desired.data() + static_cast<std::size_t>(v) * W;
@@ -702,7 +705,22 @@ MomentStatus align_homography(const HomographyModel& m, HomographyData& d, const
     const int off = mag > 0 && std::isfinite(mag) ? static_cast<int>(std::lround(0.5 * std::log2(mag))) : 0;
     int lt = top, lc = top;
     start_pair(off, &lt, &lc);
-    best = refine(&G, &ph, lt, lc, true);
+    // A tracked frame starts kTrackLevels above the finest pair: a frame's motion is a pixel or
+    // two there, and the coarsest levels' wide supports, blurred and partly clipped, have optima
+    // of their own that a start already at the answer can be pulled away to (a gain of 1.25 on
+    // the astronaut: 0.1 of the view at the coarsest level, not recovered below). A start that
+    // does not verify there runs again coarse to fine from the top, from the same start.
+    const int down = std::max(0, std::min(lt, lc) - kTrackLevels);
+    const Eigen::Matrix3d G0 = G;
+    const Photo ph0 = ph;
+    best = refine(&G, &ph, lt - down, lc - down, true);
+    const bool fits = best.photometric_ok && best.verified && best.overlap >= m.params.min_overlap &&
+                      255.0 * std::sqrt(best.ms) <= m.params.max_residual;
+    if (!fits && down > 0) {
+      G = G0;
+      ph = ph0;
+      best = refine(&G, &ph, lt, lc, true);
+    }
   } else {
     // acquisition: every start at the coarsest level; the candidates with the smallest
     // residuals there refined in turn, the first that fits at the finest level and is

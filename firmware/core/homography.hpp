@@ -113,7 +113,10 @@ struct HomographyLevel {
   int index = 0;       // 0: the finest level
   std::vector<double> desired;  // T, smoothed, in [0, 1]
   std::vector<double> x, y;     // normalized coordinates of columns and rows
-  std::vector<double> sd;       // steepest-descent images, 8 per interior pixel (row-major)
+  // steepest-descent images, 8 per interior pixel (row-major), in single precision: they set
+  // the step's direction, not its fixed point (the error is exact, in double), and half the
+  // bytes are half the memory a frame streams through (and locks)
+  std::vector<float> sd;
   std::vector<double> clipped;  // the clipped fraction of the taught pixel's support
 };
 
