@@ -64,8 +64,7 @@ def status_json(s):
 
 
 def main():
-    cmd = sys.argv[2]
-    time.sleep(0.3)  # let the controller subscribe
+    cmd = sys.argv[2]  # the controller is listening: the tests start it and wait for its start line
     if cmd == "sequence":  # publish the same frame N times, one at a time, stamped as a camera does
         img = read_pgm(sys.argv[3])
         n = int(sys.argv[4])

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "sim"))
-from netns import private_network  # noqa: E402
+from netns import private_network, wait_for_log, wait_for_stderr  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 BUILD = Path(os.environ.get("PHOMO_BUILD", ROOT / "build"))
@@ -55,8 +55,12 @@ def taught(tmp_path):
 
 
 def start_ctl(prefix, tmp, *extra):
-    return subprocess.Popen([*prefix, BUILD / "bin" / "phomo-ctl", "--config", tmp / "ctl.yml", "--desired", tmp / "desired",
-                             "--lcm-url", URL, *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    """phomo-ctl, returned once it says it is listening (its start line, printed after it has
+    subscribed), or once it has exited."""
+    p = subprocess.Popen([*prefix, BUILD / "bin" / "phomo-ctl", "--config", tmp / "ctl.yml", "--desired", tmp / "desired",
+                          "--lcm-url", URL, *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    p.early_stderr = wait_for_stderr(p, "listening on")
+    return p
 
 
 def client(prefix, *args):
@@ -68,8 +72,8 @@ def client(prefix, *args):
 
 def stop(p):
     p.send_signal(signal.SIGTERM)
-    out, err = p.communicate(timeout=10)
-    return p.returncode, err
+    out, err = p.communicate(timeout=60)
+    return p.returncode, getattr(p, "early_stderr", "") + err
 
 
 def test_injected_delay_gives_the_expected_misses_hold_and_recovery(taught):
@@ -118,8 +122,8 @@ def test_replay_reproduces_the_live_twists_bit_for_bit(taught):
     log = taught / "run.lcmlog"
     with private_network() as prefix:
         logger = subprocess.Popen([*prefix, "lcm-logger", f"--lcm-url={URL}", "--channel=PHOMO_.*", "--quiet", log])
+        wait_for_log(prefix, URL, log)  # the logger listens before the first frame
         ctl = start_ctl(prefix, taught)
-        time.sleep(1.0)  # the logger must be listening before the first frame
         sim = subprocess.run([*prefix, BUILD / "bin" / "phomo-sim", "--scene", taught / "scene.yml", "--lockstep",
                               "--frames", "60", "--lcm-url", URL], capture_output=True, text=True, timeout=120)
         time.sleep(0.3)
@@ -164,7 +168,6 @@ def test_two_controllers_on_one_url_both_hold(taught):
     with private_network() as prefix:
         a = start_ctl(prefix, taught)
         b = start_ctl(prefix, taught)
-        time.sleep(0.5)
         try:
             sim = subprocess.run([*prefix, BUILD / "bin" / "phomo-sim", "--scene", taught / "scene.yml", "--lockstep",
                                   "--frames", "20", "--lcm-url", URL], capture_output=True, text=True, timeout=120)

@@ -28,3 +28,37 @@ def private_network():
         yield ["ip", "netns", "exec", ns]
     finally:
         subprocess.run(["ip", "netns", "del", ns], check=False)
+
+
+def wait_for_stderr(proc, text, timeout=120.0):
+    """Reads proc's stderr (a text pipe) line by line until a line holds text: an event, not a
+    fixed time, so a loaded machine only makes the wait longer. Returns the lines read (the
+    caller keeps them: they are no longer in the pipe). Stops early when the process exits
+    (the lines say why); kills it after timeout seconds without the line."""
+    import threading
+    timer = threading.Timer(timeout, proc.kill)
+    timer.start()
+    lines = []
+    try:
+        for line in iter(proc.stderr.readline, ""):
+            lines.append(line)
+            if text in line:
+                break
+    finally:
+        timer.cancel()
+    return "".join(lines)
+
+
+def wait_for_log(prefix, url, log, channel="PHOMO_LOGGER_PROBE", timeout=120.0):
+    """Publishes a probe message inside the namespace until lcm-logger has written it to log:
+    the logger is then listening (instead of sleeping and hoping it is)."""
+    import sys
+    import time
+    code = ("import lcm, sys; lc = lcm.LCM(sys.argv[1]); lc.publish(sys.argv[2], b'probe')")
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        subprocess.run([*prefix, sys.executable, "-c", code, url, channel], check=True, capture_output=True)
+        if os.path.exists(log) and os.path.getsize(log) > 0:
+            return
+        time.sleep(0.05)  # a poll period, not a guess at readiness
+    raise TimeoutError(f"lcm-logger wrote nothing to {log} in {timeout} s")

@@ -61,6 +61,7 @@ def main():
         answered[0] += 1
 
     lc.subscribe("PHOMO_POSE", on_pose)
+    print("listening on PHOMO_POSE", file=sys.stderr, flush=True)  # the tests wait for this line
     while answered[0] < count:
         lc.handle_timeout(10000)
     time.sleep(3600)  # silent, subscribed to nothing more: killed by the test

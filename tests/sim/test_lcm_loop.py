@@ -5,13 +5,12 @@ import math
 import os
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
-from netns import private_network  # noqa: E402
+from netns import private_network, wait_for_stderr  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 BUILD = Path(os.environ.get("PHOMO_BUILD", ROOT / "build"))
@@ -155,11 +154,11 @@ def test_the_plant_follows_one_controller_of_two(tmp_path):
     script = str(ROOT / "tests" / "sim" / "p_controller.py")
     with private_network() as prefix:
         a = subprocess.Popen([*prefix, sys.executable, script, URL, "2.0", str(10**9), "0.01,0,0,0,0,0", "1"], env=env,
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-        time.sleep(0.5)  # the first controller is subscribed first
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        wait_for_stderr(a, "listening on")  # the first controller is subscribed first
         b = subprocess.Popen([*prefix, sys.executable, script, URL, "2.0", str(10**9), "-0.01,0,0,0,0,0", "2"], env=env,
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-        time.sleep(0.5)
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        wait_for_stderr(b, "listening on")
         try:
             sim = subprocess.run([*prefix, str(BUILD / "bin" / "phomo-sim"), "--scene", str(tmp_path / "scene.yml"),
                                   "--lockstep", "--frames", "30", "--lcm-url", URL], capture_output=True, text=True,
