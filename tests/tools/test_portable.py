@@ -3,7 +3,8 @@ beyond that baseline outside the kernels compiled per instruction set and picked
 (PHOMO_HOT clones, the moment kernel's isa_v3 / isa_v4), and phomo-ctl runs on emulated CPUs
 that lack what this machine has: a log replayed under qemu-user as a Nehalem (x86-64-v2, the
 baseline kernels) and as a Haswell (x86-64-v3 kernels, no AVX-512) gives the twists of the
-replay on this CPU, bit for bit."""
+replay on this CPU, bit for bit, for the default and a moment kind (against the Nehalem with
+glibc's FMA variants of its maths functions masked here, as a Nehalem has none: NO_FMA_LIBM)."""
 import json
 import os
 import re
@@ -96,6 +97,7 @@ CONFIG = """control:
 timing:
   deadline_ms: 1000.0   # an emulated CPU is slow: no frame is late for this test
 """
+CONFIGS = {"homography": CONFIG, "moments": 'method: {kind: "moments", features: "6dof"}\n' + CONFIG}
 
 
 def write_image_log(path, frames):
@@ -123,7 +125,8 @@ def image_log(tmp_path_factory):
     import matplotlib.image as mpimg
     tmp = tmp_path_factory.mktemp("portable")
     (tmp / "scene.yml").write_text(SCENE)
-    (tmp / "ctl.yml").write_text(CONFIG)
+    for kind, text in CONFIGS.items():
+        (tmp / f"{kind}.yml").write_text(text)
     d = tmp / "desired"
     d.mkdir()
     sim = BUILD / "bin" / "phomo-sim"
@@ -143,10 +146,18 @@ def image_log(tmp_path_factory):
     return tmp
 
 
-def replay(tmp, out, prefix=()):
-    r = subprocess.run([*prefix, BUILD / "bin" / "phomo-ctl", "--config", tmp / "ctl.yml", "--desired", tmp / "desired",
+# glibc's libm picks its own FMA variants of sin, cos, atan2 and pow on a CPU with FMA: they
+# may round the last bit differently from the SSE2 ones a Nehalem gets (measured: the moment
+# kind's twists 1e-14 apart, identical once the variants are masked). The comparison with an
+# emulated CPU without FMA masks them here too, so that it judges phomo's own code.
+NO_FMA_LIBM = "glibc.cpu.hwcaps=-AVX2,-FMA,-AVX,-FMA4"
+
+
+def replay(tmp, kind, out, prefix=(), libm_without_fma=False):
+    env = dict(os.environ, GLIBC_TUNABLES=NO_FMA_LIBM) if libm_without_fma else None
+    r = subprocess.run([*prefix, BUILD / "bin" / "phomo-ctl", "--config", tmp / f"{kind}.yml", "--desired", tmp / "desired",
                         "--replay", tmp / "images.lcmlog", "--out", tmp / out], capture_output=True, text=True,
-                       timeout=900)
+                       timeout=900, env=env)
     assert r.returncode == 0, f"{prefix}: rc {r.returncode}\n{r.stderr}"
     assert json.loads(r.stdout)["images"] == 8
     return tmp / out
@@ -164,14 +175,17 @@ def twists(log):
     return out
 
 
+@pytest.mark.parametrize("kind", ["homography", "moments"])
 @pytest.mark.parametrize("cpu", ["Nehalem", "Haswell"])
-def test_phomo_ctl_replays_bit_for_bit_on_an_emulated_older_cpu(baseline_build, image_log, cpu):
+def test_phomo_ctl_replays_bit_for_bit_on_an_emulated_older_cpu(baseline_build, image_log, cpu, kind):
     qemu = shutil.which("qemu-x86_64")
     assert qemu, "qemu-x86_64 missing: make setup installs qemu-user"
-    here = twists(replay(image_log, "here.lcmlog"))
+    fma = cpu != "Nehalem"
+    here_log = replay(image_log, kind, f"here-{kind}-{cpu}.lcmlog", libm_without_fma=not fma)
+    here = twists(here_log)
     assert len(here) == 8 and any(max(map(abs, t[2])) > 1e-4 for t in here), here  # it moved: not all zero
-    there = twists(replay(image_log, f"{cpu}.lcmlog", prefix=(qemu, "-cpu", cpu)))
+    there_log = replay(image_log, kind, f"{cpu}-{kind}.lcmlog", prefix=(qemu, "-cpu", cpu))
+    there = twists(there_log)
     assert there == here, f"{cpu}: {[(a, b) for a, b in zip(here, there) if a != b][:2]}"
-    r = subprocess.run([VENV_BIN / "phomo-log", "compare", image_log / "here.lcmlog", image_log / f"{cpu}.lcmlog",
-                        "--json"], capture_output=True, text=True)
+    r = subprocess.run([VENV_BIN / "phomo-log", "compare", here_log, there_log, "--json"], capture_output=True, text=True)
     assert r.returncode == 0 and json.loads(r.stdout)["identical"], r.stdout
