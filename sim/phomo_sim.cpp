@@ -175,7 +175,7 @@ int main(int argc, char** argv) {
     p.flag("--stop-on-converged", stop_conv, "stop at the first converged twist (status 1)");
     p.option("--snapshot", snapshot, "render one frame to this PNG and its calibration to OUT.png.yml, then exit")
         ->type_name("OUT.png");
-    p.custom("--pose", "tx,ty,tz,rx,ry,rz", "snapshot: the camera pose (m, theta-u rad) in the target frame",
+    p.custom("--pose", "tx,ty,tz,rx,ry,rz", "snapshot: the camera pose cMo, the target in the camera frame (m, theta-u rad; docs/sim.md)",
              [&](const std::string& f, const std::string& v) {
                const auto x = cli::to_doubles(f, v, 6);
                for (int i = 0; i < 6; ++i) pose[i] = x[i];

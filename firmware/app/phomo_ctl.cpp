@@ -231,7 +231,10 @@ int run_live(const Setup& s, double inject_ms, int inject_every, long inject_cou
       }
       const std::size_t b0 = test::alloc_count_this_thread();
       if (ctl->twist_due) {  // a stale frame gets its status only
-        ctl->expire_if_old(arrival, now_us());  // stopped or starved since its checks: no motion on it
+        // utime: the publication time (the step filled it with the frame's decode time)
+        const std::int64_t out_us = now_us();
+        ctl->twist.utime = ctl->flange_twist.utime = ctl->status.utime = out_us;
+        ctl->expire_if_old(arrival, out_us);  // stopped or starved since its checks: no motion on it
         (*publish)(c->twist_channel, ctl->twist);
         ctl->published(arrival, now_us());
         if (flange) (*publish)(c->flange_twist_channel, ctl->flange_twist);

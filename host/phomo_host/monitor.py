@@ -19,7 +19,6 @@ import numpy as np
 from . import __version__, types
 
 URL = "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304"
-NAMES = {4: ["xn", "yn", "an", "alpha"], 6: ["xn", "yn", "an", "rs_p1", "rs_p2", "alpha"]}
 
 
 class State:
@@ -71,6 +70,8 @@ class State:
         if s.mode == types.status_t.MODE_CONVERGED:
             return "converged"
         if s.mode == types.status_t.MODE_HOLD:
+            if self.ever_converged:  # a plant that stops after convergence leaves the watchdog's hold
+                return f"converged, then holding: {fault or 'hold'}"
             return f"holding: {fault or 'hold'}"
         if s.mode == types.status_t.MODE_STOPPED:
             return "stopped"
@@ -82,12 +83,14 @@ class State:
         s, t = self.status, self.twist
         out = {"verdict": self.verdict(now), "statuses": self.statuses, "twists": self.twists,
                "ever_converged": self.ever_converged, "faults": dict(self.faults),
-               "twist_instances": [f"{i:016x}" for i in self.instances]}
+               "twist_instances": [types.instance_hex(i) for i in self.instances]}
         if s is not None:
             n = s.nfeatures
+            names = types.error_labels(s.method, n, self.settings.get("dof"))
             out.update({"mode": types.MODES.get(s.mode, str(s.mode)), "iteration": int(s.iteration),
+                        "method": s.method, "error_kind": types.error_title(s.method)[0],
                         "fault": types.FAULTS.get(s.fault, str(s.fault)) if s.fault else None,
-                        "errors": dict(zip(NAMES.get(n, [str(i) for i in range(n)]), list(s.error[:n]))),
+                        "errors": dict(zip(names, list(s.error[:n]))),
                         "error_norm": s.error_norm, "ssd": s.ssd, "condition": s.condition,
                         "deadline_ms": s.deadline_us / 1e3, "deadline_misses": int(s.deadline_misses),
                         "images_rejected": int(s.images_rejected), "allocations": int(s.allocations)})
@@ -108,8 +111,9 @@ def render(snap):
     if "mode" in snap:
         lines.append(f"mode {snap['mode']:<10} iteration {snap['iteration']:<7} fault {snap['fault'] or '-'}")
         errs = "  ".join(f"{k} {v:+.2e}" for k, v in snap["errors"].items())
-        lines.append(f"errors  {errs}")
-        lines.append(f"|e| {snap['error_norm']:.3e}   ssd {snap['ssd']:.3g}   cond {snap['condition']:.3g}")
+        lines.append(f"{snap['error_kind']}:  {errs}")
+        resid = "residual^2" if snap.get("method") == "homography" else "ssd"
+        lines.append(f"|e| {snap['error_norm']:.3e}   {resid} {snap['ssd']:.3g}   cond {snap['condition']:.3g}")
         if "frame_ms_p50" in snap:
             lines.append(f"frame {snap['frame_ms_last']:.2f} ms (p50 {snap['frame_ms_p50']:.2f}, p99 "
                          f"{snap['frame_ms_p99']:.2f}) of {snap['deadline_ms']:.1f} ms   misses {snap['deadline_misses']}"

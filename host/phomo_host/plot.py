@@ -128,6 +128,10 @@ def pose_errors(p):
     return float(np.linalg.norm(c - cd)), float(ang)
 
 
+def names_norm(method):
+    return "e" if method == "homography" else "s - s*"
+
+
 def verdict(run):
     """What the first screen says: did it work, how well, how fast, what went wrong."""
     frames = [s for s in run.status if s.image_utime != 0]
@@ -225,7 +229,17 @@ def make(run, out):
         t = np.array([(s.utime - t0) / 1e6 for s in st])
         n = st[0].nfeatures
         err = np.array([s.error[:n] for s in st])
-        names = {4: ["xn", "yn", "an", "alpha"], 6: ["xn", "yn", "an", "rs_p1", "rs_p2", "alpha"]}.get(n, [str(i) for i in range(n)])
+        method = st[0].method
+        dof = None
+        if run.config is not None:
+            try:
+                dof = json.loads(run.config.settings_json).get("dof")
+            except ValueError:
+                pass
+        names = types.error_labels(method, n, dof)
+        what, resid = types.error_title(method)
+        summary["error_labels"] = names
+        summary["error_kind"] = what
         fig, ax = plt.subplots(1, 2, figsize=(13, 4.4))
         for i in range(n):
             ax[0].plot(t, err[:, i], label=names[i])
@@ -233,18 +247,19 @@ def make(run, out):
         ssd = np.array([s.ssd for s in st])
         if (ssd >= 0).any():
             ax2 = ax[1].twinx()
-            ax2.semilogy(t[ssd >= 0], ssd[ssd >= 0], "k:", lw=1, label="luminance SSD (right axis)")
-            ax2.set_ylabel("SSD (0-255 scale)")
+            ax2.semilogy(t[ssd >= 0], ssd[ssd >= 0], "k:", lw=1, label=f"{resid} (right axis)")
+            ax2.set_ylabel(resid)
             ax2.legend(loc="upper right", fontsize=8)
-        ax[0].set(title="Feature errors s - s*", xlabel="time (s)", ylabel="error (feature units; alpha in rad)")
-        ax[1].set(title="|s - s*|, log scale", xlabel="time (s)", ylabel="|s - s*|")
+        ax[0].set(title=what[0].upper() + what[1:], xlabel="time (s)", ylabel="error")
+        ax[1].set(title=f"|{names_norm(method)}|, log scale", xlabel="time (s)", ylabel="|error|")
         for a in ax:
             shade(a, spans)
             a.grid(alpha=0.3)
         ax[0].legend(fontsize=8, ncol=2, loc="best")
         ax[1].legend(fontsize=8, ncol=2, loc="lower left")
-        save(fig, "errors.png", "Feature errors against time; shaded: the luminance phase (blue), holds (red), "
-                                "converged (green).")
+        save(fig, "errors.png", f"{what[0].upper() + what[1:]} against time; shaded: "
+                                + ("the homography mode (yellow), " if method == "homography" else "the luminance phase (blue), ")
+                                + "holds (red), converged (green).")
 
         lat = np.array([s.total_us for s in st]) / 1e3
         dl = st[0].deadline_us / 1e3
@@ -331,8 +346,10 @@ def make(run, out):
             fig.colorbar(d, ax=ax[-1], fraction=0.04, label="intensity difference")
         for a in ax:
             a.axis("off")
-        save(fig, "images.png", "First and last images, the taught image, and last minus desired "
-                                "(the residual the luminance phase drives to zero).")
+        save(fig, "images.png", "First and last images, the taught image, and last minus desired"
+                                + (" (unaligned: the light of the last frame included)." if run.status and
+                                   run.status[-1].method == "homography" else
+                                   " (the residual the luminance phase drives to zero)."))
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     ok = summary["converged"]
     head = "CONVERGED" if ok else "NOT CONVERGED"

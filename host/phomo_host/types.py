@@ -27,6 +27,36 @@ MODES = {status_t.MODE_MOMENTS: "moments", status_t.MODE_LUMINANCE: "luminance",
 FAULTS = {getattr(status_t, n): n[len("FAULT_"):].lower() for n in dir(status_t) if n.startswith("FAULT_")}
 
 
+# What status_t.error holds, by the controller's method (status_t.method) and its length: the
+# moment kinds' visual features s - s*, or the homography's pose error (the camera centre in
+# the taught camera frame over Z*, and theta-u of the rotation, rad; 4 DOF: the taught image
+# centre's point over Z* and the angle about the optical axis; its 4th and 5th entries are 0).
+FEATURE_NAMES = {4: ["xn", "yn", "an", "alpha"], 6: ["xn", "yn", "an", "rs_p1", "rs_p2", "alpha"]}
+HOMOGRAPHY_NAMES = {6: ["tx/Z*", "ty/Z*", "tz/Z*", "thetau_x", "thetau_y", "thetau_z"],
+                    4: ["X/Z*", "Y/Z*", "Z/Z*", "(0) tilt x", "(0) tilt y", "-phi_z"]}
+
+
+def error_labels(method, n, dof=None):
+    """The names of the first n entries of status_t.error for this method (and dof)."""
+    if method == "homography":
+        names = HOMOGRAPHY_NAMES[4 if dof == 4 else 6]
+    else:
+        names = FEATURE_NAMES.get(n, [])
+    return names[:n] if len(names) >= n else [str(i) for i in range(n)]
+
+
+def error_title(method):
+    """What status_t.error and status_t.ssd are, in words, for a figure or a screen."""
+    if method == "homography":
+        return ("pose error (t/Z*, theta-u in rad)", "alignment residual^2 (0-255 scale)")
+    return ("feature errors s - s* (alpha in rad)", "luminance SSD (0-255 scale)")
+
+
+def instance_hex(i):
+    """An instance id as phomo-ctl prints it: 16 hex digits of the unsigned 64-bit value."""
+    return f"{int(i) & 0xFFFFFFFFFFFFFFFF:016x}"
+
+
 def decode(data):
     """The decoded message, or None for an unknown type or bytes that do not decode."""
     t = BY_FINGERPRINT.get(bytes(data[:8]))

@@ -36,10 +36,10 @@ def twist(seq, vx):
     return t.encode()
 
 
-def status(seq, mode=0, fault=0, total=500.0):
+def status(seq, mode=0, fault=0, total=500.0, method="moments", nfeatures=4):
     s = types.status_t()
     s.utime, s.image_utime, s.image_seq, s.iteration = 1000 * seq + 6, 1000 * seq, seq, seq
-    s.mode, s.fault, s.method, s.nfeatures = mode, fault, "moments", 4
+    s.mode, s.fault, s.method, s.nfeatures = mode, fault, method, nfeatures
     s.features = s.desired = s.error = [0.1 / seq, 0.0, 0.0, 0.0, 0.0, 0.0]
     s.error_norm, s.condition, s.ssd = 0.1 / seq, 10.0, -1.0
     s.decode_us, s.step_us, s.total_us, s.deadline_us = 20.0, 100.0, total, 25000.0
@@ -258,3 +258,55 @@ def test_report_killed_at_random_instants_is_old_or_new_never_broken(run_log, tm
     assert subprocess.run(cmd, capture_output=True).returncode == 0
     assert whole() and "<!-- old -->" not in (out / "index.html").read_text()
     assert [f.name for f in tmp_path.iterdir() if f.name.startswith(".report")] == []  # the killed runs' parts removed
+
+
+@pytest.mark.parametrize("method,n,dof,labels,kind", [
+    ("homography", 6, 6, ["tx/Z*", "ty/Z*", "tz/Z*", "thetau_x", "thetau_y", "thetau_z"], "pose error"),
+    ("homography", 6, 4, ["X/Z*", "Y/Z*", "Z/Z*", "(0) tilt x", "(0) tilt y", "-phi_z"], "pose error"),
+    ("moments", 6, 6, ["xn", "yn", "an", "rs_p1", "rs_p2", "alpha"], "feature errors"),
+    ("hybrid", 4, 4, ["xn", "yn", "an", "alpha"], "feature errors")])
+def test_monitor_and_report_name_what_each_kind_drives_to_zero(tmp_path, method, n, dof, labels, kind):
+    """Issue 24: the monitor and the report named the moment features for the homography's
+    pose error, and the monitor never showed CONVERGED once the plant stopped."""
+    from phomo_host import monitor
+    conf = types.config_t()
+    conf.utime, conf.source, conf.desired_dir, conf.text = 1, "test.yml", "taught", ""
+    conf.settings_json = json.dumps({"method": method, "dof": dof})
+    ev = [(1_000_000, "PHOMO_CONFIG", conf.encode())]
+    mode = types.status_t.MODE_HOMOGRAPHY if method == "homography" else types.status_t.MODE_MOMENTS
+    for seq in range(1, 6):
+        t = 1_000_000 + 40_000 * seq
+        ev += [(t, "PHOMO_IMAGE", image(seq)), (t + 1, "PHOMO_TWIST", twist(seq, 0.01)),
+               (t + 2, "PHOMO_STATUS", status(seq, mode=types.status_t.MODE_CONVERGED if seq == 5 else mode,
+                                              method=method, nfeatures=n))]
+    path = tmp_path / "run.lcmlog"
+    write_log(path, ev)
+    res = subprocess.run([VENV_BIN / "phomo-plot", path, "--out", tmp_path / "r"], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    summary = json.loads((tmp_path / "r" / "summary.json").read_text())
+    assert summary["error_labels"] == labels and summary["error_kind"].startswith(kind), summary
+    # the monitor on the same messages: the labels, then the watchdog's hold after convergence
+    st = monitor.State()
+    st.on_config(conf)
+    for _, ch, data in ev:
+        m = types.decode(data)
+        if ch == "PHOMO_STATUS":
+            st.on_status(m)
+        elif ch == "PHOMO_TWIST":
+            st.on_twist(m)
+    snap = st.snapshot(st.last_status_wall)
+    assert list(snap["errors"]) == labels and snap["error_kind"].startswith(kind)
+    assert snap["verdict"] == "converged"
+    hold = types.status_t.decode(status(6, mode=types.status_t.MODE_HOLD, fault=types.status_t.FAULT_WATCHDOG,
+                                        method=method, nfeatures=n))
+    st.on_status(hold)
+    assert st.snapshot(st.last_status_wall)["verdict"] == "converged, then holding: watchdog"
+    screen = monitor.render(st.snapshot(st.last_status_wall))
+    assert labels[0] in screen and kind in screen
+
+
+def test_instance_ids_print_as_phomo_ctl_prints_them():
+    # phomo-ctl prints its instance as 16 hex digits of the unsigned value; a negative int64
+    # printed "-5dc30fd17bcfa869" in the monitor
+    assert types.instance_hex(-0x5dc30fd17bcfa869) == "a23cf02e84305797"
+    assert types.instance_hex(0x7E57) == "0000000000007e57"
