@@ -4,8 +4,10 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <csignal>
 #include <cstdio>
+#include <fstream>
 #include <thread>
 
 #include "bridge.hpp"
@@ -16,6 +18,7 @@
 #include "atomic_file.hpp"
 #include "camera_file.hpp"
 #include "cli.hpp"
+#include "config.hpp"  // goal_file_text
 #include "scene.hpp"
 #include "world.hpp"
 
@@ -173,7 +176,7 @@ int main(int argc, char** argv) {
     p.option("--watchdog", watchdog_s, "lockstep: go on without a twist after this long (s)");
     p.option("--lcm-url", url, "LCM URL")->type_name("URL");
     p.flag("--stop-on-converged", stop_conv, "stop at the first converged twist (status 1)");
-    p.option("--snapshot", snapshot, "render one frame to this PNG and its calibration to OUT.png.yml, then exit")
+    p.option("--snapshot", snapshot, "render one frame to this PNG, its calibration to OUT.png.yml and the target plane's depth at the pose to OUT.png.goal.yml (a taught directory's camera.yml and goal.yml), then exit")
         ->type_name("OUT.png");
     p.custom("--pose", "tx,ty,tz,rx,ry,rz", "snapshot: the camera pose cMo, the target in the camera frame (m, theta-u rad; docs/sim.md)",
              [&](const std::string& f, const std::string& v) {
@@ -206,8 +209,10 @@ int main(int argc, char** argv) {
     sim::World world(scene);
     cv::Mat gray;
     if (!snapshot.empty()) {
-      if (have_pose) world.set_camera(pose_from_vector(pose));
-      if (at == "desired") world.set_camera(pose_of(scene.desired));
+      Pose cMo = pose_of(scene.start);
+      if (have_pose) cMo = pose_from_vector(pose);
+      if (at == "desired") cMo = pose_of(scene.desired);
+      world.set_camera(cMo);
       world.render(gray);
       // aside, then renamed: a killed run never leaves a half-written image or calibration
       write_atomically(snapshot, [&](const std::string& tmp) { return cv::imwrite(tmp, gray); });
@@ -215,7 +220,18 @@ int main(int argc, char** argv) {
         save_camera_file(tmp, world.intrinsics(), scene.distortion);
         return true;
       });
-      std::fprintf(stderr, "phomo-sim: wrote %s and %s.yml\n", snapshot.c_str(), snapshot.c_str());
+      // the goal depth of a taught directory (goal.yml): the target plane's depth along the
+      // optical axis at this pose, (n . t) / n_z with n = R e3 the plane's normal in the camera
+      const Eigen::Vector3d n = cMo.R.col(2);
+      const double depth = n.dot(cMo.t) / n.z();
+      if (std::isfinite(depth) && depth > 0)
+        write_atomically(snapshot + ".goal.yml", [&](const std::string& tmp) {
+          std::ofstream f(tmp);
+          f << goal_file_text(depth);
+          return static_cast<bool>(f);
+        });
+      std::fprintf(stderr, "phomo-sim: wrote %s, %s.yml (the camera) and %s.goal.yml (the plane's depth %.6g m)\n",
+                   snapshot.c_str(), snapshot.c_str(), snapshot.c_str(), depth);
     }
     if (loop) return run_loop(world, lockstep, frames, timeout_s, watchdog_s, url, stop_conv);
     if (bench) {

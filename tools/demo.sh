@@ -19,6 +19,7 @@ mkdir -p "$OUT/desired"
 # The desired image: the default scene seen from its desired pose, with its calibration.
 "$BUILD/bin/phomo-sim" "${SCENE_ARGS[@]}" --snapshot "$OUT/desired/desired.png" --at desired 2>/dev/null
 mv "$OUT/desired/desired.png.yml" "$OUT/desired/camera.yml"
+mv "$OUT/desired/desired.png.goal.yml" "$OUT/desired/goal.yml"  # the goal depth, as --teach records it
 
 run() {
   lcm-logger --lcm-url="$URL" --channel='PHOMO_.*' --quiet "$OUT/run.lcmlog" &

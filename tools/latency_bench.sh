@@ -14,6 +14,7 @@ fi
 mkdir -p "$OUT/desired"
 "$BUILD/bin/phomo-sim" --snapshot "$OUT/desired/desired.png" --at desired 2>/dev/null
 mv "$OUT/desired/desired.png.yml" "$OUT/desired/camera.yml"
+mv "$OUT/desired/desired.png.goal.yml" "$OUT/desired/goal.yml"
 printf 'method:\n  kind: "moments"\nconverged:\n  error: 0.0\nrealtime:\n  priority: 50\n' > "$OUT/latency.yml"  # never converge: every frame does the work; SCHED_FIFO where permitted
 "$BUILD/bin/phomo-ctl" --config "$OUT/latency.yml" --desired "$OUT/desired" --lcm-url "$URL" 2> "$OUT/ctl.log" &
 CTL=$!

@@ -5,6 +5,7 @@
 
 #include <cctype>
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <functional>
 #include <map>
@@ -491,6 +492,44 @@ ControllerConfig load_config(const std::string& path) {
   c.text = read_bounded(path, kMaxSettingsFile, "config file");
   parse_into(c.text, path, c);
   return c;
+}
+
+std::string goal_file_text(double z_star) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.17g", z_star);
+  return std::string("# phomo-ctl --teach: the camera's distance to the target plane at the taught pose (m)\nzstar: ") +
+         buf + "\n";
+}
+
+void apply_goal_depth(ControllerConfig& c) {
+  const std::string path = c.desired_dir + "/" + kGoalFile;
+  const std::string how =
+      "the goal depth is the camera's distance to the target plane at the taught pose, in m (a tape, the robot's "
+      "kinematics, or the calibration target's pose at the goal); a wrong one scales the approach (twice the depth, "
+      "twice the speed)";
+  std::error_code ec;
+  if (!std::filesystem::exists(path, ec)) {
+    if (!c.zstar_given)
+      throw std::runtime_error(c.desired_dir + ": no " + kGoalFile + " (taught before the goal depth was recorded, or by "
+                               "hand) and the configuration sets no control.zstar: " + how +
+                               "; set control.zstar, or teach again with it set");
+    return;
+  }
+  const std::string text = read_bounded(path, 4096, "goal file");
+  double z = 0;
+  try {
+    const Node n = YAML::Load(text);
+    if (!n.IsMap() || n.size() != 1 || !n["zstar"]) throw std::runtime_error("");
+    z = n["zstar"].as<double>();
+  } catch (const std::exception&) {
+    throw std::runtime_error(path + ": not a goal file (one key, zstar: the goal depth in m)");
+  }
+  if (!(z > 0 && z <= kMaxDepth)) throw std::runtime_error(path + ": zstar must be in (0, " + fmt(kMaxDepth) + "] m");
+  if (c.zstar_given && std::abs(c.servo.z_star - z) > 1e-9 * z)
+    throw std::runtime_error(path + ": the goal depth taught is " + fmt(z) + " m, the configuration's control.zstar " +
+                             fmt(c.servo.z_star) + " m: remove one (" + how + ")");
+  c.servo.z_star = z;
+  c.zstar_given = true;
 }
 
 std::string settings_json(const ControllerConfig& c) {

@@ -57,6 +57,17 @@ struct ControllerConfig {
 // path empty: the embedded default. Throws std::runtime_error("FILE: key: problem").
 ControllerConfig load_config(const std::string& path);
 const char* default_config_yaml();
+
+// The goal depth recorded with a taught image: DIR/goal.yml ("zstar: M", written by --teach).
+// The camera's distance to the target plane at the taught pose is the one number no image
+// gives; a wrong one scales the default's approach (twice the depth, twice the speed).
+constexpr const char* kGoalFile = "goal.yml";
+std::string goal_file_text(double z_star);
+// c.servo.z_star from c.desired_dir's goal.yml. Throws (with the reason and what to do) when
+// the directory has none and the configuration does not set control.zstar, or when the two
+// disagree. A directory without goal.yml (taught before it existed, or by hand) is served on
+// the configuration's depth.
+void apply_goal_depth(ControllerConfig& c);
 // The settings that decide the law and the safety (method, features, weight, gains,
 // limits, hybrid thresholds, timing, channels) as one JSON object: what a report or a
 // monitor shows of a run's configuration.

@@ -553,12 +553,19 @@ int run_teach(ControllerConfig c, const std::string& dir) {
                    {"condition_tuned", t.condition_joint},
                    {"condition_default", t.condition_default}};
     }
+    {
+      std::ofstream g(tmp + "/" + kGoalFile);
+      g << goal_file_text(s.config.servo.z_star);
+      g.close();
+      if (!g) throw std::runtime_error(tmp + "/" + kGoalFile + ": cannot write");
+    }
     std::ofstream f(tmp + "/desired.json");
     f << j.dump(2) << "\n";
     f.close();
     if (!f) throw std::runtime_error(tmp + "/desired.json: cannot write");
   });
-  std::fprintf(stderr, "phomo-ctl: wrote %s/desired.png, camera.yml, desired.json\n", dir.c_str());
+  std::fprintf(stderr, "phomo-ctl: wrote %s/desired.png, camera.yml, goal.yml (zstar %.6g m), desired.json\n", dir.c_str(),
+               c.servo.z_star);
   return 0;
 }
 
@@ -598,13 +605,15 @@ int main(int argc, char** argv) {
     if (!desired.empty()) c.desired_dir = desired;
     if (!camera.empty()) c.camera_file = camera;
     if (!url.empty()) c.lcm_url = url;
-    if (!c.zstar_given && replay.empty())
-      std::fprintf(stderr,
-                   "phomo-ctl: warning: control.zstar is not set: the goal depth is taken as %.3g m. It must be the "
-                   "camera's distance to the target plane at the taught pose: the translation of the default "
-                   "(homography) scales with it, and the moments' interaction matrix; set it in the configuration\n",
-                   c.servo.z_star);
-    if (!teach.empty()) return run_teach(c, teach);
+    if (!teach.empty()) {
+      if (!c.zstar_given)
+        throw std::runtime_error(c.source + ": teaching needs the goal depth: set control.zstar, the camera's distance to "
+                                 "the target plane at this pose (m: a tape, the robot's kinematics, or the calibration "
+                                 "target's pose); it is recorded with the taught image (goal.yml), and a wrong one scales "
+                                 "the approach (twice the depth, twice the speed)");
+      return run_teach(c, teach);
+    }
+    apply_goal_depth(c);  // the taught directory's goal.yml, or the configuration's zstar; neither: refused
     const Setup s = resolve(c);
     if (!replay.empty()) return run_replay(s, replay, out);
     return run_live(s, inject_ms, inject_every, inject_count);

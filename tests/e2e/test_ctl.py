@@ -242,6 +242,44 @@ def test_teach_writes_a_desired_directory(taught):
     assert meta["frames_averaged"] == 5 or meta["frames_averaged"] == 10
     assert len(meta["features"]["values"]) == 6
     assert meta["tune"]["condition_tuned"] <= meta["tune"]["condition_default"]
+    # the goal depth is recorded with the taught image (issue 24), and served on
+    assert (out_dir / "goal.yml").read_text().splitlines()[-1] == "zstar: 1.2"
+    assert "goal.yml (zstar 1.2 m)" in teach.stderr
+
+
+def test_the_goal_depth_is_asked_for_recorded_and_never_guessed(taught, tmp_path):
+    """Issue 24: --teach took 1.2 m unless told and the default's translation scales with the
+    depth. Teaching needs control.zstar; serving takes the taught directory's goal.yml, refuses
+    a directory without one when the configuration sets no depth, and refuses the two when they
+    disagree. Each refusal says why and what to do, before anything moves."""
+    ctl = BUILD / "bin" / "phomo-ctl"
+    nodepth = tmp_path / "nodepth.yml"
+    nodepth.write_text("timing:\n  deadline_ms: 20.0\n")
+    r = subprocess.run([ctl, "--config", nodepth, "--lcm-url", URL, "--teach", tmp_path / "t"], capture_output=True,
+                       text=True, timeout=30)
+    assert r.returncode == 1 and "teaching needs the goal depth: set control.zstar" in r.stderr, r.stderr
+    assert "twice the depth, twice the speed" in r.stderr and not (tmp_path / "t").exists()
+    # a taught directory without goal.yml (taught before it existed): the configuration must say
+    r = subprocess.run([ctl, "--config", nodepth, "--desired", taught / "desired", "--lcm-url", URL], capture_output=True,
+                       text=True, timeout=30)
+    assert r.returncode == 1 and "no goal.yml" in r.stderr and "sets no control.zstar" in r.stderr, r.stderr
+    # goal.yml and a configuration that disagree
+    (taught / "desired" / "goal.yml").write_text("zstar: 2.4\n")
+    r = subprocess.run([ctl, "--config", taught / "ctl.yml", "--desired", taught / "desired", "--lcm-url", URL],
+                       capture_output=True, text=True, timeout=30)
+    assert r.returncode == 1 and "the goal depth taught is 2.4 m, the configuration's control.zstar 1.2 m" in r.stderr, r.stderr
+    (taught / "desired" / "goal.yml").write_text("zstar: [1, 2]\n")
+    r = subprocess.run([ctl, "--config", nodepth, "--desired", taught / "desired", "--lcm-url", URL], capture_output=True,
+                       text=True, timeout=30)
+    assert r.returncode == 1 and "not a goal file" in r.stderr, r.stderr
+    # goal.yml alone is enough: the controller starts on its depth (settings: zstar_m)
+    (taught / "desired" / "goal.yml").write_text("zstar: 1.2\n")
+    with private_network() as prefix:
+        p = subprocess.Popen([*prefix, ctl, "--config", nodepth, "--desired", taught / "desired", "--lcm-url", URL],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        p.early_stderr = wait_for_stderr(p, "listening on")
+        rc, err = stop(p)
+    assert rc == 0 and "listening on" in err, err
 
 
 def test_teach_is_not_sized_by_a_bogus_frame(taught):

@@ -31,6 +31,7 @@ def test_controller_locks_at_most_32_mib_and_links_no_opencv(tmp_path):
     subprocess.run([BUILD / "bin" / "phomo-sim", "--snapshot", d / "desired.png", "--at", "desired"], check=True,
                    capture_output=True)
     (d / "desired.png.yml").rename(d / "camera.yml")
+    (d / "desired.png.goal.yml").rename(d / "goal.yml")
     with private_network() as prefix:
         ctl = subprocess.Popen([*prefix, BUILD / "bin" / "phomo-ctl", "--desired", d, "--lcm-url", URL],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

@@ -47,8 +47,10 @@ def test_a_distorted_camera_is_taught_and_servoed(tmp_path):
         streaming = subprocess.Popen([*prefix, sim, "--scene", still, "--realtime", "--frames", "150", "--lcm-url", URL],
                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE)
         try:
+            (tmp_path / "teach.yml").write_text(f"control:\n  zstar: {json.loads(DESIRED)[2]}\n")  # the goal depth: teaching asks for it
             teach = subprocess.run([*prefix, BUILD / "bin" / "phomo-ctl", "--camera", tmp_path / "lens.png.yml", "--lcm-url",
-                                    URL, "--teach", taught], capture_output=True, text=True, timeout=60)
+                                    URL, "--config", tmp_path / "teach.yml", "--teach", taught], capture_output=True,
+                                   text=True, timeout=60)
         finally:
             streaming.kill()
             streaming.wait()
@@ -62,6 +64,7 @@ def test_a_distorted_camera_is_taught_and_servoed(tmp_path):
         print(f"taught vs pinhole render: {undistorted_err:.2f} gray levels (the sensor's image: {sensor_err:.2f})")
         assert undistorted_err < 0.2 * sensor_err and undistorted_err < 3.0
         assert "-0.22" in (taught / "camera.yml").read_text()
+        assert "zstar: " + repr(float(json.loads(DESIRED)[2])) in (taught / "goal.yml").read_text()  # served on it below
 
         ctl = subprocess.Popen([*prefix, BUILD / "bin" / "phomo-ctl", "--desired", taught, "--lcm-url", URL],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
