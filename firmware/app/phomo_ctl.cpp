@@ -122,6 +122,7 @@ Setup resolve(ControllerConfig config) {
     throw std::runtime_error(config.source + ": desired: no taught directory (set desired, or pass --desired DIR)");
   const std::string img = config.desired_dir + "/desired.png";
   if (!std::ifstream(img).good()) throw std::runtime_error(config.source + ": desired: " + img + " does not exist");
+  apply_goal_depth(config);  // the taught directory's goal.yml, or the configuration's zstar; neither: refused
   if (config.camera_file.empty()) config.camera_file = config.desired_dir + "/camera.yml";
   const Calibration cal = load_calibration(config.camera_file);
   s.camera = cal.camera;
@@ -613,7 +614,6 @@ int main(int argc, char** argv) {
                                  "the approach (twice the depth, twice the speed)");
       return run_teach(c, teach);
     }
-    apply_goal_depth(c);  // the taught directory's goal.yml, or the configuration's zstar; neither: refused
     const Setup s = resolve(c);
     if (!replay.empty()) return run_replay(s, replay, out);
     return run_live(s, inject_ms, inject_every, inject_count);

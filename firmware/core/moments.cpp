@@ -154,7 +154,9 @@ namespace isa_base {
 namespace isa_v3 {
 #define PHOMO_KERNEL_AVX2 1
 #define PHOMO_KERNEL_AVX512 0
+#define PHOMO_KERNEL_SPLIT_ROWS 1
 #include "moments_kernel.inc"
+#undef PHOMO_KERNEL_SPLIT_ROWS
 #undef PHOMO_KERNEL_AVX2
 #undef PHOMO_KERNEL_AVX512
 }  // namespace isa_v3
