@@ -101,7 +101,10 @@ int main(int argc, char** argv) {
     if (order < 0 || order > kMaxOrder)
       throw cli::UsageError("--order must be in [0, " + std::to_string(kMaxOrder) + "]");
 
-    const Intrinsics cam = load_camera_file(camera_path);
+    // a calibration with distortion: the images undistorted to its K by the controller's maps
+    const Calibration cal = load_calibration(camera_path);
+    const Intrinsics cam = cal.camera;
+    Undistorter undistort(cal), undistort_desired(cal);
     const LoadedImage img = load_gray_image(image_path);
     if (img.mat.cols != cam.width || img.mat.rows != cam.height)
       throw std::runtime_error(image_path + ": image is " + std::to_string(img.mat.cols) + "x" +
@@ -112,7 +115,8 @@ int main(int argc, char** argv) {
     const MomentModel model = make_moment_model(cam, weight, order);
     MomentData data = make_moment_data(model);
     if (!roi_given) roi = Roi{0, 0, cam.width, cam.height};
-    const MomentStatus st = compute_moments_roi(model, data, img.view(), roi);
+    const ImageView image = undistort(img.view());
+    const MomentStatus st = compute_moments_roi(model, data, image, roi);
     if (st != MomentStatus::ok) throw std::runtime_error(moment_status_name(st));
 
     nlohmann::ordered_json out;
@@ -122,6 +126,7 @@ int main(int argc, char** argv) {
     out["weight"] = {{"kind", weight_name(weight.kind)}, {"K", weight.K}, {"a", weight.a}};
     out["order"] = order;
     out["roi"] = {roi.u0, roi.v0, roi.u1, roi.v1};
+    out["undistorted"] = undistort.active();  // the calibration's lens removed before the moments
     nlohmann::ordered_json mj = nlohmann::ordered_json::object();
     for (int i = 0; i < moment_count(order); ++i) mj[moment_name(i)] = data.m[i];
     out["moments"] = mj;
@@ -141,13 +146,13 @@ int main(int argc, char** argv) {
       if (!zstar_given && depth_given) fp.z_star = 1.0 / plane.C;
       MomentFeatureModel fm = make_moment_feature_model(cam, weight, fp);
       MomentFeatureData fd = make_moment_feature_data(fm);
-      const ImageView target = img.view();
+      const ImageView target = image;
       double a_star;
       if (!desired_path.empty()) {
         const LoadedImage des = load_gray_image(desired_path);
         if (des.mat.cols != cam.width || des.mat.rows != cam.height)
           throw std::runtime_error(desired_path + ": desired image size does not match the camera");
-        if (compute_moments(fm.moments, fd.moments, des.view()) != MomentStatus::ok)
+        if (compute_moments(fm.moments, fd.moments, undistort_desired(des.view())) != MomentStatus::ok)
           throw std::runtime_error(desired_path + ": cannot compute moments");
         a_star = fd.moments.m[0];
       } else {

@@ -50,7 +50,9 @@ int main(int argc, char** argv) {
     if (desired_path.empty()) throw cli::UsageError("missing DESIRED image");
     if (camera_path.empty()) throw cli::UsageError("missing --camera CAM.yml");
     if (out_dir.empty()) throw cli::UsageError("missing --out DIR");
-    const Intrinsics cam = load_camera_file(camera_path);
+    const Calibration cal = load_calibration(camera_path);  // with a lens: undistorted by the controller's maps
+    const Intrinsics cam = cal.camera;
+    Undistorter undistort(cal);
     const LoadedImage img = load_gray_image(desired_path);
     if (img.mat.cols != cam.width || img.mat.rows != cam.height)
       throw std::runtime_error(desired_path + ": image size does not match " + camera_path);
@@ -58,7 +60,7 @@ int main(int argc, char** argv) {
 
     MomentFeatureModel model = make_moment_feature_model(cam, weight, fp);
     MomentFeatureData d = make_moment_feature_data(model);
-    compute_moments(model.moments, d.moments, img.view());
+    compute_moments(model.moments, d.moments, undistort(img.view()));
     if (!(d.moments.m[0] > 0)) throw std::runtime_error(desired_path + ": black image, m00 = 0");
     model.features.a_star = d.moments.m[0];
     evaluate_interaction(model.interaction, d.moments.m.data(), Plane::parallel(fp.z_star), d.Lm.data());

@@ -202,6 +202,22 @@ Intrinsics load_camera_file(const std::string& path) {
   return c.camera;
 }
 
+Undistorter::Undistorter(const Calibration& c) {
+  if (c.distorted()) {
+    model_ = undistort_model(c);
+    data_ = make_remap_data(model_);
+  }
+}
+
+ImageView Undistorter::operator()(const ImageView& image) {
+  if (!active()) return image;
+  ImageView out;
+  if (!remap(model_, data_, image, &out))
+    throw std::runtime_error("the image (" + std::to_string(image.width) + " x " + std::to_string(image.height) +
+                             ") does not match the calibration it is undistorted with");
+  return out;
+}
+
 RemapModel undistort_model(const Calibration& c) {
   std::vector<float> mx, my;
   maps_of(c, &mx, &my);

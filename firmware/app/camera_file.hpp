@@ -29,4 +29,19 @@ void save_camera_file(const std::string& path, const Intrinsics& camera, const s
 // focal lengths), maps from OpenCV's model (initUndistortRectifyMap), built once.
 RemapModel undistort_model(const Calibration& calibration);
 
+// A tool's view of an image through its calibration: with distortion, the image undistorted
+// to the pinhole K by the controller's own maps (what phomo-ctl computes on); without, the
+// image itself. The returned view lives until the next call.
+class Undistorter {
+ public:
+  explicit Undistorter(const Calibration& calibration);
+  bool active() const { return !model_.empty(); }
+  // Throws std::runtime_error when the image does not match the calibration's size.
+  ImageView operator()(const ImageView& image);
+
+ private:
+  RemapModel model_;
+  RemapData data_;
+};
+
 }  // namespace phomo

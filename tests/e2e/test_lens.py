@@ -80,3 +80,34 @@ def test_a_distorted_camera_is_taught_and_servoed(tmp_path):
     print({k: res[k] for k in ("converged", "frames", "final_translation_error_m", "final_rotation_error_deg")})
     assert res["converged"]
     assert res["final_translation_error_m"] < 2e-4 and res["final_rotation_error_deg"] < 0.02
+
+
+def test_offline_tools_undistort_with_the_calibration(tmp_path):
+    """Issue 24: phomo-moments and phomo-tune refused a calibration with distortion. Now they
+    undistort with the controller's maps: the features of a snapshot through the lens, with
+    its calibration, match the pinhole snapshot's of the same pose (the issue's bounds), for
+    the pose the image was taught at and for one 4 cm and 17 deg away."""
+    sim, tool = BUILD / "bin" / "phomo-sim", BUILD / "bin" / "phomo-moments"
+    feats = {}
+    for pose, name in ((DESIRED, "goal"), ("[0.04, -0.03, 1.28, 0.03, -0.02, 0.3]", "off")):
+        for lens, kind in ((LENS, "lens"), (None, "pin")):
+            s = scene(tmp_path, f"{name}-{kind}.yml", lens, pose)
+            out = tmp_path / f"{name}-{kind}.png"
+            subprocess.run([sim, "--scene", s, "--snapshot", out], check=True, capture_output=True)
+            desired = tmp_path / f"goal-{kind}.png"
+            r = subprocess.run([tool, out, "--camera", f"{out}.yml", "--features", "6dof", "--desired", desired,
+                                "--zstar", "1.2", "--json"], capture_output=True, text=True)
+            assert r.returncode == 0, r.stderr
+            j = json.loads(r.stdout)
+            assert j["undistorted"] is (lens is not None)
+            feats[name, kind] = dict(zip(j["features"]["names"], j["features"]["values"]))
+    for name in ("goal", "off"):
+        a, b = feats[name, "lens"], feats[name, "pin"]
+        d = {k: abs(a[k] - b[k]) for k in a}
+        print(name, {k: f"{v:.2e}" for k, v in d.items()})
+        assert d["xn"] <= 2e-4 and d["yn"] <= 2e-4 and d["an"] <= 2e-3 and d["alpha"] <= 5e-4, (name, d)
+    assert feats["off", "pin"]["xn"] != feats["goal", "pin"]["xn"]  # the two poses differ in the features
+    # phomo-tune takes the same calibration (it refused it before)
+    r = subprocess.run([BUILD / "bin" / "phomo-tune", tmp_path / "goal-lens.png", "--camera", tmp_path / "goal-lens.png.yml",
+                        "--step", "10", "--out", tmp_path / "tune"], capture_output=True, text=True)
+    assert r.returncode == 0 and (tmp_path / "tune" / "tune.json").exists(), r.stderr
