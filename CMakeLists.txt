@@ -167,6 +167,11 @@ add_executable(phomo-camera tools/phomo_camera.cpp)
 target_link_libraries(phomo-camera PRIVATE phomo_images phomo_lcmtypes)
 add_executable(phomo-ctl firmware/app/phomo_ctl.cpp)
 target_link_libraries(phomo-ctl PRIVATE phomo_app phomo_alloccount)
+# the unit's text inside phomo-ctl (--print-systemd-unit: the unit for wherever it runs from)
+file(READ ${CMAKE_SOURCE_DIR}/firmware/install/phomo-ctl.service.in PHOMO_UNIT_TEXT)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/firmware/install/phomo-ctl.service.in)
+configure_file(firmware/install/systemd_unit.hpp.in ${CMAKE_BINARY_DIR}/generated/systemd_unit.hpp @ONLY)
+target_include_directories(phomo-ctl PRIVATE ${CMAKE_BINARY_DIR}/generated)
 
 # The plant: MuJoCo 2.2 (Debian's libmujoco-dev), offscreen through OSMesa.
 add_library(phomo_sim STATIC sim/scene.cpp sim/textures.cpp sim/world.cpp sim/arm.cpp)

@@ -30,6 +30,7 @@
 #include "event_log.hpp"
 #include "phomo/config_t.hpp"
 #include "png_file.hpp"
+#include "systemd_unit.hpp"  // generated from firmware/install/phomo-ctl.service.in
 #include "moment_features.hpp"
 #include "tune.hpp"
 
@@ -595,9 +596,22 @@ int main(int argc, char** argv) {
     p.option("--inject-every", inject_every, "test: inject the delay in every N-th frame");
     p.option("--inject-count", inject_count, "test: inject the delay this many times (-1: always)");
     p.flag("--print-default-config", print_default, "print the embedded default configuration (every key) and exit");
+    bool print_unit = false;
+    p.flag("--print-systemd-unit", print_unit,
+           "print the systemd unit for this binary where it is now (the installed one names the install prefix) and exit");
     if (!p.parse(argc, argv)) return 0;
     if (print_default) {
       std::printf("%s", default_config_yaml());
+      return 0;
+    }
+    if (print_unit) {
+      std::error_code ec;
+      const std::filesystem::path exe = std::filesystem::read_symlink("/proc/self/exe", ec);
+      if (ec) throw std::runtime_error("cannot tell where phomo-ctl runs from (/proc/self/exe: " + ec.message() + ")");
+      const std::string prefix = exe.parent_path().parent_path().string();
+      std::string unit = kSystemdUnit;
+      for (std::size_t at; (at = unit.find("@PREFIX@")) != std::string::npos;) unit.replace(at, 8, prefix);
+      std::printf("%s", unit.c_str());
       return 0;
     }
     if (!replay.empty() && out.empty()) throw cli::UsageError("--replay needs --out OUT.lcmlog");

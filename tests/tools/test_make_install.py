@@ -42,6 +42,15 @@ def test_installed_tree_is_complete_relocatable_and_self_contained(tmp_path):
 
     for t in TOOLS:
         assert (prefix / "bin" / t).is_file(), t
+    # the installed unit names the prefix it was installed to; the moved phomo-ctl prints the
+    # unit for where it is now (issue 24), and that one verifies
+    unit = run([prefix / "bin" / "phomo-ctl", "--print-systemd-unit"], env=clean_env()).stdout
+    assert f'ExecStart="{prefix}/bin/phomo-ctl" --config /etc/phomo/ctl.yml' in unit and str(first) not in unit
+    moved_unit = tmp_path / "phomo-ctl.service"
+    moved_unit.write_text(unit)
+    if shutil.which("systemd-analyze"):
+        r = subprocess.run(["systemd-analyze", "verify", str(moved_unit)], capture_output=True, text=True, timeout=60)
+        assert r.returncode == 0, r.stderr
     for f in ["include/phomo/servo.hpp", "include/phomo/moments.hpp", "include/phomo/lcmtypes/phomo/twist_t.hpp",
               "include/phomo/lcmtypes/bot_core/image_t.hpp", "lib/libphomo_core.a", "lib/cmake/phomo/phomoConfig.cmake",
               "lib/cmake/phomo/phomoConfigVersion.cmake", "lib/cmake/phomo/phomoTargets.cmake",
