@@ -155,7 +155,9 @@ def test_a_bad_file_among_good_ones_is_named_and_skipped(tmp_path):
         Image.fromarray(a).save(d / f"f{k}.png")
     # a header announcing 65535 x 65535 pixels: OpenCV refuses it (it aborted the directory)
     (d / "f1b.pgm").write_bytes(b"P5\n65535 65535\n255\n" + bytes(100))
-    code, summary, err = run_camera(["--images", d, "--rate", "100"])
+    # no --rate: a paced camera drops a frame a whole period late, which a busy machine makes
+    # happen (frames_published 2 of 3 under load); the count asked for here is not about speed
+    code, summary, err = run_camera(["--images", d])
     assert code == 0, err
     assert "f1b.pgm" in err and summary["frames_published"] == 3 and summary["read_failures"] == 1, (summary, err)
 
@@ -165,7 +167,7 @@ def test_a_frame_too_large_is_refused_with_its_size(tmp_path):
     d.mkdir()
     Image.fromarray(np.full((1200, 1600), 128, np.uint8)).save(d / "big.png")
     Image.fromarray(frames(1)[0]).save(d / "small.png")
-    code, summary, err = run_camera(["--images", d, "--rate", "100", "--max-frame-mib", "1"])
+    code, summary, err = run_camera(["--images", d, "--max-frame-mib", "1"])  # unpaced: no frame dropped for lateness
     assert code == 0, err
     assert summary["too_large_frames"] == 1 and summary["frames_published"] == 1, summary
     assert "1600 x 1200 (1920000 bytes)" in err, err
