@@ -472,13 +472,16 @@ struct Result {
   // never), and the largest true pose error over the frames it would have (nan: none).
   int claimed = -1;
   double claim_t_err = NAN, claim_r_err_deg = NAN;
+  // frames the controller would have held as FAULT_GOAL_MISMATCH (the estimate at the goal, the
+  // view not the taught one); -1 in rows written before the column
+  int mismatched = 0;
 };
 
 std::string csv_row(const Result& r) {
   char b[320];
-  std::snprintf(b, sizeof b, "%d,%s,%d,%d,%.6e,%.6e,%.6e,%.6e,%d,%d,%.6e,%.6e", r.start, r.method.c_str(),
+  std::snprintf(b, sizeof b, "%d,%s,%d,%d,%.6e,%.6e,%.6e,%.6e,%d,%d,%.6e,%.6e,%d", r.start, r.method.c_str(),
                 r.converged ? 1 : 0, r.iterations, r.error, r.ssd, r.t_err, r.r_err_deg, r.stopped, r.claimed,
-                r.claim_t_err, r.claim_r_err_deg);
+                r.claim_t_err, r.claim_r_err_deg, r.mismatched);
   return b;
 }
 
@@ -488,7 +491,7 @@ bool parse_row(const std::string& line, Result* r) {
   std::vector<std::string> f;
   std::stringstream ss(line);
   for (std::string x; std::getline(ss, x, ',');) f.push_back(x);
-  if (f.size() != 8 && f.size() != 9 && f.size() != 12) return false;
+  if (f.size() != 8 && f.size() != 9 && f.size() != 12 && f.size() != 13) return false;
   char* end = nullptr;
   auto num = [&](const std::string& x, double* v) {
     *v = std::strtod(x.c_str(), &end);
@@ -498,8 +501,11 @@ bool parse_row(const std::string& line, Result* r) {
   if (!num(f[0], &start) || !num(f[2], &conv) || !num(f[3], &its) || !num(f[4], &r->error) || !num(f[5], &r->ssd) ||
       !num(f[6], &r->t_err) || !num(f[7], &r->r_err_deg) || (f.size() >= 9 && !num(f[8], &stopped)))
     return false;
-  if (f.size() == 12 && (!num(f[9], &claimed) || !num(f[10], &r->claim_t_err) || !num(f[11], &r->claim_r_err_deg)))
+  if (f.size() >= 12 && (!num(f[9], &claimed) || !num(f[10], &r->claim_t_err) || !num(f[11], &r->claim_r_err_deg)))
     return false;
+  double mismatched = -1;
+  if (f.size() == 13 && !num(f[12], &mismatched)) return false;
+  r->mismatched = static_cast<int>(mismatched);
   r->claimed = static_cast<int>(claimed);
   r->start = static_cast<int>(start);
   r->method = f[1];
@@ -569,7 +575,7 @@ Result run_one(const Spec& s, const MethodSpec& m, const ServoModel& model, sim:
   if (trace)
     *trace << "iteration,mode,status,error,ssd,condition,translation_error_m,rotation_error_deg,vx,vy,vz,wx,wy,wz,e0,e1,"
               "e2,e3,e4,e5,plane_A,plane_B,plane_C,true_A,true_B,true_C,align_residual,align_overlap,align_gain,align_bias,"
-              "cells_agreeing,cells_textured,min_zncc,cells_occluded,outliers\n";
+              "cells_agreeing,cells_textured,min_zncc,cells_occluded,outliers,align_noise,align_noise_residual\n";
   for (int k = 0; k < s.iterations; ++k) {
     w.set_time(k * s.dt);  // the faults that move (occluder, target) move as in phomo-sim
     w.render(g, k);
@@ -590,7 +596,7 @@ Result run_one(const Spec& s, const MethodSpec& m, const ServoModel& model, sim:
              << "," << truth.B << "," << truth.C << "," << sr.alignment.residual << "," << sr.alignment.overlap << ","
              << sr.alignment.photo[0] << "," << 255.0 * sr.alignment.photo[3] << "," << sr.alignment.cells_agreeing << ","
              << sr.alignment.cells_textured << "," << sr.alignment.min_zncc << "," << sr.alignment.cells_occluded << ","
-             << sr.alignment.outliers << "\n";
+             << sr.alignment.outliers << "," << sr.alignment.noise << "," << sr.alignment.noise_residual << "\n";
     }
     // the controller's verdict on this frame (a frame that is not a servo step breaks the
     // run), and the truth whenever it would report CONVERGED
@@ -610,6 +616,12 @@ Result run_one(const Spec& s, const MethodSpec& m, const ServoModel& model, sim:
     // as the controller does: a frame in which the taught image is not found holds the
     // camera (zero twist) and the next frame searches afresh
     if (sr.status == StepStatus::not_aligned) {
+      w.move_camera(Vector6d::Zero(), s.dt);
+      continue;
+    }
+    // and one at the goal by the estimate whose view does not match the taught one holds it too
+    if (stepped && step_goal_mismatch(m.ctl, model, sr)) {
+      ++r.mismatched;
       w.move_camera(Vector6d::Zero(), s.dt);
       continue;
     }
@@ -808,7 +820,7 @@ int main(int argc, char** argv) {
       {
         std::ofstream o(tmp);
         o << "start,method,converged,iterations,best_error,final_ssd,final_translation_error_m,final_rotation_error_deg,"
-             "stopped,claimed,claim_translation_error_m,claim_rotation_error_deg\n";
+             "stopped,claimed,claim_translation_error_m,claim_rotation_error_deg,goal_mismatch_frames\n";
         std::set<std::pair<int, std::string>> written;
         for (const Start& st : all)
           for (const MethodSpec& m : methods)
@@ -927,7 +939,7 @@ int main(int argc, char** argv) {
       int ok = 0, n = 0, literal = 0;  // literal: the thesis's test alone (best ||e|| < error, SSD < ssd)
       // runs the controller would have reported CONVERGED, and those it would have while the
       // camera was farther from the goal than the criteria (a false "converged")
-      int claimed = 0;
+      int claimed = 0, mismatch_runs = 0;
       std::vector<std::array<int, 3>> per_cond(spec.conditions.size(), {0, 0, 0});  // converged, total, false claims
       nlohmann::ordered_json false_claims = nlohmann::ordered_json::array();
       std::vector<double> its, te, re, ct;  // iterations and errors of the converged; te of all
@@ -951,6 +963,7 @@ int main(int argc, char** argv) {
           }
           te.push_back(it->second.t_err);
           literal += it->second.error < spec.error && it->second.ssd < spec.ssd;
+          mismatch_runs += it->second.mismatched > 0;
           if (it->second.claimed >= 0) {
             ++claimed;
             if (!(it->second.claim_t_err < spec.pose_m && it->second.claim_r_err_deg < spec.pose_deg)) {
@@ -996,6 +1009,7 @@ int main(int argc, char** argv) {
                                 {"claimed_converged", claimed},
                                 {"false_converged", false_claims.size()},
                                 {"false_converged_runs", false_claims},
+                                {"goal_mismatch_runs", mismatch_runs},
                                 {"final_translation_error_m", {{"median", te.empty() ? NAN : te[te.size() / 2]},
                                                                {"max", te.empty() ? NAN : te.back()}}},
                                 {"converged_translation_error_m", {{"median", ct.empty() ? NAN : ct[ct.size() / 2]},

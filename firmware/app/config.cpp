@@ -120,6 +120,9 @@ homography:             # kind homography: the taught image aligned by the plane
   robust: 4.685         # robust weights: pixels beyond this many sigmas (1.4826 x the median absolute
                         # error) are left out of the pose and the light (0: every pixel weighs 1)
   robust_floor: 1.0     # sigma at least this (0-255)
+  match_noise: 1.5      # CONVERGED needs the views to match: the residual at most match_noise x what
+  match_residual: 1.0   # the two images' noise leaves, plus match_residual (0-255); a fit a period
+                        # off on a periodic target verifies cell by cell but does not match
 converged:
   error: 1.0e-6       # moments: ||s - s*||
   ssd: 0.05           # luminance: mean squared intensity error (0-255)
@@ -324,7 +327,7 @@ void apply(const Node& root, const Reader& r, ControllerConfig& c) {
     r.only(n, "homography", {"coarsest_width", "finest_width", "iterations", "tolerance", "acquisition_starts",
                              "acquisition_range", "acquisition_max_rotation", "min_overlap", "max_residual", "accept_residual",
                              "acquisition_max_scale", "acquisition_scale_steps", "photometric", "max_gain", "max_gradient", "verify_cells", "verify_texture", "verify_zncc",
-                             "verify_fraction", "verify_occluded", "robust", "robust_floor"});
+                             "verify_fraction", "verify_occluded", "robust", "robust_floor", "match_noise", "match_residual"});
     r.integer(n["coarsest_width"], "homography.coarsest_width", &h.coarsest_width);
     r.integer(n["finest_width"], "homography.finest_width", &h.finest_width);
     r.integer(n["iterations"], "homography.iterations", &h.iterations);
@@ -375,6 +378,11 @@ void apply(const Node& root, const Reader& r, ControllerConfig& c) {
             "must be 0 (no robust weights) or a finite number of sigmas >= 1");
     r.num(n["robust_floor"], "homography.robust_floor", &h.robust_floor);
     r.check(std::isfinite(h.robust_floor) && h.robust_floor > 0, "homography.robust_floor", "must be finite and > 0 (0-255 scale)");
+    r.num(n["match_noise"], "homography.match_noise", &h.match_noise);
+    r.check(h.match_noise >= 1 && h.match_noise <= 10, "homography.match_noise",
+            "must be in [1, 10] (times the residual the images' noise leaves)");
+    r.num(n["match_residual"], "homography.match_residual", &h.match_residual);
+    r.check(h.match_residual >= 0 && h.match_residual <= 20, "homography.match_residual", "must be in [0, 20] (0-255 scale)");
   }
   if (const Node n = root["converged"]; !absent(n)) {
     r.only(n, "converged", {"error", "ssd", "pose_m", "pose_deg", "frames"});
@@ -567,7 +575,8 @@ std::string settings_json(const ControllerConfig& c) {
                        {"verify_texture", s.homography.verify_texture}, {"verify_zncc", s.homography.verify_zncc},
                        {"verify_fraction", s.homography.verify_fraction},
                        {"verify_occluded", s.homography.verify_occluded}, {"robust", s.homography.robust},
-                       {"robust_floor", s.homography.robust_floor}};
+                       {"robust_floor", s.homography.robust_floor}, {"match_noise", s.homography.match_noise},
+                       {"match_residual", s.homography.match_residual}};
   j["converged"] = {{"error", c.converged_error}, {"ssd", c.converged_ssd}, {"pose_m", c.converged_pose_m},
                     {"pose_deg", c.converged_pose_deg}, {"frames", c.converged_frames}};
   j["max_linear_accel"] = c.max_linear_accel;
@@ -581,10 +590,22 @@ std::string settings_json(const ControllerConfig& c) {
   return j.dump();
 }
 
+namespace {
+// homography: the estimated displacement within zone x the convergence thresholds
+bool estimate_within(const ControllerConfig& c, const ServoModel& model, const StepResult& r, double zone) {
+  return r.s.head<3>().norm() * model.config.z_star < zone * c.converged_pose_m &&
+         r.s.segment<3>(3).norm() * 180.0 / M_PI < zone * c.converged_pose_deg;
+}
+}  // namespace
+
+bool step_goal_mismatch(const ControllerConfig& c, const ServoModel& model, const StepResult& r) {
+  return model.config.method == Method::homography && r.alignment.ok && r.alignment.verified && !r.alignment.matched &&
+         estimate_within(c, model, r, kMismatchZone);
+}
+
 bool step_within_convergence(const ControllerConfig& c, const ServoModel& model, const StepResult& r) {
   if (model.config.method == Method::homography)
-    return r.alignment.ok && r.alignment.verified && r.s.head<3>().norm() * model.config.z_star < c.converged_pose_m &&
-           r.s.segment<3>(3).norm() * 180.0 / M_PI < c.converged_pose_deg;
+    return r.alignment.ok && r.alignment.verified && r.alignment.matched && estimate_within(c, model, r, 1.0);
   // (a coarse luminance level's SSD is of blurred images: only full resolution converges)
   const bool full = r.level == 1 || !model.has_fine_level();
   return r.mode == ServoMode::luminance ? (full && r.ssd >= 0 && r.ssd < c.converged_ssd) : r.error_norm < c.converged_error;

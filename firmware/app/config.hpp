@@ -77,8 +77,15 @@ std::string settings_json(const ControllerConfig& c);
 // this holds for converged_frames frames in a row; a frame that is not a servo step, a
 // fault or a refused alignment, breaks the run): the controller's rule, also what studies
 // use to count the runs that would report CONVERGED.
-//   homography: the estimated displacement (|c*t_c| and its angle), on a verified alignment;
 //   luminance: the SSD at full resolution; moments: ||s - s*||.
+//   homography: the estimated displacement (|c*t_c| and its angle), on a verified alignment
+//   whose views match (HomographyResult::matched: the residual is what noise leaves).
 bool step_within_convergence(const ControllerConfig& c, const ServoModel& model, const StepResult& r);
+// homography: the estimate puts the camera at the goal (within kMismatchZone times the
+// convergence thresholds) on a verified alignment whose views do not match: the alignment
+// is wrong (a periodic target a period off) or the scene changed. The controller holds
+// (FAULT_GOAL_MISMATCH) rather than servo on it; studies count it. False for other kinds.
+constexpr double kMismatchZone = 10.0;
+bool step_goal_mismatch(const ControllerConfig& c, const ServoModel& model, const StepResult& r);
 
 }  // namespace phomo

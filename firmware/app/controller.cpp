@@ -30,6 +30,7 @@ const char* fault_name(std::int32_t f) {
     case S::FAULT_NOT_ALIGNED: return "not_aligned";
     case S::FAULT_SECOND_CAMERA: return "second_camera";
     case S::FAULT_OLD_FRAME: return "old_frame";
+    case S::FAULT_GOAL_MISMATCH: return "goal_mismatch";
   }
   return "?";
 }
@@ -432,6 +433,12 @@ void Controller::on_image(const image_t& msg, std::int64_t arrival_us, std::int6
     case StepStatus::not_aligned: fault(S::FAULT_NOT_ALIGNED, decoded_us, msg.utime, seq); return;
     case StepStatus::fallback_desired:
     case StepStatus::damped: break;  // degraded but defined: the twist is published below
+  }
+  // at the goal by the estimate, yet the view is not the taught one: a wrong alignment, not
+  // served (tracking goes on: the fault clears when the views match or the estimate moves)
+  if (step_goal_mismatch(config_, model_, r)) {
+    fault(S::FAULT_GOAL_MISMATCH, decoded_us, msg.utime, seq);
+    return;
   }
   std::int32_t degraded = S::FAULT_NONE;
   if (r.status == StepStatus::fallback_desired) degraded = S::FAULT_FALLBACK_DESIRED;

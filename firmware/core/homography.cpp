@@ -80,10 +80,44 @@ void build_levels(const HomographyModel& m, double* raw, double* raw2, double* t
   }
 }
 
+// The std of the noise of a level before smoothing (Immerkaer 1996, "Fast noise variance
+// estimation": sqrt(pi / 2) / 6 x the mean |I * N| for the Laplacian difference
+// N = [1 -2 1; -2 4 -2; 1 -2 1], which cancels planes and first-order texture), over the
+// interior pixels whose 3 x 3 window holds no clipped pixel (clipped: the level's smoothed
+// clipped fraction, zero exactly when the window is clear): a clipped run is flat, not
+// noiseless. Every other row, which estimates as well at half the cost. NaN when fewer than
+// kMinNoisePixels count (no estimate: the caller takes none).
+constexpr long kMinNoisePixels = 256;
+// The std of white noise after the levels' separable [1 2 1] / 4 smoothing, per unit std:
+// ((1 + 4 + 1) / 16) per axis, over both.
+constexpr double kSmoothedNoise = 6.0 / 16.0;
+PHOMO_HOT double noise_of(const double* I, const double* clipped, int W, int H) {
+  double sum = 0;
+  long n = 0;
+  for (int v = 1; v < H - 1; v += 2) {
+    const double* a = I + static_cast<std::size_t>(v - 1) * W;
+    const double* b = a + W;
+    const double* c = b + W;
+    const double* cl = clipped + static_cast<std::size_t>(v) * W;
+    for (int u = 1; u < W - 1; ++u) {
+      const double ha = a[u - 1] - 2.0 * a[u] + a[u + 1];
+      const double hb = b[u - 1] - 2.0 * b[u] + b[u + 1];
+      const double hc = c[u - 1] - 2.0 * c[u] + c[u + 1];
+      const bool use = cl[u] == 0.0;
+      sum += use ? std::abs(ha - 2.0 * hb + hc) : 0.0;
+      n += use ? 1 : 0;
+    }
+  }
+  return n >= kMinNoisePixels ? std::sqrt(M_PI / 2.0) / 6.0 * sum / static_cast<double>(n) : NAN;
+}
+
+// The pyramid of an image; noise (when not null): the finest level's noise before smoothing,
+// clipped0 the finest level's clipped fractions (build_clipped first).
 void build_pyramid(const HomographyModel& m, const ImageView& img, double* raw, double* raw2, double* tmp,
-                   std::vector<double>* levels) {
+                   std::vector<double>* levels, double* noise = nullptr, const double* clipped0 = nullptr) {
   const Intrinsics& c0 = m.levels[0].camera;
   image_to_level(img, m.levels[0].k, raw, c0.width, c0.height);
+  if (noise) *noise = noise_of(raw, clipped0, c0.width, c0.height);
   build_levels(m, raw, raw2, tmp, levels);
 }
 
@@ -585,7 +619,8 @@ HomographyModel make_homography_model(const Intrinsics& camera, const Homography
       params.verify_cells < 0 || params.verify_cells > kMaxVerifyCells || !(params.verify_zncc >= -1 && params.verify_zncc <= 1) ||
       !(params.verify_fraction >= 0 && params.verify_fraction <= 1) || !(params.verify_texture >= 0) ||
       !(params.acquisition_max_scale >= 1 && params.acquisition_max_scale <= 8) || params.acquisition_scale_steps < 1 ||
-      params.acquisition_scale_steps > 8)
+      params.acquisition_scale_steps > 8 || !(params.match_noise >= 0 && std::isfinite(params.match_noise)) ||
+      !(params.match_residual >= 0 && std::isfinite(params.match_residual)))
     throw std::invalid_argument("homography: parameters out of range");
   if (!(z_star > 0)) throw std::invalid_argument("homography: z_star must be positive");
   HomographyModel m;
@@ -608,13 +643,13 @@ HomographyModel make_homography_model(const Intrinsics& camera, const Homography
   std::vector<double> raw(n0), raw2(n0), tmp(n0);
   std::vector<std::vector<double>> lv;
   for (const auto& L : m.levels) lv.emplace_back(L.desired.size());
-  build_pyramid(m, desired, raw.data(), raw2.data(), tmp.data(), lv.data());
   {
     std::vector<std::vector<double>> cl;
     for (const auto& L : m.levels) cl.emplace_back(L.desired.size());
     build_clipped(m, desired, raw.data(), raw2.data(), tmp.data(), cl.data());
     for (std::size_t l = 0; l < m.levels.size(); ++l) m.levels[l].clipped = cl[l];
   }
+  build_pyramid(m, desired, raw.data(), raw2.data(), tmp.data(), lv.data(), &m.noise, m.levels[0].clipped.data());
   for (std::size_t l = 0; l < m.levels.size(); ++l) {
     HomographyLevel& L = m.levels[l];
     L.desired = lv[l];
@@ -648,8 +683,10 @@ MomentStatus align_homography(const HomographyModel& m, HomographyData& d, const
   if (!image.consistent()) return MomentStatus::bad_image;
   if (image.width != m.full.width || image.height != m.full.height) return MomentStatus::size_mismatch;
   const std::size_t n0 = m.levels[0].desired.size();
-  build_pyramid(m, image, d.scratch.data(), d.scratch.data() + n0, d.scratch.data() + 2 * n0, d.current.data());
   build_clipped(m, image, d.scratch.data(), d.scratch.data() + n0, d.scratch.data() + 2 * n0, d.clipped.data());
+  double noise = NAN;
+  build_pyramid(m, image, d.scratch.data(), d.scratch.data() + n0, d.scratch.data() + 2 * n0, d.current.data(), &noise,
+                d.clipped[0].data());
   Accum a;
   Eigen::Matrix3d G = d.G;
   Photo ph;
@@ -830,9 +867,19 @@ MomentStatus align_homography(const HomographyModel& m, HomographyData& d, const
   out->cells_occluded = best.occluded;
   out->outliers = best.outliers;
   out->min_zncc = best.min_zncc;
+  out->noise = 255.0 * noise;
+  {
+    // white noise through the separable [1 2 1] / 4 smoothing: its std times 6 / 16; the
+    // frame's in the taught image's units (over the gain)
+    const double gi = noise / best.ph.c[0], gt = std::isfinite(m.noise) ? m.noise : 0.0;
+    out->noise_residual = 255.0 * kSmoothedNoise * std::sqrt(gi * gi + gt * gt);
+  }
   out->verified = best.verified;
   out->ok = G.allFinite() && best.photometric_ok && best.verified && out->overlap >= m.params.min_overlap &&
             out->residual <= m.params.max_residual;
+  // no estimate of the noise (too few unclipped pixels): the floor alone
+  out->matched = out->ok && out->residual <= m.params.match_noise * (std::isfinite(out->noise_residual) ? out->noise_residual : 0.0) +
+                                                 m.params.match_residual;
   d.valid = out->ok;
   if (out->ok) {
     d.G = G;

@@ -103,6 +103,14 @@ struct HomographyParams {
   // out of the pose and of the light. robust 0: every pixel weighs 1.
   double robust = 4.685;
   double robust_floor = 1.0;
+  // Matched: the views agree as far as the images' noise tells, the residual at most
+  // match_noise x the residual their noise alone leaves (noise_residual) plus match_residual
+  // (0-255: what rendering, interpolation and the light model leave between two clean images).
+  // The right alignment near the goal is matched; a fit a period off on a periodic target, or
+  // onto a changed scene, verifies cell by cell but is not (the views differ brick by brick).
+  // CONVERGED requires it.
+  double match_noise = 1.5;
+  double match_residual = 1.0;
 };
 
 constexpr int kMaxVerifyCells = 8;
@@ -125,6 +133,7 @@ struct HomographyModel {
   HomographyParams params;
   double z_star = 1.0;
   std::vector<HomographyLevel> levels;  // finest first
+  double noise = NAN;  // the taught image's noise std at the finest level before smoothing (0-1; NaN: none estimated)
 };
 
 struct HomographyData {
@@ -150,6 +159,12 @@ struct HomographyResult {
   int cells_occluded = 0;  // of the others, those largely left out by the robust weights
   double outliers = 0;     // the fraction of the finest level's pixels used left out by the robust weights
   double min_zncc = 0;     // the lowest ZNCC of a textured cell in view (1 when there is none)
+  // The frame's noise std at the finest level before smoothing (0-255, Immerkaer's estimate;
+  // NaN when too few unclipped pixels), and the residual that the two images' noise alone
+  // leaves after the levels' smoothing (0-255): what the right alignment scores, near the goal.
+  double noise = NAN;
+  double noise_residual = NAN;
+  bool matched = false;    // ok, and the residual within what noise explains (HomographyParams::match_noise)
   bool verified = false;   // the verification passed (or verify_cells is 0)
   int iterations = 0;    // Gauss-Newton iterations over all levels (acquisition included)
   bool acquired = false; // this frame started from the acquisition search

@@ -2,6 +2,7 @@
 // deadline hold and recovery, convergence, watchdog and shutdown.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -530,6 +531,9 @@ TEST(Config, DefaultsAndNamedErrors) {
                        Bad{"control:\n  max_linear: .nan\n", "control.max_linear: must be a finite number"},
                        Bad{"homography:\n  max_residual: .inf\n", "homography.max_residual: must be a finite number"},
                        Bad{"homography:\n  max_residual: 1000\n", "homography.max_residual: must be in (0, 255]"},
+                       Bad{"homography:\n  match_noise: 0\n", "homography.match_noise: must be in [1, 10]"},
+                       Bad{"homography:\n  match_residual: -1\n", "homography.match_residual: must be in [0, 20]"},
+                       Bad{"homography:\n  match_residual: .nan\n", "homography.match_residual: must be a finite number"},
                        Bad{"timing:\n  watchdog_ms: .inf\n", "timing.watchdog_ms: must be a finite number"},
                        Bad{"timing:\n  watchdog_ms: 1.0e10\n", "timing.watchdog_ms: must be in [10, 2000]"},
                        Bad{"timing:\n  watchdog_ms: 0.001\n", "timing.watchdog_ms: must be in [10, 2000]"},
@@ -695,4 +699,36 @@ TEST(Controller, HomographyServoesRefusesAnotherSceneAndResumes) {
   c.on_image(gray_msg(pattern(0.0), 1120), 0, 10);
   EXPECT_EQ(c.status.mode, +S::MODE_CONVERGED);
   expect_zero_twist(c);
+}
+
+// kind homography at the goal by the estimate, on a view that is not the taught one: the
+// taught image with a fine checker of +-8 % over it (the alignment is the identity and its
+// cells correlate, but no change of light explains it: the views do not match). Held with
+// FAULT_GOAL_MISMATCH and a zero twist, frame after frame, never CONVERGED; the taught view
+// again converges.
+TEST(Controller, HomographyAtTheGoalOnAViewThatDoesNotMatchHolds) {
+  Fixture f;
+  ControllerConfig cfg = f.config;
+  cfg.servo.method = Method::homography;
+  cfg.converged_frames = 2;
+  // the checker pulls the estimate about 1 mm and 0.05 deg on these 96 x 72 pixels (a closed
+  // loop would take it to zero): a zone of ten times 1 mm and 0.1 deg holds it
+  cfg.converged_pose_m = 1e-3;
+  cfg.converged_pose_deg = 0.1;
+  Controller c(cfg, f.cam, ImageView{f.desired.data(), W, H, W, PixelType::u8});
+  std::vector<std::uint8_t> changed = f.desired;
+  for (int v = 0; v < H; ++v)
+    for (int u = 0; u < W; ++u) {
+      std::uint8_t& p = changed[static_cast<std::size_t>(v) * W + u];
+      p = static_cast<std::uint8_t>(std::clamp(std::lround(p * ((u / 3 + v / 3) % 2 ? 1.08 : 0.92)), 0L, 255L));
+    }
+  for (int k = 0; k < 5; ++k) {
+    c.on_image(gray_msg(changed, 1000 + 40 * k), 0, 10);
+    EXPECT_EQ(c.status.fault, +S::FAULT_GOAL_MISMATCH) << "frame " << k << ": error " << c.status.error_norm;
+    EXPECT_EQ(c.status.mode, +S::MODE_HOLD) << "frame " << k;
+    expect_zero_twist(c);
+  }
+  for (int k = 0; k < 2; ++k) c.on_image(gray_msg(f.desired, 2000 + 40 * k), 0, 10);
+  EXPECT_EQ(c.status.mode, +S::MODE_CONVERGED);
+  EXPECT_EQ(c.status.fault, +S::FAULT_NONE);
 }

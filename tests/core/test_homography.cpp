@@ -333,6 +333,103 @@ TEST(Homography, WrongViewsAreNotVerified) {
   }
 }
 
+// The frame's noise, estimated from the frame alone (Immerkaer's Laplacian difference), against
+// the Gaussian noise added to it (a smooth texture contributes a fraction of a grey level);
+// half the view clipped white (a light too bright) does not lower the estimate of the rest.
+// At the goal the noisy views match (the residual is what that noise leaves after smoothing:
+// checked against the std of the smoothed noise computed here by brute force) and CONVERGED
+// would be allowed; with the same noise, a changed scene does not match.
+TEST(Homography, NoiseIsEstimatedAndAMatchAtTheGoalIsJudgedAgainstIt) {
+  Scene sc;
+  const test::Rendered des = test::render_plane(sc.cam, sc.desired, sc.tex);
+  const HomographyModel m = make_homography_model(sc.cam, HomographyParams{}, des.view(), sc.z);
+  EXPECT_LT(255.0 * m.noise, 1.0);  // a clean render: the texture's own share only
+  std::mt19937 rng(5);
+  for (double sigma : {2.0, 5.0, 10.0})
+    for (bool clip : {false, true}) {
+      std::normal_distribution<double> n(0.0, sigma / 255.0);
+      test::Rendered noisy = des, noise = des;
+      for (std::size_t i = 0; i < noisy.pixels.size(); ++i) {
+        noise.pixels[i] = n(rng);
+        noisy.pixels[i] += noise.pixels[i];
+      }
+      // 8 bits, as a camera delivers them; clipped: the right half saturated
+      if (clip)
+        for (int v = 0; v < des.height; ++v)
+          for (int u = des.width / 2; u < des.width; ++u) noisy.pixels[static_cast<std::size_t>(v) * des.width + u] = 1.0;
+      const std::vector<std::uint8_t> q = test::quantize(noisy, PixelType::u8, des.width);
+      const ImageView view{q.data(), des.width, des.height, static_cast<std::size_t>(des.width), PixelType::u8};
+      HomographyData d = make_homography_data(m);
+      HomographyResult r;
+      ASSERT_EQ(align_homography(m, d, view, &r), MomentStatus::ok);
+      ASSERT_TRUE(r.ok) << "sigma " << sigma << " clip " << clip;
+      const double expect = std::sqrt(sigma * sigma + 1.0 / 12.0);  // the noise and 8-bit rounding
+      EXPECT_NEAR(r.noise, expect, 0.1 * expect + 0.3) << "sigma " << sigma << " clip " << clip;
+      // brute force: the std of the noise through [1 2 1] / 4 in x and y, over the interior
+      double ss = 0;
+      long cnt = 0;
+      const int W = des.width;
+      for (int v = 1; v < des.height - 1; ++v)
+        for (int u = 1; u < (clip ? W / 2 - 1 : W - 1); ++u) {
+          double acc = 0;
+          for (int j = -1; j <= 1; ++j)
+            for (int i = -1; i <= 1; ++i)
+              acc += (2 - std::abs(i)) * (2 - std::abs(j)) / 16.0 * noise.pixels[static_cast<std::size_t>(v + j) * W + u + i];
+          ss += acc * acc;
+          ++cnt;
+        }
+      const double smoothed = 255.0 * std::sqrt(ss / cnt);
+      EXPECT_NEAR(r.residual, smoothed, 0.25 * smoothed + 0.2) << "sigma " << sigma << " clip " << clip;
+      EXPECT_NEAR(r.noise_residual, smoothed, 0.2 * smoothed + 0.2) << "sigma " << sigma << " clip " << clip;
+      EXPECT_TRUE(r.matched) << "sigma " << sigma << " clip " << clip << ": residual " << r.residual << ", noise "
+                             << r.noise_residual;
+    }
+}
+
+// A periodic target (bricks of one shape, each its own shade, a faint texture over them):
+// a view one period along the wall lines up with the taught image brick for brick. Warm
+// started there from the goal, the alignment settles on the identity and may verify cell by
+// cell, but it does not match (the shades differ brick by brick): CONVERGED is refused.
+// Acquired afresh, whatever it finds is either unmatched or the true displacement.
+TEST(Homography, APeriodOffViewDoesNotMatch) {
+  Scene sc;
+  const double bw = 0.3, bh = 0.1, mortar = 0.012;
+  const test::Texture fine = test::blob_texture(7);
+  const test::Texture bricks = [=](double X, double Y) {
+    const int row = static_cast<int>(std::floor(Y / bh));
+    const double xs = X + (row % 2 ? 0.5 * bw : 0.0);
+    const int col = static_cast<int>(std::floor(xs / bw));
+    const double fx = xs - col * bw, fy = Y - row * bh;
+    const double edge = std::min({fx, bw - fx, fy, bh - fy});
+    unsigned h = static_cast<unsigned>(row * 7919 + col * 104729 + 12345);
+    h = (h ^ (h >> 13)) * 0x5bd1e995u;
+    const double shade = 0.3 + 0.3 * ((h >> 8) % 1000) / 1000.0;
+    const double m = 1.0 / (1.0 + std::exp((edge - mortar) / 0.003));  // 1 in the mortar, smoothly
+    return m * 0.85 + (1 - m) * (shade + 0.15 * (fine(X, Y) - 0.5));
+  };
+  const test::Rendered des = test::render_plane(sc.cam, sc.desired, bricks);
+  const HomographyModel m = make_homography_model(sc.cam, HomographyParams{}, des.view(), sc.z);
+  // one period along x: the camera 0.3 m to the side (cMo's translation: the target moves -x)
+  const Pose off = start_from(sc.desired, disp(bw, 0, 0, 0, 0, 0));
+  const test::Rendered cur = test::render_plane(sc.cam, off, bricks);
+  HomographyData d = make_homography_data(m);
+  HomographyResult r0, r;
+  align_homography(m, d, des.view(), &r0);
+  ASSERT_TRUE(r0.matched) << "the goal itself: residual " << r0.residual << ", noise " << r0.noise_residual;
+  align_homography(m, d, cur.view(), &r);
+  const Pose est = decompose_homography(r.G, sc.z);
+  EXPECT_LT(est.t.norm(), 0.02) << "tracked off by " << est.t.transpose() << ": not the period-off fit this test is about";
+  EXPECT_FALSE(r.matched) << "period off: residual " << r.residual << ", noise " << r.noise_residual << ", cells "
+                          << r.cells_agreeing << "/" << r.cells_textured;
+  HomographyData fresh = make_homography_data(m);
+  HomographyResult a;
+  align_homography(m, fresh, cur.view(), &a);
+  if (a.matched) {
+    const Pose tr = truth(off, sc.desired), e = decompose_homography(a.G, sc.z);
+    EXPECT_LT((e.t - tr.t).norm(), 5e-3) << "acquired and matched, yet off: " << e.t.transpose();
+  }
+}
+
 // At the goal with part of the view hidden by a flat card (a strip of a fifth, a quarter in a
 // corner): the alignment is either refused (zero twist) or the identity: the camera is not
 // sent after the card; the strip is trusted (robust weights). (A version that refitted without the disagreeing cells and judged
