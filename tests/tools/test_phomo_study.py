@@ -365,3 +365,24 @@ def test_conditions_change_the_servoed_frames_only_and_false_claims_are_counted(
     bad.write_text(LIGHT_SPEC.format(scene=ROOT / "studies" / "painting.scene.yml", teach="teach: {fault: {}}\n"))
     res = study("--spec", bad, "--out", tmp_path / "b")
     assert res.returncode != 0 and "teach.fault" in res.stderr
+
+
+def test_a_period_off_goal_on_the_brick_wall_is_held_not_claimed(tmp_path):
+    # start 2 of the brick wall's 4.5.1 starts settles a brick along the wall (0.73 m off): the
+    # view there lines up brick for brick and verifies cell by cell. It claimed CONVERGED
+    # before the views had to match; now it is held (FAULT_GOAL_MISMATCH frames counted) and
+    # no run claims a pose it is not at.
+    res = study("--spec", ROOT / "studies" / "6dof-451-brick.yml", "--out", tmp_path / "o", "--jobs", "2",
+                "--limit", "3", "--methods", "default")
+    assert res.returncode == 0, res.stderr
+    rows = {r["start"]: r for r in csv.DictReader((tmp_path / "o" / "starts.csv").open())}
+    assert set(rows) == {"0", "1", "2"}
+    for r in rows.values():
+        if int(r["claimed"]) >= 0:
+            assert float(r["claim_translation_error_m"]) < 1e-3 and float(r["claim_rotation_error_deg"]) < 0.1, r
+    off = rows["2"]
+    assert float(off["final_translation_error_m"]) > 0.5, f"start 2 no longer ends a period off: {off}"
+    assert int(off["claimed"]) == -1 and int(off["goal_mismatch_frames"]) > 0, off
+    assert rows["0"]["converged"] == "1" and int(rows["0"]["goal_mismatch_frames"]) == 0, rows["0"]
+    summary = json.loads(res.stdout)
+    assert summary["methods"]["default"]["goal_mismatch_runs"] == 1
