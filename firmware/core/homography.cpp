@@ -157,6 +157,9 @@ constexpr double kMinOutliers = 0.02;
 // edge across a cell leaves out a part of it and darkens its correlation). A wrong fit still needs
 // verify_fraction of the cells not occluded, and at most verify_occluded of them are.
 constexpr double kOccludedCell = 0.1;
+// Acquisition: grid candidates that put the taught centre this close (coarsest-level pixels),
+// at neighbouring scales and rotations, are one place (align_homography).
+constexpr double kAlikePixels = 2.5;
 
 // The fraction of each k x k block of an integer image at the type's black or white.
 template <typename P>
@@ -513,6 +516,7 @@ struct Candidate {
   Photo ph;
   int offset = 0;
   double score = INFINITY;
+  double rotation = 0, log_scale = 0;  // of the grid point it started from (acquisition)
 };
 
 // The N best (smallest score) candidates, sorted.
@@ -525,6 +529,20 @@ struct Best {
     int pos = n < N ? n++ : N - 1;
     for (; pos > 0 && at[pos - 1].score > c.score; --pos) at[pos] = at[pos - 1];
     at[pos] = c;
+  }
+  // keep, one per neighbourhood: a candidate like a kept one (similar(kept, c)) replaces it
+  // when better and is dropped otherwise, so that the N are N places, not the N shifts of one
+  template <typename Similar>
+  void keep_distinct(const Candidate& c, const Similar& similar) {
+    if (n == N && !(c.score < at[N - 1].score)) return;  // (most of a grid: no neighbour to look for)
+    for (int k = 0; k < n; ++k)
+      if (similar(at[k], c)) {
+        if (!(c.score < at[k].score)) return;
+        for (int j = k; j + 1 < n; ++j) at[j] = at[j + 1];
+        --n;
+        break;
+      }
+    keep(c);
   }
 };
 
@@ -768,6 +786,19 @@ MomentStatus align_homography(const HomographyModel& m, HomographyData& d, const
     // weights (an occluder over a part of the view pulls every candidate's light fit), the
     // best kCandidates of them refined by Gauss-Newton there
     constexpr int kGrid = 32, kCandidates = 8;
+    // Neighbours on the grid score alike: the best 32 were the shifts, scales and rotations of
+    // one place (texture9, a start of 4.5.1: 32 around a wrong place, the right one not among
+    // them, never acquired). The grid keeps one per neighbourhood: candidates are alike when
+    // their scales are a step apart or less, their rotations a step apart or less, and they
+    // put the taught centre within kAlikePixels coarsest pixels of each other.
+    const double step_rot = 2.0 * M_PI / m.params.acquisition_starts + 1e-9;
+    const double step_scale = std::log(2.0) / m.params.acquisition_scale_steps + 1e-9;
+    const double alike = kAlikePixels / m.levels[top].camera.fx;
+    auto similar = [&](const Candidate& a, const Candidate& b) {
+      return std::abs(std::remainder(a.rotation - b.rotation, 2.0 * M_PI)) <= step_rot &&
+             std::abs(a.log_scale - b.log_scale) <= step_scale &&
+             std::hypot(a.G(0, 2) - b.G(0, 2), a.G(1, 2) - b.G(1, 2)) <= alike;
+    };
     Best<kGrid> grid;
     const Photo unit;
     const int nscale =
@@ -797,12 +828,14 @@ MomentStatus align_homography(const HomographyModel& m, HomographyData& d, const
             c.G << sc * std::cos(th), -sc * std::sin(th), i / cc.fx, sc * std::sin(th), sc * std::cos(th), j / cc.fy, 0,
                 0, 1;
             c.offset = off;
+            c.rotation = th;
+            c.log_scale = std::log(sc);
             accumulate(Lt, d.current[lc].data(), d.clipped[lc].data(), cc, c.G, unit, false, false, &a);
             if (overlap_of(a, tinterior) < m.params.min_overlap) continue;
             double msc = INFINITY;
             if (fit_photometric(m.params, Lt.camera, a, &c.ph, &msc)) {
               c.score = relative_score(a, msc);
-              grid.keep(c);
+              grid.keep_distinct(c, similar);
             }
           }
       }

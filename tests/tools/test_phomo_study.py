@@ -386,3 +386,15 @@ def test_a_period_off_goal_on_the_brick_wall_is_held_not_claimed(tmp_path):
     assert rows["0"]["converged"] == "1" and int(rows["0"]["goal_mismatch_frames"]) == 0, rows["0"]
     summary = json.loads(res.stdout)
     assert summary["methods"]["default"]["goal_mismatch_runs"] == 1
+
+
+def test_texture9s_start_24_is_acquired(tmp_path):
+    # the first frame's search kept the 32 best grid points, and they were all neighbours of one
+    # wrong place (a gain of 0.71 and a bias of 84 there, refused): the camera held at the start,
+    # 0.17 m and 26 deg away, for ever. The grid keeps one candidate per neighbourhood now.
+    res = study("--spec", ROOT / "studies" / "6dof-451-texture9.yml", "--out", tmp_path / "o", "--methods", "default",
+                "--trace", "24")
+    assert res.returncode == 0, res.stderr
+    rows = list(csv.DictReader((tmp_path / "o" / "trace_24_default.csv").open()))
+    assert rows[0]["status"] == "ok", rows[0]
+    assert float(rows[-1]["translation_error_m"]) < 1e-3 and float(rows[-1]["rotation_error_deg"]) < 0.1, rows[-1]
