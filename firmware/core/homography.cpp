@@ -730,17 +730,37 @@ MomentStatus align_homography(const HomographyModel& m, HomographyData& d, const
   auto refine = [&](Eigen::Matrix3d* Gc, Photo* pc, int lt, int lc, bool tracking = false) {
     const bool paired = lt == lc;
     double cut = INFINITY;
+    bool start_done = false;  // the start pair already fitted plainly, and that is kept
     if (m.params.robust > 0) {
       const HomographyLevel& Ls = m.levels[lt];
-      accumulate(Ls, d.current[lc].data(), d.clipped[lc].data(), m.levels[lc].camera, *Gc, *pc, false, true, &a);
+      const Intrinsics& cl = m.levels[lc].camera;
+      // A tracked frame is weighted only when its start pair, fitted plainly, shows outliers
+      // (at least kMinOutliers beyond the cut). Counted at the unfitted start, the motion since
+      // the last frame (a few pixels of a fast approach) made errors beyond the cut that are no
+      // outliers: a fifth of the frames of a fast closed loop were weighted and ended on the
+      // iteration cap unconverged (residual 0.7, 10 % "outliers"). A frame with outliers is
+      // weighted from its start as before, not from the plain fit an occluder has pulled.
+      // The cut is the start's (the scale of its errors, motion included), so that a plain fit
+      // an occluder pulled far, whose errors are all large, does not set a scale that hides it.
+      accumulate(Ls, d.current[lc].data(), d.clipped[lc].data(), cl, *Gc, *pc, false, true, &a);
       cut = robust_cut(m.params, a.median_abs);
       if (tracking) {
-        accumulate(Ls, d.current[lc].data(), d.clipped[lc].data(), m.levels[lc].camera, *Gc, *pc, false, false, &a, cut);
-        if (!(a.outliers >= kMinOutliers * a.count)) cut = INFINITY;
+        const Eigen::Matrix3d G0 = *Gc;
+        const Photo p0 = *pc;
+        align_pair(lt, lc, m.params.iterations, Gc, pc, nullptr);
+        accumulate(Ls, d.current[lc].data(), d.clipped[lc].data(), cl, *Gc, *pc, false, false, &a, cut);
+        start_done = !(a.outliers >= kMinOutliers * a.count);
+        if (start_done) {
+          cut = INFINITY;
+        } else {
+          *Gc = G0;
+          *pc = p0;
+        }
       }
     }
     // unweighted stays unweighted for the frame: align_level's passes keep the cut they are given
     const bool weighted = std::isfinite(cut);
+    if (start_done) --lt, --lc;
     for (; lt >= 0 && lc >= 0; --lt, --lc) align_pair(lt, lc, m.params.iterations, Gc, pc, weighted ? &cut : nullptr);
     if (!paired) align_pair(0, 0, m.params.iterations, Gc, pc, weighted ? &cut : nullptr);
     return judge_alignment(m, d.current[0].data(), d.clipped[0].data(), *Gc, *pc, cut, &a);
@@ -889,6 +909,18 @@ MomentStatus align_homography(const HomographyModel& m, HomographyData& d, const
         G = Gc;
       }
       if (best_verified && best.ms <= accept * accept) break;
+    }
+    // the fit kept, once more at the finest pair: a candidate that ended its levels on the
+    // iteration cap is finished here rather than on the next frame (texture5's start 10 of
+    // 4.5.1: a residual of 0.29, 5.5 mm off, accepted; 0.035 once finished)
+    if (best_verified) {
+      Eigen::Matrix3d Gf = G;
+      Photo pf = best.ph;
+      const Verdict v = refine(&Gf, &pf, 0, 0);
+      if (v.verified && v.ms <= best.ms) {
+        best = v;
+        G = Gf;
+      }
     }
   }
   out->G = G;
