@@ -570,7 +570,7 @@ Result run_one(const Spec& s, const MethodSpec& m, const ServoModel& model, sim:
   Result r{st.index, m.name, false, s.iterations, NAN, NAN, NAN, NAN};
   double best = INFINITY;
   int settled = 0;  // iterations in a row that met every criterion
-  int within = 0;   // frames in a row within the controller's convergence thresholds
+  ConvergenceJudge claim;  // the controller's CONVERGED, frame by frame
   const Pose des = pose_from_vector(s.desired);
   if (trace)
     *trace << "iteration,mode,status,error,ssd,condition,translation_error_m,rotation_error_deg,vx,vy,vz,wx,wy,wz,e0,e1,"
@@ -602,8 +602,8 @@ Result run_one(const Spec& s, const MethodSpec& m, const ServoModel& model, sim:
     // run), and the truth whenever it would report CONVERGED
     const bool stepped = sr.status == StepStatus::ok || sr.status == StepStatus::fallback_desired ||
                          sr.status == StepStatus::damped;
-    within = stepped && step_within_convergence(m.ctl, model, sr) ? within + 1 : 0;
-    if (within >= m.ctl.converged_frames) {
+    if (!stepped) claim.reset();
+    if (stepped && claim.update(m.ctl, model, sr)) {
       const auto [te, re] = pose_error(w.camera(), des);
       if (r.claimed < 0) {
         r.claimed = k;

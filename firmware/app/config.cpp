@@ -395,7 +395,8 @@ void apply(const Node& root, const Reader& r, ControllerConfig& c) {
     r.num(n["ssd"], "converged.ssd", &c.converged_ssd);
     r.check(c.converged_ssd > 0, "converged.ssd", "must be positive");
     r.integer(n["frames"], "converged.frames", &c.converged_frames);
-    r.check(c.converged_frames >= 1, "converged.frames", "must be >= 1");
+    r.check(c.converged_frames >= 1 && c.converged_frames <= kMaxConvergedFrames, "converged.frames",
+            "must be in [1, 100]");
   }
   if (const Node n = root["timing"]; !absent(n)) {
     r.only(n, "timing", {"deadline_ms", "watchdog_ms", "max_misses", "max_age_ms"});
@@ -601,6 +602,28 @@ bool estimate_within(const ControllerConfig& c, const ServoModel& model, const S
 bool step_goal_mismatch(const ControllerConfig& c, const ServoModel& model, const StepResult& r) {
   return model.config.method == Method::homography && r.alignment.ok && r.alignment.verified && !r.alignment.matched &&
          estimate_within(c, model, r, kMismatchZone);
+}
+
+bool ConvergenceJudge::update(const ControllerConfig& c, const ServoModel& model, const StepResult& r) {
+  const int need = std::clamp(c.converged_frames, 1, kMaxConvergedFrames);
+  const bool homography = model.config.method == Method::homography;
+  const bool qualifies = homography ? r.alignment.ok && r.alignment.verified && r.alignment.matched &&
+                                          estimate_within(c, model, r, kConvergedZone)
+                                    : step_within_convergence(c, model, r);
+  if (!qualifies) {
+    reset();
+    return false;
+  }
+  s_[head_] = r.s.head<6>();
+  head_ = (head_ + 1) % need;
+  n_ = std::min(n_ + 1, need);
+  if (n_ < need) return false;
+  if (!homography) return true;
+  Vector6d mean = Vector6d::Zero();
+  for (int i = 0; i < need; ++i) mean += s_[i];
+  mean /= need;
+  return mean.head<3>().norm() * model.config.z_star < c.converged_pose_m &&
+         mean.segment<3>(3).norm() * 180.0 / M_PI < c.converged_pose_deg;
 }
 
 bool step_within_convergence(const ControllerConfig& c, const ServoModel& model, const StepResult& r) {

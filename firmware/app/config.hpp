@@ -88,4 +88,25 @@ bool step_within_convergence(const ControllerConfig& c, const ServoModel& model,
 constexpr double kMismatchZone = 10.0;
 bool step_goal_mismatch(const ControllerConfig& c, const ServoModel& model, const StepResult& r);
 
+// CONVERGED over a run of frames, the controller's rule and the studies' count of it: once
+// converged_frames servo steps in a row are within the thresholds (step_within_convergence).
+// For kind homography a frame qualifies within kConvergedZone times the thresholds, on a
+// verified alignment whose views match, and the mean estimate over the run's last
+// converged_frames frames must be within the thresholds themselves: the estimate of a camera
+// at rest jitters with the images' noise (sigma 1 on gravel: 10-43 um a frame about a true
+// 3-6 um) and 10 frames each under 20 um were never seen; their mean is the pose to judge.
+// Allocation-free (a fixed ring of kMaxConvergedFrames).
+constexpr double kConvergedZone = 5.0;
+constexpr int kMaxConvergedFrames = 100;
+class ConvergenceJudge {
+ public:
+  // one servo step; true when CONVERGED holds after it
+  bool update(const ControllerConfig& c, const ServoModel& model, const StepResult& r);
+  void reset() { n_ = head_ = 0; }  // a frame that is not a servo step (a fault, a refused frame)
+
+ private:
+  Vector6d s_[kMaxConvergedFrames];
+  int n_ = 0, head_ = 0;
+};
+
 }  // namespace phomo

@@ -124,7 +124,7 @@ void Controller::fill_twist(const Vector6d& v, std::int32_t code, std::int64_t n
 void Controller::hold(std::int32_t code) {
   status.mode = S::MODE_HOLD;
   status.fault = code;
-  converged_count_ = 0;
+  judge_.reset();
   data_.plane_est.have_prev = false;  // the next frame's change is not one twist's
 }
 
@@ -444,9 +444,7 @@ void Controller::on_image(const image_t& msg, std::int64_t arrival_us, std::int6
   if (r.status == StepStatus::fallback_desired) degraded = S::FAULT_FALLBACK_DESIRED;
   if (r.status == StepStatus::damped) degraded = S::FAULT_DAMPED;
   // Converged: the active mode's error below its threshold for enough frames in a row.
-  const bool small = step_within_convergence(config_, model_, r);
-  converged_count_ = small ? converged_count_ + 1 : 0;
-  converged_ = converged_count_ >= config_.converged_frames;
+  converged_ = judge_.update(config_, model_, r);
   status.fault = degraded;
   if (converged_) {
     status.mode = S::MODE_CONVERGED;

@@ -75,7 +75,7 @@ class Controller {
   std::vector<std::uint16_t> gray16_;  // byte-swapped big-endian 16-bit images
   RemapModel undistort_;               // empty: the camera has no distortion
   RemapData undistorted_;
-  int converged_count_ = 0;
+  ConvergenceJudge judge_;  // CONVERGED over the last frames (config.hpp)
   bool converged_ = false;
   std::int64_t last_step_utime_ = 0;  // the image time of the last frame servo_step ran on
   std::int64_t last_frame_utime_ = 0;  // the image time of the last valid frame

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <random>
 #include <vector>
 
 #include "config.hpp"
@@ -731,4 +732,65 @@ TEST(Controller, HomographyAtTheGoalOnAViewThatDoesNotMatchHolds) {
   for (int k = 0; k < 2; ++k) c.on_image(gray_msg(f.desired, 2000 + 40 * k), 0, 10);
   EXPECT_EQ(c.status.mode, +S::MODE_CONVERGED);
   EXPECT_EQ(c.status.fault, +S::FAULT_NONE);
+}
+
+// The CONVERGED rule over frames (the controller's and phomo-study's): a camera at rest whose
+// estimate jitters with the images' noise (+-30 um a frame about a true 3 um, each frame
+// above the 20 um threshold) is judged on the mean of the last frames, and converges; a camera
+// still approaching (60 um down to 6 um in 10 frames, every frame inside the zone) does not
+// until it rests; a frame whose views do not
+// match (or that is no servo step) starts the count again; the moment kinds keep the per-frame
+// threshold.
+TEST(Config, ConvergenceIsJudgedOnTheMeanOfTheLastFrames) {
+  ControllerConfig c = load_config("");
+  c.converged_frames = 10;
+  Fixture f;
+  ServoConfig sc = c.servo;
+  sc.method = Method::homography;
+  const ServoModel model = make_servo_model(f.cam, sc, ImageView{f.desired.data(), W, H, W, PixelType::u8});
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> jitter(-30e-6, 30e-6);
+  auto step = [&](double offset_m, bool matched = true) {
+    StepResult r;
+    r.alignment.ok = r.alignment.verified = true;
+    r.alignment.matched = matched;
+    r.s = FeatureVector::Zero();
+    // a jitter of which every frame's norm exceeds 20 um, about the offset along x
+    r.s(0) = (offset_m + (jitter(rng) >= 0 ? 25e-6 : -25e-6) + 0.2 * jitter(rng)) / model.config.z_star;
+    r.s(1) = jitter(rng) / model.config.z_star;
+    return r;
+  };
+  ConvergenceJudge j;
+  int first = -1;
+  for (int k = 0; k < 60 && first < 0; ++k) {
+    const StepResult r = step(3e-6);
+    ASSERT_GT(r.s.head<3>().norm() * model.config.z_star, c.converged_pose_m);
+    if (j.update(c, model, r)) first = k;
+  }
+  EXPECT_GE(first, 9) << "not before converged_frames frames";
+  EXPECT_LT(first, 60) << "at rest within 3 um, the jittering estimate never converged";
+  // an unmatched frame: the count starts again
+  EXPECT_FALSE(j.update(c, model, step(3e-6, false)));
+  int again = 0;
+  while (!j.update(c, model, step(3e-6)) && again < 60) ++again;
+  EXPECT_GE(again, 9);
+  // approaching inside the zone: from 60 um down to 6 um in 10 frames, every frame qualifying
+  // (within 5 x 20 um with its jitter: 91 um at most), the mean 33 um: not yet
+  ConvergenceJudge moving;
+  bool claimed = false;
+  for (int k = 0; k < 10; ++k) claimed |= moving.update(c, model, step(60e-6 * (10 - k) / 10.0));
+  EXPECT_FALSE(claimed);
+  // and the same frames at rest at 3 um afterwards: the window forgets the approach
+  int rest = 0;
+  while (!moving.update(c, model, step(3e-6)) && rest < 60) ++rest;
+  EXPECT_LT(rest, 60);
+  // the moment kinds: the per-frame error threshold, converged_frames in a row
+  ServoConfig mc = c.servo;
+  mc.method = Method::moments;
+  const ServoModel mm = make_servo_model(f.cam, mc, ImageView{f.desired.data(), W, H, W, PixelType::u8});
+  ConvergenceJudge jm;
+  StepResult small;
+  small.error_norm = 0.5 * c.converged_error;
+  for (int k = 0; k < 9; ++k) EXPECT_FALSE(jm.update(c, mm, small)) << k;
+  EXPECT_TRUE(jm.update(c, mm, small));
 }
