@@ -129,8 +129,9 @@ converged:
   pose_m: 2.0e-5      # homography: the estimated distance of the camera centre from the goal, m
   pose_deg: 0.002     # ... and the estimated rotation angle, degrees (both well below the
                       # accuracy sought: a lateral shift and the tilt that hides it are seen
-                      # late, docs/method.md)
-  frames: 10
+                      # late, docs/method.md); for homography the mean estimate over the last
+                      # `frames` frames, each within 5x these, on views that match
+  frames: 10          # 1-100
 timing:
   deadline_ms: 25.0
   watchdog_ms: 200.0
