@@ -558,6 +558,13 @@ struct Verdict {
   bool verified = false;
 };
 
+// The trust rule: a light that is a light, verified, enough of the taught image in view, and
+// a residual under max_residual (the tracked frame's fallback and the result both use it).
+bool trusted(const HomographyParams& p, const Eigen::Matrix3d& G, const Verdict& v) {
+  return G.allFinite() && v.photometric_ok && v.verified && v.overlap >= p.min_overlap &&
+         255.0 * std::sqrt(v.ms) <= p.max_residual;
+}
+
 Verdict judge_alignment(const HomographyModel& m, const double* I, const double* clip, const Eigen::Matrix3d& G,
                         const Photo& ph, double cut, Accum* a) {
   const HomographyParams& p = m.params;
@@ -789,9 +796,7 @@ MomentStatus align_homography(const HomographyModel& m, HomographyData& d, const
     const Eigen::Matrix3d G0 = G;
     const Photo ph0 = ph;
     best = refine(&G, &ph, lt - down, lc - down, true);
-    const bool fits = best.photometric_ok && best.verified && best.overlap >= m.params.min_overlap &&
-                      255.0 * std::sqrt(best.ms) <= m.params.max_residual;
-    if (!fits && down > 0) {
+    if (!trusted(m.params, G, best) && down > 0) {
       G = G0;
       ph = ph0;
       best = refine(&G, &ph, lt, lc, true);
@@ -940,8 +945,7 @@ MomentStatus align_homography(const HomographyModel& m, HomographyData& d, const
     out->noise_residual = 255.0 * kSmoothedNoise * std::sqrt(gi * gi + gt * gt);
   }
   out->verified = best.verified;
-  out->ok = G.allFinite() && best.photometric_ok && best.verified && out->overlap >= m.params.min_overlap &&
-            out->residual <= m.params.max_residual;
+  out->ok = trusted(m.params, G, best);
   // no estimate of the noise (too few unclipped pixels): the floor alone
   out->matched = out->ok && out->residual <= m.params.match_noise * (std::isfinite(out->noise_residual) ? out->noise_residual : 0.0) +
                                                  m.params.match_residual;
