@@ -156,6 +156,9 @@ def main(argv=None):
                 pass
         sub = lc.subscribe(channel, handler)
         sub.set_queue_capacity(8)  # bounded: old messages dropped, never queued without end
+    # subscribed: what is published from now on is shown (scripts wait for this line)
+    print(f"phomo-monitor: listening on {a.lcm_url or 'the default LCM URL'} ({a.status_channel}, {a.twist_channel}, "
+          f"{a.config_channel})", file=sys.stderr, flush=True)
     tty = sys.stdout.isatty() and not a.json
     start = time.monotonic()
     next_draw = start

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "sim"))
-from netns import private_network, wait_for_log, wait_for_stderr  # noqa: E402
+from netns import private_network, wait_for_log, wait_for_message, wait_for_stderr  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 BUILD = Path(os.environ.get("PHOMO_BUILD", ROOT / "build"))
@@ -194,7 +194,8 @@ def test_monitor_shows_a_running_servo_live(taught):
     with private_network() as prefix:
         ctl = start_ctl(prefix, taught)
         mon = subprocess.Popen([*prefix, *mon_cmd], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        time.sleep(1.0)
+        first = wait_for_stderr(mon, "listening on")  # subscribed: the run starts now, not after a guess
+        assert "listening on" in first, first
         try:
             sim = subprocess.run([*prefix, BUILD / "bin" / "phomo-sim", "--scene", taught / "scene.yml", "--lockstep",
                                   "--frames", "80", "--lcm-url", URL], capture_output=True, text=True, timeout=120)
@@ -349,7 +350,7 @@ def test_a_second_camera_on_the_image_channel_holds_the_robot(taught):
         cam = subprocess.Popen([*prefix, BUILD / "bin" / "phomo-camera", "--images", views, "--rate", "25", "--loop",
                                 "--lcm-url", URL], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         try:
-            time.sleep(0.5)
+            wait_for_message(prefix, URL, "PHOMO_IMAGE")  # the second camera is streaming
             # real time: a plant frame drained behind a newer frame of the other camera gets no
             # twist (only the newest waiting frame is answered), which a lockstep plant would
             # wait for; this one goes on at its rate with the newest twist

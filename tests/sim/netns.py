@@ -62,3 +62,15 @@ def wait_for_log(prefix, url, log, channel="PHOMO_LOGGER_PROBE", timeout=120.0):
             return
         time.sleep(0.05)  # a poll period, not a guess at readiness
     raise TimeoutError(f"lcm-logger wrote nothing to {log} in {timeout} s")
+
+
+def wait_for_message(prefix, url, channel, timeout=120.0):
+    """Returns once a message on channel was heard inside the namespace: a publisher is
+    running (an event, not a fixed time)."""
+    import sys
+    code = ("import lcm, sys\n"
+            "lc = lcm.LCM(sys.argv[1]); seen = []\n"
+            "lc.subscribe(sys.argv[2], lambda c, d: seen.append(1))\n"
+            "while not seen: lc.handle_timeout(100)\n")
+    subprocess.run([*prefix, sys.executable, "-c", code, url, channel], check=True, capture_output=True,
+                   timeout=timeout)
