@@ -179,7 +179,7 @@ target_include_directories(phomo_sim PUBLIC sim)
 target_link_libraries(phomo_sim PUBLIC phomo_images yaml-cpp mujoco OSMesa GL)
 add_executable(phomo-sim sim/phomo_sim.cpp sim/bridge.cpp)
 add_executable(phomo-study tools/phomo_study.cpp)
-target_link_libraries(phomo-study PRIVATE phomo_sim)
+target_link_libraries(phomo-study PRIVATE phomo_sim phomo_io)
 target_link_libraries(phomo-sim PRIVATE phomo_sim phomo_lcmtypes)
 
 if(PHOMO_FUZZ)

@@ -25,6 +25,7 @@
 #include <thread>
 
 #include "atomic_file.hpp"
+#include "camera_file.hpp"
 #include "cli.hpp"
 #include "config.hpp"
 #include "scene.hpp"
@@ -140,9 +141,6 @@ Spec parse_spec(const std::string& path) {
     if (!keys.count(kv.first.as<std::string>())) fail(s, kv.first.as<std::string>(), "unknown key");
   const std::string base = fs::path(path).parent_path().string();
   s.scene = root["scene"] ? sim::load_scene((fs::path(base) / root["scene"].as<std::string>()).string()) : sim::default_scene();
-  if (!s.scene.distortion.empty())
-    throw std::runtime_error(s.scene.source + ": camera.distortion: phomo-study servoes the pinhole render in process; "
-                             "a lens is served through phomo-ctl (tools/demo.sh, tests/e2e/test_lens.py)");
   // The taught image comes from the clean scene: the scene's faults (light, noise, occluder)
   // are what changed between teach and servo. `teach: {faults: {...}}` names the taught
   // image's own condition (the scene file's syntax).
@@ -560,8 +558,10 @@ double ssd_to_reference(sim::World& w, const Pose& desired, const cv::Mat& img, 
   return cv::norm(diff, cv::NORM_L2SQR) / diff.total();
 }
 
-Result run_one(const Spec& s, const MethodSpec& m, const ServoModel& model, sim::World& w, const Start& st,
-               std::ostream* trace = nullptr, cv::Mat* final_img = nullptr) {
+// lens: the scene's lens undone with the controller's own maps (what phomo-ctl servoes on);
+// inactive for a pinhole scene.
+Result run_one(const Spec& s, const MethodSpec& m, const ServoModel& model, sim::World& w, Undistorter& lens,
+               const Start& st, std::ostream* trace = nullptr, cv::Mat* final_img = nullptr) {
   w.set_faults(s.conditions[st.condition].faults);
   w.set_time(0.0);
   w.set_camera(pose_from_vector(st.cMo));
@@ -581,7 +581,7 @@ Result run_one(const Spec& s, const MethodSpec& m, const ServoModel& model, sim:
     w.render(g, k);
     data.dt = s.dt;
     const Plane truth = plane_from_pose(w.camera());
-    const StepResult sr = servo_step(model, data, ImageView{g.data, g.cols, g.rows, g.step[0], PixelType::u8},
+    const StepResult sr = servo_step(model, data, lens(ImageView{g.data, g.cols, g.rows, g.step[0], PixelType::u8}),
                                      m.true_plane ? &truth : nullptr);
     if (trace) {
       const auto [te, re] = pose_error(w.camera(), des);
@@ -657,15 +657,17 @@ Result run_one(const Spec& s, const MethodSpec& m, const ServoModel& model, sim:
 // What every worker holds: the one world, the desired image, a model per method.
 struct Bench {
   sim::World world;
+  Undistorter lens;  // the scene's lens (camera.distortion) undone, as phomo-ctl does
   cv::Mat desired_img;
   std::vector<ServoModel> models;
-  explicit Bench(const Spec& spec) : world(spec.scene) {
+  explicit Bench(const Spec& spec)
+      : world(spec.scene), lens(Calibration{world.intrinsics(), spec.scene.distortion}) {
     // taught in the teach condition (clean unless the spec says), servoed in the scene's
     world.set_faults(spec.teach_faults);
     world.set_camera(pose_from_vector(spec.desired));
     world.render(desired_img);
     world.set_faults(spec.scene.faults);
-    const ImageView view{desired_img.data, desired_img.cols, desired_img.rows, desired_img.step[0], PixelType::u8};
+    const ImageView view = lens(ImageView{desired_img.data, desired_img.cols, desired_img.rows, desired_img.step[0], PixelType::u8});
     for (const MethodSpec& m : spec.methods) {
       ServoConfig c = m.servo;
       if (c.weight.kind != WeightKind::none && c.weight.a == 0.0)  // a configured a > 0 is kept
@@ -772,7 +774,7 @@ int main(int argc, char** argv) {
         Result r;
         write_atomically(path, [&](const std::string& tmp) {
           std::ofstream t(tmp);
-          r = run_one(spec, spec.methods[mi], b.models[mi], b.world, all[trace], &t, &img);
+          r = run_one(spec, spec.methods[mi], b.models[mi], b.world, b.lens, all[trace], &t, &img);
           return static_cast<bool>(t.flush());
         });
         cv::imwrite(stem + "_" + spec.methods[mi].name + "_final.png", img);
@@ -869,7 +871,7 @@ int main(int argc, char** argv) {
         std::ofstream part(out + "/.part" + std::to_string(w), std::ios::app);
         for (std::size_t i = w; i < todo.size(); i += jobs) {
           const auto [si, mi] = todo[i];
-          const Result r = run_one(spec, spec.methods[mi], b.models[mi], b.world, all[si]);
+          const Result r = run_one(spec, spec.methods[mi], b.models[mi], b.world, b.lens, all[si]);
           part << csv_row(r) << "\n" << std::flush;
         }
         _exit(0);

@@ -398,3 +398,41 @@ def test_texture9s_start_24_is_acquired(tmp_path):
     rows = list(csv.DictReader((tmp_path / "o" / "trace_24_default.csv").open()))
     assert rows[0]["status"] == "ok", rows[0]
     assert float(rows[-1]["translation_error_m"]) < 1e-3 and float(rows[-1]["rotation_error_deg"]) < 0.1, rows[-1]
+
+
+LENS_SPEC = """scene: {scene}
+desired: [0.0, 0.0, 1.2, 0.0, 0.0, 0.0]
+displacement: {{translation: [0.05, 0.125, 0.10], rotation_deg: [5, 5, 25]}}
+control: {{iterations: 300}}
+criteria: {{ssd: 1.0, pose_m: 1.0e-3, pose_deg: 0.1}}
+methods:
+  - {{name: default, config: default}}
+"""
+
+
+def test_a_scene_through_a_lens_is_servoed_undistorted(tmp_path):
+    # the simulator renders through the lens (the test_lens coefficients: 14 px of barrel at
+    # the corners); the study undoes it with the controller's own maps, as phomo-ctl does, and
+    # converges as the pinhole camera does (the frames do differ: the taught views are compared).
+    results = {}
+    for name, lens in (("pinhole", ""), ("lens", ", distortion: [-0.22, 0.05, 0.0008, -0.0005, 0.0]")):
+        scene = tmp_path / f"{name}.scene.yml"
+        scene.write_text(f"camera: {{width: 320, height: 240, fovy: 45{lens}}}\n"
+                         "target: {generator: astronaut, width: 3.5, height: 3.5}\n")
+        spec = tmp_path / f"{name}.yml"
+        spec.write_text(LENS_SPEC.format(scene=scene))
+        summary, _ = run(spec, tmp_path / name, "--limit", "2")
+        rows = list(csv.DictReader((tmp_path / name / "starts.csv").open()))
+        assert len(rows) == 2, rows
+        results[name] = rows
+    for name, rows in results.items():
+        for r in rows:
+            assert r["converged"] == "1", (name, r)
+            assert float(r["final_translation_error_m"]) < 1e-4 and float(r["final_rotation_error_deg"]) < 0.01, (name, r)
+    import numpy as np
+    import matplotlib.image as mpimg
+    views = {}
+    for name in results:
+        assert study("--spec", tmp_path / f"{name}.yml", "--out", tmp_path / f"tr_{name}", "--trace", 0).returncode == 0
+        views[name] = mpimg.imread(tmp_path / f"tr_{name}" / "trace_0_desired.png").astype(float) * 255
+    assert np.abs(views["lens"] - views["pinhole"]).mean() > 5, "the lens scene rendered no distortion"
