@@ -26,8 +26,9 @@ def scene(tmp, text):
     return p
 
 
-def spec_with_lens(tmp):
-    scene(tmp, "camera: {width: 160, height: 120, distortion: [-0.2, 0.05, 0, 0, 0]}\n")
+def spec_with_lens(tmp, lens="[0.1, 0.2, 0.3]"):
+    # three coefficients are no OpenCV model (4, 5 or 8): the study's scene is refused
+    scene(tmp, f"camera: {{width: 160, height: 120, distortion: {lens}}}\n")
     p = tmp / "spec.yml"
     p.write_text("scene: scene.yml\ndesired: [0, 0, 1.2, 0, 0, 0]\nstarts: [[0.01, 0, 1.2, 0, 0, 0]]\n"
                  "control: {iterations: 5, dt: 0.04}\nmethods:\n  - {name: default, config: default}\n")
@@ -54,7 +55,7 @@ CASES = [
     (lambda s, t: [BIN / "phomo-sim", "--snapshot", t / "x.png", "--pose", "nan,0,1.2,0,0,0"], 2, "--pose"),
     (lambda s, t: [BIN / "phomo-sim", "--timeout", "1e999"], 2, "--timeout"),
     (lambda s, t: [BIN / "phomo-bench", "--frames", "4294967297"], 2, "--frames: out of range"),
-    (lambda s, t: [BIN / "phomo-study", "--spec", spec_with_lens(t), "--out", t / "out"], 1, "camera.distortion: phomo-study"),
+    (lambda s, t: [BIN / "phomo-study", "--spec", spec_with_lens(t), "--out", t / "out"], 1, "camera.distortion"),
     (lambda s, t: [BIN / "phomo-ctl", "--inject-every", "99999999999"], 2, "--inject-every: out of range"),
 ]
 

@@ -225,7 +225,7 @@ def test_sigkill_at_random_instants_loses_no_row_and_redoes_none(tmp_path):
         if (out / "starts.csv").exists():
             lines = (out / "starts.csv").read_text().split("\n")
             assert lines[0].startswith("start,method") and lines[-1] == ""  # whole: header to last newline
-            assert all(len(x.split(",")) == 12 for x in lines[1:-1])
+            assert all(len(x.split(",")) == 13 for x in lines[1:-1])
         if p.returncode == 0:
             break
     assert p.returncode == 0 and kills >= 2, (kills, ran)
