@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "sim"))
-from netns import private_network, wait_for_log, wait_for_message, wait_for_stderr  # noqa: E402
+from netns import private_network, wait_for_log, wait_for_logged, wait_for_message, wait_for_stderr  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 BUILD = Path(os.environ.get("PHOMO_BUILD", ROOT / "build"))
@@ -118,6 +118,16 @@ def test_watchdog_publishes_zero_twists_and_sigterm_a_last_one(taught):
     assert all(t["zero"] for t in wd)
 
 
+def answered_last_image(events):
+    """The log holds a twist that answers the newest image it holds."""
+    sys.path.insert(0, str(BUILD / "python"))
+    from bot_core import image_t
+    from phomo import twist_t
+    images = [image_t.decode(d).utime for c, d in events if c == "PHOMO_IMAGE"]
+    answered = {twist_t.decode(d).image_utime for c, d in events if c == "PHOMO_TWIST"}
+    return bool(images) and max(images) in answered
+
+
 def test_replay_reproduces_the_live_twists_bit_for_bit(taught):
     log = taught / "run.lcmlog"
     with private_network() as prefix:
@@ -126,7 +136,8 @@ def test_replay_reproduces_the_live_twists_bit_for_bit(taught):
         ctl = start_ctl(prefix, taught)
         sim = subprocess.run([*prefix, BUILD / "bin" / "phomo-sim", "--scene", taught / "scene.yml", "--lockstep",
                               "--frames", "60", "--lcm-url", URL], capture_output=True, text=True, timeout=120)
-        time.sleep(0.3)
+        if sim.returncode == 0:  # the last frame's twist is in the log before the logger stops
+            wait_for_logged(log, answered_last_image)
         stop(ctl)
         logger.send_signal(signal.SIGINT)
         logger.wait(timeout=10)

@@ -64,6 +64,27 @@ def wait_for_log(prefix, url, log, channel="PHOMO_LOGGER_PROBE", timeout=120.0):
     raise TimeoutError(f"lcm-logger wrote nothing to {log} in {timeout} s")
 
 
+def wait_for_logged(log, done, timeout=120.0):
+    """Returns once done(events) holds for the events lcm-logger has written to log so far
+    (a list of (channel, data)): what the test needs is on disk (an event, not a time).
+    A tail being written is not an event yet."""
+    import time
+    import lcm
+    end = time.monotonic() + timeout
+    while True:
+        events = []
+        try:
+            for ev in lcm.EventLog(str(log), "r"):
+                events.append((ev.channel, ev.data))
+        except (IOError, OSError, ValueError):
+            pass  # a torn tail: the events before it count
+        if done(events):
+            return events
+        if time.monotonic() > end:
+            raise TimeoutError(f"{log}: what the test waits for was not logged in {timeout} s")
+        time.sleep(0.05)  # a poll period
+
+
 def wait_for_message(prefix, url, channel, timeout=120.0):
     """Returns once a message on channel was heard inside the namespace: a publisher is
     running (an event, not a fixed time)."""

@@ -33,11 +33,17 @@ def on(c, d):
                 "source": md.get("source"),
                 "utime": m.utime, "data": bytes(m.data).hex()})
 lc.subscribe("PHOMO_IMAGE", on)
+# listens until told on stdin how many frames were published and has heard them all (or a
+# bounded time passes: a frame lost on the way is then seen missing by the test)
 end = time.time() + float(sys.argv[2])
+want = None
 print("ready", flush=True)
-while time.time() < end:
-    if select.select([lc.fileno()], [], [], 0.05)[0]:
+while time.time() < end and (want is None or len(got) < want):
+    r = select.select([lc.fileno()] + ([sys.stdin] if want is None else []), [], [], 0.05)[0]
+    if lc.fileno() in r:
         lc.handle()
+    if sys.stdin in r:
+        want = int(sys.stdin.readline())
 print(json.dumps(got))
 """
 
@@ -48,20 +54,20 @@ def frames(n=6, w=64, h=48, depth=np.uint8):
     return [((np.sin(0.2 * u + k) * np.cos(0.15 * v) + 1) * 0.5 * full).astype(depth) for k in range(n)]
 
 
-def publish_and_listen(tmp_path, args, seconds=4.0):
+def publish_and_listen(tmp_path, args, seconds=60.0):
     script = tmp_path / "listen.py"
     script.write_text(LISTEN)
     env = dict(os.environ, PYTHONPATH=str(BUILD / "python"))
     with private_network() as prefix:
-        sub = subprocess.Popen([*prefix, sys.executable, script, URL, str(seconds)], stdout=subprocess.PIPE, text=True,
-                               env=env)
-        assert sub.stdout.readline().strip() == "ready"
-        time.sleep(0.2)
+        sub = subprocess.Popen([*prefix, sys.executable, script, URL, str(seconds)], stdin=subprocess.PIPE,
+                               stdout=subprocess.PIPE, text=True, env=env)
+        assert sub.stdout.readline().strip() == "ready"  # subscribed: frames from now on are queued for it
         cam = subprocess.run([*prefix, TOOL, *map(str, args), "--lcm-url", URL], capture_output=True, text=True,
                              timeout=60)
-        out, _ = sub.communicate(timeout=30)
+        summary = json.loads(cam.stdout) if cam.returncode == 0 else {}
+        out, _ = sub.communicate(f"{summary.get('frames_published', 0)}\n", timeout=seconds + 30)
     assert cam.returncode == 0, cam.stderr
-    return json.loads(cam.stdout), json.loads(out)
+    return summary, json.loads(out)
 
 
 def test_image_directory_then_the_video_it_recorded(tmp_path):

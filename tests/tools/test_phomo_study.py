@@ -3,6 +3,7 @@ rows under a changed criterion, traces, tilted (6-DOF) starts and spec errors.""
 import csv
 import json
 import os
+import signal
 import subprocess
 from pathlib import Path
 
@@ -218,9 +219,15 @@ def test_sigkill_at_random_instants_loses_no_row_and_redoes_none(tmp_path):
         _, err = p.communicate()
         todo = [int(line.split(" to run")[0].split()[-1]) for line in err.splitlines() if " to run" in line]
         ran += todo
-        time.sleep(0.3)
-        # no orphan worker still appending to a part file
-        left = subprocess.run(["pgrep", "-f", f"phomo-study --spec {spec} --out {out}"], capture_output=True, text=True)
+        # no orphan worker still appending to a part file: the workers die with their parent
+        # (a signal delivered when it dies), so wait for them to be gone, for a bounded time
+        gone = time.monotonic() + 60
+        while True:
+            left = subprocess.run(["pgrep", "-f", f"phomo-study --spec {spec} --out {out}"], capture_output=True,
+                                  text=True)
+            if left.stdout.strip() == "" or time.monotonic() > gone:
+                break
+            time.sleep(0.02)
         assert left.stdout.strip() == "", left.stdout
         if (out / "starts.csv").exists():
             lines = (out / "starts.csv").read_text().split("\n")
@@ -280,15 +287,21 @@ methods:
 
 
 def test_one_study_at_a_time_in_a_directory(tmp_path):
-    import time
     spec = write_spec(tmp_path / "s.yml")
     first = subprocess.Popen([BUILD / "bin" / "phomo-study", "--spec", spec, "--out", tmp_path / "o", "--jobs", "1"],
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        time.sleep(0.5)
+        # the first holds the lock once it says what it will run (an event, not a time);
+        # stopped there, it cannot finish before the second tries, however busy the machine
+        line = "-"
+        while line and " to run (" not in line:
+            line = first.stderr.readline()
+        assert " to run (" in line, "the first study never said what it runs"
+        first.send_signal(signal.SIGSTOP)
         second = study("--spec", spec, "--out", tmp_path / "o", "--jobs", "1")
         assert second.returncode == 1 and "another phomo-study is running" in second.stderr, second.stderr
     finally:
+        first.send_signal(signal.SIGCONT)
         first.communicate(timeout=300)
     assert first.returncode == 0
 
