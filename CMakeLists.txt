@@ -157,9 +157,10 @@ if(PHOMO_JAVAC AND PHOMO_JAR)
 endif()
 
 # The controller process.
-add_library(phomo_app STATIC firmware/app/controller.cpp)
+add_library(phomo_app STATIC firmware/app/controller.cpp firmware/app/acquirer.cpp)
 target_include_directories(phomo_app PUBLIC firmware/app)
-target_link_libraries(phomo_app PUBLIC phomo_io phomo_lcmtypes)
+find_package(Threads REQUIRED)
+target_link_libraries(phomo_app PUBLIC phomo_io phomo_lcmtypes Threads::Threads)
 add_executable(phomo-latency tools/phomo_latency.cpp)
 target_link_libraries(phomo-latency PRIVATE phomo_images phomo_lcmtypes)
 # A camera (V4L2, GStreamer, a video file or an image directory) to PHOMO_IMAGE.

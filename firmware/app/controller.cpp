@@ -31,12 +31,13 @@ const char* fault_name(std::int32_t f) {
     case S::FAULT_SECOND_CAMERA: return "second_camera";
     case S::FAULT_OLD_FRAME: return "old_frame";
     case S::FAULT_GOAL_MISMATCH: return "goal_mismatch";
+    case S::FAULT_ACQUIRING: return "acquiring";
   }
   return "?";
 }
 
 Controller::Controller(const ControllerConfig& config, const Intrinsics& camera, const ImageView& desired,
-                       const RemapModel& undistort)
+                       const RemapModel& undistort, Acquirer::Run acquisition)
     : config_(config), camera_(camera), undistort_(undistort) {
   if (!undistort_.empty() && (undistort_.width != camera.width || undistort_.height != camera.height))
     throw std::invalid_argument("undistortion maps of another size than the camera");
@@ -64,6 +65,7 @@ Controller::Controller(const ControllerConfig& config, const Intrinsics& camera,
                                   std::to_string(r.cells_agreeing) + " of " + std::to_string(r.cells_textured) +
                                   " textured cells agree; too little texture for homography.verify_texture " +
                                   std::to_string(model_.config.homography.verify_texture) + ")");
+    acquirer_ = std::make_unique<Acquirer>(model_.homography, &data_.homography, acquisition);
   }
   gray8_.assign(static_cast<std::size_t>(camera.width) * camera.height, 0);
   gray16_.assign(static_cast<std::size_t>(camera.width) * camera.height, 0);
@@ -415,6 +417,9 @@ void Controller::on_image(const image_t& msg, std::int64_t arrival_us, std::int6
   const double dt = last_step_utime_ > 0 ? (static_cast<double>(msg.utime) - static_cast<double>(last_step_utime_)) * 1e-6 : 0.0;
   data_.dt = dt > 0 && dt < 1.0 ? dt : 0.0;
   last_step_utime_ = msg.utime;
+  // (the alignment state is the search's while one runs: read only when none does)
+  if (acquirer_ && (!acquirer_->idle() || !data_.homography.valid) && !acquired(view, decoded_us, msg.utime, seq))
+    return;
   const StepResult r = servo_step(model_, data_, view, nullptr);
   ++status.iteration;
   for (int i = 0; i < 6; ++i) {
@@ -460,6 +465,32 @@ void Controller::on_image(const image_t& msg, std::int64_t arrival_us, std::int6
     limit_acceleration(twist_vector(twist), &v, frame_dt_, config_.max_linear_accel, config_.max_angular_accel);
     fill_twist(v, degraded ? kTwistDegraded : 0, decoded_us, msg.utime, seq);
   }
+}
+
+bool Controller::acquired(const ImageView& view, std::int64_t now_us, std::int64_t image_utime, std::int64_t seq) {
+  auto answer_acquiring = [&] {
+    hold(S::FAULT_ACQUIRING);
+    status.mode = S::MODE_ACQUIRING;
+    fill_twist(Vector6d::Zero(), twist_fault(S::FAULT_ACQUIRING), now_us, image_utime, seq);
+  };
+  if (acquirer_->idle()) {  // a search on this frame; the frames meanwhile are answered at once
+    acquirer_->start(view);
+    ++status.acquisitions;
+    answer_acquiring();
+    return false;
+  }
+  if (!acquirer_->ready()) {
+    answer_acquiring();
+    return false;
+  }
+  const HomographyResult found = acquirer_->take();
+  status.acquisition_us = static_cast<float>(acquirer_->last_search_us());
+  if (found.ok) return true;  // this frame tracked from it (the camera held still meanwhile)
+  // the taught image is not in the frame searched: this one is refused, and searched afresh
+  acquirer_->start(view);
+  ++status.acquisitions;
+  fault(S::FAULT_NOT_ALIGNED, now_us, image_utime, seq);
+  return false;
 }
 
 void Controller::on_decode_error(std::int64_t arrival_us) {

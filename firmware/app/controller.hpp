@@ -7,6 +7,9 @@
 #include <cstdint>
 #include <vector>
 
+#include <memory>
+
+#include "acquirer.hpp"
 #include "bot_core/image_t.hpp"
 #include "config.hpp"
 #include "remap.hpp"
@@ -21,8 +24,14 @@ class Controller {
   // desired: the taught image (any pixel type, already undistorted); throws on an invalid
   // setup. undistort (from undistort_model of a distorted camera): every frame is remapped
   // to the pinhole image before anything else looks at it.
+  // acquisition (kind homography): where the search for the taught image runs (acquirer.hpp):
+  // beside the frame path on a worker (the live process) or inline (replay, tests); either
+  // way the frames meanwhile are answered with a zero twist and MODE_ACQUIRING.
   Controller(const ControllerConfig& config, const Intrinsics& camera, const ImageView& desired,
-             const RemapModel& undistort = {});
+             const RemapModel& undistort = {}, Acquirer::Run acquisition = Acquirer::Run::inline_search);
+  // not copied or moved: the acquisition worker refers to the model
+  Controller(const Controller&) = delete;
+  Controller& operator=(const Controller&) = delete;
 
   // A decoded image message that arrived at arrival_us (monotonic clock).
   void on_image(const bot_core::image_t& msg, std::int64_t arrival_us, std::int64_t decoded_us);
@@ -61,11 +70,25 @@ class Controller {
   static constexpr std::int64_t kForeignQuietUs = 1000000;
   // Frames the process skipped because a newer one was waiting (it serves the newest).
   void dropped(std::int64_t n) { status.frames_dropped += n; }
+  // kind homography: a search for the taught image is under way (its frames get MODE_ACQUIRING)
+  bool acquiring() const { return acquirer_ && !acquirer_->idle(); }
+  // replay (inline acquisition): the live run answered the next frame while still searching
+  void acquisition_hint(bool still_searching) {
+    if (acquirer_) acquirer_->still_searching_hint(still_searching);
+  }
+  // tests: hold the worker's searches until opened again (acquirer.hpp)
+  void acquisition_gate(bool open) {
+    if (acquirer_) acquirer_->gate(open);
+  }
 
  private:
   void hold(std::int32_t code);  // the status and state of a fault's hold (no twist filled)
   void fault(std::int32_t code, std::int64_t now_us, std::int64_t image_utime, std::int64_t seq);
   void fill_twist(const Vector6d& v, std::int32_t code, std::int64_t now_us, std::int64_t image_utime, std::int64_t seq);
+  // kind homography without a trusted alignment: the search beside the frame path. true when
+  // this frame is to be tracked from what a search found; false when it was answered here
+  // (MODE_ACQUIRING, or FAULT_NOT_ALIGNED when a search found nothing and starts again on it).
+  bool acquired(const ImageView& view, std::int64_t now_us, std::int64_t image_utime, std::int64_t seq);
 
   ControllerConfig config_;
   Intrinsics camera_;
@@ -90,6 +113,8 @@ class Controller {
   bool have_latency_ = false;
   double min_latency_ = 0, excess_us_ = 0;
   std::int64_t min_latency_at_ = 0;
+  // last: destroyed first, its worker joined while the model it searches with still exists
+  std::unique_ptr<Acquirer> acquirer_;
 };
 
 // Checks an encoded bot_core.image_t before it is decoded: the generated decoder resizes

@@ -11,6 +11,7 @@
 #include <chrono>
 #include <csignal>
 #include <cstring>
+#include <set>
 #include <functional>
 #include <random>
 #include <cstdio>
@@ -157,7 +158,8 @@ Setup resolve(ControllerConfig config) {
 
 int run_live(const Setup& s, double inject_ms, int inject_every, long inject_count) {
   const ControllerConfig& c = s.config;
-  Controller ctl(c, s.camera, s.desired.view(), s.undistort);
+  // the homography's search for the taught image on a worker beside the frame path
+  Controller ctl(c, s.camera, s.desired.view(), s.undistort, Acquirer::Run::beside);
   const std::int64_t instance = static_cast<std::int64_t>(random_source_id());  // never 0
   ctl.set_instance(instance);
   lcm::LCM lc(c.lcm_url);
@@ -356,6 +358,19 @@ int run_replay(const Setup& s, const std::string& in_path, const std::string& ou
   long images = 0, recorded = 0, same = 0;
   std::vector<phomo::twist_t> live;  // the recorded twists, to compare with
   std::vector<phomo::twist_t> replayed;
+  // The frames the live run answered while its search (beside the frame path) was still
+  // under way, by their image time: the replay's search runs inline, and its result is taken
+  // at the frame the live run took it, so that every frame is answered as it was.
+  std::set<std::int64_t> live_searching;
+  {
+    LogReader first(in_path);
+    LogRecord ev;
+    phomo::twist_t t;
+    while (first.next(&ev))
+      if (ev.channel == c.twist_channel && t.decode(ev.data.data(), 0, static_cast<int>(ev.data.size())) >= 0 &&
+          t.status == twist_fault(phomo::status_t::FAULT_ACQUIRING))
+        live_searching.insert(t.image_utime);
+  }
   {
     lcm::LogFile out(part, "w");
     if (!out.good()) throw std::runtime_error(part + ": cannot write log");
@@ -381,8 +396,12 @@ int run_replay(const Setup& s, const std::string& in_path, const std::string& ou
       }
       if (ev.channel != c.image_channel) continue;
       const std::int64_t t = ev.timestamp;
-      if (!decode_image_message(ev.data.data(), n, max_data, &msg)) ctl.on_decode_error(t);
-      else ctl.on_image(msg, t, t);
+      if (!decode_image_message(ev.data.data(), n, max_data, &msg)) {
+        ctl.on_decode_error(t);
+      } else {
+        ctl.acquisition_hint(live_searching.count(msg.utime) > 0);
+        ctl.on_image(msg, t, t);
+      }
       ++images;
       if (ctl.twist_due) {
         write(c.twist_channel, t, ctl.twist);

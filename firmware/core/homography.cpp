@@ -702,16 +702,31 @@ HomographyData make_homography_data(const HomographyModel& model) {
   return d;
 }
 
-MomentStatus align_homography(const HomographyModel& m, HomographyData& d, const ImageView& image,
-                              HomographyResult* out) {
-  *out = HomographyResult{};
+MomentStatus prepare_homography_frame(const HomographyModel& m, HomographyData& d, const ImageView& image) {
+  d.prepared = false;
   if (!image.consistent()) return MomentStatus::bad_image;
   if (image.width != m.full.width || image.height != m.full.height) return MomentStatus::size_mismatch;
   const std::size_t n0 = m.levels[0].desired.size();
   build_clipped(m, image, d.scratch.data(), d.scratch.data() + n0, d.scratch.data() + 2 * n0, d.clipped.data());
-  double noise = NAN;
-  build_pyramid(m, image, d.scratch.data(), d.scratch.data() + n0, d.scratch.data() + 2 * n0, d.current.data(), &noise,
+  d.noise = NAN;
+  build_pyramid(m, image, d.scratch.data(), d.scratch.data() + n0, d.scratch.data() + 2 * n0, d.current.data(), &d.noise,
                 d.clipped[0].data());
+  d.prepared = true;
+  return MomentStatus::ok;
+}
+
+MomentStatus align_homography(const HomographyModel& m, HomographyData& d, const ImageView& image,
+                              HomographyResult* out) {
+  *out = HomographyResult{};
+  if (const MomentStatus st = prepare_homography_frame(m, d, image); st != MomentStatus::ok) return st;
+  return align_prepared_homography(m, d, out);
+}
+
+MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData& d, HomographyResult* out) {
+  *out = HomographyResult{};
+  if (!d.prepared) return MomentStatus::bad_image;
+  d.prepared = false;  // one alignment per frame prepared
+  const double noise = d.noise;
   Accum a;
   Eigen::Matrix3d G = d.G;
   Photo ph;

@@ -143,6 +143,8 @@ struct HomographyData {
   Eigen::Matrix3d G = Eigen::Matrix3d::Identity();  // the last alignment (desired -> current)
   double photo[4] = {1, 0, 0, 0};            // its photometric coefficients (c0, c1, c2, c3)
   bool valid = false;                        // G is a trusted start for the next frame
+  bool prepared = false;                     // current and clipped hold a frame not yet aligned
+  double noise = NAN;                        // that frame's noise (0-1; prepare_homography_frame)
 };
 
 struct HomographyResult {
@@ -182,6 +184,14 @@ HomographyData make_homography_data(const HomographyModel& model);
 // frame is acquired afresh.
 MomentStatus align_homography(const HomographyModel& model, HomographyData& data, const ImageView& image,
                               HomographyResult* out);
+
+// align_homography in two parts: the frame's levels (bounded work, a millisecond or two at
+// the default's 320 pixels), then the alignment on them, which is a search (acquisition) when
+// data.valid is false. The parts let the levels be built on the frame path and the search run
+// beside it (the controller's acquisition worker) on the same data, with no copy of the frame:
+// the result is the same bit for bit. Allocation-free.
+MomentStatus prepare_homography_frame(const HomographyModel& model, HomographyData& data, const ImageView& image);
+MomentStatus align_prepared_homography(const HomographyModel& model, HomographyData& data, HomographyResult* out);
 
 // cMc* from G = lambda (R + t e3^T / z_star): R's first two columns from the polar
 // factor of G's first two, lambda their mean singular value with the sign that puts the

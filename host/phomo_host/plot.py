@@ -48,7 +48,8 @@ def geodesic_area(path):
     return float(area)
 
 
-MODE_COLOURS = {"homography": "#fff3c4", "luminance": "#cfe3ff", "hold": "#ffd0d0", "converged": "#d4f5d4", "stopped": "#e0e0e0"}
+MODE_COLOURS = {"homography": "#fff3c4", "luminance": "#cfe3ff", "hold": "#ffd0d0", "converged": "#d4f5d4", "stopped": "#e0e0e0",
+                "acquiring": "#e8d8f4"}
 
 
 class Run:
@@ -189,8 +190,8 @@ def explain(v):
                     ("foreign_images", "frames from a second camera")):
         if v.get(k):
             why.append(f"{v[k]} {what}")
-    for name in ("foreign_publisher", "second_camera", "old_frame", "goal_mismatch", "not_aligned", "ill_conditioned", "damped",
-                 "fallback_desired", "exposure", "no_structure", "size", "layout", "decode", "stale_frame", "deadline"):
+    for name in ("foreign_publisher", "second_camera", "old_frame", "goal_mismatch", "not_aligned", "acquiring",
+                 "ill_conditioned", "damped", "fallback_desired", "exposure", "no_structure", "size", "layout", "decode", "stale_frame", "deadline"):
         if f.get(name):
             why.append(f"{name} on {f[name]} status messages")
     if not v["converged"]:

@@ -23,7 +23,7 @@ TYPES = [image_t, twist_t, status_t, pose_t, config_t]
 BY_FINGERPRINT = {t._get_packed_fingerprint(): t for t in TYPES}
 MODES = {status_t.MODE_MOMENTS: "moments", status_t.MODE_LUMINANCE: "luminance", status_t.MODE_HOLD: "hold",
          status_t.MODE_STOPPED: "stopped", status_t.MODE_CONVERGED: "converged",
-         status_t.MODE_HOMOGRAPHY: "homography"}
+         status_t.MODE_HOMOGRAPHY: "homography", status_t.MODE_ACQUIRING: "acquiring"}
 FAULTS = {getattr(status_t, n): n[len("FAULT_"):].lower() for n in dir(status_t) if n.startswith("FAULT_")}
 
 

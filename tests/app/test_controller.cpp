@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -671,7 +672,13 @@ TEST(Controller, HomographyServoesRefusesAnotherSceneAndResumes) {
   cfg.converged_frames = 2;
   Controller c(cfg, f.cam, ImageView{f.desired.data(), W, H, W, PixelType::u8});
   EXPECT_EQ(c.status.method, "homography");
+  // the first frame starts the search (inline here: it has ended by the next frame)
   c.on_image(gray_msg(pattern(3.0), 1000), 0, 10);
+  EXPECT_EQ(c.status.fault, +S::FAULT_ACQUIRING);
+  EXPECT_EQ(c.status.mode, +S::MODE_ACQUIRING);
+  EXPECT_EQ(c.twist.status, 100 + S::FAULT_ACQUIRING);
+  expect_zero_twist(c);
+  c.on_image(gray_msg(pattern(3.0), 1020), 0, 10);
   EXPECT_EQ(c.status.fault, +S::FAULT_NONE);
   EXPECT_EQ(c.status.mode, +S::MODE_HOMOGRAPHY);
   EXPECT_EQ(c.status.nfeatures, 6);
@@ -691,15 +698,88 @@ TEST(Controller, HomographyServoesRefusesAnotherSceneAndResumes) {
     for (int u = 0; u < W; ++u)
       other[static_cast<std::size_t>(v) * W + u] =
           static_cast<std::uint8_t>(128 + 100 * std::sin(0.9 * u + 0.3 * v) * std::cos(0.55 * v - 0.2 * u));
-  c.on_image(gray_msg(other, 1040), 0, 10);
+  c.on_image(gray_msg(other, 1040), 0, 10);  // the tracked frame does not verify
   EXPECT_EQ(c.status.fault, +S::FAULT_NOT_ALIGNED);
   EXPECT_EQ(c.status.mode, +S::MODE_HOLD);
   expect_zero_twist(c);
-  c.on_image(gray_msg(pattern(0.0), 1080), 0, 10);
+  // searched afresh on the next frame: the other scene again is not found there, and the
+  // frame after the search is refused and searched again
+  EXPECT_EQ(c.status.acquisitions, 1);
+  c.on_image(gray_msg(other, 1060), 0, 10);
+  EXPECT_EQ(c.status.fault, +S::FAULT_ACQUIRING);
+  EXPECT_EQ(c.status.acquisitions, 2);
+  c.on_image(gray_msg(other, 1070), 0, 10);
+  EXPECT_EQ(c.status.fault, +S::FAULT_NOT_ALIGNED);
+  EXPECT_EQ(c.status.acquisitions, 3);
+  EXPECT_GT(c.status.acquisition_us, 0.0f);
+  expect_zero_twist(c);
+  c.on_image(gray_msg(pattern(0.0), 1080), 0, 10);  // the search on the other scene ends: refused
+  EXPECT_EQ(c.status.fault, +S::FAULT_NOT_ALIGNED);
+  c.on_image(gray_msg(pattern(0.0), 1090), 0, 10);  // the taught view found (searched at 1080)
   EXPECT_EQ(c.status.fault, +S::FAULT_NONE);
   c.on_image(gray_msg(pattern(0.0), 1120), 0, 10);
   EXPECT_EQ(c.status.mode, +S::MODE_CONVERGED);
   expect_zero_twist(c);
+}
+
+// The search beside the frame path (the live process's worker): while it runs, every frame is
+// answered at once with a zero twist and MODE_ACQUIRING (the search held at a closed gate
+// cannot end: the frame path returned without waiting for it); once it ends, the next frame is
+// tracked from it. An inline search told, frame by frame, whether the live one was still
+// running (what a replay reads from the recorded twists) answers every frame bit for bit alike.
+TEST(Controller, TheSearchRunsBesideTheFramePathAndEveryFrameIsAnsweredMeanwhile) {
+  Fixture f;
+  ControllerConfig cfg = f.config;
+  cfg.servo.method = Method::homography;
+  const ImageView dv{f.desired.data(), W, H, W, PixelType::u8};
+  Controller live(cfg, f.cam, dv, {}, Acquirer::Run::beside);
+  live.acquisition_gate(false);
+  std::vector<phomo::twist_t> twists;
+  std::int64_t t = 1000;
+  const std::vector<std::uint8_t> view = pattern(3.0);
+  for (int k = 0; k < 20; ++k, t += 20) {
+    live.on_image(gray_msg(view, t), 0, 10);
+    twists.push_back(live.twist);
+    EXPECT_EQ(live.status.mode, +S::MODE_ACQUIRING) << k;
+    EXPECT_EQ(live.twist.status, 100 + S::FAULT_ACQUIRING) << k;
+    expect_zero_twist(live);
+    EXPECT_TRUE(live.acquiring());
+  }
+  EXPECT_EQ(live.status.acquisitions, 1);
+  live.acquisition_gate(true);
+  // the search's end is the event waited for (frames keep coming meanwhile, as from a camera)
+  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+  while (std::chrono::steady_clock::now() < give_up) {
+    live.on_image(gray_msg(view, t), 0, 10);
+    t += 20;
+    twists.push_back(live.twist);
+    if (live.status.mode != S::MODE_ACQUIRING) break;
+    expect_zero_twist(live);
+  }
+  ASSERT_NE(live.status.mode, +S::MODE_ACQUIRING) << "the search never ended";
+  EXPECT_EQ(live.status.fault, +S::FAULT_NONE);
+  EXPECT_EQ(live.status.mode, +S::MODE_HOMOGRAPHY);
+  EXPECT_LT(live.twist.linear[0], 0.0);  // the content moved to -u: back along -x
+  EXPECT_GT(live.status.acquisition_us, 0.0f);
+  EXPECT_EQ(live.status.acquisitions, 1);
+  for (int k = 0; k < 5; ++k, t += 20) {  // tracked from then on
+    live.on_image(gray_msg(pattern(3.0 - 0.5 * k), t), 0, 10);
+    twists.push_back(live.twist);
+    EXPECT_EQ(live.status.mode, +S::MODE_HOMOGRAPHY) << k;
+  }
+  // the replay's way: the same frames, the search inline, taken where the live run took it
+  Controller replay(cfg, f.cam, dv);
+  t = 1000;
+  for (std::size_t k = 0; k < twists.size(); ++k, t += 20) {
+    const int j = static_cast<int>(k) - static_cast<int>(twists.size() - 5);
+    replay.acquisition_hint(twists[k].status == 100 + S::FAULT_ACQUIRING);
+    replay.on_image(gray_msg(j < 0 ? view : pattern(3.0 - 0.5 * j), t), 0, 10);
+    EXPECT_EQ(replay.twist.status, twists[k].status) << k;
+    for (int i = 0; i < 3; ++i) {
+      EXPECT_EQ(std::memcmp(&replay.twist.linear[i], &twists[k].linear[i], 8), 0) << k;
+      EXPECT_EQ(std::memcmp(&replay.twist.angular[i], &twists[k].angular[i], 8), 0) << k;
+    }
+  }
 }
 
 // kind homography at the goal by the estimate, on a view that is not the taught one: the
@@ -723,6 +803,8 @@ TEST(Controller, HomographyAtTheGoalOnAViewThatDoesNotMatchHolds) {
       std::uint8_t& p = changed[static_cast<std::size_t>(v) * W + u];
       p = static_cast<std::uint8_t>(std::clamp(std::lround(p * ((u / 3 + v / 3) % 2 ? 1.08 : 0.92)), 0L, 255L));
     }
+  c.on_image(gray_msg(changed, 960), 0, 10);  // the search
+  EXPECT_EQ(c.status.fault, +S::FAULT_ACQUIRING);
   for (int k = 0; k < 5; ++k) {
     c.on_image(gray_msg(changed, 1000 + 40 * k), 0, 10);
     EXPECT_EQ(c.status.fault, +S::FAULT_GOAL_MISMATCH) << "frame " << k << ": error " << c.status.error_norm;

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <chrono>
 #include <cmath>
 #include <memory>
 #include <thread>
@@ -42,14 +43,15 @@ std::vector<std::uint8_t> encoded(const std::vector<std::uint8_t>& p, std::int64
 }
 
 // frames: {images of a camera moving back and forth} x {0, 1, 2, 0, 2, 1 metadata entries}
-std::size_t run(ControllerConfig cfg, int frames, bool* served, const std::vector<double>& distortion = {}) {
+std::size_t run(ControllerConfig cfg, int frames, bool* served, const std::vector<double>& distortion = {},
+                Acquirer::Run acquisition = Acquirer::Run::inline_search) {
   const Intrinsics cam = intrinsics_from_fovy(W, H, 45.0);
   const std::vector<std::uint8_t> desired = pattern(0);
   Calibration cal;
   cal.camera = cam;
   cal.distortion = distortion;
   Controller ctl(cfg, cam, ImageView{desired.data(), W, H, W, PixelType::u8},
-                 cal.distorted() ? undistort_model(cal) : RemapModel{});
+                 cal.distorted() ? undistort_model(cal) : RemapModel{}, acquisition);
   std::vector<std::vector<std::uint8_t>> msgs;
   const int counts[] = {0, 1, 2, 0, 2, 1};
   for (int k = 0; k < frames; ++k) msgs.push_back(encoded(pattern(3.0 * std::sin(0.2 * k)), 40000 * (k + 1), counts[k % 6]));
@@ -65,17 +67,29 @@ std::size_t run(ControllerConfig cfg, int frames, bool* served, const std::vecto
   test::alloc_counting(true);
   std::size_t n = 0;
   *served = true;
-  for (int k = 0; k < frames; ++k) {
+  bool any_served = false;
+  // with the search beside the frame path, frames go on (the messages again, newer) until
+  // `frames` were served after it, or a bound on the time it may take on a busy machine
+  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+  int after = 0;
+  for (int k = 0; k < frames || (after < frames && std::chrono::steady_clock::now() < give_up); ++k) {
     const std::size_t a0 = test::alloc_count_this_thread();
-    const auto& b = msgs[k];
-    if (decode_image_message(b.data(), static_cast<int>(b.size()), 8ll * W * H + 4096, &msg, &spare))
+    const auto& b = msgs[k % frames];
+    if (decode_image_message(b.data(), static_cast<int>(b.size()), 8ll * W * H + 4096, &msg, &spare)) {
+      msg.utime = 40000ll * (k + 1);
       ctl.on_image(msg, 1000 * k, 1000 * k);
-    else
+    } else {
       *served = false;
+    }
+    after += any_served;
     ctl.published(1000 * k, 1000 * k + 100);
     if (k >= 6) n += test::alloc_count_this_thread() - a0;  // the first cycle of metadata counts grows the buffers
-    *served = *served && ctl.status.fault == 0;
+    // the first frames wait for the search (answered MODE_ACQUIRING), every one after is served
+    const bool acquiring = ctl.status.fault == phomo::status_t::FAULT_ACQUIRING;
+    *served = *served && (ctl.status.fault == 0 || (acquiring && !any_served));
+    any_served = any_served || ctl.status.fault == 0;
   }
+  *served = *served && after >= frames;
   const std::size_t global = test::alloc_count();
   test::alloc_counting(false);
   stop = true;
@@ -91,6 +105,13 @@ TEST(ControllerAllocation, DefaultConfigurationAllocatesNothingPerFrame) {
   ASSERT_EQ(cfg.servo.method, Method::homography);
   bool served = false;
   EXPECT_EQ(run(cfg, 120, &served), 0u);
+  EXPECT_TRUE(served);
+}
+
+TEST(ControllerAllocation, TheSearchBesideTheFramePathAllocatesNothingPerFrame) {
+  ControllerConfig cfg = load_config("");  // the live process's way: the search on its worker
+  bool served = false;
+  EXPECT_EQ(run(cfg, 400, &served, {}, Acquirer::Run::beside), 0u);
   EXPECT_TRUE(served);
 }
 

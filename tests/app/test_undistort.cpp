@@ -347,7 +347,8 @@ TEST(Undistort, TheControllerServoesADistortedStreamAsThePinholeOne) {
   Controller pinhole(cfg, c.camera, dv), lens(cfg, c.camera, dv, undistort_model(c)), blind(cfg, c.camera, dv);
   const auto feed = [&](Controller& ctl, const cv::Mat& img, bool must_align = true) {
     std::vector<std::uint8_t> px(img.data, img.data + W * H);
-    ctl.on_image(test::gray_message(W, H, px, 1000), 0, 0);
+    ctl.on_image(test::gray_message(W, H, px, 1000), 0, 0);  // the search (MODE_ACQUIRING) ...
+    ctl.on_image(test::gray_message(W, H, px, 34333), 0, 0);  // ... and the frame tracked from it, a frame time on
     if (must_align) EXPECT_EQ(ctl.status.fault, 0) << fault_name(ctl.status.fault);
     else std::printf("without undistortion: fault %s\n", fault_name(ctl.status.fault));
     return Eigen::Vector3d(ctl.twist.linear[0], ctl.twist.linear[1], ctl.twist.linear[2]);

@@ -128,7 +128,13 @@ def answered_last_image(events):
     return bool(images) and max(images) in answered
 
 
-def test_replay_reproduces_the_live_twists_bit_for_bit(taught):
+@pytest.mark.parametrize("kind", ["moments", "homography"])
+def test_replay_reproduces_the_live_twists_bit_for_bit(taught, kind):
+    """Live, then replayed. Kind homography: the live search for the taught image runs on a
+    worker beside the frame path, its frames answered MODE_ACQUIRING meanwhile; the replay runs
+    it inline and takes its result at the frame the live run did (the recorded twists say which)."""
+    if kind == "homography":
+        (taught / "ctl.yml").write_text(CONFIG.replace('kind: "moments"\n  features: "6dof"', 'kind: "homography"'))
     log = taught / "run.lcmlog"
     with private_network() as prefix:
         logger = subprocess.Popen([*prefix, "lcm-logger", f"--lcm-url={URL}", "--channel=PHOMO_.*", "--quiet", log])
@@ -149,7 +155,18 @@ def test_replay_reproduces_the_live_twists_bit_for_bit(taught):
     assert out["images"] >= 60  # frame 0 may have been published more than once
     assert out["recorded_twists_matched"] >= 55  # the logger may join a frame or two late
     assert out["bit_identical"] == out["recorded_twists_matched"]
+    if kind == "homography":  # it searched, then moved: both parts of the run were compared
+        sys.path.insert(0, str(BUILD / "python"))
+        import lcm
+        from phomo import status_t, twist_t
+        codes = [twist_t.decode(e.data).status for e in lcm.EventLog(str(log), "r") if e.channel == "PHOMO_TWIST"]
+        codes = [c for c in codes if c != 100 + status_t.FAULT_WATCHDOG]  # before the first frame
+        assert codes[0] == 100 + status_t.FAULT_ACQUIRING, codes[:5]
+        print(f"{codes.count(100 + status_t.FAULT_ACQUIRING)} frames answered while searching")
+        assert codes.count(0) + codes.count(1) >= 20, str(codes)
     assert out["damaged_regions"] == 0 and out["skipped_bytes"] == 0
+    if kind == "homography":
+        return  # a lost frame changes the next one's warm start: its twists differ (exit 4), rightly
 
     # the same log with one image event's data length set to 0x7FFFFFFF halfway (the value
     # that crashed lcm's reader): that one image is lost, every later one replayed
