@@ -114,7 +114,7 @@ target_link_libraries(phomo-moments PRIVATE phomo_images)
 add_executable(phomo-tune tools/phomo_tune.cpp)
 target_link_libraries(phomo-tune PRIVATE phomo_images)
 add_executable(phomo-bench tools/phomo_bench.cpp)
-target_link_libraries(phomo-bench PRIVATE phomo_images)
+target_link_libraries(phomo-bench PRIVATE phomo_images phomo_app)
 
 # Message contracts: firmware/lcmtypes/*.lcm generated for C++ and Python into build/.
 find_package(PkgConfig REQUIRED)

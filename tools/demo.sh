@@ -26,13 +26,39 @@ run() {
   local logger=$!
   "$BUILD/bin/phomo-ctl" "${CONFIG_ARGS[@]}" --desired "$OUT/desired" --lcm-url "$URL" 2> "$OUT/ctl.log" &
   local ctl=$!
-  sleep 0.5
+  # the controller is ready once it says it listens (after it subscribed); the logger once a
+  # probe it was sent is in its log: events, not a fixed wait
+  local i=0
+  until grep -q "listening on" "$OUT/ctl.log" 2>/dev/null; do
+    kill -0 "$ctl" 2>/dev/null || { echo "phomo-ctl exited: $(cat "$OUT/ctl.log")" >&2; return 1; }
+    i=$((i + 1)); [ $i -lt 6000 ] || { echo "phomo-ctl never said it listens" >&2; return 1; }
+    sleep 0.01
+  done
+  until [ -s "$OUT/run.lcmlog" ]; do
+    "$PY" -c "import lcm, sys; lcm.LCM(sys.argv[1]).publish('PHOMO_LOGGER_PROBE', b'probe')" "$URL"
+    i=$((i + 1)); [ $i -lt 12000 ] || { echo "lcm-logger never wrote its log" >&2; return 1; }
+    sleep 0.05
+  done
   local rc=0
   "$BUILD/bin/phomo-sim" "${SCENE_ARGS[@]}" --lockstep --frames "$MAX_FRAMES" --stop-on-converged --lcm-url "$URL" > "$OUT/sim.json" || rc=$?
-  sleep 0.3
+  # the last twist reaches the logger as it reaches the simulator (one datagram, both listen);
+  # the controller's stop twist is the last message, waited for before the logger stops
   kill -TERM "$ctl" 2>/dev/null || true
   wait "$ctl" || true
-  sleep 0.2
+  "$PY" - "$OUT/run.lcmlog" "$BUILD/python" <<'PYEOF' || true
+import sys, time, lcm
+sys.path.insert(0, sys.argv[2])
+from phomo import status_t
+end = time.monotonic() + 30
+while time.monotonic() < end:  # the controller's last status (MODE_STOPPED) is in the log
+    try:
+        last = [status_t.decode(e.data).mode for e in lcm.EventLog(sys.argv[1], "r") if e.channel == "PHOMO_STATUS"]
+    except Exception:
+        last = []
+    if status_t.MODE_STOPPED in last:
+        break
+    time.sleep(0.05)
+PYEOF
   kill -INT "$logger" 2>/dev/null || true
   wait "$logger" || true
   return $rc

@@ -5,13 +5,17 @@
 #include <cmath>
 #include <cstdio>
 #include <functional>
+#include <memory>
 #include <nlohmann/json.hpp>
+#include <thread>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 #include <vector>
 
 #include "camera_file.hpp"
 #include "cli.hpp"
+#include "config.hpp"
+#include "controller.hpp"
 #include "interaction.hpp"
 #include "moments.hpp"
 #include "servo.hpp"
@@ -203,8 +207,85 @@ void bench_size(int w, int h, int frames, std::vector<Result>& out, double* sink
   steps.push_back({"frame_luminance_desired", frames, [&] { return servo_step(lumd, d_lumd, cur, nullptr).twist[0]; }, {}});
   steps.push_back({"frame_wpm_6dof_plane_estimate", frames, [&] { return servo_step(wpm6e, d_wpm6e, cur, nullptr).twist[0]; }, {}});
   steps.push_back({"frame_luminance_6dof_level8", frames, [&] { return servo_step(lum8, d_lum8, cur, nullptr).twist[0]; }, {}});
+  // The worst frames of the tracked path: a frame that does not verify from the last alignment
+  // runs again coarse to fine from the top and is refused (a mirrored view; the view half
+  // covered by a grey card), every time from the same trusted start
+  cv::Mat mirrored, covered = shifted.clone();
+  cv::flip(shifted, mirrored, 1);
+  covered(cv::Rect(0, 0, w / 2, h)).setTo(128);
+  const ImageView mir{mirrored.data, w, h, mirrored.step[0], PixelType::u8};
+  const ImageView cov{covered.data, w, h, covered.step[0], PixelType::u8};
+  // (whole: both runs, as servo_step does; near: the near start alone, what phomo-ctl's frame
+  // path runs before it hands the run from the top to its worker)
+  ServoData d_homm = make_servo_data(hom), d_homc = make_servo_data(hom), d_homm_n = make_servo_data(hom),
+            d_homc_n = make_servo_data(hom);
+  d_homm_n.homography.stage = d_homc_n.homography.stage = TrackStage::near;
+  auto refused = [&](ServoData& d, const ImageView& v) {
+    d.homography.G = Eigen::Matrix3d::Identity();
+    d.homography.valid = true;
+    return servo_step(hom, d, v, nullptr).twist[0];
+  };
+  steps.push_back({"frame_homography_refused_mirrored", few, [&] { return refused(d_homm, mir); }, {}});
+  steps.push_back({"frame_homography_refused_half_covered", few, [&] { return refused(d_homc, cov); }, {}});
+  steps.push_back({"frame_homography_refused_mirrored_near", few, [&] { return refused(d_homm_n, mir); }, {}});
+  steps.push_back({"frame_homography_refused_half_covered_near", few, [&] { return refused(d_homc_n, cov); }, {}});
+  // The search's part on the frame path: the levels of the frame it starts on
+  HomographyData d_prep = make_homography_data(hom.homography);
+  steps.push_back({"frame_homography_levels", frames, [&] {
+                     prepare_homography_frame(hom.homography, d_prep, cur);
+                     return d_prep.current[0][0];
+                   }, {}});
   run_in_turns(steps, sink);
   for (Case& c : steps) cases.push_back(std::move(c));
+
+  // Whole controller frames (phomo-ctl's per-frame logic on a decoded message: the checks, the
+  // step, the twist) with the default configuration and the search on its worker beside the
+  // frame path, as the live process runs it: a frame answered while a search runs (the search
+  // held at its gate, so that every timed frame is one), and a tracked frame.
+  std::vector<std::uint8_t> taught_px(img.data, img.data + static_cast<std::size_t>(w) * h),
+      cur_px(shifted.data, shifted.data + static_cast<std::size_t>(w) * h);
+  ControllerConfig ctl_cfg = load_config("");
+  ctl_cfg.servo.homography.finest_width = 320;
+  std::int64_t utime = 1;
+  auto message = [&](const std::vector<std::uint8_t>& px) {
+    bot_core::image_t m;
+    m.utime = utime;
+    m.width = w;
+    m.height = h;
+    m.row_stride = w;
+    m.pixelformat = bot_core::image_t::PIXEL_FORMAT_GRAY;
+    m.data = px;
+    m.size = static_cast<std::int32_t>(px.size());
+    m.nmetadata = 0;
+    return m;
+  };
+  bot_core::image_t msg = message(cur_px);
+  std::vector<Case> ctl_cases;
+  try {
+    const ImageView taught{taught_px.data(), w, h, static_cast<std::size_t>(w), PixelType::u8};
+    auto searching = std::make_unique<Controller>(ctl_cfg, cam, taught, RemapModel{}, Acquirer::Run::beside);
+    auto tracking = std::make_unique<Controller>(ctl_cfg, cam, taught, RemapModel{}, Acquirer::Run::beside);
+    searching->acquisition_gate(false);
+    auto frame = [&](Controller& c) {
+      msg.utime = utime += 33333;
+      c.on_image(msg, msg.utime, msg.utime);
+      return c.twist.linear[0] + c.status.mode;
+    };
+    frame(*searching);  // starts the search that never ends while timed
+    // the tracking controller's first search, waited for (an event: its mode changes)
+    for (int k = 0; k < 100000 && (frame(*tracking), tracking->status.mode == phomo::status_t::MODE_ACQUIRING); ++k)
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    ctl_cases.push_back({"ctl_frame_while_searching", frames, [&] { return frame(*searching); }, {}});
+    ctl_cases.push_back({"ctl_frame_tracked", frames, [&] { return frame(*tracking); }, {}});
+    run_in_turns(ctl_cases, sink);
+    if (searching->status.mode != phomo::status_t::MODE_ACQUIRING || tracking->status.mode == phomo::status_t::MODE_ACQUIRING)
+      std::fprintf(stderr, "phomo-bench: %dx%d: the controller cases did not run as meant (modes %d, %d)\n", w, h,
+                   searching->status.mode, tracking->status.mode);
+    searching->acquisition_gate(true);  // its search ends, and the worker is joined
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "phomo-bench: %dx%d: no controller cases (%s)\n", w, h, e.what());
+  }
+  for (Case& c : ctl_cases) cases.push_back(std::move(c));
   for (const Case& c : cases) out.push_back(summarize(c, w, h));
 }
 

@@ -54,6 +54,16 @@ Acquirer::~Acquirer() {
 void Acquirer::start(const ImageView& frame) {
   data_->valid = false;  // a search, not a tracked frame
   prepare_homography_frame(model_, *data_, frame);  // a frame it refuses is not prepared: the search fails
+  hand_over();
+}
+
+void Acquirer::start_from_top() {
+  data_->valid = true;  // tracked, from the last alignment
+  data_->stage = TrackStage::from_top;
+  hand_over();
+}
+
+void Acquirer::hand_over() {
   if (run_ == Run::inline_search) {
     search();
     state_.store(kDone, std::memory_order_release);

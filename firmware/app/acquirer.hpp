@@ -45,6 +45,9 @@ class Acquirer {
   bool idle() const { return state_.load(std::memory_order_acquire) == kIdle; }
   // Builds the frame's levels and starts a search on them (idle only).
   void start(const ImageView& frame);
+  // A tracked frame's near start did not verify (HomographyData::retry, its levels still
+  // prepared): starts its run coarse to fine from the top, from the same start (idle only).
+  void start_from_top();
   // The search started has ended. inline: unless still_searching_hint says the live run had
   // not yet ended at this frame.
   bool ready() const;
@@ -61,6 +64,7 @@ class Acquirer {
 
  private:
   static constexpr int kIdle = 0, kRequested = 1, kDone = 2;
+  void hand_over();  // the prepared search to the worker (or run now, inline)
   void search();
   void worker();
 

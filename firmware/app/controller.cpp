@@ -420,7 +420,16 @@ void Controller::on_image(const image_t& msg, std::int64_t arrival_us, std::int6
   // (the alignment state is the search's while one runs: read only when none does)
   if (acquirer_ && (!acquirer_->idle() || !data_.homography.valid) && !acquired(view, decoded_us, msg.utime, seq))
     return;
+  // a tracked frame on the frame path is the near start alone; its run from the top, when the
+  // near start does not verify, goes beside it like a search
+  if (acquirer_) data_.homography.stage = TrackStage::near;
   const StepResult r = servo_step(model_, data_, view, nullptr);
+  if (acquirer_ && r.status == StepStatus::not_aligned && data_.homography.retry) {
+    acquirer_->start_from_top();
+    ++status.acquisitions;
+    answer_acquiring(decoded_us, msg.utime, seq);
+    return;
+  }
   ++status.iteration;
   for (int i = 0; i < 6; ++i) {
     status.features[i] = r.s[i];
@@ -467,20 +476,21 @@ void Controller::on_image(const image_t& msg, std::int64_t arrival_us, std::int6
   }
 }
 
+void Controller::answer_acquiring(std::int64_t now_us, std::int64_t image_utime, std::int64_t seq) {
+  hold(S::FAULT_ACQUIRING);
+  status.mode = S::MODE_ACQUIRING;
+  fill_twist(Vector6d::Zero(), twist_fault(S::FAULT_ACQUIRING), now_us, image_utime, seq);
+}
+
 bool Controller::acquired(const ImageView& view, std::int64_t now_us, std::int64_t image_utime, std::int64_t seq) {
-  auto answer_acquiring = [&] {
-    hold(S::FAULT_ACQUIRING);
-    status.mode = S::MODE_ACQUIRING;
-    fill_twist(Vector6d::Zero(), twist_fault(S::FAULT_ACQUIRING), now_us, image_utime, seq);
-  };
   if (acquirer_->idle()) {  // a search on this frame; the frames meanwhile are answered at once
     acquirer_->start(view);
     ++status.acquisitions;
-    answer_acquiring();
+    answer_acquiring(now_us, image_utime, seq);
     return false;
   }
   if (!acquirer_->ready()) {
-    answer_acquiring();
+    answer_acquiring(now_us, image_utime, seq);
     return false;
   }
   const HomographyResult found = acquirer_->take();

@@ -89,6 +89,7 @@ class Controller {
   // this frame is to be tracked from what a search found; false when it was answered here
   // (MODE_ACQUIRING, or FAULT_NOT_ALIGNED when a search found nothing and starts again on it).
   bool acquired(const ImageView& view, std::int64_t now_us, std::int64_t image_utime, std::int64_t seq);
+  void answer_acquiring(std::int64_t now_us, std::int64_t image_utime, std::int64_t seq);
 
   ControllerConfig config_;
   Intrinsics camera_;

@@ -726,6 +726,7 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
   *out = HomographyResult{};
   if (!d.prepared) return MomentStatus::bad_image;
   d.prepared = false;  // one alignment per frame prepared
+  d.retry = false;
   const double noise = d.noise;
   Accum a;
   Eigen::Matrix3d G = d.G;
@@ -807,11 +808,22 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
     // of their own that a start already at the answer can be pulled away to (a gain of 1.25 on
     // the astronaut: 0.1 of the view at the coarsest level, not recovered below). A start that
     // does not verify there runs again coarse to fine from the top, from the same start.
+    // The two parts can run apart (TrackStage): the near start on the frame path, the run from
+    // the top beside it.
     const int down = std::max(0, std::min(lt, lc) - kTrackLevels);
     const Eigen::Matrix3d G0 = G;
     const Photo ph0 = ph;
-    best = refine(&G, &ph, lt - down, lc - down, true);
-    if (!trusted(m.params, G, best) && down > 0) {
+    const bool near = d.stage != TrackStage::from_top || down == 0;
+    if (near) best = refine(&G, &ph, lt - down, lc - down, true);
+    if (!near || (!trusted(m.params, G, best) && down > 0)) {
+      if (near && d.stage == TrackStage::near) {
+        // not run here: the caller runs it (stage from_top) on the same levels, from the same start
+        d.retry = true;
+        d.prepared = true;
+        out->G = G;
+        out->ok = false;
+        return MomentStatus::ok;
+      }
       G = G0;
       ph = ph0;
       best = refine(&G, &ph, lt, lc, true);

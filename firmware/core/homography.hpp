@@ -136,6 +136,14 @@ struct HomographyModel {
   double noise = NAN;  // the taught image's noise std at the finest level before smoothing (0-1; NaN: none estimated)
 };
 
+// How a tracked frame (HomographyData::valid) is aligned: from a start near the finest
+// levels and, when that does not verify, coarse to fine from the top from the same start
+// (whole: both, the default); the near start alone, leaving the run from the top to the caller
+// when it is needed (near: HomographyData::retry set, the levels kept prepared, the result not
+// ok); or the run from the top alone (from_top). The controller runs the near start on the
+// frame path and the run from the top beside it (firmware/app/acquirer.hpp).
+enum class TrackStage { whole = 0, near = 1, from_top = 2 };
+
 struct HomographyData {
   std::vector<std::vector<double>> current;  // per level, smoothed
   std::vector<double> scratch;               // the finest level before smoothing
@@ -145,6 +153,8 @@ struct HomographyData {
   bool valid = false;                        // G is a trusted start for the next frame
   bool prepared = false;                     // current and clipped hold a frame not yet aligned
   double noise = NAN;                        // that frame's noise (0-1; prepare_homography_frame)
+  TrackStage stage = TrackStage::whole;      // how a tracked frame is aligned (set by the caller)
+  bool retry = false;                        // stage near: the frame is to be run from the top
 };
 
 struct HomographyResult {

@@ -876,3 +876,40 @@ TEST(Config, ConvergenceIsJudgedOnTheMeanOfTheLastFrames) {
   for (int k = 0; k < 9; ++k) EXPECT_FALSE(jm.update(c, mm, small)) << k;
   EXPECT_TRUE(jm.update(c, mm, small));
 }
+
+// A tracked frame whose near start does not verify (a view half covered by a grey card) is not
+// run again coarse to fine on the frame path: that run goes beside it like a search
+// (MODE_ACQUIRING, an acquisition counted), and the frame after it is refused when it did not
+// verify either, then searched afresh. The frame path of a refused frame is the near start
+// alone. At 320 x 240 the pyramid has levels above the near start (96 x 72 has not).
+TEST(Controller, ATrackedFrameThatDoesNotVerifyIsRunFromTheTopBesideTheFramePath) {
+  constexpr int w = 320, h = 240;
+  ControllerConfig cfg = load_config("");
+  const Intrinsics cam = intrinsics_from_fovy(w, h, 45.0);
+  const std::vector<std::uint8_t> taught = test::pattern(w, h, 0.0);
+  Controller c(cfg, cam, ImageView{taught.data(), w, h, w, PixelType::u8});
+  std::int64_t t = 0;
+  auto feed = [&](const std::vector<std::uint8_t>& px) {
+    t += 33333;
+    c.on_image(test::gray_message(w, h, px, t), 0, 10);
+  };
+  feed(test::pattern(w, h, 2.0));
+  ASSERT_EQ(c.status.mode, +S::MODE_ACQUIRING);
+  feed(test::pattern(w, h, 2.0));
+  ASSERT_EQ(c.status.mode, +S::MODE_HOMOGRAPHY);
+  ASSERT_EQ(c.status.acquisitions, 1);
+  std::vector<std::uint8_t> covered = test::pattern(w, h, 2.0);
+  for (int v = 0; v < h; ++v)
+    for (int u = 0; u < w * 3 / 5; ++u) covered[static_cast<std::size_t>(v) * w + u] = 128;
+  feed(covered);
+  EXPECT_EQ(c.status.mode, +S::MODE_ACQUIRING) << fault_name(c.status.fault);
+  EXPECT_EQ(c.status.acquisitions, 2);
+  expect_zero_twist(c);
+  feed(covered);  // the run from the top did not verify either: refused, searched afresh
+  EXPECT_EQ(c.status.fault, +S::FAULT_NOT_ALIGNED);
+  EXPECT_EQ(c.status.acquisitions, 3);
+  expect_zero_twist(c);
+  feed(test::pattern(w, h, 2.0));  // that search was on the covered view: refused
+  feed(test::pattern(w, h, 2.0));  // the view found again
+  EXPECT_EQ(c.status.mode, +S::MODE_HOMOGRAPHY) << fault_name(c.status.fault);
+}
