@@ -15,13 +15,23 @@ mkdir -p "$OUT/desired"
 "$BUILD/bin/phomo-sim" --snapshot "$OUT/desired/desired.png" --at desired 2>/dev/null
 mv "$OUT/desired/desired.png.yml" "$OUT/desired/camera.yml"
 mv "$OUT/desired/desired.png.goal.yml" "$OUT/desired/goal.yml"
-printf 'method:\n  kind: "moments"\nconverged:\n  error: 0.0\nrealtime:\n  priority: 50\n' > "$OUT/latency.yml"  # never converge: every frame does the work; SCHED_FIFO where permitted
-"$BUILD/bin/phomo-ctl" --config "$OUT/latency.yml" --desired "$OUT/desired" --lcm-url "$URL" 2> "$OUT/ctl.log" &
-CTL=$!
-sleep 0.5
-"$BUILD/bin/phomo-latency" "$OUT/desired/desired.png" --frames "$FRAMES" --lcm-url "$URL" --label idle
-LOAD=()
-for _ in $(seq "$(nproc)"); do (while :; do :; done) & LOAD+=($!); done
-"$BUILD/bin/phomo-latency" "$OUT/desired/desired.png" --frames "$FRAMES" --lcm-url "$URL" --label "loaded ($(nproc) busy loops)"
-kill "${LOAD[@]}" 2>/dev/null || true
-kill -TERM "$CTL"; wait "$CTL" || true
+# never converge: every frame does the work; SCHED_FIFO where permitted. The moment kind, then
+# the default (homography: its first frame's search beside the frame path, every later frame
+# tracked), each with a fresh controller, idle and with a busy loop on every core.
+printf 'method:\n  kind: "moments"\nconverged:\n  error: 1.0e-12\nrealtime:\n  priority: 50\n' > "$OUT/latency-moments.yml"
+printf 'converged:\n  pose_m: 1.0e-9\n  pose_deg: 1.0e-9\nrealtime:\n  priority: 50\n' > "$OUT/latency-default.yml"
+for kind in moments default; do
+  "$BUILD/bin/phomo-ctl" --config "$OUT/latency-$kind.yml" --desired "$OUT/desired" --lcm-url "$URL" 2> "$OUT/ctl-$kind.log" &
+  CTL=$!
+  until grep -q "listening on" "$OUT/ctl-$kind.log" 2>/dev/null; do  # subscribed: an event, not a wait
+    kill -0 "$CTL" 2>/dev/null || { cat "$OUT/ctl-$kind.log" >&2; exit 1; }
+    sleep 0.01
+  done
+  "$BUILD/bin/phomo-latency" "$OUT/desired/desired.png" --frames "$FRAMES" --lcm-url "$URL" --label "$kind, idle"
+  LOAD=()
+  for _ in $(seq "$(nproc)"); do (while :; do :; done) & LOAD+=($!); done
+  "$BUILD/bin/phomo-latency" "$OUT/desired/desired.png" --frames "$FRAMES" --lcm-url "$URL" \
+    --label "$kind, loaded ($(nproc) busy loops)"
+  kill "${LOAD[@]}" 2>/dev/null || true
+  kill -TERM "$CTL"; wait "$CTL" || true
+done
