@@ -189,3 +189,36 @@ def test_phomo_ctl_replays_bit_for_bit_on_an_emulated_older_cpu(baseline_build, 
     assert there == here, f"{cpu}: {[(a, b) for a, b in zip(here, there) if a != b][:2]}"
     r = subprocess.run([VENV_BIN / "phomo-log", "compare", here_log, there_log, "--json"], capture_output=True, text=True)
     assert r.returncode == 0 and json.loads(r.stdout)["identical"], r.stdout
+
+
+@pytest.mark.parametrize("cpu", ["Nehalem", "Haswell"])
+def test_phomo_ctl_on_an_emulated_older_cpu_serves_the_simulated_plant_to_the_goal(baseline_build, image_log, cpu,
+                                                                                  tmp_path):
+    """Live, not replayed: phomo-ctl (the default, homography) under qemu-user as an older CPU,
+    phomo-sim natively, in lockstep in a private network namespace, until CONVERGED. The search
+    for the taught image runs on the controller's worker (emulated, seconds): the frames
+    meanwhile are answered at once with a zero twist, so the lockstep plant goes through many
+    frames before it moves; then the controller brings it to the goal."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "sim"))
+    from netns import private_network, wait_for_stderr
+    qemu = shutil.which("qemu-x86_64")
+    assert qemu, "qemu-x86_64 missing: make setup installs qemu-user"
+    url = "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304"
+    with private_network() as prefix:
+        ctl = subprocess.Popen([*prefix, qemu, "-cpu", cpu, BUILD / "bin" / "phomo-ctl", "--config",
+                                image_log / "homography.yml", "--desired", image_log / "desired", "--lcm-url", url],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            wait_for_stderr(ctl, "listening on")
+            sim = subprocess.run([*prefix, BUILD / "bin" / "phomo-sim", "--scene", image_log / "scene.yml", "--lockstep",
+                                  "--frames", "20000", "--stop-on-converged", "--lcm-url", url],
+                                 capture_output=True, text=True, timeout=1200)
+        finally:
+            ctl.terminate()
+            _, err = ctl.communicate(timeout=60)
+    assert sim.returncode == 0, sim.stderr
+    out = json.loads(sim.stdout)
+    print(cpu, {k: out[k] for k in ("frames", "converged", "final_translation_error_m", "final_rotation_error_deg")})
+    assert out["converged"], out
+    assert out["final_translation_error_m"] < 1e-3 and out["final_rotation_error_deg"] < 0.1, out
+    assert "per-frame path allocations 0" in err, err
