@@ -75,6 +75,8 @@ class State:
             return f"holding: {fault or 'hold'}"
         if s.mode == types.status_t.MODE_STOPPED:
             return "stopped"
+        if s.mode == types.status_t.MODE_ACQUIRING:  # a hold: zero twists while the search runs
+            return f"searching for the taught image (search {int(s.acquisitions)}, beside the frame path)"
         if fault:
             return f"servoing ({mode}), degraded: {fault}"
         return f"servoing ({mode})"
@@ -93,7 +95,8 @@ class State:
                         "errors": dict(zip(names, list(s.error[:n]))),
                         "error_norm": s.error_norm, "ssd": s.ssd, "condition": s.condition,
                         "deadline_ms": s.deadline_us / 1e3, "deadline_misses": int(s.deadline_misses),
-                        "images_rejected": int(s.images_rejected), "allocations": int(s.allocations)})
+                        "images_rejected": int(s.images_rejected), "allocations": int(s.allocations),
+                        "acquisitions": int(s.acquisitions), "acquisition_ms": s.acquisition_us / 1e3})
             if self.latency:
                 lat = np.array(self.latency) / 1e3
                 out.update({"frame_ms_last": float(lat[-1]), "frame_ms_p50": float(np.median(lat)),
@@ -118,6 +121,9 @@ def render(snap):
             lines.append(f"frame {snap['frame_ms_last']:.2f} ms (p50 {snap['frame_ms_p50']:.2f}, p99 "
                          f"{snap['frame_ms_p99']:.2f}) of {snap['deadline_ms']:.1f} ms   misses {snap['deadline_misses']}"
                          f"   rejected {snap['images_rejected']}   allocations {snap['allocations']}")
+        if snap.get("acquisitions"):
+            lines.append(f"searches {snap['acquisitions']} (beside the frame path; the last took "
+                         f"{snap['acquisition_ms']:.1f} ms)")
     if "twist" in snap:
         lin, ang = snap["twist"]["linear"], snap["twist"]["angular"]
         lines.append("twist v " + " ".join(f"{x:+.4f}" for x in lin) + " m/s   w " + " ".join(f"{x:+.4f}" for x in ang)

@@ -305,6 +305,24 @@ def test_monitor_and_report_name_what_each_kind_drives_to_zero(tmp_path, method,
     assert labels[0] in screen and kind in screen
 
 
+def test_the_monitor_says_the_controller_searches_while_it_does():
+    """MODE_ACQUIRING (the search beside the frame path) is a hold with a zero twist, not
+    servoing degraded; the monitor says so and how many searches ran and how long the last took."""
+    from phomo_host import monitor
+    st = monitor.State()
+    s = types.status_t.decode(status(1, mode=types.status_t.MODE_ACQUIRING, fault=types.status_t.FAULT_ACQUIRING,
+                                     method="homography", nfeatures=6))
+    st.on_status(s)
+    snap = st.snapshot(st.last_status_wall)
+    assert snap["verdict"].startswith("searching for the taught image"), snap["verdict"]
+    assert snap["mode"] == "acquiring" and snap["fault"] == "acquiring"
+    s.acquisitions, s.acquisition_us = 2, 153_000.0
+    s.mode, s.fault = types.status_t.MODE_HOMOGRAPHY, 0
+    st.on_status(s)
+    screen = monitor.render(st.snapshot(st.last_status_wall))
+    assert "SERVOING (HOMOGRAPHY)" in screen and "searches 2" in screen and "153.0 ms" in screen, screen
+
+
 def test_instance_ids_print_as_phomo_ctl_prints_them():
     # phomo-ctl prints its instance as 16 hex digits of the unsigned value; a negative int64
     # printed "-5dc30fd17bcfa869" in the monitor
