@@ -16,6 +16,7 @@
 #include "cli.hpp"
 #include "config.hpp"
 #include "controller.hpp"
+#include "image_stamp.hpp"
 #include "interaction.hpp"
 #include "moments.hpp"
 #include "servo.hpp"
@@ -247,19 +248,7 @@ void bench_size(int w, int h, int frames, std::vector<Result>& out, double* sink
   ControllerConfig ctl_cfg = load_config("");
   ctl_cfg.servo.homography.finest_width = 320;
   std::int64_t utime = 1;
-  auto message = [&](const std::vector<std::uint8_t>& px) {
-    bot_core::image_t m;
-    m.utime = utime;
-    m.width = w;
-    m.height = h;
-    m.row_stride = w;
-    m.pixelformat = bot_core::image_t::PIXEL_FORMAT_GRAY;
-    m.data = px;
-    m.size = static_cast<std::int32_t>(px.size());
-    m.nmetadata = 0;
-    return m;
-  };
-  bot_core::image_t msg = message(cur_px);
+  bot_core::image_t msg = gray8_message(w, h, cur_px, utime);
   std::vector<Case> ctl_cases;
   try {
     const ImageView taught{taught_px.data(), w, h, static_cast<std::size_t>(w), PixelType::u8};

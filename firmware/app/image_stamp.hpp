@@ -8,11 +8,26 @@
 #pragma once
 
 #include <cstdint>
+#include <vector>
 
 #include "bot_core/image_t.hpp"
 #include "source_id.hpp"
 
 namespace phomo {
+
+// A GRAY8 image message of W x H pixels (row-major, unpadded), no metadata: tests and benchmarks.
+inline bot_core::image_t gray8_message(int W, int H, const std::vector<std::uint8_t>& pixels, std::int64_t utime) {
+  bot_core::image_t m;
+  m.utime = utime;
+  m.width = W;
+  m.height = H;
+  m.row_stride = W;
+  m.pixelformat = bot_core::image_t::PIXEL_FORMAT_GRAY;
+  m.data = pixels;
+  m.size = static_cast<std::int32_t>(pixels.size());
+  m.nmetadata = 0;
+  return m;
+}
 
 // Sets the stamps (the metadata's first entries; buffers reused frame to frame).
 inline void stamp_image(bot_core::image_t* m, std::uint64_t source, std::int64_t seq, bool virtual_clock = false) {

@@ -7,21 +7,13 @@
 #include <vector>
 
 #include "bot_core/image_t.hpp"
+#include "image_stamp.hpp"
 
 namespace phomo::test {
 
 // A GRAY8 image message of W x H pixels, unpadded, no metadata.
 inline bot_core::image_t gray_message(int W, int H, const std::vector<std::uint8_t>& p, std::int64_t utime) {
-  bot_core::image_t m;
-  m.utime = utime;
-  m.width = W;
-  m.height = H;
-  m.row_stride = W;
-  m.pixelformat = bot_core::image_t::PIXEL_FORMAT_GRAY;
-  m.data = p;
-  m.size = static_cast<std::int32_t>(p.size());
-  m.nmetadata = 0;
-  return m;
+  return gray8_message(W, H, p, utime);
 }
 
 inline std::vector<std::uint8_t> pattern(int W, int H, double shift) {
