@@ -140,8 +140,11 @@ def test_replay_reproduces_the_live_twists_bit_for_bit(taught, kind):
         logger = subprocess.Popen([*prefix, "lcm-logger", f"--lcm-url={URL}", "--channel=PHOMO_.*", "--quiet", log])
         wait_for_log(prefix, URL, log)  # the logger listens before the first frame
         ctl = start_ctl(prefix, taught)
+        # the default: until CONVERGED (an event: however long the search took, frames were
+        # answered while it ran and frames were served after it), the moment kind 60 frames
+        until = ["--frames", "5000", "--stop-on-converged"] if kind == "homography" else ["--frames", "60"]
         sim = subprocess.run([*prefix, BUILD / "bin" / "phomo-sim", "--scene", taught / "scene.yml", "--lockstep",
-                              "--frames", "60", "--lcm-url", URL], capture_output=True, text=True, timeout=120)
+                              *until, "--lcm-url", URL], capture_output=True, text=True, timeout=600)
         if sim.returncode == 0:  # the last frame's twist is in the log before the logger stops
             wait_for_logged(log, answered_last_image)
         stop(ctl)
@@ -163,7 +166,7 @@ def test_replay_reproduces_the_live_twists_bit_for_bit(taught, kind):
         codes = [c for c in codes if c != 100 + status_t.FAULT_WATCHDOG]  # before the first frame
         assert codes[0] == 100 + status_t.FAULT_ACQUIRING, codes[:5]
         print(f"{codes.count(100 + status_t.FAULT_ACQUIRING)} frames answered while searching")
-        assert codes.count(0) + codes.count(1) >= 20, str(codes)
+        assert codes.count(0) >= 20 and 1 in codes, str(codes)  # served, then CONVERGED
     assert out["damaged_regions"] == 0 and out["skipped_bytes"] == 0
     if kind == "homography":
         return  # a lost frame changes the next one's warm start: its twists differ (exit 4), rightly
