@@ -45,15 +45,18 @@ int main(int argc, char** argv) {
     sp.sched_priority = 40;
     const bool rt = sched_setscheduler(0, SCHED_FIFO, &sp) == 0;
     std::int64_t answered = -1;
+    std::int32_t answer_status = 0;
     std::chrono::steady_clock::time_point received;
     struct H {
       std::int64_t* answered;
+      std::int32_t* status;
       std::chrono::steady_clock::time_point* received;
       void on(const lcm::ReceiveBuffer*, const std::string&, const phomo::twist_t* t) {
         *received = std::chrono::steady_clock::now();
         *answered = t->image_utime;
+        *status = t->status;
       }
-    } h{&answered, &received};
+    } h{&answered, &answer_status, &received};
     lc.subscribe("PHOMO_TWIST", &H::on, &h);
     bot_core::image_t msg;
     msg.width = img.cols;
@@ -63,7 +66,11 @@ int main(int argc, char** argv) {
     msg.size = img.cols * img.rows;
     msg.nmetadata = 0;
     std::vector<std::uint8_t> buf;
-    std::vector<double> us;
+    // frames answered while the controller searched for the taught image (kind homography:
+    // twist status 100 + FAULT_ACQUIRING, answered at once) are timed apart: the percentiles
+    // are those of the frames it served
+    constexpr std::int32_t kSearching = 100 + 19;
+    std::vector<double> us, searching_us;
     us.reserve(frames);
     long lost = 0;
     for (int k = 0; k < frames + 20; ++k) {
@@ -83,14 +90,24 @@ int main(int argc, char** argv) {
         ++lost;
         continue;
       }
-      if (k >= 20) us.push_back(std::chrono::duration<double, std::micro>(received - t0).count());  // 20 warm-up frames
+      if (k < 20) continue;  // 20 warm-up frames
+      const double dt = std::chrono::duration<double, std::micro>(received - t0).count();
+      if (answer_status == kSearching) {
+        searching_us.push_back(dt);
+        --k;  // not counted: the served frames are the ones asked for
+        if (searching_us.size() > 1000000) throw std::runtime_error("the controller never ended its search");
+        continue;
+      }
+      us.push_back(dt);
     }
     std::sort(us.begin(), us.end());
     auto pct = [&](double p) { return us.empty() ? NAN : us[std::min(us.size() - 1, static_cast<std::size_t>(std::ceil(p * us.size()) - 1))]; };
     nlohmann::ordered_json out{{"label", label},      {"width", img.cols},     {"height", img.rows},
                                {"frames", us.size()}, {"lost", lost},          {"p50_us", pct(0.5)},
                                {"p99_us", pct(0.99)}, {"p999_us", pct(0.999)}, {"max_us", us.empty() ? NAN : us.back()},
-                               {"sched_fifo", rt}};
+                               {"sched_fifo", rt},
+                               {"searching_frames", searching_us.size()},
+                               {"searching_max_us", searching_us.empty() ? 0.0 : *std::max_element(searching_us.begin(), searching_us.end())}};
     std::printf("%s\n", out.dump().c_str());
     return 0;
   });
