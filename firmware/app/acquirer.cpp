@@ -64,6 +64,7 @@ void Acquirer::start_from_top() {
 }
 
 void Acquirer::hand_over() {
+  ++searches_;
   if (run_ == Run::inline_search) {
     search();
     state_.store(kDone, std::memory_order_release);
@@ -79,6 +80,7 @@ void Acquirer::hand_over() {
 void Acquirer::search() {
   const double t0 = now_us();
   align_prepared_homography(model_, *data_, &result_);
+  data_->stage = TrackStage::near;  // the frame path's tracked frames: the near start alone
   search_us_ = now_us() - t0;
 }
 

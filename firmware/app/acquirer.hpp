@@ -25,7 +25,6 @@
 #include <cstdint>
 #include <mutex>
 #include <thread>
-#include <vector>
 
 #include "homography.hpp"
 
@@ -40,13 +39,13 @@ class Acquirer {
   Acquirer(const Acquirer&) = delete;
   Acquirer& operator=(const Acquirer&) = delete;
 
-  Run run() const { return run_; }
   // No search started, or its result taken.
   bool idle() const { return state_.load(std::memory_order_acquire) == kIdle; }
   // Builds the frame's levels and starts a search on them (idle only).
   void start(const ImageView& frame);
   // A tracked frame's near start did not verify (HomographyData::retry, its levels still
   // prepared): starts its run coarse to fine from the top, from the same start (idle only).
+  // The data's stage is near again once it ended: the frame path's tracked frames are.
   void start_from_top();
   // The search started has ended. inline: unless still_searching_hint says the live run had
   // not yet ended at this frame.
@@ -54,6 +53,8 @@ class Acquirer {
   // The result of the search that ended (ready only), and back to idle. When ok, the
   // HomographyData holds the alignment found (valid): the warm start of the next tracked frame.
   HomographyResult take();
+  // Searches started, in all (runs from the top included).
+  std::int64_t searches() const { return searches_; }
   // The last search's wall time (us), on whichever thread ran it.
   double last_search_us() const { return search_us_; }
   // replay: the recorded twist of the next frame said the live search was still running
@@ -73,6 +74,7 @@ class Acquirer {
   HomographyData* data_;
   HomographyResult result_;
   double search_us_ = 0;
+  std::int64_t searches_ = 0;
   bool hint_ = false;
   std::atomic<int> state_{kIdle};
   std::mutex m_;

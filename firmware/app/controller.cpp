@@ -65,6 +65,9 @@ Controller::Controller(const ControllerConfig& config, const Intrinsics& camera,
                                   std::to_string(r.cells_agreeing) + " of " + std::to_string(r.cells_textured) +
                                   " textured cells agree; too little texture for homography.verify_texture " +
                                   std::to_string(model_.config.homography.verify_texture) + ")");
+    // a tracked frame on the frame path is the near start alone; its run from the top, when
+    // the near start does not verify, goes beside it like a search
+    data_.homography.stage = TrackStage::near;
     acquirer_ = std::make_unique<Acquirer>(model_.homography, &data_.homography, acquisition);
   }
   gray8_.assign(static_cast<std::size_t>(camera.width) * camera.height, 0);
@@ -121,6 +124,7 @@ void Controller::fill_twist(const Vector6d& v, std::int32_t code, std::int64_t n
   status.image_utime = image_utime;
   status.image_seq = seq;
   status.allocations = allocations;
+  if (acquirer_) status.acquisitions = acquirer_->searches();
 }
 
 void Controller::hold(std::int32_t code) {
@@ -420,13 +424,9 @@ void Controller::on_image(const image_t& msg, std::int64_t arrival_us, std::int6
   // (the alignment state is the search's while one runs: read only when none does)
   if (acquirer_ && (!acquirer_->idle() || !data_.homography.valid) && !acquired(view, decoded_us, msg.utime, seq))
     return;
-  // a tracked frame on the frame path is the near start alone; its run from the top, when the
-  // near start does not verify, goes beside it like a search
-  if (acquirer_) data_.homography.stage = TrackStage::near;
   const StepResult r = servo_step(model_, data_, view, nullptr);
   if (acquirer_ && r.status == StepStatus::not_aligned && data_.homography.retry) {
     acquirer_->start_from_top();
-    ++status.acquisitions;
     answer_acquiring(decoded_us, msg.utime, seq);
     return;
   }
@@ -485,7 +485,6 @@ void Controller::answer_acquiring(std::int64_t now_us, std::int64_t image_utime,
 bool Controller::acquired(const ImageView& view, std::int64_t now_us, std::int64_t image_utime, std::int64_t seq) {
   if (acquirer_->idle()) {  // a search on this frame; the frames meanwhile are answered at once
     acquirer_->start(view);
-    ++status.acquisitions;
     answer_acquiring(now_us, image_utime, seq);
     return false;
   }
@@ -498,7 +497,6 @@ bool Controller::acquired(const ImageView& view, std::int64_t now_us, std::int64
   if (found.ok) return true;  // this frame tracked from it (the camera held still meanwhile)
   // the taught image is not in the frame searched: this one is refused, and searched afresh
   acquirer_->start(view);
-  ++status.acquisitions;
   fault(S::FAULT_NOT_ALIGNED, now_us, image_utime, seq);
   return false;
 }

@@ -820,7 +820,6 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
         // not run here: the caller runs it (stage from_top) on the same levels, from the same start
         d.retry = true;
         d.prepared = true;
-        out->G = G;
         out->ok = false;
         return MomentStatus::ok;
       }
