@@ -34,10 +34,9 @@ PHOMO_HOT void smooth(const double* in, int W, int H, double* tmp, double* out) 
   for (int v = 0; v < H; ++v) {
     const double* r = in + static_cast<std::size_t>(v) * W;
     double* t = tmp + static_cast<std::size_t>(v) * W;
-    for (int u = 0; u < W; ++u) {
-      const double l = r[u > 0 ? u - 1 : 0], c = r[u], rr = r[u + 1 < W ? u + 1 : W - 1];
-      t[u] = 0.25 * (l + 2.0 * c + rr);
-    }
+    t[0] = 0.25 * (r[0] + 2.0 * r[0] + r[W > 1 ? 1 : 0]);
+    for (int u = 1; u < W - 1; ++u) t[u] = 0.25 * (r[u - 1] + 2.0 * r[u] + r[u + 1]);
+    if (W > 1) t[W - 1] = 0.25 * (r[W - 2] + 2.0 * r[W - 1] + r[W - 1]);
   }
   for (int v = 0; v < H; ++v) {
     const double* a = tmp + static_cast<std::size_t>(v > 0 ? v - 1 : 0) * W;
@@ -98,12 +97,12 @@ PHOMO_HOT double noise_of(const double* I, const double* clipped, int W, int H) 
     const double* a = I + static_cast<std::size_t>(v - 1) * W;
     const double* b = a + W;
     const double* c = b + W;
-    const double* cl = clipped + static_cast<std::size_t>(v) * W;
+    const double* cl = clipped ? clipped + static_cast<std::size_t>(v) * W : nullptr;
     for (int u = 1; u < W - 1; ++u) {
       const double ha = a[u - 1] - 2.0 * a[u] + a[u + 1];
       const double hb = b[u - 1] - 2.0 * b[u] + b[u + 1];
       const double hc = c[u - 1] - 2.0 * c[u] + c[u + 1];
-      const bool use = cl[u] == 0.0;
+      const bool use = !cl || cl[u] == 0.0;
       sum += use ? std::abs(ha - 2.0 * hb + hc) : 0.0;
       n += use ? 1 : 0;
     }
@@ -149,8 +148,12 @@ struct CellSums {
 // scene is left out of the geometry and of the light alike.
 constexpr int kErrorBins = 1024, kErrorHistogram = 512;  // |e| up to 0.5 binned, beyond in the last
 constexpr double kMadToSigma = 1.4826;
-// A tracked frame starts on the pair this many levels above the finest (align_homography).
+// A tracked frame starts on the pair this many levels above the finest (align_homography),
+// unless it converges at the finest pair alone first, within kFineIterations Gauss-Newton
+// steps, its first step moving no corner more than kFineReach finest-level pixels.
 constexpr int kTrackLevels = 3;
+constexpr int kFineIterations = 5;
+constexpr double kFineReach = 1.0;
 // A tracked frame is weighted when at least this fraction of its start's pixels are outliers.
 constexpr double kMinOutliers = 0.02;
 // A cell that disagrees with more than this fraction of its pixels left out is occluded (a card
@@ -161,10 +164,27 @@ constexpr double kOccludedCell = 0.1;
 // at neighbouring scales and rotations, are one place (align_homography).
 constexpr double kAlikePixels = 2.5;
 
-// The fraction of each k x k block of an integer image at the type's black or white.
+// The fraction of each k x k block of an integer image at the type's black or white; returns
+// whether any pixel is.
 template <typename P>
-PHOMO_HOT void clipped_blocks(const ImageView& img, int k, double hi, double* out, int W, int H) {
+PHOMO_HOT bool clipped_blocks(const ImageView& img, int k, P hi, double* out, int W, int H) {
   const double s = 1.0 / (k * k);
+  if (k == 2) {  // the pyramids' common case: the same counts, in a loop that vectorizes
+    int any = 0;
+    for (int v = 0; v < H; ++v) {
+      double* o = out + static_cast<std::size_t>(v) * W;
+      const P* a = reinterpret_cast<const P*>(img.row(2 * v));
+      const P* b = reinterpret_cast<const P*>(img.row(2 * v + 1));
+      for (int u = 0; u < W; ++u) {
+        const int c = ((a[2 * u] == 0) | (a[2 * u] == hi)) + ((a[2 * u + 1] == 0) | (a[2 * u + 1] == hi)) +
+                      ((b[2 * u] == 0) | (b[2 * u] == hi)) + ((b[2 * u + 1] == 0) | (b[2 * u + 1] == hi));
+        any |= c;
+        o[u] = static_cast<double>(c) * s;
+      }
+    }
+    return any != 0;
+  }
+  bool any = false;
   for (int v = 0; v < H; ++v) {
     double* o = out + static_cast<std::size_t>(v) * W;
     for (int u = 0; u < W; ++u) o[u] = 0;
@@ -174,25 +194,30 @@ PHOMO_HOT void clipped_blocks(const ImageView& img, int k, double hi, double* ou
         int c = 0;
         for (int i = 0; i < k; ++i) c += !(r[k * u + i] > 0) | !(r[k * u + i] < hi);
         o[u] += c;
+        any |= c != 0;
       }
     }
     for (int u = 0; u < W; ++u) o[u] *= s;
   }
+  return any;
 }
 
-// The clipped fraction of every level's support (smoothed and halved as the image is).
-void build_clipped(const HomographyModel& m, const ImageView& img, double* raw, double* raw2, double* tmp,
-                   std::vector<double>* levels) {
+// The clipped fraction of every level's support (smoothed and halved as the image is); false
+// when no pixel is clipped (the levels then left as they are: all = true builds them zero anyway).
+bool build_clipped(const HomographyModel& m, const ImageView& img, double* raw, double* raw2, double* tmp,
+                   std::vector<double>* levels, bool all) {
   const Intrinsics& c0 = m.levels[0].camera;
+  bool any = false;
   switch (img.type) {
-    case PixelType::u8: clipped_blocks<std::uint8_t>(img, m.levels[0].k, 255.0, raw, c0.width, c0.height); break;
-    case PixelType::u16: clipped_blocks<std::uint16_t>(img, m.levels[0].k, 65535.0, raw, c0.width, c0.height); break;
+    case PixelType::u8: any = clipped_blocks<std::uint8_t>(img, m.levels[0].k, 255, raw, c0.width, c0.height); break;
+    case PixelType::u16: any = clipped_blocks<std::uint16_t>(img, m.levels[0].k, 65535, raw, c0.width, c0.height); break;
     case PixelType::f32:
     case PixelType::f64:  // a float image has no sensor limits: nothing is clipped
       std::fill(raw, raw + pixels(c0), 0.0);
       break;
   }
-  build_levels(m, raw, raw2, tmp, levels);
+  if (any || all) build_levels(m, raw, raw2, tmp, levels);
+  return any;
 }
 
 struct Accum {
@@ -202,6 +227,7 @@ struct Accum {
   double wsum = 0;   // their robust weights' sum (count when unweighted)
   long outliers = 0;  // pixels used with weight 0
   double median_abs = 0;  // the median |e| of the pixels used (their weights aside); NaN when not asked for
+  long beyond = 0;  // of the pixels used, those with |e| at the probe or beyond
   long in_view = 0;  // taught pixels in view
   double covered = 0;  // the fraction of the frame's level they cover
   // the photometric normal equations: P (upper triangle of phi phi^T, phi = (T, x T, y T, 1)),
@@ -219,82 +245,130 @@ struct Accum {
 // acquisition at another scale).
 PHOMO_HOT void accumulate(const HomographyLevel& L, const double* I, const double* clip, const Intrinsics& c,
                 const Eigen::Matrix3d& G, const Photo& ph, bool with_H, bool median, Accum* a, double cut = INFINITY,
-                CellSums* cells = nullptr, int ncell = 0) {
+                CellSums* cells = nullptr, int ncell = 0, double probe = INFINITY) {
+  // The pixels of a row in groups of kQuad: the warp, the view test, the interpolation, the
+  // error, the weight and every sum computed lane by lane (one vector instruction per
+  // operation on any instruction set), each sum in per-lane accumulators: a fixed order of
+  // additions, the same bits on every CPU. An unweighted pass's H is the level's template
+  // Hessian less the pixels not used (out of view, clipped), summed only where a group has some.
   const int W = L.camera.width, Hh = L.camera.height;  // the taught level's
   const int Wc = c.width, Hc = c.height;                 // the frame's
+  const int Wp = L.sd_stride;
   const double umax = Wc - 1, vmax = Hc - 1;
-  double h[36] = {};
-  double b[8] = {};
-  double P[10] = {}, q[4] = {}, ii = 0;
-  long count = 0, in_view = 0, outliers = 0;
-  double area = 0, wsum = 0;
   const bool weighted = std::isfinite(cut);
   const double icut = weighted ? 1.0 / cut : 0.0;
-  long hist[kErrorHistogram + 1];
-  if (median) std::fill(hist, hist + kErrorHistogram + 1, 0L);
-  const double* tclip = L.clipped.data();
+  long hist[kErrorHistogram + 2];  // the last: the lanes not used
+  if (median) std::fill(hist, hist + kErrorHistogram + 2, 0L);
   const double lim = L.index == 0 ? kMaxClippedFinest : kMaxClippedCoarse;
   const double c0 = ph.c[0], c1 = ph.c[1], c2 = ph.c[2], c3 = ph.c[3], ic0 = 1.0 / c0;
-  const float* sd = L.sd.data();
+  const double g00 = G(0, 0), g10 = G(1, 0), g20 = G(2, 0);
+  // H: summed (weighted), or the template's less the unused pixels' (unweighted)
+  const bool h_sum = with_H && weighted, h_less = with_H && !weighted;
+  Quad hq[36] = {}, bq[8] = {};
+  Quad iiq = {}, wsumq = {}, areaq = {};
+  LQuad viewq = {}, usedq = {}, outq = {}, beyondq = {};
+  double P[10] = {}, q[4] = {};
+  const LQuad lane = {0, 1, 2, 3};
   for (int v = 1; v < Hh - 1; ++v) {
     const double y = L.y[v];
     const double* T = L.desired.data() + static_cast<std::size_t>(v) * W;
-    const double* Tc = tclip + static_cast<std::size_t>(v) * W;
+    const double* Tc = L.clipped.data() + static_cast<std::size_t>(v) * W;
+    const float* sdr = L.sd.data() + static_cast<std::size_t>(v - 1) * 8 * Wp;
     const double wy = G(2, 1) * y + G(2, 2), ny = G(0, 1) * y + G(0, 2), my = G(1, 1) * y + G(1, 2);
     const double gy = c0 + c2 * y;
     // the photometric sums of this row; y is constant along it
-    double rTT = 0, rxTT = 0, rT = 0, rxxTT = 0, rxT = 0, rIT = 0, rIxT = 0, rI = 0;
+    Quad rTT = {}, rxTT = {}, rT = {}, rxxTT = {}, rxT = {}, rIT = {}, rIxT = {}, rI = {};
     CellSums* crow = cells ? cells + static_cast<std::size_t>(v) * ncell / Hh * ncell : nullptr;
-    for (int u = 1; u < W - 1; ++u, sd += 8) {
-      const double x = L.x[u];
-      CellSums* cell = crow ? crow + static_cast<std::size_t>(u) * ncell / W : nullptr;
-      if (cell) ++cell->total;
-      const double w = G(2, 0) * x + wy;
-      if (!(w > 1e-9)) continue;
-      const double iw = 1.0 / w;
-      const double uc = c.cx + c.fx * (G(0, 0) * x + ny) * iw;
-      const double vc = c.cy + c.fy * (G(1, 0) * x + my) * iw;
-      if (!(uc >= 0 && uc <= umax && vc >= 0 && vc <= vmax)) continue;
-      int u0 = static_cast<int>(uc), v0 = static_cast<int>(vc);
-      if (u0 >= Wc - 1) u0 = Wc - 2;
-      if (v0 >= Hc - 1) v0 = Hc - 2;
-      ++in_view;
-      area += iw * iw * iw;  // |d(x_c)/d(x*)| = det(G) / w^3
-      const std::size_t at = static_cast<std::size_t>(v0) * Wc + u0;
-      if (Tc[u] > lim || clip[at] > lim || clip[at + 1] > lim || clip[at + Wc] > lim || clip[at + Wc + 1] > lim) continue;
-      const double fu = uc - u0, fv = vc - v0;
-      const double* r0 = I + at;
-      const double* r1 = r0 + Wc;
-      const double Iw = (1 - fv) * ((1 - fu) * r0[0] + fu * r0[1]) + fv * ((1 - fu) * r1[0] + fu * r1[1]);
-      const double t = T[u], xt = x * t;
-      const double e = (Iw - (gy + c1 * x) * t - c3) * ic0;
-      ++count;
-      const double ae = std::abs(e);
-      if (median) ++hist[std::min(kErrorHistogram, static_cast<int>(ae * kErrorBins))];
-      double wt = 1;
+    // the verification's sums of the row's current cell (u ncell / W), lane by lane
+    int cu = 0, cnext = cells ? (W + ncell - 1) / ncell : 0;  // the cell column and where the next starts
+    Quad cq[6] = {};  // n, t, i, tt, ii, ti
+    LQuad ctotal = {}, cout = {};
+    auto flush = [&]() {
+      CellSums& cs = crow[cu];
+      cs.n += hsum(cq[0]);
+      cs.t += hsum(cq[1]);
+      cs.i += hsum(cq[2]);
+      cs.tt += hsum(cq[3]);
+      cs.ii += hsum(cq[4]);
+      cs.ti += hsum(cq[5]);
+      for (int l = 0; l < kQuad; ++l) {
+        cs.total += ctotal[l];
+        cs.outliers += cout[l];
+      }
+      for (Quad& x : cq) x = Quad{};
+      ctotal = LQuad{};
+      cout = LQuad{};
+    };
+    // the lanes in the current cell (mask) go to it; the group's others start the next
+    auto cell_add = [&](const LQuad& mask, const Quad& t, const Quad& Iw, const LQuad& used, const LQuad& out) {
+      const LQuad mu = mask & used;
+      const Quad one = mu ? quad(1.0) : quad(0.0), tu = mu ? t : quad(0.0), iu = mu ? Iw : quad(0.0);
+      cq[0] += one;
+      cq[1] += tu;
+      cq[2] += iu;
+      cq[3] += tu * tu;
+      cq[4] += iu * iu;
+      cq[5] += tu * iu;
+      ctotal -= mask;
+      cout -= mask & out;
+    };
+    for (int u = 1; u < W - 1; u += kQuad) {
+      const int n = std::min(kQuad, W - 1 - u);
+      // vectors built whole (from a load, or an initializer), never lane by lane: a vector
+      // written a lane at a time through memory is read back only after the stores drain
+      Quad x, t, tc;
+      if (n == kQuad) {
+        x = load4(L.x.data() + u);
+        t = load4(T + u);
+        tc = load4(Tc + u);
+      } else {
+        const int k1 = u + (n > 1), k2 = u + (n > 2 ? 2 : 0), k3 = u + (n > 3 ? 3 : 0);
+        x = Quad{L.x[u], L.x[k1], L.x[k2], L.x[k3]};
+        t = Quad{T[u], T[k1], T[k2], T[k3]};
+        tc = Quad{Tc[u], Tc[k1], Tc[k2], Tc[k3]};
+      }
+      const Quad w = g20 * x + wy;
+      const LQuad front = (w > 1e-9) & (lane < n);
+      const Quad iw = 1.0 / (front ? w : quad(1.0));
+      const Quad ucr = c.cx + c.fx * (g00 * x + ny) * iw;
+      const Quad vcr = c.cy + c.fy * (g10 * x + my) * iw;
+      const LQuad view = front & (ucr >= 0) & (ucr <= umax) & (vcr >= 0) & (vcr <= vmax);
+      const Quad uc = view ? ucr : quad(0.0), vc = view ? vcr : quad(0.0);
+      IQuad u0 = __builtin_convertvector(uc, IQuad), v0 = __builtin_convertvector(vc, IQuad);
+      u0 = u0 >= Wc - 1 ? IQuad{} + (Wc - 2) : u0;
+      v0 = v0 >= Hc - 1 ? IQuad{} + (Hc - 2) : v0;
+      const Quad fu = uc - __builtin_convertvector(u0, Quad), fv = vc - __builtin_convertvector(v0, Quad);
+      const IQuad at = v0 * Wc + u0;
+      const double *p0 = I + at[0], *p1 = I + at[1], *p2 = I + at[2], *p3 = I + at[3];
+      const Quad i00 = {p0[0], p1[0], p2[0], p3[0]}, i01 = {p0[1], p1[1], p2[1], p3[1]};
+      const Quad i10 = {p0[Wc], p1[Wc], p2[Wc], p3[Wc]}, i11 = {p0[Wc + 1], p1[Wc + 1], p2[Wc + 1], p3[Wc + 1]};
+      Quad cl = {};
+      if (clip) {
+        auto worst = [&](int k) {
+          const double* c = clip + k;
+          return std::max(std::max(c[0], c[1]), std::max(c[Wc], c[Wc + 1]));
+        };
+        cl = Quad{worst(at[0]), worst(at[1]), worst(at[2]), worst(at[3])};
+      }
+      const LQuad used = view & (tc <= lim) & (cl <= lim);
+      const Quad Iw = view ? (1 - fv) * ((1 - fu) * i00 + fu * i01) + fv * ((1 - fu) * i10 + fu * i11) : quad(0.0);
+      const Quad xt = x * t;
+      const Quad e = used ? (Iw - (gy + c1 * x) * t - c3) * ic0 : quad(0.0);
+      const Quad ae = e < 0 ? -e : e;
+      LQuad inlier = used;
+      Quad wt = used ? quad(1.0) : quad(0.0);
       if (weighted) {
-        const double r = ae * icut;
-        if (r >= 1) {
-          ++outliers;
-          if (cell) {  // the ZNCC judges every pixel used: an outlier still counts there
-            cell->add(t, Iw);
-            ++cell->outliers;
-          }
-          continue;
-        }
-        wt = (1 - r * r) * (1 - r * r);
+        const Quad r = ae * icut;
+        inlier = used & ~(r >= 1);
+        wt = inlier ? (1 - r * r) * (1 - r * r) : quad(0.0);
       }
-      wsum += wt;
-      const double we = wt * e;
-      for (int i = 0; i < 8; ++i) b[i] += sd[i] * we;
-      if (with_H) {
-        int k = 0;
-        for (int i = 0; i < 8; ++i) {
-          const double ws = wt * sd[i];
-          for (int j = i; j < 8; ++j) h[k++] += ws * sd[j];
-        }
-      }
-      const double wtt = wt * t, wxt = wt * xt, wI = wt * Iw;
+      viewq -= view;
+      usedq -= used;
+      outq -= used & ~inlier;
+      beyondq -= used & (ae >= probe);
+      areaq += view ? iw * iw * iw : quad(0.0);  // |d(x_c)/d(x*)| = det(G) / w^3
+      wsumq += wt;
+      const Quad we = wt * e, wtt = wt * t, wxt = wt * xt, wI = wt * Iw;
       rTT += wtt * t;
       rxTT += wxt * t;
       rT += wtt;
@@ -303,33 +377,82 @@ PHOMO_HOT void accumulate(const HomographyLevel& L, const double* I, const doubl
       rIT += wI * t;
       rIxT += wI * xt;
       rI += wI;
-      ii += wI * Iw;
-      if (cell) cell->add(t, Iw);
+      iiq += wI * Iw;
+      Quad s[8];
+      for (int i = 0; i < 8; ++i) s[i] = __builtin_convertvector(load4f(sdr + i * Wp + (u - 1)), Quad);
+      for (int i = 0; i < 8; ++i) bq[i] += s[i] * we;
+      if (h_sum) {
+        int k = 0;
+        for (int i = 0; i < 8; ++i) {
+          const Quad ws = wt * s[i];
+          for (int j = i; j < 8; ++j) hq[k++] += ws * s[j];
+        }
+      } else if (h_less) {
+        const LQuad unused = (lane < n) & ~used;
+        if (any(unused)) {
+          int k = 0;
+          for (int i = 0; i < 8; ++i) {
+            const Quad us = unused ? s[i] : quad(0.0);
+            for (int j = i; j < 8; ++j) hq[k++] += us * s[j];
+          }
+        }
+      }
+      if (median) {
+        const Quad bq = ae * kErrorBins;
+        IQuad bin = __builtin_convertvector(bq < kErrorHistogram ? bq : quad(kErrorHistogram), IQuad);
+        bin = __builtin_convertvector(used, IQuad) != 0 ? bin : IQuad{} + (kErrorHistogram + 1);
+        for (int l = 0; l < kQuad; ++l) ++hist[bin[l]];
+      }
+      if (crow) {
+        // the ZNCC judges every pixel used: an outlier still counts there
+        const LQuad out = used & ~inlier, pix = lane + u;
+        LQuad todo = lane < n;
+        for (;;) {
+          const LQuad here = todo & (pix < cnext);
+          if (any(here)) cell_add(here, t, Iw, used, out);
+          todo &= ~here;
+          if (!any(todo)) break;
+          flush();
+          ++cu;
+          cnext = ((cu + 1) * W + ncell - 1) / ncell;
+        }
+      }
     }
+    if (crow) flush();
+    const double sTT = hsum(rTT), sxTT = hsum(rxTT), sT = hsum(rT), sIT = hsum(rIT);
     // phi = (T, x T, y T, 1): P00 TT, P01 xTT, P02 yTT, P03 T, P11 xxTT, P12 xyTT, P13 xT,
     // P22 yyTT, P23 yT (P33 is the count)
-    P[0] += rTT;
-    P[1] += rxTT;
-    P[2] += y * rTT;
-    P[3] += rT;
-    P[4] += rxxTT;
-    P[5] += y * rxTT;
-    P[6] += rxT;
-    P[7] += y * y * rTT;
-    P[8] += y * rT;
-    q[0] += rIT;
-    q[1] += rIxT;
-    q[2] += y * rIT;
-    q[3] += rI;
+    P[0] += sTT;
+    P[1] += sxTT;
+    P[2] += y * sTT;
+    P[3] += sT;
+    P[4] += hsum(rxxTT);
+    P[5] += y * sxTT;
+    P[6] += hsum(rxT);
+    P[7] += y * y * sTT;
+    P[8] += y * sT;
+    q[0] += sIT;
+    q[1] += hsum(rIxT);
+    q[2] += y * sIT;
+    q[3] += hsum(rI);
   }
   int k = 0;
   for (int i = 0; i < 8; ++i) {
-    a->b[i] = b[i];
+    a->b[i] = hsum(bq[i]);
     if (with_H)
-      for (int j = i; j < 8; ++j) a->H(i, j) = a->H(j, i) = h[k++];
+      for (int j = i; j < 8; ++j, ++k) {
+        const double h = h_less ? L.hessian[k] - hsum(hq[k]) : hsum(hq[k]);
+        a->H(i, j) = a->H(j, i) = h;
+      }
+  }
+  long count = 0, in_view = 0, outliers = 0;
+  for (int l = 0; l < kQuad; ++l) {
+    count += usedq[l];
+    in_view += viewq[l];
+    outliers += outq[l];
   }
   a->count = count;
-  a->wsum = wsum;
+  a->wsum = hsum(wsumq);
   a->outliers = outliers;
   a->in_view = in_view;
   a->median_abs = NAN;
@@ -339,12 +462,14 @@ PHOMO_HOT void accumulate(const HomographyLevel& L, const double* I, const doubl
     for (; bin < kErrorHistogram && 2 * (seen + hist[bin]) < count; ++bin) seen += hist[bin];
     a->median_abs = (bin + 0.5) / kErrorBins;
   }
+  a->beyond = 0;
+  for (int l = 0; l < kQuad; ++l) a->beyond += beyondq[l];
   // the view covered: det(G) / w^3 per taught pixel, in frame pixels
-  a->covered = std::abs(G.determinant()) * area * (c.fx * c.fy) / (L.camera.fx * L.camera.fy) /
+  a->covered = std::abs(G.determinant()) * hsum(areaq) * (c.fx * c.fy) / (L.camera.fx * L.camera.fy) /
                (static_cast<double>(Wc - 2) * (Hc - 2));
   for (int i = 0; i < 10; ++i) a->P[i] = P[i];
   for (int i = 0; i < 4; ++i) a->q[i] = q[i];
-  a->ii = ii;
+  a->ii = hsum(iiq);
 }
 
 // The overlap of an alignment: the larger of the fraction of the taught pixels in view and
@@ -473,14 +598,22 @@ double robust_cut(const HomographyParams& p, double median_abs) {
 // every pass; a first pass that changes them much (a new light, a new candidate) only updates
 // them, so that no geometric step is taken on an error of the wrong light. cut: the robust
 // cut of the first pass, updated from every pass's errors; nullptr: unweighted throughout.
+// start_cut (unweighted, cut nullptr): the robust cut of the first pass's errors, stored. reach:
+// a first step that moves a corner more than this (level pixels) ends the run (the motion is
+// beyond the level's reach). converged: set when a step ended under the tolerance.
 int align_level(const HomographyModel& m, const HomographyLevel& L, const double* I, const double* clip,
-                const Intrinsics& ic, int iterations, Eigen::Matrix3d* G, Photo* ph, Accum* a, double* cut) {
+                const Intrinsics& ic, int iterations, Eigen::Matrix3d* G, Photo* ph, Accum* a, double* cut,
+                double* start_cut = nullptr, double reach = INFINITY, bool* converged = nullptr) {
   const long interior = static_cast<long>(L.camera.width - 2) * (L.camera.height - 2);
   int it = 0;
   Cholesky<8> solver;
+  bool stepped = false;
+  if (converged) *converged = false;
   for (; it < iterations; ++it) {
-    accumulate(L, I, clip, ic, *G, *ph, it == 0, cut != nullptr, a, cut ? *cut : INFINITY);
+    const bool first_median = start_cut && !cut && it == 0;
+    accumulate(L, I, clip, ic, *G, *ph, it == 0, cut != nullptr || first_median, a, cut ? *cut : INFINITY);
     if (cut) *cut = robust_cut(m.params, a->median_abs);
+    if (first_median) *start_cut = robust_cut(m.params, a->median_abs);
     if (a->count < 16 || overlap_of(*a, interior) < m.params.min_overlap) return it + 1;
     if (it == 0) solver.compute(a->H);
     if (!solver.ok) return it + 1;  // no texture in view to fix the eight parameters
@@ -496,8 +629,14 @@ int align_level(const HomographyModel& m, const HomographyLevel& L, const double
     D << 1 + dp[0], dp[1], dp[2], dp[3], 1 + dp[4], dp[5], dp[6], dp[7], 1;
     const Eigen::Matrix3d Gn = normalized(*G * D.inverse());
     if (!Gn.allFinite()) return it + 1;
+    const double motion = corner_motion(L.camera, dp);
+    if (!stepped && motion > reach) return it + 1;
+    stepped = true;
     *G = Gn;
-    if (corner_motion(L.camera, dp) < m.params.tolerance) return it + 1;
+    if (motion < m.params.tolerance) {
+      if (converged) *converged = true;
+      return it + 1;
+    }
   }
   return it;
 }
@@ -565,13 +704,14 @@ bool trusted(const HomographyParams& p, const Eigen::Matrix3d& G, const Verdict&
          255.0 * std::sqrt(v.ms) <= p.max_residual;
 }
 
+// probe: a->beyond counts the pixels used with |e| at least this (INFINITY: not counted)
 Verdict judge_alignment(const HomographyModel& m, const double* I, const double* clip, const Eigen::Matrix3d& G,
-                        const Photo& ph, double cut, Accum* a) {
+                        const Photo& ph, double cut, Accum* a, double probe = INFINITY) {
   const HomographyParams& p = m.params;
   const HomographyLevel& L = m.levels[0];
   const int nc = std::min(p.verify_cells, kMaxVerifyCells);
   CellSums cells[kMaxVerifyCells * kMaxVerifyCells];
-  accumulate(L, I, clip, L.camera, G, ph, false, false, a, cut, nc > 0 ? cells : nullptr, nc);
+  accumulate(L, I, clip, L.camera, G, ph, false, false, a, cut, nc > 0 ? cells : nullptr, nc, probe);
   Verdict v;
   v.outliers = a->count > 0 ? static_cast<double>(a->outliers) / a->count : 0.0;
   v.overlap = overlap_of(*a, static_cast<long>(L.camera.width - 2) * (L.camera.height - 2));
@@ -671,7 +811,7 @@ HomographyModel make_homography_model(const Intrinsics& camera, const Homography
   {
     std::vector<std::vector<double>> cl;
     for (const auto& L : m.levels) cl.emplace_back(L.desired.size());
-    build_clipped(m, desired, raw.data(), raw2.data(), tmp.data(), cl.data());
+    build_clipped(m, desired, raw.data(), raw2.data(), tmp.data(), cl.data(), true);
     for (std::size_t l = 0; l < m.levels.size(); ++l) m.levels[l].clipped = cl[l];
   }
   build_pyramid(m, desired, raw.data(), raw2.data(), tmp.data(), lv.data(), &m.noise, m.levels[0].clipped.data());
@@ -679,7 +819,8 @@ HomographyModel make_homography_model(const Intrinsics& camera, const Homography
     HomographyLevel& L = m.levels[l];
     L.desired = lv[l];
     const int W = L.camera.width, H = L.camera.height;
-    L.sd.reserve(static_cast<std::size_t>(W - 2) * (H - 2) * 8);
+    L.sd_stride = (W - 2 + kQuad - 1) / kQuad * kQuad;
+    L.sd.assign(static_cast<std::size_t>(H - 2) * 8 * L.sd_stride, 0.0f);
     for (int v = 1; v < H - 1; ++v)
       for (int u = 1; u < W - 1; ++u) {
         const double* T = L.desired.data() + static_cast<std::size_t>(v) * W + u;
@@ -688,7 +829,15 @@ HomographyModel make_homography_model(const Intrinsics& camera, const Homography
         const double x = L.x[u], y = L.y[v], r = gx * x + gy * y;
         // d(x', y') / dp at p = 0 for G = I + [p0 p1 p2; p3 p4 p5; p6 p7 0]
         const double s[8] = {gx * x, gx * y, gx, gy * x, gy * y, gy, -x * r, -y * r};
-        L.sd.insert(L.sd.end(), s, s + 8);
+        float* o = L.sd.data() + static_cast<std::size_t>(v - 1) * 8 * L.sd_stride + (u - 1);
+        double sf[8];
+        for (int i = 0; i < 8; ++i) {
+          o[static_cast<std::size_t>(i) * L.sd_stride] = static_cast<float>(s[i]);
+          sf[i] = static_cast<float>(s[i]);
+        }
+        int k = 0;
+        for (int i = 0; i < 8; ++i)
+          for (int j = i; j < 8; ++j) L.hessian[k++] += sf[i] * sf[j];
       }
   }
   return m;
@@ -707,10 +856,11 @@ MomentStatus prepare_homography_frame(const HomographyModel& m, HomographyData& 
   if (!image.consistent()) return MomentStatus::bad_image;
   if (image.width != m.full.width || image.height != m.full.height) return MomentStatus::size_mismatch;
   const std::size_t n0 = m.levels[0].desired.size();
-  build_clipped(m, image, d.scratch.data(), d.scratch.data() + n0, d.scratch.data() + 2 * n0, d.clipped.data());
+  d.unclipped = !build_clipped(m, image, d.scratch.data(), d.scratch.data() + n0, d.scratch.data() + 2 * n0,
+                                d.clipped.data(), false);
   d.noise = NAN;
   build_pyramid(m, image, d.scratch.data(), d.scratch.data() + n0, d.scratch.data() + 2 * n0, d.current.data(), &d.noise,
-                d.clipped[0].data());
+                d.unclipped ? nullptr : d.clipped[0].data());
   d.prepared = true;
   return MomentStatus::ok;
 }
@@ -733,9 +883,11 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
   Photo ph;
   if (d.valid) std::copy(d.photo, d.photo + 4, ph.c);
   const int top = static_cast<int>(m.levels.size()) - 1;
+  // the frame's clipped fractions at a level (nullptr: none clipped, nothing to look up)
+  auto frame_clip = [&](int l) -> const double* { return d.unclipped ? nullptr : d.clipped[l].data(); };
   // one level pair: the taught level lt against the frame's level lc
   auto align_pair = [&](int lt, int lc, int iterations, Eigen::Matrix3d* Gc, Photo* pc, double* cut) {
-    out->iterations += align_level(m, m.levels[lt], d.current[lc].data(), d.clipped[lc].data(), m.levels[lc].camera,
+    out->iterations += align_level(m, m.levels[lt], d.current[lc].data(), frame_clip(lc), m.levels[lc].camera,
                                    iterations, Gc, pc, &a, cut);
   };
   // coarse to fine from the pair (lt, lc) (lt = lc: the same level; a finer taught level for
@@ -765,13 +917,13 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
       // weighted from its start as before, not from the plain fit an occluder has pulled.
       // The cut is the start's (the scale of its errors, motion included), so that a plain fit
       // an occluder pulled far, whose errors are all large, does not set a scale that hides it.
-      accumulate(Ls, d.current[lc].data(), d.clipped[lc].data(), cl, *Gc, *pc, false, true, &a);
+      accumulate(Ls, d.current[lc].data(), frame_clip(lc), cl, *Gc, *pc, false, true, &a);
       cut = robust_cut(m.params, a.median_abs);
       if (tracking) {
         const Eigen::Matrix3d G0 = *Gc;
         const Photo p0 = *pc;
         align_pair(lt, lc, m.params.iterations, Gc, pc, nullptr);
-        accumulate(Ls, d.current[lc].data(), d.clipped[lc].data(), cl, *Gc, *pc, false, false, &a, cut);
+        accumulate(Ls, d.current[lc].data(), frame_clip(lc), cl, *Gc, *pc, false, false, &a, cut);
         start_done = !(a.outliers >= kMinOutliers * a.count);
         if (start_done) {
           cut = INFINITY;
@@ -786,7 +938,7 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
     if (start_done) --lt, --lc;
     for (; lt >= 0 && lc >= 0; --lt, --lc) align_pair(lt, lc, m.params.iterations, Gc, pc, weighted ? &cut : nullptr);
     if (!paired) align_pair(0, 0, m.params.iterations, Gc, pc, weighted ? &cut : nullptr);
-    return judge_alignment(m, d.current[0].data(), d.clipped[0].data(), *Gc, *pc, cut, &a);
+    return judge_alignment(m, d.current[0].data(), frame_clip(0), *Gc, *pc, cut, &a);
   };
   // the pair a scale s (frame over taught) starts on: the level offset round(log2 s), as
   // coarse as the pyramid allows
@@ -814,8 +966,28 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
     const Eigen::Matrix3d G0 = G;
     const Photo ph0 = ph;
     const bool near = d.stage != TrackStage::from_top || down == 0;
-    if (near) best = refine(&G, &ph, lt - down, lc - down, true);
-    if (!near || (!trusted(m.params, G, best) && down > 0)) {
+    // First at the finest pair alone, unweighted, when the frame's scale is the taught one: a
+    // frame that moved less than the finest level's reach (kFineReach: its first step tells)
+    // converges there in a step or two, and is judged at once; one that moved more, or shows
+    // outliers (beyond the cut of its start's errors), or is not trusted, starts again from G0
+    // kTrackLevels above as before.
+    bool fine = false;
+    if (near && lt == lc && down > 0) {
+      double cut0 = INFINITY;
+      bool converged = false;
+      out->iterations += align_level(m, m.levels[0], d.current[0].data(), frame_clip(0), m.levels[0].camera,
+                                     kFineIterations, &G, &ph, &a, nullptr, &cut0, kFineReach, &converged);
+      if (converged) {
+        best = judge_alignment(m, d.current[0].data(), frame_clip(0), G, ph, INFINITY, &a, cut0);
+        fine = trusted(m.params, G, best) && !(a.beyond >= kMinOutliers * a.count);
+      }
+      if (!fine) {
+        G = G0;
+        ph = ph0;
+      }
+    }
+    if (near && !fine) best = refine(&G, &ph, lt - down, lc - down, true);
+    if (!fine && (!near || (!trusted(m.params, G, best) && down > 0))) {
       if (near && d.stage == TrackStage::near) {
         // not run here: the caller runs it (stage from_top) on the same levels, from the same start
         d.retry = true;
@@ -881,7 +1053,7 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
             c.offset = off;
             c.rotation = th;
             c.log_scale = std::log(sc);
-            accumulate(Lt, d.current[lc].data(), d.clipped[lc].data(), cc, c.G, unit, false, false, &a);
+            accumulate(Lt, d.current[lc].data(), frame_clip(lc), cc, c.G, unit, false, false, &a);
             if (overlap_of(a, tinterior) < m.params.min_overlap) continue;
             double msc = INFINITY;
             if (fit_photometric(m.params, Lt.camera, a, &c.ph, &msc)) {
@@ -899,10 +1071,10 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
       const HomographyLevel& Lt = m.levels[lt];
       const Intrinsics& cc = m.levels[lc].camera;
       if (!std::isfinite(cut)) {
-        accumulate(Lt, d.current[lc].data(), d.clipped[lc].data(), cc, c->G, c->ph, false, true, &a);
+        accumulate(Lt, d.current[lc].data(), frame_clip(lc), cc, c->G, c->ph, false, true, &a);
         cut = robust_cut(m.params, a.median_abs);
       }
-      accumulate(Lt, d.current[lc].data(), d.clipped[lc].data(), cc, c->G, c->ph, false, false, &a, cut);
+      accumulate(Lt, d.current[lc].data(), frame_clip(lc), cc, c->G, c->ph, false, false, &a, cut);
       double msc = INFINITY;
       if (overlap_of(a, static_cast<long>(Lt.camera.width - 2) * (Lt.camera.height - 2)) < m.params.min_overlap ||
           !c->G.allFinite() || !fit_photometric(m.params, Lt.camera, a, &c->ph, &msc))
@@ -981,6 +1153,30 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
     std::copy(best.ph.c, best.ph.c + 4, d.photo);
   }
   return MomentStatus::ok;
+}
+
+HomographyPassSums homography_pass(const HomographyModel& m, const HomographyData& d, int level,
+                                   const Eigen::Matrix3d& G, const double photo[4], double cut, double probe) {
+  const std::size_t l = static_cast<std::size_t>(level);
+  if (level < 0 || l >= m.levels.size() || l >= d.current.size()) throw std::invalid_argument("homography_pass: no such level");
+  Photo ph;
+  std::copy(photo, photo + 4, ph.c);
+  Accum a;
+  accumulate(m.levels[l], d.current[l].data(), d.unclipped ? nullptr : d.clipped[l].data(), m.levels[l].camera, G, ph,
+             true, false, &a, cut, nullptr, 0, probe);
+  HomographyPassSums s;
+  s.H = a.H;
+  s.b = a.b;
+  s.count = a.count;
+  s.in_view = a.in_view;
+  s.outliers = a.outliers;
+  s.beyond = a.beyond;
+  s.wsum = a.wsum;
+  s.ii = a.ii;
+  s.covered = a.covered;
+  std::copy(a.P, a.P + 10, s.P);
+  std::copy(a.q, a.q + 4, s.q);
+  return s;
 }
 
 Pose decompose_homography(const Eigen::Matrix3d& G, double z_star) {

@@ -121,10 +121,15 @@ struct HomographyLevel {
   int index = 0;       // 0: the finest level
   std::vector<double> desired;  // T, smoothed, in [0, 1]
   std::vector<double> x, y;     // normalized coordinates of columns and rows
-  // steepest-descent images, 8 per interior pixel (row-major), in single precision: they set
-  // the step's direction, not its fixed point (the error is exact, in double), and half the
-  // bytes are half the memory a frame streams through (and locks)
+  // steepest-descent images in single precision (they set the step's direction, not its fixed
+  // point: the error is exact, in double; half the bytes are half the memory a frame streams
+  // through, and locks): per interior row, the 8 parameters' rows of sd_stride values each (the
+  // interior pixels, padded with zeros to a multiple of 4 for the kernel's lanes)
   std::vector<float> sd;
+  int sd_stride = 0;
+  // the template Hessian: sum of SD^T SD over every interior pixel (the upper triangle, row by
+  // row); an unweighted pass takes it less the pixels it does not use
+  double hessian[36] = {};
   std::vector<double> clipped;  // the clipped fraction of the taught pixel's support
 };
 
@@ -148,6 +153,7 @@ struct HomographyData {
   std::vector<std::vector<double>> current;  // per level, smoothed
   std::vector<double> scratch;               // the finest level before smoothing
   std::vector<std::vector<double>> clipped;  // per level: the clipped fraction of the frame's supports
+  bool unclipped = false;                    // the frame has no clipped pixel (clipped not built: all zero)
   Eigen::Matrix3d G = Eigen::Matrix3d::Identity();  // the last alignment (desired -> current)
   double photo[4] = {1, 0, 0, 0};            // its photometric coefficients (c0, c1, c2, c3)
   bool valid = false;                        // G is a trusted start for the next frame
@@ -202,6 +208,21 @@ MomentStatus align_homography(const HomographyModel& model, HomographyData& data
 // the result is the same bit for bit. Allocation-free.
 MomentStatus prepare_homography_frame(const HomographyModel& model, HomographyData& data, const ImageView& image);
 MomentStatus align_prepared_homography(const HomographyModel& model, HomographyData& data, HomographyResult* out);
+
+// One pass of the alignment's kernel at a level (the taught level against the frame's
+// level of the same index, after prepare_homography_frame): the sums its Gauss-Newton step and
+// photometric fit are made of, for tests that check the vectorized kernel against plain loops.
+// cut: the robust weights' cut (INFINITY: unweighted, H the template's less the pixels not used);
+// probe: beyond counts the pixels used with |compensated error| >= probe (0-1 scale).
+struct HomographyPassSums {
+  Eigen::Matrix<double, 8, 8> H = Eigen::Matrix<double, 8, 8>::Zero();
+  Eigen::Matrix<double, 8, 1> b = Eigen::Matrix<double, 8, 1>::Zero();
+  long count = 0, in_view = 0, outliers = 0, beyond = 0;
+  double wsum = 0, ii = 0, covered = 0;
+  double P[10] = {}, q[4] = {};
+};
+HomographyPassSums homography_pass(const HomographyModel& model, const HomographyData& data, int level,
+                                   const Eigen::Matrix3d& G, const double photo[4], double cut, double probe);
 
 // cMc* from G = lambda (R + t e3^T / z_star): R's first two columns from the polar
 // factor of G's first two, lambda their mean singular value with the sign that puts the

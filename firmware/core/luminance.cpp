@@ -1,9 +1,11 @@
 #include "luminance.hpp"
 
+
 #include <Eigen/Cholesky>
 #include <Eigen/SVD>
 #include <cmath>
 #include <stdexcept>
+#include <type_traits>
 
 #include "simd.hpp"
 
@@ -45,6 +47,20 @@ PHOMO_HOT void to_unit(const ImageView& img, double* out) {
 // is read once, a row at a time.
 template <typename P>
 PHOMO_HOT void block_average(const ImageView& img, int k, double scale, double* out, int W, int H) {
+  if constexpr (std::is_integral_v<P>) {
+    if (k == 2) {  // the pyramids' common case, in integers: the same exact sums, in a loop that vectorizes
+      for (int v = 0; v < H; ++v) {
+        double* o = out + static_cast<std::size_t>(v) * W;
+        const P* a = reinterpret_cast<const P*>(img.row(2 * v));
+        const P* b = reinterpret_cast<const P*>(img.row(2 * v + 1));
+        for (int u = 0; u < W; ++u) {
+          const int sum = (static_cast<int>(a[2 * u]) + a[2 * u + 1]) + (static_cast<int>(b[2 * u]) + b[2 * u + 1]);
+          o[u] = static_cast<double>(sum) * scale;
+        }
+      }
+      return;
+    }
+  }
   for (int v = 0; v < H; ++v) {
     double* o = out + static_cast<std::size_t>(v) * W;
     for (int u = 0; u < W; ++u) o[u] = 0.0;

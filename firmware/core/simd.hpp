@@ -23,6 +23,29 @@ namespace phomo {
 constexpr int kLanes = 8;
 typedef double Block __attribute__((vector_size(kLanes * sizeof(double))));
 
+// Four lanes (one AVX2 register, two SSE2, half an AVX-512 one), for kernels whose many
+// accumulators would not fit in registers eight lanes wide: doubles, a comparison's result
+// (all bits set or none, per lane), ints, floats.
+constexpr int kQuad = 4;
+typedef double Quad __attribute__((vector_size(kQuad * sizeof(double))));
+typedef long LQuad __attribute__((vector_size(kQuad * sizeof(long))));
+typedef int IQuad __attribute__((vector_size(kQuad * sizeof(int))));
+typedef float FQuad __attribute__((vector_size(kQuad * sizeof(float))));
+
+inline Quad quad(double x) { return Quad{} + x; }
+inline Quad load4(const double* p) {
+  Quad b;
+  std::memcpy(&b, p, sizeof b);
+  return b;
+}
+inline FQuad load4f(const float* p) {
+  FQuad b;
+  std::memcpy(&b, p, sizeof b);
+  return b;
+}
+inline double hsum(const Quad& b) { return (b[0] + b[1]) + (b[2] + b[3]); }
+inline bool any(const LQuad& m) { return (m[0] | m[1] | m[2] | m[3]) != 0; }
+
 inline Block load(const double* p) {
   Block b;
   std::memcpy(&b, p, sizeof b);

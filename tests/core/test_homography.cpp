@@ -107,6 +107,133 @@ ServoConfig homography_config(const Scene& sc, int dof = 0, bool speed_limits = 
   return cfg;
 }
 
+// The vectorized kernel (lanes of pixels, the template Hessian less the pixels not used, the
+// frame's clipped lookups skipped when nothing is clipped) against plain loops over the same
+// level data: a frame size whose interior rows are no multiple of the lanes, part of the taught
+// image out of view, clipped pixels or none, weighted and not, a light that is not the identity.
+TEST(Homography, PassSumsMatchPlainLoops) {
+  Intrinsics cam;
+  cam.width = 203;
+  cam.height = 151;
+  cam.fx = cam.fy = 190.0;
+  cam.cx = 101.3;
+  cam.cy = 74.8;
+  const Scene sc;
+  auto to_u8 = [&](const test::Rendered& img, double g) {
+    std::vector<std::uint8_t> out(img.pixels.size());
+    for (std::size_t i = 0; i < img.pixels.size(); ++i)
+      out[i] = static_cast<std::uint8_t>(std::clamp(std::round(255.0 * g * img.pixels[i]), 0.0, 255.0));
+    return out;
+  };
+  const std::vector<std::uint8_t> des8 = to_u8(test::render_plane(cam, sc.desired, sc.tex), 1.0);
+  const ImageView dv{des8.data(), cam.width, cam.height, static_cast<std::size_t>(cam.width), PixelType::u8};
+  HomographyParams params;
+  params.finest_width = 0;  // the full 203 x 151 as the finest level (interior 201 wide)
+  const HomographyModel m = make_homography_model(cam, params, dv, sc.z);
+  ASSERT_GE(m.levels.size(), 3u);
+  const Pose start = start_from(sc.desired, disp(0.12, -0.05, 0.08, 4, -3, 20));
+  const Eigen::Matrix3d G = homography_of(truth(start, sc.desired), sc.z);
+  const double photo[4] = {1.1, 0.05, -0.03, 0.02};
+  int cases = 0;
+  for (double gain : {1.0, 1.8}) {  // 1.8: a part of the frame clipped white
+    const std::vector<std::uint8_t> cur8 = to_u8(test::render_plane(cam, start, sc.tex), gain);
+    const ImageView cv{cur8.data(), cam.width, cam.height, static_cast<std::size_t>(cam.width), PixelType::u8};
+    HomographyData d = make_homography_data(m);
+    ASSERT_EQ(prepare_homography_frame(m, d, cv), MomentStatus::ok);
+    EXPECT_EQ(d.unclipped, gain == 1.0) << "gain " << gain;
+    for (int level : {0, 1, 2})
+      for (double cut : {static_cast<double>(INFINITY), 0.05}) {
+        const HomographyLevel& L = m.levels[level];
+        const Intrinsics& c = L.camera;
+        const int W = c.width, Hh = c.height;
+        const std::vector<double>& I = d.current[level];
+        const std::vector<double>& clip = d.clipped[level];
+        const double lim = level == 0 ? 0.0 : 0.5, probe = 0.03;
+        Eigen::Matrix<double, 8, 8> H = Eigen::Matrix<double, 8, 8>::Zero();
+        Eigen::Matrix<double, 8, 1> b = Eigen::Matrix<double, 8, 1>::Zero();
+        Eigen::Matrix4d P = Eigen::Matrix4d::Zero();
+        Eigen::Vector4d q = Eigen::Vector4d::Zero();
+        double wsum = 0, ii = 0, area = 0;
+        long count = 0, in_view = 0, outliers = 0, beyond = 0;
+        for (int v = 1; v < Hh - 1; ++v)
+          for (int u = 1; u < W - 1; ++u) {
+            const double x = c.x_of_u(u), y = c.y_of_v(v);
+            const double wz = G(2, 0) * x + (G(2, 1) * y + G(2, 2));
+            const Eigen::Vector3d X(G(0, 0) * x + (G(0, 1) * y + G(0, 2)), G(1, 0) * x + (G(1, 1) * y + G(1, 2)), wz);
+            if (!(X.z() > 1e-9)) continue;
+            const double uc = c.cx + c.fx * X.x() * (1.0 / X.z()), vc = c.cy + c.fy * X.y() * (1.0 / X.z());
+            if (!(uc >= 0 && uc <= W - 1 && vc >= 0 && vc <= Hh - 1)) continue;
+            ++in_view;
+            area += 1.0 / (X.z() * X.z() * X.z());
+            const int u0 = std::min(static_cast<int>(std::floor(uc)), W - 2), v0 = std::min(static_cast<int>(std::floor(vc)), Hh - 2);
+            auto at = [&](const std::vector<double>& img, int uu, int vv) { return img[static_cast<std::size_t>(vv) * W + uu]; };
+            const bool clipped = at(L.clipped, u, v) > lim ||
+                                 (!d.unclipped && std::max({at(clip, u0, v0), at(clip, u0 + 1, v0), at(clip, u0, v0 + 1),
+                                                            at(clip, u0 + 1, v0 + 1)}) > lim);
+            if (clipped) continue;
+            const double fu = uc - u0, fv = vc - v0;
+            const double Iw = (1 - fv) * ((1 - fu) * at(I, u0, v0) + fu * at(I, u0 + 1, v0)) +
+                              fv * ((1 - fu) * at(I, u0, v0 + 1) + fu * at(I, u0 + 1, v0 + 1));
+            const double T = at(L.desired, u, v);
+            const double e = (Iw - ((photo[0] + photo[2] * y) + photo[1] * x) * T - photo[3]) * (1.0 / photo[0]);
+            ++count;
+            beyond += std::abs(e) >= probe;
+            double wt = 1;
+            if (std::isfinite(cut)) {
+              const double r = std::abs(e) / cut;
+              if (r >= 1) {
+                ++outliers;
+                continue;
+              }
+              wt = (1 - r * r) * (1 - r * r);
+            }
+            // the steepest-descent image as the model stores it (per row, the 8 parameters' rows)
+            Eigen::Matrix<double, 8, 1> sd;
+            for (int i = 0; i < 8; ++i)
+              sd[i] = L.sd[(static_cast<std::size_t>(v - 1) * 8 + i) * L.sd_stride + (u - 1)];
+            H += wt * sd * sd.transpose();
+            b += wt * e * sd;
+            const Eigen::Vector4d phi(T, x * T, y * T, 1);
+            P += wt * phi * phi.transpose();
+            q += wt * Iw * phi;
+            ii += wt * Iw * Iw;
+            wsum += wt;
+          }
+        const HomographyPassSums k = homography_pass(m, d, level, G, photo, cut, probe);
+        const std::string what = "gain " + std::to_string(gain) + " level " + std::to_string(level) + " cut " + std::to_string(cut);
+        EXPECT_EQ(k.in_view, in_view) << what;
+        EXPECT_EQ(k.count, count) << what;
+        EXPECT_EQ(k.outliers, outliers) << what;
+        EXPECT_EQ(k.beyond, beyond) << what;
+        EXPECT_LT(in_view, static_cast<long>(W - 2) * (Hh - 2)) << what << ": a part must be out of view";
+        EXPECT_GT(count, 100) << what;
+        if (gain != 1.0) {
+          EXPECT_LT(count, in_view) << what << ": some pixels in view must be clipped";
+        }
+        if (std::isfinite(cut)) {
+          EXPECT_GT(outliers, 0) << what;
+        }
+        auto close = [&](double got, double want, double scale, const char* name) {
+          EXPECT_NEAR(got, want, 1e-9 * scale) << what << " " << name;
+        };
+        const double hs = H.cwiseAbs().maxCoeff(), bs = b.cwiseAbs().maxCoeff() + 1e-12;
+        for (int i = 0; i < 8; ++i) {
+          close(k.b[i], b[i], bs, "b");
+          for (int j = 0; j < 8; ++j) close(k.H(i, j), H(i, j), hs, "H");
+        }
+        const int pi[10][2] = {{0, 0}, {0, 1}, {0, 2}, {0, 3}, {1, 1}, {1, 2}, {1, 3}, {2, 2}, {2, 3}, {3, 3}};
+        for (int i = 0; i < 9; ++i) close(k.P[i], P(pi[i][0], pi[i][1]), P.cwiseAbs().maxCoeff(), "P");
+        for (int i = 0; i < 4; ++i) close(k.q[i], q[i], q.cwiseAbs().maxCoeff(), "q");
+        close(k.wsum, wsum, wsum, "wsum");
+        close(k.ii, ii, ii, "ii");
+        const double covered = std::abs(G.determinant()) * area / (static_cast<double>(W - 2) * (Hh - 2));
+        close(k.covered, covered, covered, "covered");
+        ++cases;
+      }
+  }
+  EXPECT_EQ(cases, 12);
+}
+
 TEST(Homography, AlignmentAcquiresTheThesisDisplacements) {
   Scene sc;
   const test::Rendered des = test::render_plane(sc.cam, sc.desired, sc.tex);
