@@ -245,7 +245,7 @@ struct Accum {
 // acquisition at another scale).
 PHOMO_HOT void accumulate(const HomographyLevel& L, const double* I, const double* clip, const Intrinsics& c,
                 const Eigen::Matrix3d& G, const Photo& ph, bool with_H, bool median, Accum* a, double cut = INFINITY,
-                CellSums* cells = nullptr, int ncell = 0, double probe = INFINITY) {
+                CellSums* cells = nullptr, int ncell = 0, double probe = INFINITY, long* hist_out = nullptr) {
   // The pixels of a row in groups of kQuad: the warp, the view test, the interpolation, the
   // error, the weight and every sum computed lane by lane (one vector instruction per
   // operation on any instruction set), each sum in per-lane accumulators: a fixed order of
@@ -461,6 +461,7 @@ PHOMO_HOT void accumulate(const HomographyLevel& L, const double* I, const doubl
     int bin = 0;
     for (; bin < kErrorHistogram && 2 * (seen + hist[bin]) < count; ++bin) seen += hist[bin];
     a->median_abs = (bin + 0.5) / kErrorBins;
+    if (hist_out) std::copy(hist, hist + kErrorHistogram + 1, hist_out);
   }
   a->beyond = 0;
   for (int l = 0; l < kQuad; ++l) a->beyond += beyondq[l];
@@ -704,6 +705,9 @@ bool trusted(const HomographyParams& p, const Eigen::Matrix3d& G, const Verdict&
          255.0 * std::sqrt(v.ms) <= p.max_residual;
 }
 
+Verdict verdict_of(const HomographyModel& m, const Accum& a, const CellSums* cells, const Eigen::Matrix3d& G,
+                   const Photo& ph);
+
 // probe: a->beyond counts the pixels used with |e| at least this (INFINITY: not counted)
 Verdict judge_alignment(const HomographyModel& m, const double* I, const double* clip, const Eigen::Matrix3d& G,
                         const Photo& ph, double cut, Accum* a, double probe = INFINITY) {
@@ -712,11 +716,21 @@ Verdict judge_alignment(const HomographyModel& m, const double* I, const double*
   const int nc = std::min(p.verify_cells, kMaxVerifyCells);
   CellSums cells[kMaxVerifyCells * kMaxVerifyCells];
   accumulate(L, I, clip, L.camera, G, ph, false, false, a, cut, nc > 0 ? cells : nullptr, nc, probe);
+  return verdict_of(m, *a, cells, G, ph);
+}
+
+// The verdict on a pass over the finest level at G in the light ph: its sums a, its cells' sums
+// (verify_cells x verify_cells of them).
+Verdict verdict_of(const HomographyModel& m, const Accum& a, const CellSums* cells, const Eigen::Matrix3d& G,
+                   const Photo& ph) {
+  const HomographyParams& p = m.params;
+  const HomographyLevel& L = m.levels[0];
+  const int nc = std::min(p.verify_cells, kMaxVerifyCells);
   Verdict v;
-  v.outliers = a->count > 0 ? static_cast<double>(a->outliers) / a->count : 0.0;
-  v.overlap = overlap_of(*a, static_cast<long>(L.camera.width - 2) * (L.camera.height - 2));
+  v.outliers = a.count > 0 ? static_cast<double>(a.outliers) / a.count : 0.0;
+  v.overlap = overlap_of(a, static_cast<long>(L.camera.width - 2) * (L.camera.height - 2));
   v.ph = ph;
-  v.photometric_ok = G.allFinite() && fit_photometric(p, L.camera, *a, &v.ph, &v.ms);
+  v.photometric_ok = G.allFinite() && fit_photometric(p, L.camera, a, &v.ph, &v.ms);
   if (!v.photometric_ok) return v;
   if (nc == 0) {
     v.verified = true;
@@ -947,6 +961,62 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
     *lc = top - std::max(0, -offset);
     *lt = *lc - offset;
   };
+  // A tracked frame first at the finest pair alone, unweighted: Gauss-Newton whose every pass
+  // is also the judge's (the verification's cells summed in it), so that a frame converged at
+  // once costs one pass. Converged when a step would move no corner more than the tolerance:
+  // that pass's G is kept (the step not taken) and judged. True when trusted with no outliers
+  // (fewer than kMinOutliers beyond the cut of the start's errors); false, G and ph left
+  // anywhere, when the first step moves a corner more than kFineReach (the motion is beyond
+  // the finest level's reach), kFineIterations do not converge, or the result is not trusted.
+  auto fine_first = [&](Eigen::Matrix3d* Gc, Photo* pc, Verdict* v) {
+    const HomographyLevel& L0 = m.levels[0];
+    const Intrinsics& c0 = L0.camera;
+    const long interior = static_cast<long>(c0.width - 2) * (c0.height - 2);
+    const int nc = std::min(m.params.verify_cells, kMaxVerifyCells);
+    const bool robust = m.params.robust > 0;
+    CellSums cells[kMaxVerifyCells * kMaxVerifyCells];
+    long hist[kErrorHistogram + 1];
+    double cut0 = INFINITY;
+    Cholesky<8> solver;
+    bool stepped = false;
+    for (int it = 0; it < kFineIterations; ++it) {
+      std::fill(cells, cells + kMaxVerifyCells * kMaxVerifyCells, CellSums{});
+      accumulate(L0, d.current[0].data(), frame_clip(0), c0, *Gc, *pc, it == 0, it == 0 && robust, &a, INFINITY,
+                 nc > 0 ? cells : nullptr, nc, cut0, hist);
+      ++out->iterations;
+      long beyond = a.beyond;
+      if (it == 0 && robust) {  // the start's cut, and the pixels beyond it from the pass's histogram
+        cut0 = robust_cut(m.params, a.median_abs);
+        beyond = 0;
+        for (int bin = std::min(kErrorHistogram, static_cast<int>(cut0 * kErrorBins)); bin <= kErrorHistogram; ++bin)
+          beyond += hist[bin];
+      }
+      if (a.count < 16 || overlap_of(a, interior) < m.params.min_overlap) return false;
+      if (it == 0) solver.compute(a.H);
+      if (!solver.ok) return false;
+      Photo fit = *pc;
+      double ms = 0;
+      const bool fitted = fit_photometric(m.params, c0, a, &fit, &ms);
+      const bool jump = fitted && (std::abs(fit.c[0] - pc->c[0]) > 0.02 * pc->c[0] || std::abs(fit.c[3] - pc->c[3]) > 0.02);
+      const Vector8d dp = solver.solve(a.b);
+      if (!dp.allFinite()) return false;
+      const double motion = corner_motion(c0, dp);
+      if (!jump && motion < m.params.tolerance) {
+        *v = verdict_of(m, a, cells, *Gc, *pc);
+        return trusted(m.params, *Gc, *v) && !(robust && beyond >= kMinOutliers * a.count);
+      }
+      if (fitted) *pc = fit;
+      if (jump) continue;  // no geometric step on an error of the wrong light
+      if (!stepped && motion > kFineReach) return false;
+      stepped = true;
+      Eigen::Matrix3d D;
+      D << 1 + dp[0], dp[1], dp[2], dp[3], 1 + dp[4], dp[5], dp[6], dp[7], 1;
+      const Eigen::Matrix3d Gn = normalized(*Gc * D.inverse());
+      if (!Gn.allFinite()) return false;
+      *Gc = Gn;
+    }
+    return false;
+  };
   Verdict best;
   if (d.valid) {
     // on the level pair of the previous frame's scale (the area magnification at the taught
@@ -973,14 +1043,13 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
     // kTrackLevels above as before.
     bool fine = false;
     if (near && lt == lc && down > 0) {
-      double cut0 = INFINITY;
-      bool converged = false;
-      out->iterations += align_level(m, m.levels[0], d.current[0].data(), frame_clip(0), m.levels[0].camera,
-                                     kFineIterations, &G, &ph, &a, nullptr, &cut0, kFineReach, &converged);
-      if (converged) {
-        best = judge_alignment(m, d.current[0].data(), frame_clip(0), G, ph, INFINITY, &a, cut0);
-        fine = trusted(m.params, G, best) && !(a.beyond >= kMinOutliers * a.count);
+      // from the motion of the last two frames continued (the camera's motion changes little
+      // from a frame to the next); the runs from kTrackLevels up start from the last alignment
+      if (d.tracked) {
+        const Eigen::Matrix3d P = normalized(G * d.G_before.inverse() * G);
+        if (P.allFinite()) G = P;
       }
+      fine = fine_first(&G, &ph, &best);
       if (!fine) {
         G = G0;
         ph = ph0;
@@ -1147,6 +1216,9 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
   // no estimate of the noise (too few unclipped pixels): the floor alone
   out->matched = out->ok && out->residual <= m.params.match_noise * (std::isfinite(out->noise_residual) ? out->noise_residual : 0.0) +
                                                  m.params.match_residual;
+  // the motion prediction needs two tracked frames in a row
+  d.tracked = out->ok && d.valid && !out->acquired;
+  if (d.tracked) d.G_before = d.G;
   d.valid = out->ok;
   if (out->ok) {
     d.G = G;

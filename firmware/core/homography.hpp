@@ -157,6 +157,10 @@ struct HomographyData {
   Eigen::Matrix3d G = Eigen::Matrix3d::Identity();  // the last alignment (desired -> current)
   double photo[4] = {1, 0, 0, 0};            // its photometric coefficients (c0, c1, c2, c3)
   bool valid = false;                        // G is a trusted start for the next frame
+  // the alignment of the frame before G's, when both were tracked (tracked): the next frame's
+  // start continues their motion
+  Eigen::Matrix3d G_before = Eigen::Matrix3d::Identity();
+  bool tracked = false;
   bool prepared = false;                     // current and clipped hold a frame not yet aligned
   double noise = NAN;                        // that frame's noise (0-1; prepare_homography_frame)
   TrackStage stage = TrackStage::whole;      // how a tracked frame is aligned (set by the caller)
