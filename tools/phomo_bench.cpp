@@ -198,6 +198,29 @@ void bench_size(int w, int h, int frames, std::vector<Result>& out, double* sink
   steps.push_back({"frame_homography", frames, [&] { return servo_step(hom, d_hom, cur, nullptr).twist[0]; }, {}});
   steps.push_back({"frame_homography_unweighted", frames, [&] { return servo_step(hom_plain, d_hom_plain, cur, nullptr).twist[0]; }, {}});
   steps.push_back({"frame_homography_finest160", frames, [&] { return servo_step(hom160, d_hom160, cur, nullptr).twist[0]; }, {}});
+  // a camera in motion: the pattern shifted by 1 pixel a frame (and turned by 0.1 deg) back and
+  // forth over 40 frames, each frame tracked from the last (the motion of the last two
+  // continued), as a closed loop sees it; reversals included
+  std::vector<cv::Mat> moving;
+  for (int k = 0; k < 80; ++k) {
+    const int t = k < 40 ? k : 79 - k;
+    const double a = 0.1 * M_PI / 180.0 * t, ca = std::cos(a), sa = std::sin(a);
+    const double cx = 0.5 * w, cy = 0.5 * h;
+    const cv::Mat R = (cv::Mat_<double>(2, 3) << ca, -sa, cx - ca * cx + sa * cy + 3.5 + 1.0 * t, sa, ca,
+                       cy - sa * cx - ca * cy - 2.0 + 0.6 * t);
+    cv::Mat f;
+    cv::warpAffine(img, f, R, img.size(), cv::INTER_LINEAR, cv::BORDER_REFLECT);
+    moving.push_back(f);
+  }
+  ServoData d_homv = make_servo_data(hom);
+  std::size_t next_moving = 0;
+  long moving_lost = 0;
+  steps.push_back({"frame_homography_moving", frames, [&] {
+                     const cv::Mat& f = moving[next_moving++ % moving.size()];
+                     const StepResult r = servo_step(hom, d_homv, ImageView{f.data, w, h, f.step[0], PixelType::u8}, nullptr);
+                     moving_lost += !r.alignment.ok;
+                     return r.twist[0];
+                   }, {}});
   steps.push_back({"frame_homography_acquisition", few, [&] {
                      d_homa.homography.valid = false;
                      return servo_step(hom, d_homa, cur, nullptr).twist[0];
@@ -237,6 +260,9 @@ void bench_size(int w, int h, int frames, std::vector<Result>& out, double* sink
                      return d_prep.current[0][0];
                    }, {}});
   run_in_turns(steps, sink);
+  if (moving_lost > 0)
+    std::fprintf(stderr, "phomo-bench: %dx%d: frame_homography_moving: %ld of %zu frames not tracked (their search timed too)\n",
+                 w, h, moving_lost, next_moving);
   for (Case& c : steps) cases.push_back(std::move(c));
 
   // Whole controller frames (phomo-ctl's per-frame logic on a decoded message: the checks, the

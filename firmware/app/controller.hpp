@@ -75,6 +75,9 @@ class Controller {
   void acquisition_hint(bool still_searching) {
     if (acquirer_) acquirer_->still_searching_hint(still_searching);
   }
+  // replay: the live run held this frame for a run of deadline misses (its twist says
+  // FAULT_DEADLINE): hold it too, whatever this machine's timing; false: it was on time
+  void deadline_hint(bool held) { status.misses_in_row = held ? config_.max_misses : 0; }
   // tests: hold the worker's searches until opened again (acquirer.hpp)
   void acquisition_gate(bool open) {
     if (acquirer_) acquirer_->gate(open);

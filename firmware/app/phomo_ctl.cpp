@@ -361,16 +361,22 @@ int run_replay(const Setup& s, const std::string& in_path, const std::string& ou
   // The frames the live run answered while its search (beside the frame path) was still
   // under way, by their image time: the replay's search runs inline, and its result is taken
   // at the frame the live run took it, so that every frame is answered as it was.
-  std::set<std::int64_t> live_searching;
+  // What else of the live run depended on its machine's timing, taken from its twists the same
+  // way: the frames it held for a run of deadline misses (held again), and the frames it never
+  // answered, dropped for a newer one waiting (dropped again; a log without twists: none).
+  std::set<std::int64_t> live_searching, live_deadline, live_answered;
   {
     LogReader first(in_path);
     LogRecord ev;
     phomo::twist_t t;
-    while (first.next(&ev))
-      if (ev.channel == c.twist_channel && t.decode(ev.data.data(), 0, static_cast<int>(ev.data.size())) >= 0 &&
-          t.status == twist_fault(phomo::status_t::FAULT_ACQUIRING))
-        live_searching.insert(t.image_utime);
+    while (first.next(&ev)) {
+      if (ev.channel != c.twist_channel || t.decode(ev.data.data(), 0, static_cast<int>(ev.data.size())) < 0) continue;
+      live_answered.insert(t.image_utime);
+      if (t.status == twist_fault(phomo::status_t::FAULT_ACQUIRING)) live_searching.insert(t.image_utime);
+      if (t.status == twist_fault(phomo::status_t::FAULT_DEADLINE)) live_deadline.insert(t.image_utime);
+    }
   }
+  long dropped_live = 0;
   {
     lcm::LogFile out(part, "w");
     if (!out.good()) throw std::runtime_error(part + ": cannot write log");
@@ -398,8 +404,12 @@ int run_replay(const Setup& s, const std::string& in_path, const std::string& ou
       const std::int64_t t = ev.timestamp;
       if (!decode_image_message(ev.data.data(), n, max_data, &msg)) {
         ctl.on_decode_error(t);
+      } else if (!live_answered.empty() && live_answered.count(msg.utime) == 0) {
+        ++dropped_live;  // the live run dropped it for a newer frame
+        continue;
       } else {
         ctl.acquisition_hint(live_searching.count(msg.utime) > 0);
+        ctl.deadline_hint(live_deadline.count(msg.utime) > 0);
         ctl.on_image(msg, t, t);
       }
       ++images;
@@ -428,6 +438,8 @@ int run_replay(const Setup& s, const std::string& in_path, const std::string& ou
   nlohmann::ordered_json dmg = nlohmann::ordered_json::array();
   for (const auto& d : in.damage()) dmg.push_back({{"offset", d.offset}, {"skipped_bytes", d.skipped}, {"error", d.what}});
   nlohmann::ordered_json o{{"images", images},
+                           {"dropped_as_live", dropped_live},
+                           {"held_for_deadline_as_live", static_cast<long>(live_deadline.size())},
                            {"recorded_twists_matched", recorded},
                            {"bit_identical", same},
                            {"events_read", in.events()},

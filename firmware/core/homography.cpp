@@ -1002,7 +1002,14 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
       if (!dp.allFinite()) return false;
       const double motion = corner_motion(c0, dp);
       if (!jump && motion < m.params.tolerance) {
+        // judged at this pass's G; the last step taken all the same, so that the estimate follows
+        // a camera that moves less than the tolerance a frame (without it the estimate froze
+        // until the motion added up: brick's 4.5.1 took 137 frames to settle for 113)
         *v = verdict_of(m, a, cells, *Gc, *pc);
+        Eigen::Matrix3d D;
+        D << 1 + dp[0], dp[1], dp[2], dp[3], 1 + dp[4], dp[5], dp[6], dp[7], 1;
+        const Eigen::Matrix3d Gn = normalized(*Gc * D.inverse());
+        if (Gn.allFinite()) *Gc = Gn;
         return trusted(m.params, *Gc, *v) && !(robust && beyond >= kMinOutliers * a.count);
       }
       if (fitted) *pc = fit;

@@ -128,18 +128,22 @@ def answered_last_image(events):
     return bool(images) and max(images) in answered
 
 
-@pytest.mark.parametrize("kind", ["moments", "homography"])
+@pytest.mark.parametrize("kind", ["moments", "homography", "moments_late"])
 def test_replay_reproduces_the_live_twists_bit_for_bit(taught, kind):
     """Live, then replayed. Kind homography: the live search for the taught image runs on a
     worker beside the frame path, its frames answered MODE_ACQUIRING meanwhile; the replay runs
-    it inline and takes its result at the frame the live run did (the recorded twists say which)."""
+    it inline and takes its result at the frame the live run did (the recorded twists say which).
+    moments_late: the live run misses its deadline on five frames in a row (injected) and holds
+    the frames after them (FAULT_DEADLINE), as a loaded machine makes it do; the replay, on time,
+    holds the same frames (the twists say which): a replay of a loaded run was not bit for bit."""
+    late = kind == "moments_late"
     if kind == "homography":
         (taught / "ctl.yml").write_text(CONFIG.replace('kind: "moments"\n  features: "6dof"', 'kind: "homography"'))
     log = taught / "run.lcmlog"
     with private_network() as prefix:
         logger = subprocess.Popen([*prefix, "lcm-logger", f"--lcm-url={URL}", "--channel=PHOMO_.*", "--quiet", log])
         wait_for_log(prefix, URL, log)  # the logger listens before the first frame
-        ctl = start_ctl(prefix, taught)
+        ctl = start_ctl(prefix, taught, *(["--inject-delay-ms", "30", "--inject-count", "5"] if late else []))
         # the default: until CONVERGED (an event: however long the search took, frames were
         # answered while it ran and frames were served after it), the moment kind 60 frames
         until = ["--frames", "5000", "--stop-on-converged"] if kind == "homography" else ["--frames", "60"]
@@ -158,6 +162,9 @@ def test_replay_reproduces_the_live_twists_bit_for_bit(taught, kind):
     assert out["images"] >= 60  # frame 0 may have been published more than once
     assert out["recorded_twists_matched"] >= 55  # the logger may join a frame or two late
     assert out["bit_identical"] == out["recorded_twists_matched"]
+    assert out["held_for_deadline_as_live"] == (3 if late else 0), out  # frames 4-6 (the injected-delay test)
+    if late:
+        return
     if kind == "homography":  # it searched, then moved: both parts of the run were compared
         sys.path.insert(0, str(BUILD / "python"))
         import lcm

@@ -187,8 +187,11 @@ def test_a_video_broken_in_the_middle_is_reported(tmp_path):
     for k in range(40):
         Image.fromarray(frames(1)[0] if k % 2 else frames(2)[1]).save(d / f"f{k:03d}.png")
     video = tmp_path / "v.avi"
-    code, _, err = run_camera(["--images", d, "--rate", "200", "--save-video", video])
+    # the video written as fast as the files are read (--rate 0): paced at 200 Hz, a loaded
+    # machine dropped a late frame and the video held 39
+    code, saved, err = run_camera(["--images", d, "--rate", "0", "--save-video", video])
     assert code == 0, err
+    assert saved["frames_published"] == 40 and saved["frames_dropped"] == 0, saved
     data = bytearray(video.read_bytes())
     mid = len(data) // 3
     data[mid:mid + len(data) // 3] = bytes(len(data) // 3)  # the middle third zeroed
