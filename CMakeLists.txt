@@ -115,6 +115,16 @@ add_executable(phomo-tune tools/phomo_tune.cpp)
 target_link_libraries(phomo-tune PRIVATE phomo_images)
 add_executable(phomo-bench tools/phomo_bench.cpp)
 target_link_libraries(phomo-bench PRIVATE phomo_images phomo_app)
+# make bench-compare: phomo's alignment against ViSP's template trackers and OpenCV's ECC
+# (tools/phomo_compare.cpp). A benchmark, never a dependency of the product: off by default.
+option(PHOMO_COMPARE "Build phomo-compare (needs libvisp-dev: make setup-compare)" OFF)
+if(PHOMO_COMPARE)
+  find_package(VISP REQUIRED COMPONENTS visp_core visp_tt)
+  find_package(OpenCV REQUIRED COMPONENTS video)
+  add_executable(phomo-compare tools/phomo_compare.cpp)
+  target_include_directories(phomo-compare PRIVATE firmware/app ${VISP_INCLUDE_DIRS})
+  target_link_libraries(phomo-compare PRIVATE phomo_core ${VISP_LIBRARIES} ${OpenCV_LIBS} CLI11::CLI11)
+endif()
 
 # Message contracts: firmware/lcmtypes/*.lcm generated for C++ and Python into build/.
 find_package(PkgConfig REQUIRED)

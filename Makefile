@@ -5,6 +5,7 @@
 #   make         build everything into build/ (tools in build/bin/)
 #   make install PREFIX=DIR   the tools, the core library and headers, CMake and pkg-config files
 #   make bench   benchmarks (timings are printed, never asserted)
+#   make bench-compare   phomo's alignment against ViSP's and OpenCV's (installs libvisp-dev)
 SHELL := /bin/bash
 BUILD ?= build
 JOBS ?= $(shell nproc)
@@ -19,7 +20,7 @@ APT_PACKAGES := build-essential cmake ninja-build pkg-config git \
   python3 python3-venv python3-pip iproute2 systemd clang libclang-rt-14-dev \
   liblcm-java libjchart2d-java default-jdk-headless qemu-user
 
-.PHONY: all build install lcm-spy-types lcm-spy setup setup-apt setup-venv test test-cpp test-py test-sanitize bench clean demo tune-example fuzz study
+.PHONY: all build install lcm-spy-types lcm-spy setup setup-apt setup-venv setup-compare test test-cpp test-py test-sanitize bench bench-compare clean demo tune-example fuzz study
 
 all: build
 
@@ -42,14 +43,23 @@ lcm-spy: lcm-spy-types
 install: build
 	cmake --install "$(BUILD)" --prefix "$$(realpath -m -- "$(PREFIX)")"
 
-setup-apt:
-	@missing=$$(for p in $(APT_PACKAGES); do dpkg-query -W -f='$${Status}\n' $$p 2>/dev/null | grep -q "install ok installed" || echo $$p; done); \
+# the Debian packages of $(1) that are missing, installed (sudo unless root)
+define apt_install
+	@missing=$$(for p in $(1); do dpkg-query -W -f='$${Status}\n' $$p 2>/dev/null | grep -q "install ok installed" || echo $$p; done); \
 	if [ -n "$$missing" ]; then \
 	  echo "installing: $$missing"; \
 	  SUDO=$$([ "$$(id -u)" -eq 0 ] || echo sudo); \
 	  $$SUDO env DEBIAN_FRONTEND=noninteractive apt-get update -qq && \
 	  $$SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $$missing; \
 	else echo "system packages: all present"; fi
+endef
+
+setup-apt:
+	$(call apt_install,$(APT_PACKAGES))
+
+# the comparison's own dependency (ViSP), never the product's
+setup-compare: setup
+	$(call apt_install,libvisp-dev)
 
 setup-venv: $(VENV)/.stamp
 
@@ -69,6 +79,15 @@ bench: build
 	$(BUILD)/bin/phomo-bench
 	$(BUILD)/bin/phomo-sim --render-bench
 	BUILD=$(BUILD) tools/latency_bench.sh
+
+# phomo's alignment against ViSP's template trackers and OpenCV's ECC on the same frames
+# (docs/validation.md), in a build of its own (build-compare/): the product's build has no ViSP
+COMPARE_BUILD ?= build-compare
+bench-compare: setup-compare
+	cmake -S . -B $(COMPARE_BUILD) -G Ninja -DPHOMO_COMPARE=ON $(CMAKE_FLAGS) > /dev/null
+	cmake --build $(COMPARE_BUILD) -j $(JOBS) --target phomo-compare
+	@if [ ! -f $(BUILD)/assets/astronaut.pgm ]; then $(VENV)/bin/python tools/examples/natural_textures.py $(BUILD)/assets; fi
+	for t in astronaut gravel brick; do PHOMO_ASSETS=$(BUILD)/assets $(COMPARE_BUILD)/bin/phomo-compare --texture $(BUILD)/assets/$$t.pgm; done
 
 # phomo-tune on the thesis's symmetric rectangle (docs/method.md): out/tune-rect/
 tune-example: build
@@ -114,4 +133,4 @@ fuzz:
 	build-fuzz/bin/fuzz_log -max_total_time=$(FUZZ_SECONDS) -rss_limit_mb=4096 -timeout=10 -artifact_prefix=build-fuzz/ build-fuzz/corpus-log
 
 clean:
-	rm -rf $(BUILD) build-fuzz $(SAN_BUILD)
+	rm -rf $(BUILD) build-fuzz $(SAN_BUILD) $(COMPARE_BUILD)

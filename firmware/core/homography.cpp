@@ -1049,7 +1049,7 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
     // outliers (beyond the cut of its start's errors), or is not trusted, starts again from G0
     // kTrackLevels above as before.
     bool fine = false;
-    if (near && lt == lc && down > 0) {
+    if (near && lt == lc) {
       // from the motion of the last two frames continued (the camera's motion changes little
       // from a frame to the next); the runs from kTrackLevels up start from the last alignment
       if (d.tracked) {
