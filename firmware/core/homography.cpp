@@ -486,6 +486,13 @@ Eigen::Matrix3d normalized(const Eigen::Matrix3d& G) {
   return d > 0 ? Eigen::Matrix3d(G / std::cbrt(d)) : G;
 }
 
+// G after the inverse compositional update by D = I + [p0 p1 p2; p3 p4 p5; p6 p7 0]: G D^-1, det 1.
+Eigen::Matrix3d updated(const Eigen::Matrix3d& G, const Vector8d& dp) {
+  Eigen::Matrix3d D;
+  D << 1 + dp[0], dp[1], dp[2], dp[3], 1 + dp[4], dp[5], dp[6], dp[7], 1;
+  return normalized(G * D.inverse());
+}
+
 // The largest motion (level pixels) of the level's image corners under the update
 // D = I + [p0 p1 p2; p3 p4 p5; p6 p7 0], to first order.
 double corner_motion(const Intrinsics& c, const Vector8d& p) {
@@ -626,9 +633,7 @@ int align_level(const HomographyModel& m, const HomographyLevel& L, const double
     if (fitted) *ph = fit;
     if (jump && it + 1 < iterations) continue;
     if (!dp.allFinite()) return it + 1;
-    Eigen::Matrix3d D;
-    D << 1 + dp[0], dp[1], dp[2], dp[3], 1 + dp[4], dp[5], dp[6], dp[7], 1;
-    const Eigen::Matrix3d Gn = normalized(*G * D.inverse());
+    const Eigen::Matrix3d Gn = updated(*G, dp);
     if (!Gn.allFinite()) return it + 1;
     const double motion = corner_motion(L.camera, dp);
     if (!stepped && motion > reach) return it + 1;
@@ -1006,9 +1011,7 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
         // a camera that moves less than the tolerance a frame (without it the estimate froze
         // until the motion added up: brick's 4.5.1 took 137 frames to settle for 113)
         *v = verdict_of(m, a, cells, *Gc, *pc);
-        Eigen::Matrix3d D;
-        D << 1 + dp[0], dp[1], dp[2], dp[3], 1 + dp[4], dp[5], dp[6], dp[7], 1;
-        const Eigen::Matrix3d Gn = normalized(*Gc * D.inverse());
+        const Eigen::Matrix3d Gn = updated(*Gc, dp);
         if (Gn.allFinite()) *Gc = Gn;
         return trusted(m.params, *Gc, *v) && !(robust && beyond >= kMinOutliers * a.count);
       }
@@ -1016,9 +1019,7 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
       if (jump) continue;  // no geometric step on an error of the wrong light
       if (!stepped && motion > kFineReach) return false;
       stepped = true;
-      Eigen::Matrix3d D;
-      D << 1 + dp[0], dp[1], dp[2], dp[3], 1 + dp[4], dp[5], dp[6], dp[7], 1;
-      const Eigen::Matrix3d Gn = normalized(*Gc * D.inverse());
+      const Eigen::Matrix3d Gn = updated(*Gc, dp);
       if (!Gn.allFinite()) return false;
       *Gc = Gn;
     }
