@@ -1,10 +1,13 @@
 """phomo-monitor: a live view of a running controller, from its LCM channels.
 
-Subscribes to PHOMO_STATUS, PHOMO_TWIST and PHOMO_CONFIG only (never to the images), with
-bounded receive queues (an old message is dropped rather than queued), and redraws at a
-bounded rate: attaching it does not disturb the loop. Shows the verdict (converged,
-servoing, holding and why, degraded, no controller), the mode, the feature errors, the
-twist, the frame time against the deadline, faults, and who publishes twists.
+Subscribes to PHOMO_STATUS, PHOMO_TWIST and PHOMO_CONFIG (and, with --picture, to the
+images, the newest only), with bounded receive queues (an old message is dropped rather than
+queued), and redraws at a bounded rate: attaching it does not disturb the loop. Shows the
+verdict (converged, servoing, holding and why, degraded, no controller), the mode, the
+feature errors, the twist, the frame time against the deadline, faults, and who publishes
+twists. --picture draws what the camera sees, the taught image, their difference after the
+controller's alignment, the error and the twist into a PNG (picture.py), live or, with --log,
+from a recorded log at its own pace.
 """
 import argparse
 import json
@@ -12,6 +15,7 @@ import select
 import sys
 import time
 from collections import Counter, deque
+from pathlib import Path
 
 import lcm
 import numpy as np
@@ -148,20 +152,45 @@ def main(argv=None):
     p.add_argument("--status-channel", default="PHOMO_STATUS", help="status channel (default PHOMO_STATUS)")
     p.add_argument("--twist-channel", default="PHOMO_TWIST", help="twist channel (default PHOMO_TWIST)")
     p.add_argument("--config-channel", default="PHOMO_CONFIG", help="configuration channel (default PHOMO_CONFIG)")
+    p.add_argument("--image-channel", default="PHOMO_IMAGE", help="image channel, for --picture (default PHOMO_IMAGE)")
+    p.add_argument("--picture", metavar="PNG", help="draw the picture (current, taught, their difference after the "
+                   "alignment, error, twist) into PNG at the refresh rate; needs --desired")
+    p.add_argument("--desired", metavar="DIR", help="the taught directory the controller runs with (phomo-ctl --teach)")
+    p.add_argument("--log", metavar="LOG", help="read a recorded LCM log instead, at its own pace: with --picture, a "
+                   "picture every --every statuses (PNG-K.png beside PNG, K the status count) and the last at PNG")
+    p.add_argument("--every", type=int, default=10, help="with --log: a picture every N statuses (default 10)")
     a = p.parse_args(argv)
     if not (0 < a.rate <= 50):
         p.error("--rate must be in (0, 50]")
+    if a.every < 1:
+        p.error("--every must be positive")
+    if a.picture and not a.desired:
+        p.error("--picture needs --desired DIR (the taught image and camera)")
+    pic = None
+    if a.picture:
+        from .picture import Picture
+        try:
+            pic = Picture(a.desired)
+        except (OSError, ValueError, AttributeError) as e:
+            p.error(f"--desired: {e}")
+    if a.log:
+        return from_log(a, pic)
     lc = lcm.LCM(a.lcm_url)
     st = State()
-    for channel, fn, cls in ((a.status_channel, st.on_status, types.status_t), (a.twist_channel, st.on_twist, types.twist_t),
-                             (a.config_channel, st.on_config, types.config_t)):
+    subs = [(a.status_channel, st.on_status, types.status_t), (a.twist_channel, st.on_twist, types.twist_t),
+            (a.config_channel, st.on_config, types.config_t)]
+    if pic is not None:
+        subs += [(a.status_channel, lambda m: pic.on_status(m, st.settings.get("dof")), types.status_t),
+                 (a.twist_channel, pic.on_twist, types.twist_t), (a.image_channel, pic.on_image, types.image_t)]
+    for channel, fn, cls in subs:
         def handler(_c, data, fn=fn, cls=cls):
             try:
                 fn(cls.decode(data))
             except Exception:  # a message that does not decode is not ours to show
                 pass
         sub = lc.subscribe(channel, handler)
-        sub.set_queue_capacity(8)  # bounded: old messages dropped, never queued without end
+        # bounded: old messages dropped, never queued without end (images: the newest only)
+        sub.set_queue_capacity(1 if channel == a.image_channel and cls is types.image_t else 8)
     # subscribed: what is published from now on is shown (scripts wait for this line)
     print(f"phomo-monitor: listening on {a.lcm_url or 'the default LCM URL'} ({a.status_channel}, {a.twist_channel}, "
           f"{a.config_channel})", file=sys.stderr, flush=True)
@@ -183,6 +212,8 @@ def main(argv=None):
             if now >= next_draw:
                 next_draw = now + 1.0 / a.rate
                 snap = st.snapshot(now)
+                if pic is not None:
+                    snap["picture"] = pic.draw(a.picture)
                 if tty:
                     sys.stdout.write("\x1b[H\x1b[2J" + render(snap) + "\n")
                 elif a.json:
@@ -198,6 +229,57 @@ def main(argv=None):
         return 0
     if a.json:
         print(json.dumps({"final": st.snapshot(time.monotonic())}), flush=True)
+    return 0
+
+
+def from_log(a, pic):
+    """The state (and the pictures) from a recorded log, event by event, as fast as it reads."""
+    from . import logio
+    st = State()
+    drawn = []
+    stem = Path(a.picture) if a.picture else None
+    try:
+        reader = logio.Reader(a.log)
+    except OSError as e:
+        print(f"phomo-monitor: {e}", file=sys.stderr)
+        return 1
+    n = 0
+    for ev in reader:
+        for channel, fn, cls in ((a.status_channel, st.on_status, types.status_t), (a.twist_channel, st.on_twist, types.twist_t),
+                                 (a.config_channel, st.on_config, types.config_t), (a.image_channel, None, types.image_t)):
+            if ev.channel != channel:
+                continue
+            try:
+                m = cls.decode(ev.data)
+            except Exception:
+                break
+            if fn is not None:
+                fn(m)
+            if pic is not None:
+                if cls is types.image_t:
+                    pic.on_image(m)
+                elif cls is types.twist_t:
+                    pic.on_twist(m)
+                elif cls is types.status_t:
+                    pic.on_status(m, st.settings.get("dof"))
+                    n += 1
+                    if n % a.every == 0:
+                        d = pic.draw(stem.with_name(f"{stem.stem}-{n:06d}{stem.suffix}"))
+                        drawn.append(d)
+                        if a.json:
+                            print(json.dumps({"picture": d}), flush=True)
+            break
+    reader.close()
+    final = st.snapshot(time.monotonic())
+    if pic is not None:
+        final["picture"] = pic.draw(stem)
+        final["pictures"] = len(drawn) + 1
+    for d in reader.damage:
+        print(f"phomo-monitor: {a.log}: damaged at byte {d.offset}: skipped {d.skipped} bytes ({d.error})", file=sys.stderr)
+    if a.json:
+        print(json.dumps({"final": final}), flush=True)
+    else:
+        print(render(final))
     return 0
 
 

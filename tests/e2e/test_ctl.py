@@ -480,3 +480,46 @@ def test_phomo_latency_twice_against_one_controller(taught):
     assert rc == 0, err
     for r in runs:
         assert r["frames"] == 30 and r["lost"] == 0, runs
+
+
+def test_monitor_draws_the_servo_from_a_log(taught):
+    """Issue 25: phomo-monitor --picture from a recorded run of the default (lockstep until
+    CONVERGED): the current image, the taught one, their difference after the controller's
+    alignment, the error and the twist, a PNG every 20 statuses and the last. The aligned
+    difference is checked against the plain one frame by frame: while the camera is away it is a
+    fraction of it (a wrong rebuild of the homography would leave it as large or larger), and at
+    the goal both are small."""
+    (taught / "ctl.yml").write_text(CONFIG.replace('kind: "moments"\n  features: "6dof"', 'kind: "homography"'))
+    log = taught / "run.lcmlog"
+    with private_network() as prefix:
+        logger = subprocess.Popen([*prefix, "lcm-logger", f"--lcm-url={URL}", "--channel=PHOMO_.*", "--quiet", log])
+        wait_for_log(prefix, URL, log)
+        ctl = start_ctl(prefix, taught)
+        sim = subprocess.run([*prefix, BUILD / "bin" / "phomo-sim", "--scene", taught / "scene.yml", "--lockstep",
+                              "--frames", "5000", "--stop-on-converged", "--lcm-url", URL],
+                             capture_output=True, text=True, timeout=600)
+        if sim.returncode == 0:
+            wait_for_logged(log, answered_last_image)
+        stop(ctl)
+        logger.send_signal(signal.SIGINT)
+        logger.wait(timeout=10)
+    assert sim.returncode == 0, sim.stderr
+    out = taught / "pictures" / "servo.png"
+    res = subprocess.run([ROOT / ".venv" / "bin" / "phomo-monitor", "--log", log, "--desired", taught / "desired",
+                          "--picture", out, "--every", "10", "--json"], capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr
+    lines = [json.loads(x) for x in res.stdout.splitlines()]
+    pics = [x["picture"] for x in lines if "picture" in x]
+    final = lines[-1]["final"]
+    assert final["picture"]["path"] == str(out) and out.stat().st_size > 10000
+    assert final["pictures"] == len(pics) + 1 >= 3, final
+    assert sorted(p.name for p in out.parent.iterdir()) == sorted([out.name] + [Path(p["path"]).name for p in pics])
+    with open(out, "rb") as f:  # a whole PNG (written aside, renamed)
+        head = f.read(24)
+    assert head[:8] == b"\x89PNG\r\n\x1a\n" and int.from_bytes(head[16:20], "big") == 1040, head
+    moving = [p for p in pics if p["aligned"] and p["plain_difference_mean_abs"] > 5]
+    assert moving, pics  # the servo was seen away from the goal, aligned
+    for p in moving:
+        assert p["difference_mean_abs"] < 0.5 * p["plain_difference_mean_abs"], p
+    last = [p for p in pics + [final["picture"]] if p["aligned"]][-1]  # the last before the stop
+    assert last["difference_mean_abs"] < 1 and last["plain_difference_mean_abs"] < 1, last
