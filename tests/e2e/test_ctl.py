@@ -230,19 +230,27 @@ def test_monitor_shows_a_running_servo_live(taught):
     configuration, one publisher), then the watchdog hold once the plant stops; the
     controller misses no deadline with it attached."""
     mon_cmd = [ROOT / ".venv" / "bin" / "phomo-monitor", "--lcm-url", URL, "--duration", "7", "--json", "--rate", "5"]
+    # a second monitor draws the picture live (drawing takes a while: it drops statuses, the
+    # first counts them all)
+    picture = taught / "live.png"
+    pic_cmd = [*mon_cmd, "--picture", picture, "--desired", taught / "desired"]
     with private_network() as prefix:
         ctl = start_ctl(prefix, taught)
         mon = subprocess.Popen([*prefix, *mon_cmd], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         first = wait_for_stderr(mon, "listening on")  # subscribed: the run starts now, not after a guess
         assert "listening on" in first, first
+        pmon = subprocess.Popen([*prefix, *pic_cmd], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        assert "listening on" in wait_for_stderr(pmon, "listening on")
         try:
             sim = subprocess.run([*prefix, BUILD / "bin" / "phomo-sim", "--scene", taught / "scene.yml", "--lockstep",
                                   "--frames", "80", "--lcm-url", URL], capture_output=True, text=True, timeout=120)
             out, err = mon.communicate(timeout=30)
+            pout, perr = pmon.communicate(timeout=60)
         finally:
             rc, cerr = stop(ctl)
-            if mon.poll() is None:
-                mon.kill()
+            for m in (mon, pmon):
+                if m.poll() is None:
+                    m.kill()
     assert sim.returncode == 0 and mon.returncode == 0, (sim.stderr, err)
     lines = [json.loads(x) for x in out.splitlines()]
     final = lines[-1]["final"]
@@ -256,6 +264,13 @@ def test_monitor_shows_a_running_servo_live(taught):
     # misses are the machine's timing (reported, not asserted); allocations are counts
     assert isinstance(final["deadline_misses"], int) and final["deadline_misses"] >= 0 and final["allocations"] == 0
     assert len(lines) - 1 <= 7 * 5 + 2  # the refresh rate is bounded
+    # the picture, drawn live at every refresh: the moment kind's plain difference, the frames seen
+    assert pmon.returncode == 0, perr
+    drawn = [json.loads(x)["picture"] for x in pout.splitlines()[:-1]]
+    drawn = [p for p in drawn if p["frame"] is not None]
+    assert drawn, pout
+    assert all(p["path"] == str(picture) and not p["aligned"] for p in drawn), drawn
+    assert any(p["difference_mean_abs"] > 0 for p in drawn) and picture.stat().st_size > 10000
 
 
 def test_teach_writes_a_desired_directory(taught):
