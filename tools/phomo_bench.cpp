@@ -234,16 +234,24 @@ void bench_size(int w, int h, int frames, std::vector<Result>& out, double* sink
   // The worst frames of the tracked path: a frame that does not verify from the last alignment
   // runs again coarse to fine from the top and is refused (a mirrored view; the view half
   // covered by a grey card), every time from the same trusted start
-  cv::Mat mirrored, covered = shifted.clone();
+  cv::Mat mirrored, covered = shifted.clone(), black = cv::Mat::zeros(h, w, CV_8UC1), grating(h, w, CV_8UC1);
   cv::flip(shifted, mirrored, 1);
   covered(cv::Rect(0, 0, w / 2, h)).setTo(128);
+  // a periodic view that is not the taught one: a grating of 16-pixel period, turned 30 deg
+  for (int v = 0; v < h; ++v)
+    for (int u = 0; u < w; ++u)
+      grating.at<std::uint8_t>(v, u) =
+          static_cast<std::uint8_t>(128 + 100 * std::sin(2 * M_PI * (0.866 * u + 0.5 * v) / 16.0));
   const ImageView mir{mirrored.data, w, h, mirrored.step[0], PixelType::u8};
   const ImageView cov{covered.data, w, h, covered.step[0], PixelType::u8};
+  const ImageView blk{black.data, w, h, black.step[0], PixelType::u8};
+  const ImageView per{grating.data, w, h, grating.step[0], PixelType::u8};
   // (whole: both runs, as servo_step does; near: the near start alone, what phomo-ctl's frame
   // path runs before it hands the run from the top to its worker)
   ServoData d_homm = make_servo_data(hom), d_homc = make_servo_data(hom), d_homm_n = make_servo_data(hom),
-            d_homc_n = make_servo_data(hom);
-  d_homm_n.homography.stage = d_homc_n.homography.stage = TrackStage::near;
+            d_homc_n = make_servo_data(hom), d_homb_n = make_servo_data(hom), d_homp_n = make_servo_data(hom);
+  d_homm_n.homography.stage = d_homc_n.homography.stage = d_homb_n.homography.stage = d_homp_n.homography.stage =
+      TrackStage::near;
   auto refused = [&](ServoData& d, const ImageView& v) {
     d.homography.G = Eigen::Matrix3d::Identity();
     d.homography.valid = true;
@@ -253,6 +261,8 @@ void bench_size(int w, int h, int frames, std::vector<Result>& out, double* sink
   steps.push_back({"frame_homography_refused_half_covered", few, [&] { return refused(d_homc, cov); }, {}});
   steps.push_back({"frame_homography_refused_mirrored_near", few, [&] { return refused(d_homm_n, mir); }, {}});
   steps.push_back({"frame_homography_refused_half_covered_near", few, [&] { return refused(d_homc_n, cov); }, {}});
+  steps.push_back({"frame_homography_refused_black_near", few, [&] { return refused(d_homb_n, blk); }, {}});
+  steps.push_back({"frame_homography_refused_periodic_near", few, [&] { return refused(d_homp_n, per); }, {}});
   // The search's part on the frame path: the levels of the frame it starts on
   HomographyData d_prep = make_homography_data(hom.homography);
   steps.push_back({"frame_homography_levels", frames, [&] {
