@@ -59,7 +59,8 @@ void Acquirer::start(const ImageView& frame) {
 
 void Acquirer::start_from_top() {
   data_->valid = true;  // tracked, from the last alignment
-  data_->stage = TrackStage::from_top;
+  // the near run too when the frame path stopped it at its budget (homography.hpp)
+  data_->stage = data_->retry_near ? TrackStage::rest : TrackStage::from_top;
   hand_over();
 }
 

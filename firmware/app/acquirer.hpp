@@ -44,7 +44,8 @@ class Acquirer {
   // Builds the frame's levels and starts a search on them (idle only).
   void start(const ImageView& frame);
   // A tracked frame's near start did not verify (HomographyData::retry, its levels still
-  // prepared): starts its run coarse to fine from the top, from the same start (idle only).
+  // prepared): starts its run coarse to fine from the top, from the same start (idle only);
+  // when the near start stopped at its budget (retry_near), the near run in full first.
   // The data's stage is near again once it ended: the frame path's tracked frames are.
   void start_from_top();
   // The search started has ended. inline: unless still_searching_hint says the live run had

@@ -609,15 +609,22 @@ double robust_cut(const HomographyParams& p, double median_abs) {
 // start_cut (unweighted, cut nullptr): the robust cut of the first pass's errors, stored. reach:
 // a first step that moves a corner more than this (level pixels) ends the run (the motion is
 // beyond the level's reach). converged: set when a step ended under the tolerance.
+// budget: pixels left for the passes (each pass spends its level's interior; nullptr: none); a
+// run that finds it spent stops before its next pass.
 int align_level(const HomographyModel& m, const HomographyLevel& L, const double* I, const double* clip,
                 const Intrinsics& ic, int iterations, Eigen::Matrix3d* G, Photo* ph, Accum* a, double* cut,
-                double* start_cut = nullptr, double reach = INFINITY, bool* converged = nullptr) {
+                double* start_cut = nullptr, double reach = INFINITY, bool* converged = nullptr,
+                double* budget = nullptr) {
   const long interior = static_cast<long>(L.camera.width - 2) * (L.camera.height - 2);
   int it = 0;
   Cholesky<8> solver;
   bool stepped = false;
   if (converged) *converged = false;
   for (; it < iterations; ++it) {
+    if (budget) {
+      if (*budget <= 0) return it;
+      *budget -= static_cast<double>(interior);
+    }
     const bool first_median = start_cut && !cut && it == 0;
     accumulate(L, I, clip, ic, *G, *ph, it == 0, cut != nullptr || first_median, a, cut ? *cut : INFINITY);
     if (cut) *cut = robust_cut(m.params, a->median_abs);
@@ -895,7 +902,7 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
   *out = HomographyResult{};
   if (!d.prepared) return MomentStatus::bad_image;
   d.prepared = false;  // one alignment per frame prepared
-  d.retry = false;
+  d.retry = d.retry_near = false;
   const double noise = d.noise;
   Accum a;
   Eigen::Matrix3d G = d.G;
@@ -905,9 +912,16 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
   // the frame's clipped fractions at a level (nullptr: none clipped, nothing to look up)
   auto frame_clip = [&](int l) -> const double* { return d.unclipped ? nullptr : d.clipped[l].data(); };
   // one level pair: the taught level lt against the frame's level lc
+  // the near stage's budget (pixels of passes left; infinite otherwise), spent by the passes of
+  // refine and align_pair
+  double budget = INFINITY;
+  auto spend = [&](const HomographyLevel& L) {
+    budget -= static_cast<double>(L.camera.width - 2) * (L.camera.height - 2);
+  };
   auto align_pair = [&](int lt, int lc, int iterations, Eigen::Matrix3d* Gc, Photo* pc, double* cut) {
     out->iterations += align_level(m, m.levels[lt], d.current[lc].data(), frame_clip(lc), m.levels[lc].camera,
-                                   iterations, Gc, pc, &a, cut);
+                                   iterations, Gc, pc, &a, cut, nullptr, INFINITY, nullptr,
+                                   std::isfinite(budget) ? &budget : nullptr);
   };
   // coarse to fine from the pair (lt, lc) (lt = lc: the same level; a finer taught level for
   // a camera nearer than taught, a finer frame level for one farther), then the finest
@@ -937,12 +951,14 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
       // The cut is the start's (the scale of its errors, motion included), so that a plain fit
       // an occluder pulled far, whose errors are all large, does not set a scale that hides it.
       accumulate(Ls, d.current[lc].data(), frame_clip(lc), cl, *Gc, *pc, false, true, &a);
+      spend(Ls);
       cut = robust_cut(m.params, a.median_abs);
       if (tracking) {
         const Eigen::Matrix3d G0 = *Gc;
         const Photo p0 = *pc;
         align_pair(lt, lc, m.params.iterations, Gc, pc, nullptr);
         accumulate(Ls, d.current[lc].data(), frame_clip(lc), cl, *Gc, *pc, false, false, &a, cut);
+        spend(Ls);
         start_done = !(a.outliers >= kMinOutliers * a.count);
         if (start_done) {
           cut = INFINITY;
@@ -957,6 +973,7 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
     if (start_done) --lt, --lc;
     for (; lt >= 0 && lc >= 0; --lt, --lc) align_pair(lt, lc, m.params.iterations, Gc, pc, weighted ? &cut : nullptr);
     if (!paired) align_pair(0, 0, m.params.iterations, Gc, pc, weighted ? &cut : nullptr);
+    if (!(budget > 0)) return Verdict{};  // the near stage's budget spent: its caller runs the rest
     return judge_alignment(m, d.current[0].data(), frame_clip(0), *Gc, *pc, cut, &a);
   };
   // the pair a scale s (frame over taught) starts on: the level offset round(log2 s), as
@@ -1050,7 +1067,7 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
     // outliers (beyond the cut of its start's errors), or is not trusted, starts again from G0
     // kTrackLevels above as before.
     bool fine = false;
-    if (near && lt == lc) {
+    if (near && lt == lc && d.stage != TrackStage::rest) {
       // from the motion of the last two frames continued (the camera's motion changes little
       // from a frame to the next); the runs from kTrackLevels up start from the last alignment
       if (d.tracked) {
@@ -1063,7 +1080,18 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
         ph = ph0;
       }
     }
-    if (near && !fine) best = refine(&G, &ph, lt - down, lc - down, true);
+    if (near && !fine) {
+      if (d.stage == TrackStage::near) budget = kNearBudgetPixels;
+      best = refine(&G, &ph, lt - down, lc - down, true);
+      if (d.stage == TrackStage::near && budget <= 0) {
+        // over its budget: the caller runs the rest (stage rest) on the same levels, from the same start
+        d.retry = d.retry_near = true;
+        d.prepared = true;
+        out->ok = false;
+        return MomentStatus::ok;
+      }
+      budget = INFINITY;
+    }
     if (!fine && (!near || (!trusted(m.params, G, best) && down > 0))) {
       if (near && d.stage == TrackStage::near) {
         // not run here: the caller runs it (stage from_top) on the same levels, from the same start

@@ -147,7 +147,16 @@ struct HomographyModel {
 // when it is needed (near: HomographyData::retry set, the levels kept prepared, the result not
 // ok); or the run from the top alone (from_top). The controller runs the near start on the
 // frame path and the run from the top beside it (firmware/app/acquirer.hpp).
-enum class TrackStage { whole = 0, near = 1, from_top = 2 };
+//
+// The near stage is bounded: its run from three levels up stops once its passes have gone through
+// kNearBudgetPixels level pixels (retry_near set: the caller runs the rest,
+// stage rest: that run in full, then from the top when needed, from the same start: what whole
+// computes after a finest-level start that failed, bit for bit).
+enum class TrackStage { whole = 0, near = 1, from_top = 2, rest = 3 };
+// the near stage's budget for its run from three levels up, in pixels of its passes: 8 passes
+// over the default's finest level at 640 x 480 (320 x 240), about 8 ms on a loaded 2-core machine;
+// a time budget in effect (a pass costs its pixels), whatever the camera's size
+constexpr double kNearBudgetPixels = 8.0 * 320 * 240;
 
 struct HomographyData {
   std::vector<std::vector<double>> current;  // per level, smoothed
@@ -165,6 +174,7 @@ struct HomographyData {
   double noise = NAN;                        // that frame's noise (0-1; prepare_homography_frame)
   TrackStage stage = TrackStage::whole;      // how a tracked frame is aligned (set by the caller)
   bool retry = false;                        // stage near: the frame is to be run from the top
+  bool retry_near = false;                   // ... and its run from three levels up too (over the budget)
 };
 
 struct HomographyResult {

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <random>
 
 #include "homography.hpp"
@@ -561,6 +562,54 @@ TEST(Homography, APeriodOffViewDoesNotMatch) {
 // corner): the alignment is either refused (zero twist) or the identity: the camera is not
 // sent after the card; the strip is trusted (robust weights). (A version that refitted without the disagreeing cells and judged
 // texture against their median noise trusted these 11.7 mm and 13 cm off: this is its test.)
+// phomo-ctl's frame path runs a tracked frame's near stage with a budget (TrackStage::near) and
+// hands what it could not finish to its worker (TrackStage::rest, or from_top when the near run
+// ended untrusted); the two parts together give what servo_step computes in one (whole), bit for
+// bit. A view 60 % covered runs past the budget; a mirrored one is refused; a moved one is tracked
+// on the frame path.
+TEST(Homography, TheNearStageIsBoundedAndItsRestGivesTheWholeResult) {
+  Scene sc;
+  const test::Rendered des = test::render_plane(sc.cam, sc.desired, sc.tex);
+  const HomographyModel m = make_homography_model(sc.cam, HomographyParams{}, des.view(), sc.z);
+  const Pose moved = start_from(sc.desired, disp(0.004, -0.003, 0.005, 0.3, -0.2, 1.0));
+  const test::Rendered cur = test::render_plane(sc.cam, moved, sc.tex);
+  test::Rendered covered = cur, mirrored = cur;
+  for (int v = 0; v < cur.height; ++v)
+    for (int u = 0; u < cur.width; ++u) {
+      const std::size_t i = static_cast<std::size_t>(v) * cur.width + u;
+      if (u < cur.width * 3 / 5) covered.pixels[i] = 0.5;
+      mirrored.pixels[i] = cur.pixels[static_cast<std::size_t>(v) * cur.width + (cur.width - 1 - u)];
+    }
+  int over_budget = 0, tracked_on_the_frame_path = 0;
+  for (const test::Rendered* f : std::vector<const test::Rendered*>{&covered, &mirrored, &cur}) {
+    HomographyData whole = make_homography_data(m), split = make_homography_data(m);
+    HomographyResult rw, rn, rr;
+    align_homography(m, whole, des.view(), &rw);  // both start from the taught view, aligned
+    align_homography(m, split, des.view(), &rn);
+    ASSERT_TRUE(rw.ok && rn.ok);
+    align_homography(m, whole, f->view(), &rw);
+    split.stage = TrackStage::near;
+    align_homography(m, split, f->view(), &rn);
+    if (split.retry) {
+      EXPECT_FALSE(rn.ok);
+      over_budget += split.retry_near;
+      split.stage = split.retry_near ? TrackStage::rest : TrackStage::from_top;
+      ASSERT_TRUE(split.prepared);
+      align_prepared_homography(m, split, &rr);
+      EXPECT_LT(rn.iterations, rw.iterations) << "the frame path stopped short of the whole run";
+    } else {
+      rr = rn;
+      tracked_on_the_frame_path += rn.ok;
+    }
+    EXPECT_EQ(rr.ok, rw.ok);
+    EXPECT_EQ(std::memcmp(rr.G.data(), rw.G.data(), sizeof(double) * 9), 0) << rr.G << "\n" << rw.G;
+    EXPECT_EQ(std::memcmp(&rr.residual, &rw.residual, sizeof(double)), 0);
+    EXPECT_EQ(split.valid, whole.valid);
+  }
+  EXPECT_GE(over_budget, 1) << "the covered view must run past the budget for this test to mean anything";
+  EXPECT_EQ(tracked_on_the_frame_path, 1);
+}
+
 TEST(Homography, PartlyOccludedGoalViewDoesNotMoveTheCamera) {
   Scene sc;
   const test::Rendered des = test::render_plane(sc.cam, sc.desired, sc.tex);
