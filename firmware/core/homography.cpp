@@ -130,14 +130,6 @@ struct CellSums {
   double n = 0, t = 0, i = 0, tt = 0, ii = 0, ti = 0;
   long total = 0;     // interior taught pixels of the cell, in view or not
   long outliers = 0;  // of the pixels used, those the robust weights left out
-  void add(double tv, double iv) {
-    n += 1;
-    t += tv;
-    i += iv;
-    tt += tv * tv;
-    ii += iv * iv;
-    ti += tv * iv;
-  }
 };
 
 // Robust weights (Tukey's biweight): w = (1 - (e / cut)^2)^2 for |e| < cut, 0 beyond, with
