@@ -69,6 +69,7 @@ add_library(phomo_core STATIC
   firmware/core/moment_features.cpp
   firmware/core/luminance.cpp
   firmware/core/homography.cpp
+  firmware/core/patch.cpp
   firmware/core/remap.cpp
   firmware/core/plane_estimate.cpp
   firmware/core/servo.cpp

@@ -12,6 +12,10 @@ methods:
 # aligned by the plane's homography (finest level 320 pixels wide: full resolution here),
 # the position-based law
   - {name: default, config: default}
+# the moment law on the taught patch's moments (kind patch: xn, yn, an, tx, ty, alpha of the
+# taught image carried into the frame by the default's alignment, their exact L at the
+# alignment's plane, current L); nothing of it tuned on this texture
+  - {name: patch, config: default, kind: patch, lhat: current}
 # the same with the finest level 160 pixels wide (half resolution here)
   - {name: homography_160, config: default, homography_finest_width: 160}
 # the default before (partitioned: 4-DOF moments on vx vy vz wz with Lhat mean, then the

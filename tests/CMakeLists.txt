@@ -32,6 +32,7 @@ phomo_test(test_luminance core/test_luminance.cpp)
 phomo_test(test_tune core/test_tune.cpp)
 phomo_test(test_control core/test_control.cpp)
 phomo_test(test_homography core/test_homography.cpp)
+phomo_test(test_patch core/test_patch.cpp)
 phomo_test(test_atomic_file app/test_atomic_file.cpp)
 
 # The same moment tests against a core built for the x86-64 baseline (SSE2, no AVX) and without

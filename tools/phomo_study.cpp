@@ -273,7 +273,7 @@ Spec parse_spec(const std::string& path) {
         "mu", "max_linear", "max_angular", "dof", "luminance_scale", "to_luminance", "to_moments", "ssd_growth",
         "plane", "luminance_refine", "luminance_level_width", "homography_coarsest_width", "homography_finest_width",
         "homography_range", "homography_starts", "homography_photometric", "homography_verify_cells",
-        "homography_max_scale", "homography_robust", "homography_robust_floor"};
+        "homography_max_scale", "homography_robust", "homography_robust_floor", "patch_level"};
     std::string known;
     for (const auto& k : method_keys) known += (known.empty() ? "" : ", ") + k;
     for (const auto& kv : m)
@@ -303,7 +303,7 @@ Spec parse_spec(const std::string& path) {
       c.control.max_linear = c.control.max_angular = INFINITY;  // kinematic: no speed limit
     }
     if (m["kind"] && !parse_method(m["kind"].as<std::string>(), &c.method))
-      fail(s, key + "kind", "moments, luminance, hybrid or homography");
+      fail(s, key + "kind", "moments, luminance, hybrid, homography or patch");
     if (m["weight"] && !parse_weight_kind(m["weight"].as<std::string>(), &c.weight.kind))
       fail(s, key + "weight", "none, gauss or quartic");
     if (m["weight"] || m["border"]) c.weight.a = 0.0;  // picked from the border below
@@ -351,6 +351,7 @@ Spec parse_spec(const std::string& path) {
       c.luminance_level_width = 0;  // the scale as given
       if (c.luminance.scale < 1) fail(s, key + "luminance_scale", "must be >= 1");
     }
+    if (m["patch_level"]) c.patch_level = m["patch_level"].as<int>();
     if (m["homography_coarsest_width"]) c.homography.coarsest_width = m["homography_coarsest_width"].as<int>();
     if (m["homography_finest_width"]) c.homography.finest_width = m["homography_finest_width"].as<int>();
     if (m["homography_range"]) c.homography.acquisition_range = m["homography_range"].as<double>();

@@ -51,7 +51,7 @@ const char* kDefault = R"(# phomo-ctl default configuration: matches phomo-sim's
 camera: ""            # OpenCV calibration file; "" takes the taught directory's camera.yml
 desired: ""           # the taught directory (phomo-ctl --teach DIR, or phomo-sim --snapshot)
 method:
-  kind: "homography"    # homography | moments | luminance | hybrid (weighted moments, then luminance)
+  kind: "homography"    # homography | patch (moments of the taught patch, docs/method.md) | moments | luminance | hybrid
   weight: "quartic"     # none | gauss | quartic
   K: 1.0
   border: 0.01        # the weight on the image border; it picks a
@@ -90,7 +90,8 @@ hybrid:
   to_luminance: 1.0e-3  # moments error below which the luminance takes over
   to_moments: 0.2       # moments error above which the moments take back (hysteresis)
   ssd_growth: 4.0       # or when the luminance SSD grows this much over its value at the switch
-homography:             # kind homography: the taught image aligned by the plane's homography
+homography:             # kinds homography and patch: the taught image aligned by the plane's homography
+  patch_level: 0        # kind patch: the level the patch's moments are summed on (0: the finest used)
   coarsest_width: 24    # pixels: the coarsest pyramid level is the first at most this wide
   finest_width: 320     # pixels: the finest level used (0: full resolution); 320 at 640 x 480:
                         # 2 x 2 blocks, 3-5 ms a frame; 160: 1-1.5 ms, coarser on hard edges
@@ -228,7 +229,7 @@ void apply(const Node& root, const Reader& r, ControllerConfig& c) {
     r.only(m, "method", {"kind", "weight", "K", "border", "a", "features", "rs", "shift", "dof"});
     r.integer(m["dof"], "method.dof", &s.dof);
     r.choice<Method>(m["kind"], "method.kind", {{"moments", Method::moments}, {"luminance", Method::luminance}, {"hybrid", Method::hybrid},
-                      {"homography", Method::homography}},
+                      {"homography", Method::homography}, {"patch", Method::patch}},
                      &s.method);
     r.choice<WeightKind>(m["weight"], "method.weight",
                          {{"none", WeightKind::none}, {"gauss", WeightKind::gauss}, {"quartic", WeightKind::quartic}},
@@ -325,11 +326,13 @@ void apply(const Node& root, const Reader& r, ControllerConfig& c) {
   }
   if (const Node n = root["homography"]; !absent(n)) {
     HomographyParams& h = s.homography;
-    r.only(n, "homography", {"coarsest_width", "finest_width", "iterations", "tolerance", "acquisition_starts",
+    r.only(n, "homography", {"patch_level", "coarsest_width", "finest_width", "iterations", "tolerance", "acquisition_starts",
                              "acquisition_range", "acquisition_max_rotation", "min_overlap", "max_residual", "accept_residual",
                              "acquisition_max_scale", "acquisition_scale_steps", "photometric", "max_gain", "max_gradient", "verify_cells", "verify_texture", "verify_zncc",
                              "verify_fraction", "verify_occluded", "robust", "robust_floor", "match_noise", "match_residual"});
     r.integer(n["coarsest_width"], "homography.coarsest_width", &h.coarsest_width);
+    r.integer(n["patch_level"], "homography.patch_level", &s.patch_level);
+    r.check(s.patch_level >= 0 && s.patch_level <= 8, "homography.patch_level", "must be in [0, 8] (0: the finest level)");
     r.integer(n["finest_width"], "homography.finest_width", &h.finest_width);
     r.integer(n["iterations"], "homography.iterations", &h.iterations);
     r.num(n["tolerance"], "homography.tolerance", &h.tolerance);
@@ -564,8 +567,8 @@ std::string settings_json(const ControllerConfig& c) {
   j["luminance_refine"] = s.luminance_refine;
   j["hybrid"] = {{"to_luminance", s.hybrid.to_luminance}, {"to_moments", s.hybrid.to_moments},
                  {"ssd_growth", s.hybrid.ssd_growth}};
-  if (s.method == Method::homography)
-    j["homography"] = {{"coarsest_width", s.homography.coarsest_width}, {"finest_width", s.homography.finest_width},
+  if (uses_alignment(s.method))
+    j["homography"] = {{"patch_level", s.patch_level}, {"coarsest_width", s.homography.coarsest_width}, {"finest_width", s.homography.finest_width},
                        {"iterations", s.homography.iterations}, {"acquisition_starts", s.homography.acquisition_starts},
                        {"acquisition_range", s.homography.acquisition_range},
                        {"acquisition_max_rotation_deg", s.homography.acquisition_max_rotation * 180.0 / M_PI}, {"min_overlap", s.homography.min_overlap},
@@ -595,19 +598,21 @@ std::string settings_json(const ControllerConfig& c) {
 namespace {
 // homography: the estimated displacement within zone x the convergence thresholds
 bool estimate_within(const ControllerConfig& c, const ServoModel& model, const StepResult& r, double zone) {
-  return r.s.head<3>().norm() * model.config.z_star < zone * c.converged_pose_m &&
-         r.s.segment<3>(3).norm() * 180.0 / M_PI < zone * c.converged_pose_deg;
+  return r.estimate.head<3>().norm() * model.config.z_star < zone * c.converged_pose_m &&
+         r.estimate.segment<3>(3).norm() * 180.0 / M_PI < zone * c.converged_pose_deg;
 }
 }  // namespace
 
 bool step_goal_mismatch(const ControllerConfig& c, const ServoModel& model, const StepResult& r) {
-  return model.config.method == Method::homography && r.alignment.ok && r.alignment.verified && !r.alignment.matched &&
+  return uses_alignment(model.config.method) && r.alignment.ok && r.alignment.verified && !r.alignment.matched &&
          estimate_within(c, model, r, kMismatchZone);
 }
 
 bool ConvergenceJudge::update(const ControllerConfig& c, const ServoModel& model, const StepResult& r) {
   const int need = std::clamp(c.converged_frames, 1, kMaxConvergedFrames);
-  const bool homography = model.config.method == Method::homography;
+  // the methods that align: the alignment's own estimate of the pose, verified and matched (for
+  // patch, not the moment error the law drives to zero)
+  const bool homography = uses_alignment(model.config.method);
   const bool qualifies = homography ? r.alignment.ok && r.alignment.verified && r.alignment.matched &&
                                           estimate_within(c, model, r, kConvergedZone)
                                     : step_within_convergence(c, model, r);
@@ -615,7 +620,7 @@ bool ConvergenceJudge::update(const ControllerConfig& c, const ServoModel& model
     reset();
     return false;
   }
-  s_[head_] = r.s.head<6>();
+  s_[head_] = homography ? r.estimate : Vector6d(r.s.head<6>());
   head_ = (head_ + 1) % need;
   n_ = std::min(n_ + 1, need);
   if (n_ < need) return false;
@@ -628,7 +633,7 @@ bool ConvergenceJudge::update(const ControllerConfig& c, const ServoModel& model
 }
 
 bool step_within_convergence(const ControllerConfig& c, const ServoModel& model, const StepResult& r) {
-  if (model.config.method == Method::homography)
+  if (uses_alignment(model.config.method))
     return r.alignment.ok && r.alignment.verified && r.alignment.matched && estimate_within(c, model, r, 1.0);
   // (a coarse luminance level's SSD is of blurred images: only full resolution converges)
   const bool full = r.level == 1 || !model.has_fine_level();

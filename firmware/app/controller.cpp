@@ -55,7 +55,7 @@ Controller::Controller(const ControllerConfig& config, const Intrinsics& camera,
   data_ = make_servo_data(model_);
   // ... and for the homography its own alignment verified (enough texture in enough cells to
   // tell a right fit from a wrong one).
-  if (model_.config.method == Method::homography) {
+  if (uses_alignment(model_.config.method)) {
     HomographyData self = make_homography_data(model_.homography);
     self.valid = true;  // warm from the identity: the taught image against itself
     HomographyResult r;
@@ -81,10 +81,11 @@ Controller::Controller(const ControllerConfig& config, const Intrinsics& camera,
     eMc_ = pose_from_vector(he);
   }
   status.method = method_name(sc.method);
-  status.nfeatures = static_cast<std::int8_t>(model_.config.method == Method::homography ? 6 : model_.moments.features.size());
+  status.nfeatures = static_cast<std::int8_t>(uses_alignment(model_.config.method) ? 6 : model_.moments.features.size());
   status.deadline_us = static_cast<float>(config.deadline_ms * 1e3);
   status.mode = S::MODE_HOLD;
-  // s*: the taught image's moment features, or for homography the goal pose itself (0)
+  // s*: the taught image's moment features (for patch the taught patch's), or for homography
+  // the goal pose itself (0)
   for (int i = 0; i < 6; ++i) status.desired[i] = model_.config.method == Method::homography ? 0.0 : model_.s_star[i];
 }
 

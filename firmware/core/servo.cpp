@@ -11,6 +11,7 @@ const char* method_name(Method m) {
     case Method::luminance: return "luminance";
     case Method::hybrid: return "hybrid";
     case Method::homography: return "homography";
+    case Method::patch: return "patch";
   }
   return "?";
 }
@@ -20,6 +21,7 @@ bool parse_method(const std::string& s, Method* out) {
   else if (s == "luminance") *out = Method::luminance;
   else if (s == "hybrid") *out = Method::hybrid;
   else if (s == "homography") *out = Method::homography;
+  else if (s == "patch") *out = Method::patch;
   else return false;
   return true;
 }
@@ -41,7 +43,7 @@ const char* step_status_name(StepStatus s) {
 int task_columns(const ServoConfig& c, std::array<int, 6>* cols) {
   // the homography drives the pose itself, whatever the moment features: six DOF, or the
   // 4-DOF task
-  if (c.method == Method::homography) {
+  if (uses_alignment(c.method)) {
     *cols = c.dof == 4 ? std::array<int, 6>{kVx, kVy, kVz, kWz, -1, -1} : std::array<int, 6>{kVx, kVy, kVz, kWx, kWy, kWz};
     return c.dof == 4 ? 4 : 6;
   }
@@ -59,7 +61,9 @@ int task_columns(const ServoConfig& c, std::array<int, 6>* cols) {
 
 ServoModel make_servo_model(const Intrinsics& camera, const ServoConfig& config, const ImageView& desired) {
   if (config.dof != 0 && config.dof != 4 && config.dof != 6) throw std::invalid_argument("dof must be 4 or 6");
-  if (config.dof == 4 && config.features.set == FeatureSet::dof6 && config.method != Method::homography)
+  if (config.method == Method::patch && config.dof == 4)
+    throw std::invalid_argument("the patch moments drive six DOF: dof must be 6 (or 0)");
+  if (config.dof == 4 && config.features.set == FeatureSet::dof6 && !uses_alignment(config.method))
     throw std::invalid_argument("a 4-DOF task cannot use the 6-DOF features");
   ServoModel m;
   m.config = config;
@@ -87,8 +91,29 @@ ServoModel make_servo_model(const Intrinsics& camera, const ServoConfig& config,
       throw std::invalid_argument("the desired image's interaction matrix is ill-conditioned (cond " + std::to_string(cs) +
                                   " above control.max_condition): teach another view, or other shift angles");
   }
-  if (config.method == Method::homography)
+  if (uses_alignment(config.method))
     m.homography = make_homography_model(camera, config.homography, desired, config.z_star);
+  if (config.method == Method::patch) {
+    if (config.patch_level < 0 || config.patch_level >= static_cast<int>(m.homography.levels.size()))
+      throw std::invalid_argument("patch_level " + std::to_string(config.patch_level) + " is not a homography level (0 to " +
+                                  std::to_string(m.homography.levels.size() - 1) + ")");
+    // s* and L*: the taught image's own sums (G = I, no light change, every sample seen)
+    m.patch = make_patch_model(config.z_star, config.patch_level);
+    HomographyData self = make_homography_data(m.homography);
+    if (prepare_homography_frame(m.homography, self, desired) != MomentStatus::ok)
+      throw std::invalid_argument("desired image does not match the camera");
+    const double unit[4] = {1, 0, 0, 0};
+    const PatchSums ps = patch_sums(m.homography, self, config.patch_level, Eigen::Matrix3d::Identity(), unit);
+    if (!ps.ok) throw std::invalid_argument("desired image is black: the patch's m00 = 0");
+    m.patch.params.a_star = ps.m[0][0] + ps.m[1][0] + ps.m[2][0] + ps.m[3][0];
+    patch_features(m.patch, ps, p_star, &m.s_star, &m.L_star);
+    m.patch.params.alpha_ref = m.s_star[5];
+    FeatureParams f6;
+    const double cs = lhat_condition(f6, m.L_star);
+    if (!(cs <= config.control.max_condition))
+      throw std::invalid_argument("the taught patch's interaction matrix is ill-conditioned (cond " + std::to_string(cs) +
+                                  " above control.max_condition)");
+  }
   if (uses_luminance) m.luminance = make_luminance_model(camera, m.config.luminance, desired, p_star);
   if (uses_luminance && m.config.luminance.scale > 1 && config.luminance_refine > 0) {
     LuminanceParams fine = m.config.luminance;
@@ -103,7 +128,7 @@ ServoData make_servo_data(const ServoModel& model) {
   d.moments = make_moment_feature_data(model.moments);
   if (model.config.method == Method::luminance || model.config.method == Method::hybrid)
     d.luminance = make_luminance_data(model.luminance);
-  if (model.config.method == Method::homography) d.homography = make_homography_data(model.homography);
+  if (uses_alignment(model.config.method)) d.homography = make_homography_data(model.homography);
   if (model.has_fine_level()) d.luminance_fine = make_luminance_data(model.luminance_fine);
   reset_plane_estimator(&d.plane_est, Plane::parallel(model.config.z_star));
   return d;
@@ -113,27 +138,44 @@ namespace {
 StepStatus status_of(MomentStatus s) {
   return s == MomentStatus::size_mismatch ? StepStatus::size_mismatch : StepStatus::bad_image;
 }
+// The alignment of the frame (homography and patch): false, with the status set, when there is
+// none to act on; else cMc* decomposed and the estimate (c*t_c / Z*, theta-u) filled.
+bool align_step(const ServoModel& model, ServoData& data, const ImageView& image, StepResult* r, Pose* cMcs) {
+  const ServoConfig& c = model.config;
+  r->plane = r->plane_estimate = Plane::parallel(c.z_star);
+  const MomentStatus ms = align_homography(model.homography, data.homography, image, &r->alignment);
+  if (ms != MomentStatus::ok) {
+    r->status = status_of(ms);
+    return false;
+  }
+  r->ssd = r->alignment.ok ? r->alignment.residual * r->alignment.residual : -1;
+  if (!r->alignment.ok) {
+    r->status = StepStatus::not_aligned;
+    r->error_norm = INFINITY;
+    return false;
+  }
+  *cMcs = decompose_homography(r->alignment.G, c.z_star);
+  const Pose csMc = cMcs->inverse();
+  r->estimate.head<3>() = csMc.t / c.z_star;
+  r->estimate.tail<3>() = theta_u_from_rotation(csMc.R);
+  if (!r->estimate.allFinite()) {
+    r->status = StepStatus::non_finite;
+    r->estimate.setZero();
+    data.homography.valid = false;
+    return false;
+  }
+  return true;
+}
+
 // Method::homography: align, decompose, the position-based law (servo.hpp).
 StepResult homography_step(const ServoModel& model, ServoData& data, const ImageView& image) {
   StepResult r;
   const ServoConfig& c = model.config;
-  r.plane = r.plane_estimate = Plane::parallel(c.z_star);
-  const MomentStatus ms = align_homography(model.homography, data.homography, image, &r.alignment);
-  if (ms != MomentStatus::ok) {
-    r.status = status_of(ms);
-    return r;
-  }
-  r.ssd = r.alignment.ok ? r.alignment.residual * r.alignment.residual : -1;
-  if (!r.alignment.ok) {
-    r.status = StepStatus::not_aligned;
-    r.error_norm = INFINITY;
-    return r;
-  }
-  const Pose cMcs = decompose_homography(r.alignment.G, c.z_star);
+  Pose cMcs;
+  if (!align_step(model, data, image, &r, &cMcs)) return r;
   const Pose csMc = cMcs.inverse();
-  const Eigen::Vector3d tu = theta_u_from_rotation(csMc.R);
-  r.s.head<3>() = csMc.t / c.z_star;
-  r.s.segment<3>(3) = tu;
+  const Eigen::Vector3d tu = r.estimate.tail<3>();
+  r.s = r.estimate;
   r.e = r.s;  // s* = 0
   r.error_norm = r.e.norm();
   // L: d(c*t_c / Z*)/dt = c*R_c v / Z*; d(theta u)/dt = L_tu w
@@ -150,12 +192,6 @@ StepResult homography_step(const ServoModel& model, ServoData& data, const Image
   }
   r.L.block<3, 3>(3, 3) = Lw;
   r.condition = 1.0;  // the law inverts no matrix (R is orthonormal, L_tu u = u)
-  if (!r.s.allFinite()) {
-    r.status = StepStatus::non_finite;
-    r.e.setZero();
-    data.homography.valid = false;
-    return r;
-  }
   if (c.dof == 4) {
     // The optical axis keeps its direction: a tilt cannot be commanded, and a lateral
     // shift and the tilt that hides it are told apart only weakly (docs/method.md), so
@@ -187,11 +223,56 @@ StepResult homography_step(const ServoModel& model, ServoData& data, const Image
   return r;
 }
 
+
+// Method::patch: align, the taught patch's moments in the frame, the moment law (servo.hpp).
+StepResult patch_step(const ServoModel& model, ServoData& data, const ImageView& image) {
+  StepResult r;
+  const ServoConfig& c = model.config;
+  Pose cMcs;
+  if (!align_step(model, data, image, &r, &cMcs)) return r;
+  r.plane = r.plane_estimate = plane_of(cMcs, c.z_star);
+  r.patch = patch_sums(model.homography, data.homography, model.patch.level, r.alignment.G, r.alignment.photo);
+  if (!r.patch.ok) {  // part of the patch behind the camera, or no light in it
+    r.status = StepStatus::not_aligned;
+    r.error_norm = INFINITY;
+    data.homography.valid = false;
+    return r;
+  }
+  patch_features(model.patch, r.patch, r.plane, &r.s, &r.L);
+  const FeatureParams f6;  // six features, alpha last
+  feature_error(f6, r.s, model.s_star, &r.e);
+  r.error_norm = r.e.norm();
+  FeatureMatrix Lhat;
+  lhat_from(c.control.lhat, r.L, model.L_star, &Lhat);
+  ControlResult cr = control_step(c.control, f6, Lhat, r.e);
+  if (cr.damped && c.control.lhat != LhatMode::desired) {  // the way down: L*
+    const ControlResult cs = control_step(c.control, f6, model.L_star, r.e);
+    if (!cs.damped) r.status = StepStatus::fallback_desired;
+    cr = cs;
+  }
+  r.twist = cr.twist;
+  r.condition = cr.condition;
+  r.saturated = cr.saturated;
+  if (!cr.finite || !r.e.allFinite()) {
+    r.status = StepStatus::non_finite;
+    r.twist.setZero();
+    r.e.setZero();
+  } else if (cr.damped) {
+    r.status = StepStatus::damped;
+  }
+  data.damped_frames = r.status == StepStatus::damped ? data.damped_frames + 1 : 0;
+  if (data.damped_frames > c.control.max_damped_frames) {
+    r.status = StepStatus::ill_conditioned;
+    r.twist.setZero();
+  }
+  return r;
+}
+
 }  // namespace
 
 StepResult servo_step(const ServoModel& model, ServoData& data, const ImageView& image, const Plane* plane) {
-  if (model.config.method == Method::homography) {
-    StepResult r = homography_step(model, data, image);
+  if (uses_alignment(model.config.method)) {
+    StepResult r = model.config.method == Method::patch ? patch_step(model, data, image) : homography_step(model, data, image);
     data.plane_est.twist_prev = r.twist;
     return r;
   }

@@ -8,10 +8,14 @@
 #include "homography.hpp"
 #include "luminance.hpp"
 #include "moment_features.hpp"
+#include "patch.hpp"
 
 namespace phomo {
 
-enum class Method { moments = 0, luminance = 1, hybrid = 2, homography = 3 };
+enum class Method { moments = 0, luminance = 1, hybrid = 2, homography = 3, patch = 4 };
+// The methods that align the taught image by the plane's homography every frame (their
+// acquisition, verification and verdicts are the alignment's).
+inline bool uses_alignment(Method m) { return m == Method::homography || m == Method::patch; }
 const char* method_name(Method m);
 bool parse_method(const std::string& s, Method* out);
 
@@ -56,6 +60,11 @@ struct ServoConfig {
   // (the camera centre on the straight line to the goal, the rotation decreasing about a
   // fixed axis, both exponentially), control.max_linear / max_angular applied.
   HomographyParams homography;
+  // Method::patch: the photometric moments of the taught patch carried into the frame by that
+  // alignment (patch.hpp), s = (xn, yn, an, tx, ty, alpha), their exact L for the alignment's
+  // plane, and the moment law v = -gain Lhat^-1 (s - s*) over six DOF (control.lhat). The
+  // homography level the sums are taken on (0: the finest used).
+  int patch_level = 0;
 };
 
 // Twist columns of the task (see ServoConfig::dof).
@@ -66,7 +75,8 @@ struct ServoModel {
   MomentFeatureModel moments;
   LuminanceModel luminance;
   LuminanceModel luminance_fine;  // full resolution, when the luminance level is coarser
-  HomographyModel homography;     // Method::homography
+  HomographyModel homography;     // Method::homography and Method::patch
+  PatchModel patch;               // Method::patch
   bool has_fine_level() const { return !luminance_fine.desired.empty(); }
   FeatureVector s_star = FeatureVector::Zero();
   FeatureMatrix L_star = FeatureMatrix::Zero();
@@ -117,7 +127,11 @@ struct StepResult {
   bool saturated = false;
   Plane plane;             // the plane the current L used (given, estimated, or Z*)
   Plane plane_estimate;    // the online estimate (the prior when the estimator is off)
-  HomographyResult alignment;  // Method::homography
+  HomographyResult alignment;  // Method::homography and Method::patch
+  // The alignment's estimate of the displacement (c*t_c / Z*, theta-u of c*R_c), the verdict's
+  // check when the law drives other features (Method::patch); zero otherwise.
+  Vector6d estimate = Vector6d::Zero();
+  PatchSums patch;             // Method::patch: the sums the features came from
 };
 
 // Builds every static part, including s*, L* and a* from the desired image at Z*.

@@ -119,7 +119,7 @@ def render(snap):
         lines.append(f"mode {snap['mode']:<10} iteration {snap['iteration']:<7} fault {snap['fault'] or '-'}")
         errs = "  ".join(f"{k} {v:+.2e}" for k, v in snap["errors"].items())
         lines.append(f"{snap['error_kind']}:  {errs}")
-        resid = "residual^2" if snap.get("method") == "homography" else "ssd"
+        resid = "residual^2" if snap.get("method") in ("homography", "patch") else "ssd"
         lines.append(f"|e| {snap['error_norm']:.3e}   {resid} {snap['ssd']:.3g}   cond {snap['condition']:.3g}")
         if "frame_ms_p50" in snap:
             lines.append(f"frame {snap['frame_ms_last']:.2f} ms (p50 {snap['frame_ms_p50']:.2f}, p99 "

@@ -32,6 +32,8 @@ FAULTS = {getattr(status_t, n): n[len("FAULT_"):].lower() for n in dir(status_t)
 # the taught camera frame over Z*, and theta-u of the rotation, rad; 4 DOF: the taught image
 # centre's point over Z* and the angle about the optical axis; its 4th and 5th entries are 0).
 FEATURE_NAMES = {4: ["xn", "yn", "an", "alpha"], 6: ["xn", "yn", "an", "rs_p1", "rs_p2", "alpha"]}
+# kind patch: the taught patch's moment features (firmware/core/patch.hpp)
+PATCH_NAMES = ["xn", "yn", "an", "tx", "ty", "alpha"]
 HOMOGRAPHY_NAMES = {6: ["tx/Z*", "ty/Z*", "tz/Z*", "thetau_x", "thetau_y", "thetau_z"],
                     4: ["X/Z*", "Y/Z*", "Z/Z*", "(0) tilt x", "(0) tilt y", "-phi_z"]}
 
@@ -40,6 +42,8 @@ def error_labels(method, n, dof=None):
     """The names of the first n entries of status_t.error for this method (and dof)."""
     if method == "homography":
         names = HOMOGRAPHY_NAMES[4 if dof == 4 else 6]
+    elif method == "patch":
+        names = PATCH_NAMES
     else:
         names = FEATURE_NAMES.get(n, [])
     return names[:n] if len(names) >= n else [str(i) for i in range(n)]
@@ -49,6 +53,8 @@ def error_title(method):
     """What status_t.error and status_t.ssd are, in words, for a figure or a screen."""
     if method == "homography":
         return ("pose error (t/Z*, theta-u in rad)", "alignment residual^2 (0-255 scale)")
+    if method == "patch":
+        return ("patch feature errors s - s* (alpha in rad)", "alignment residual^2 (0-255 scale)")
     return ("feature errors s - s* (alpha in rad)", "luminance SSD (0-255 scale)")
 
 

@@ -1,0 +1,81 @@
+// Photometric moments of the taught patch: the moments of the current image over the part of
+// the target plane the taught image shows, carried into the frame by the homography alignment
+// (homography.hpp), and six visual features of them that pin the pose down.
+//
+// Why the patch. The moments of a whole image drop a border term: at the image's edge, scene
+// enters and leaves the view, and the interaction matrix of the zero-border derivation holds
+// only as far as the weight hides that (thesis 3.2). Over a region R(t) that moves with the
+// scene, the transport theorem gives d/dt int_R f = int_R df/dt + (border flux of f), and the
+// flux cancels the term that integration by parts leaves: the zero-border L_mpq holds
+// exactly, for every moment, with no weight. The alignment gives that region: the taught
+// image's rectangle mapped by G (desired -> current normalized coordinates).
+//
+// The sums are taken on the taught level's grid, by the change of variables x = g(u),
+// g(u) = (G u~)_xy / (G u~)_z, dx = det G / (G u~)_z^3 du:
+//   m_pq = sum_u x^p y^q I_n(u) det G / w(u)^3 du,   x, y = g(u), w(u) = (G u~)_z
+// I_n(u) = (I(g(u)) - c3) / (c0 + c1 u_x + c2 u_y): the frame's level sampled at g(u)
+// (bilinear) with the alignment's light model undone (a gain, a gradient, a bias between
+// teach and servo change no feature); a taught pixel that lands outside the frame takes its
+// taught value T(u) (the scene's brightness where the camera does not see it). Near the goal
+// every sample is measured; at G = I the sums are the taught image's own.
+//
+// The features (a 6-DOF set whose rows separate at the goal):
+//   xn, yn, an  the centroid and area of the whole patch (thesis 2.59): an = Z* sqrt(a* / a)
+//   tx = (a_right - a_left) / a,  ty = (a_bottom - a_top) / a
+//               a_*: m00 of the patch's halves (u_x >= 0 / < 0, u_y >= 0 / < 0): the
+//               perspective of a tilted plane makes one half's image larger (1/Z = A x + B y
+//               + C: area density (A x + B y + C)^3), a translation parallel to the plane
+//               does not: tx, ty read the tilt (wx, wy) apart from the shift (vx, vy)
+//   alpha       the patch's orientation (thesis 2.115), defined on any texture: the taught
+//               rectangle's own anisotropy (16 : 9 for 4 : 3) is in its moments
+// and L from the exact L_mpq of each physical region (interaction.hpp, no weight) for the
+// current plane (the alignment's: n = R e3, d = Z* + n.t in the current frame).
+#pragma once
+
+#include "features.hpp"
+#include "homography.hpp"
+#include "interaction.hpp"
+
+namespace phomo {
+
+constexpr int kPatchOrder = 4;                          // moments summed (L of order <= 3)
+constexpr int kPatchMoments = moment_count(kPatchOrder);  // 15
+
+struct PatchSums {
+  // raw moments of the four quarters of the taught patch, in the current normalized
+  // coordinates: 0 left-top, 1 right-top, 2 left-bottom, 3 right-bottom (left: u_x < 0,
+  // top: u_y < 0)
+  double m[4][kPatchMoments] = {};
+  long samples = 0;  // taught pixels summed
+  long in_view = 0;  // of them, those measured in the frame (the others took T)
+  bool ok = false;   // every sample in front of the camera, the sums finite, m00 > 0
+};
+
+// The sums at G and photo (HomographyResult's) over the taught level `level` against the
+// frame's level of the same index (after prepare_homography_frame). Allocation-free.
+PatchSums patch_sums(const HomographyModel& model, const HomographyData& data, int level,
+                     const Eigen::Matrix3d& G, const double photo[4]);
+
+// The plain definition: one sample at a time, every moment by pow(); the independent
+// reference the kernel is tested against.
+PatchSums reference_patch_sums(const HomographyModel& model, const HomographyData& data, int level,
+                               const Eigen::Matrix3d& G, const double photo[4]);
+
+struct PatchModel {
+  InteractionModel interaction;  // no weight, moments of order <= kPatchOrder
+  FeatureParams params;          // the 4-DOF set (xn, yn, an, alpha) with a* and alpha's branch
+  int level = 0;
+};
+// a_star, alpha_ref: from the taught sums (make_servo_model); z_star the goal depth.
+PatchModel make_patch_model(double z_star, int level);
+
+// s = (xn, yn, an, tx, ty, alpha) and L (6 x 6) from the sums, for the plane in the current frame.
+void patch_features(const PatchModel& model, const PatchSums& sums, const Plane& plane, FeatureVector* s,
+                    FeatureMatrix* L);
+// The feature names, in order.
+const char* patch_feature_name(int i);
+
+// The plane of the alignment in the current frame: n = R e3, d = Z* + n.t of cMc*.
+Plane plane_of(const Pose& cMc_star, double z_star);
+
+}  // namespace phomo

@@ -1,0 +1,188 @@
+// The taught patch's moments (patch.hpp): the kernel against the plain definition (a
+// Jacobian by differences, every moment by pow), the features' interaction matrix against
+// finite differences of rendered frames (the camera moved along each twist component, the
+// frames rendered anew: an independent computation of how the features move), the
+// features unchanged by a light change the alignment fits, and the moment law in closed loop
+// from the thesis's 4.5.1 displacement.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "homography.hpp"
+#include "patch.hpp"
+#include "plane_render.hpp"
+#include "servo.hpp"
+
+using namespace phomo;
+
+namespace {
+
+constexpr double kDeg = M_PI / 180.0;
+
+Vector6d disp(double tx, double ty, double tz, double rx_deg, double ry_deg, double rz_deg) {
+  Vector6d d;
+  d << tx, ty, tz, rx_deg * kDeg, ry_deg * kDeg, rz_deg * kDeg;
+  return d;
+}
+Pose start_from(const Pose& desired, const Vector6d& d) { return pose_from_vector(d).inverse() * desired; }
+Pose truth(const Pose& cMo, const Pose& desired) { return cMo * desired.inverse(); }
+double angle_of(const Eigen::Matrix3d& R) { return theta_u_from_rotation(R).norm(); }
+
+struct Scene {
+  Intrinsics cam = test::fd_camera();
+  double z = 1.2;
+  Pose desired = pose_from_vector((Vector6d() << 0, 0, 1.2, 0, 0, 0).finished());
+  test::Texture tex = test::dense_texture();
+};
+
+HomographyModel model_of(const Scene& sc, const test::Rendered& des) {
+  HomographyParams p;
+  p.finest_width = 0;  // the camera's full resolution as the finest level
+  return make_homography_model(sc.cam, p, des.view(), sc.z);
+}
+
+// The sums at the true G of a pose (no alignment: what is tested is the moments and their L).
+PatchSums sums_at(const Scene& sc, const HomographyModel& m, const Pose& cMo, const double photo[4], double gain = 1.0,
+                  double bias = 0.0) {
+  test::Rendered img = test::render_plane(sc.cam, cMo, sc.tex);
+  for (double& p : img.pixels) p = gain * p + bias;
+  HomographyData d = make_homography_data(m);
+  EXPECT_EQ(prepare_homography_frame(m, d, img.view()), MomentStatus::ok);
+  return patch_sums(m, d, 0, homography_of(truth(cMo, sc.desired), sc.z), photo);
+}
+
+}  // namespace
+
+// The kernel (powers by products, the Jacobian in closed form det G / w^3, quarters by row and
+// column) against the definition, with part of the patch out of view and a light model.
+TEST(Patch, SumsMatchThePlainDefinition) {
+  const Scene sc;
+  const test::Rendered des = test::render_plane(sc.cam, sc.desired, sc.tex);
+  const HomographyModel m = model_of(sc, des);
+  const Pose start = start_from(sc.desired, disp(0.12, -0.05, 0.08, 4, -3, 20));
+  const test::Rendered cur = test::render_plane(sc.cam, start, sc.tex);
+  HomographyData d = make_homography_data(m);
+  ASSERT_EQ(prepare_homography_frame(m, d, cur.view()), MomentStatus::ok);
+  const Eigen::Matrix3d G = homography_of(truth(start, sc.desired), sc.z);
+  const double photo[4] = {1.1, 0.05, -0.03, 0.02};
+  for (int level : {0, 1}) {
+    const PatchSums k = patch_sums(m, d, level, G, photo);
+    const PatchSums r = reference_patch_sums(m, d, level, G, photo);
+    ASSERT_TRUE(k.ok);
+    ASSERT_TRUE(r.ok);
+    EXPECT_EQ(k.samples, r.samples);
+    EXPECT_EQ(k.in_view, r.in_view);
+    EXPECT_LT(k.in_view, k.samples);  // part of the patch is out of view: T stands in
+    EXPECT_GT(k.in_view, k.samples / 2);
+    for (int q = 0; q < 4; ++q)
+      for (int i = 0; i < kPatchMoments; ++i)
+        EXPECT_NEAR(k.m[q][i], r.m[q][i], 1e-7 * std::abs(r.m[q][0]) + 1e-12) << "level " << level << " quarter " << q << " m" << i;
+  }
+  // behind the camera: refused
+  Eigen::Matrix3d back = G;
+  back.row(2) *= -1;
+  EXPECT_FALSE(patch_sums(m, d, 0, back, photo).ok);
+}
+
+// L of (xn, yn, an, tx, ty, alpha) for the alignment's plane against the features of frames
+// rendered with the camera moved by +-h along each twist component; at the goal, at a pose
+// with the patch wholly in view and tilted, and at one with part of it out of view.
+TEST(Patch, InteractionMatchesFiniteDifferencesOfRenderedFrames) {
+  const Scene sc;
+  const test::Rendered des = test::render_plane(sc.cam, sc.desired, sc.tex);
+  const HomographyModel m = model_of(sc, des);
+  PatchModel pm = make_patch_model(sc.z, 0);
+  const double unit[4] = {1, 0, 0, 0};
+  {
+    const PatchSums s0 = sums_at(sc, m, sc.desired, unit);
+    pm.params.a_star = s0.m[0][0] + s0.m[1][0] + s0.m[2][0] + s0.m[3][0];
+  }
+  const Vector6d starts[3] = {Vector6d::Zero(), disp(0.03, -0.02, -0.30, 6, -8, 15), disp(0.08, 0.05, 0.05, -4, 3, -20)};
+  const double h = 1e-3;
+  for (int c = 0; c < 3; ++c) {
+    const Pose cMo = start_from(sc.desired, starts[c]);
+    const PatchSums s0 = sums_at(sc, m, cMo, unit);
+    ASSERT_TRUE(s0.ok);
+    FeatureVector f0;
+    FeatureMatrix L;
+    patch_features(pm, s0, plane_of(truth(cMo, sc.desired), sc.z), &f0, &L);
+    for (int j = 0; j < 6; ++j) {
+      Vector6d tw = Vector6d::Zero();
+      tw[j] = 1.0;
+      FeatureVector fp, fm;
+      FeatureMatrix unused;
+      patch_features(pm, sums_at(sc, m, move_camera(cMo, tw, h), unit), plane_of(truth(move_camera(cMo, tw, h), sc.desired), sc.z), &fp, &unused);
+      patch_features(pm, sums_at(sc, m, move_camera(cMo, tw, -h), unit), plane_of(truth(move_camera(cMo, tw, -h), sc.desired), sc.z), &fm, &unused);
+      const FeatureVector fd = (fp - fm) / (2 * h);
+      for (int i = 0; i < 6; ++i) {
+        // a wrong sign, a missing term or a column swapped is of the order of the entries (0.1-3).
+        // At the goal the patch's border is the image's: a shift moves the frame level's edge
+        // rows (smoothed with the edge replicated) over the patch, about 1 % of the row's scale
+        // (alpha: 0.007-0.009 on vy and wx, whose entries are near 0, against 1 on wz)
+        const double edge = c == 0 ? 1e-2 * L.row(i).norm() : 0.0;
+        EXPECT_NEAR(L(i, j), fd[i], 2e-3 + 2e-2 * std::abs(fd[i]) + edge)
+            << "start " << c << " feature " << patch_feature_name(i) << " dof " << kDofNames[j];
+      }
+    }
+  }
+}
+
+// The alignment's light model undone: a gain and a bias between teach and servo change the
+// features by what interpolation leaves, not by what the light did (an without it: the area
+// read 1.3 times larger is an 0.88 times the depth).
+TEST(Patch, FeaturesAreUnchangedByTheLightTheAlignmentFits) {
+  const Scene sc;
+  const test::Rendered des = test::render_plane(sc.cam, sc.desired, sc.tex);
+  const HomographyModel m = model_of(sc, des);
+  const PatchModel pm = [&] {
+    PatchModel p = make_patch_model(sc.z, 0);
+    const double unit[4] = {1, 0, 0, 0};
+    const PatchSums s0 = sums_at(sc, m, sc.desired, unit);
+    p.params.a_star = s0.m[0][0] + s0.m[1][0] + s0.m[2][0] + s0.m[3][0];
+    return p;
+  }();
+  const Pose cMo = start_from(sc.desired, disp(0.03, -0.02, -0.2, 6, -8, 15));
+  const Plane pl = plane_of(truth(cMo, sc.desired), sc.z);
+  const double unit[4] = {1, 0, 0, 0}, light[4] = {1.3, 0, 0, 0.1};
+  FeatureVector a, b, raw;
+  FeatureMatrix L;
+  patch_features(pm, sums_at(sc, m, cMo, unit), pl, &a, &L);
+  patch_features(pm, sums_at(sc, m, cMo, light, 1.3, 0.1), pl, &b, &L);
+  patch_features(pm, sums_at(sc, m, cMo, unit, 1.3, 0.1), pl, &raw, &L);
+  EXPECT_LT((a - b).cwiseAbs().maxCoeff(), 1e-9);
+  EXPECT_GT(std::abs(raw[2] - a[2]), 0.05);  // the light not undone reads as depth
+}
+
+// The moment law from the thesis's 4.5.1 displacement (every sign of one combination): the
+// camera ends at the goal, measured on the poses, and the feature error decreases.
+TEST(Patch, ClosedLoopReachesTheGoalFromTheThesisDisplacement) {
+  Scene sc;
+  sc.tex = test::blob_texture(3);
+  const test::Rendered des = test::render_plane(sc.cam, sc.desired, sc.tex);
+  ServoConfig cfg;
+  cfg.method = Method::patch;
+  cfg.z_star = sc.z;
+  cfg.control.lhat = LhatMode::current;
+  cfg.control.max_linear = cfg.control.max_angular = INFINITY;
+  cfg.control.gain = 1.0;
+  const ServoModel model = make_servo_model(sc.cam, cfg, des.view());
+  EXPECT_LT(lhat_condition(FeatureParams{}, model.L_star), 100.0);
+  for (const Vector6d& d : {disp(0.05, -0.125, 0.10, -5, 5, 25), disp(-0.05, 0.125, -0.10, 5, -5, -25)}) {
+    ServoData data = make_servo_data(model);
+    Pose pose = start_from(sc.desired, d);
+    double e0 = -1, e_last = 0;
+    for (int k = 0; k < 250; ++k) {
+      const test::Rendered img = test::render_plane(sc.cam, pose, sc.tex);
+      const StepResult r = servo_step(model, data, img.view(), nullptr);
+      ASSERT_EQ(r.status, StepStatus::ok) << k;
+      if (e0 < 0) e0 = r.error_norm;
+      e_last = r.error_norm;
+      pose = move_camera(pose, r.twist, 0.04);
+    }
+    const Pose final_ = sc.desired * pose.inverse();
+    EXPECT_LT(final_.t.norm(), 1e-4);
+    EXPECT_LT(angle_of(final_.R), 0.01 * kDeg);
+    EXPECT_LT(e_last, 1e-3 * e0);
+  }
+}
