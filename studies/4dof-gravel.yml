@@ -20,6 +20,9 @@ criteria: {error: 1.0e-10, ssd: 1.0, pose_m: 1.0e-3, pose_deg: 1.0}
 methods:
 # the shipped controller configuration (homography) restricted to 4 DOF
   - {name: default, config: default, dof: 4}
+# the moment law on the taught patch's moments (kind patch) in 4 DOF: xn, yn, an, alpha of the
+# taught image carried into the frame by the default's alignment, current L; not tuned here
+  - {name: patch, config: default, kind: patch, dof: 4, lhat: current}
 # the default before (the partitioned hybrid) restricted to 4 DOF
   - {name: partitioned, config: default, kind: hybrid, features: 4dof, dof: 4}
   - {name: quartic_moments, kind: moments, weight: quartic, border: 0.01, features: 4dof, lhat: desired, gain: 2.0}

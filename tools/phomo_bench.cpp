@@ -225,6 +225,28 @@ void bench_size(int w, int h, int frames, std::vector<Result>& out, double* sink
                      d_homa.homography.valid = false;
                      return servo_step(hom, d_homa, cur, nullptr).twist[0];
                    }, {}});
+  // kind patch: the alignment above, then the taught patch's moments, their features and L, and
+  // the 6x6 solve (frame_patch); the part beyond the alignment alone (patch_law, on the frame's
+  // last alignment), the "per-frame moment law"
+  ServoConfig patch_cfg = hom_cfg;
+  patch_cfg.homography.finest_width = 320;
+  patch_cfg.method = Method::patch;
+  patch_cfg.control.lhat = LhatMode::current;
+  const ServoModel patch = make_servo_model(cam, patch_cfg, view);
+  ServoData d_patch = make_servo_data(patch), d_patch_law = make_servo_data(patch);
+  const StepResult patch_r = servo_step(patch, d_patch_law, cur, nullptr);
+  steps.push_back({"frame_patch", frames, [&] { return servo_step(patch, d_patch, cur, nullptr).twist[0]; }, {}});
+  steps.push_back({"patch_law", frames, [&] {
+                     const PatchSums ps = patch_sums(patch.homography, d_patch_law.homography, patch.patch.level,
+                                                     patch_r.alignment.G, patch_r.alignment.photo);
+                     FeatureVector s, e;
+                     FeatureMatrix L, Lhat;
+                     patch_features(patch.patch, ps, patch_r.plane, &s, &L);
+                     const FeatureParams f6;
+                     feature_error(f6, s, patch.s_star, &e);
+                     lhat_from(LhatMode::current, L, patch.L_star, &Lhat);
+                     return control_step(patch_cfg.control, f6, Lhat, e).twist[0];
+                   }, {}});
   steps.push_back({"frame_wpm_6dof", frames, [&] { return servo_step(wpm6, d_wpm6, cur, nullptr).twist[0]; }, {}});
   steps.push_back({"frame_pm_4dof", frames, [&] { return servo_step(pm4, d_pm4, cur, nullptr).twist[0]; }, {}});
   steps.push_back({"frame_luminance", frames, [&] { return servo_step(lum, d_lum, cur, nullptr).twist[0]; }, {}});

@@ -81,7 +81,9 @@ Controller::Controller(const ControllerConfig& config, const Intrinsics& camera,
     eMc_ = pose_from_vector(he);
   }
   status.method = method_name(sc.method);
-  status.nfeatures = static_cast<std::int8_t>(uses_alignment(model_.config.method) ? 6 : model_.moments.features.size());
+  status.nfeatures = static_cast<std::int8_t>(model_.config.method == Method::homography ? 6
+                                              : model_.config.method == Method::patch ? (model_.config.dof == 4 ? 4 : 6)
+                                                                                      : model_.moments.features.size());
   status.deadline_us = static_cast<float>(config.deadline_ms * 1e3);
   status.mode = S::MODE_HOLD;
   // s*: the taught image's moment features (for patch the taught patch's), or for homography

@@ -1,95 +1,105 @@
 #include "patch.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 namespace phomo {
 
 namespace {
 
-// The frame's level sampled at (u, v) (inside [0, W-1] x [0, H-1]), bilinear.
-inline double bilinear(const double* I, int W, int H, double u, double v) {
-  int u0 = static_cast<int>(u), v0 = static_cast<int>(v);
-  if (u0 >= W - 1) u0 = W - 2;
-  if (v0 >= H - 1) v0 = H - 2;
-  const double fu = u - u0, fv = v - v0;
-  const double* r0 = I + static_cast<std::size_t>(v0) * W + u0;
-  const double* r1 = r0 + W;
-  const double a = r0[0] + fu * (r0[1] - r0[0]);
-  const double b = r1[0] + fu * (r1[1] - r1[0]);
-  return a + fv * (b - a);
-}
-
-// One taught pixel: its current coordinates, its normalized intensity times the Jacobian and
-// the pixel area (the moment density), whether it was seen; false when behind the camera.
-struct Sample {
-  double x, y, j;
-  bool seen;
-};
-inline bool sample(const HomographyLevel& L, const double* I, const Eigen::Matrix3d& G, double detG, double area,
-                   const double* ph, int u, int v, Sample* s) {
-  const double xt = L.x[u], yt = L.y[v];
-  const double w = G(2, 0) * xt + G(2, 1) * yt + G(2, 2);
-  if (!(w > 1e-9)) return false;
-  const double iw = 1.0 / w;
-  s->x = (G(0, 0) * xt + G(0, 1) * yt + G(0, 2)) * iw;
-  s->y = (G(1, 0) * xt + G(1, 1) * yt + G(1, 2)) * iw;
-  const Intrinsics& c = L.camera;
-  const double uc = c.cx + c.fx * s->x, vc = c.cy + c.fy * s->y;
-  const int W = c.width, H = c.height;
-  s->seen = uc >= 0 && uc <= W - 1 && vc >= 0 && vc <= H - 1;
-  const double In = s->seen ? (bilinear(I, W, H, uc, vc) - ph[3]) / (ph[0] + ph[1] * xt + ph[2] * yt)
-                            : L.desired[static_cast<std::size_t>(v) * W + u];
-  s->j = In * detG * iw * iw * iw * area;
-  return true;
-}
-
-inline int quarter(const HomographyLevel& L, int u, int v) { return (L.x[u] >= 0 ? 1 : 0) + (L.y[v] >= 0 ? 2 : 0); }
-
 bool finish(PatchSums* s) {
   bool finite = true;
-  for (auto& q : s->m)
+  for (double x : s->m) finite = finite && std::isfinite(x);
+  for (auto& q : s->quarter)
     for (double x : q) finite = finite && std::isfinite(x);
-  const double a = s->m[0][0] + s->m[1][0] + s->m[2][0] + s->m[3][0];
-  return finite && a > 0;
+  return finite && s->m[0] > 0;
 }
 
 }  // namespace
 
-PatchSums patch_sums(const HomographyModel& model, const HomographyData& data, int level, const Eigen::Matrix3d& G,
-                     const double photo[4]) {
+PHOMO_HOT PatchSums patch_sums(const HomographyModel& model, const HomographyData& data, int level,
+                               const Eigen::Matrix3d& G, const double photo[4]) {
+  // A row's taught pixels in groups of kQuad, every operation lane by lane (the warp, the view
+  // test, the bilinear sample, the light undone, the density, each sum in per-lane
+  // accumulators in a fixed order: the same bits on every instruction set).
   PatchSums out;
   const HomographyLevel& L = model.levels[static_cast<std::size_t>(level)];
   const double* I = data.current[static_cast<std::size_t>(level)].data();
-  const int W = L.camera.width, H = L.camera.height;
-  const double detG = G.determinant(), area = L.camera.pixel_area();
-  bool front = true;
+  const Intrinsics& c = L.camera;
+  const int W = c.width, H = c.height;
+  const double umax = W - 1, vmax = H - 1;
+  const double k = G.determinant() * c.pixel_area();
+  const double g00 = G(0, 0), g10 = G(1, 0), g20 = G(2, 0);
+  const double c1 = photo[1], c3 = photo[3];
+  const LQuad lane = {0, 1, 2, 3};
+  LQuad behind = {}, seenq = {};
+  // order 2 and 3 of the whole patch: x^2, xy, y^2, x^3, x^2 y, x y^2, y^3
+  Quad hi[7] = {};
   for (int v = 0; v < H; ++v) {
-    // a row's sums by quarter: m_pq += x^p y^q j, the powers built up by products
-    double row[2][kPatchMoments] = {};
-    for (int u = 0; u < W; ++u) {
-      Sample s;
-      if (!sample(L, I, G, detG, area, photo, u, v, &s)) {
-        front = false;
-        continue;
+    const double y = L.y[v];
+    const double* T = L.desired.data() + static_cast<std::size_t>(v) * W;
+    const double wy = G(2, 1) * y + G(2, 2), ny = G(0, 1) * y + G(0, 2), my = G(1, 1) * y + G(1, 2);
+    const double gy = photo[0] + photo[2] * y;
+    Quad lo[2][3] = {};  // m00, m10, m01 of the row's left and right parts
+    for (int u = 0; u < W; u += kQuad) {
+      const int n = std::min(kQuad, W - u);
+      Quad x, t;
+      if (n == kQuad) {
+        x = load4(L.x.data() + u);
+        t = load4(T + u);
+      } else {
+        const int k1 = u + (n > 1), k2 = u + (n > 2 ? 2 : 0), k3 = u + (n > 3 ? 3 : 0);
+        x = Quad{L.x[u], L.x[k1], L.x[k2], L.x[k3]};
+        t = Quad{T[u], T[k1], T[k2], T[k3]};
       }
-      out.in_view += s.seen;
-      double* r = row[L.x[u] >= 0 ? 1 : 0];
-      double xp[kPatchOrder + 1], yq[kPatchOrder + 1];
-      xp[0] = s.j;
-      yq[0] = 1.0;
-      for (int k = 1; k <= kPatchOrder; ++k) {
-        xp[k] = xp[k - 1] * s.x;
-        yq[k] = yq[k - 1] * s.y;
-      }
-      for (int n = 0; n <= kPatchOrder; ++n)
-        for (int q = 0; q <= n; ++q) r[moment_index(n - q, q)] += xp[n - q] * yq[q];
+      const LQuad live = lane < n;
+      const Quad w = g20 * x + wy;
+      const LQuad front = live & (w > 1e-9);
+      behind |= live & ~front;
+      const Quad iw = 1.0 / (front ? w : quad(1.0));
+      const Quad xc = (g00 * x + ny) * iw, yc = (g10 * x + my) * iw;
+      const Quad ucr = c.cx + c.fx * xc, vcr = c.cy + c.fy * yc;
+      const LQuad view = front & (ucr >= 0) & (ucr <= umax) & (vcr >= 0) & (vcr <= vmax);
+      seenq -= view;
+      const Quad uc = view ? ucr : quad(0.0), vc = view ? vcr : quad(0.0);
+      IQuad u0 = __builtin_convertvector(uc, IQuad), v0 = __builtin_convertvector(vc, IQuad);
+      u0 = u0 >= W - 1 ? IQuad{} + (W - 2) : u0;
+      v0 = v0 >= H - 1 ? IQuad{} + (H - 2) : v0;
+      const Quad fu = uc - __builtin_convertvector(u0, Quad), fv = vc - __builtin_convertvector(v0, Quad);
+      const IQuad at = v0 * W + u0;
+      const double *p0 = I + at[0], *p1 = I + at[1], *p2 = I + at[2], *p3 = I + at[3];
+      const Quad i00 = {p0[0], p1[0], p2[0], p3[0]}, i01 = {p0[1], p1[1], p2[1], p3[1]};
+      const Quad i10 = {p0[W], p1[W], p2[W], p3[W]}, i11 = {p0[W + 1], p1[W + 1], p2[W + 1], p3[W + 1]};
+      const Quad Ib = (1 - fv) * ((1 - fu) * i00 + fu * i01) + fv * ((1 - fu) * i10 + fu * i11);
+      const Quad In = view ? (Ib - c3) / (gy + c1 * x) : t;
+      const Quad j = front ? In * (k * (iw * iw * iw)) : quad(0.0);
+      const LQuad right = x >= 0;
+      const Quad jr = right ? j : quad(0.0), jl = j - jr;
+      lo[0][0] += jl;
+      lo[0][1] += jl * xc;
+      lo[0][2] += jl * yc;
+      lo[1][0] += jr;
+      lo[1][1] += jr * xc;
+      lo[1][2] += jr * yc;
+      const Quad jx = j * xc, jy = j * yc;
+      hi[0] += jx * xc;
+      hi[1] += jx * yc;
+      hi[2] += jy * yc;
+      hi[3] += jx * xc * xc;
+      hi[4] += jx * xc * yc;
+      hi[5] += jx * yc * yc;
+      hi[6] += jy * yc * yc;
     }
-    const int top = L.y[v] >= 0 ? 2 : 0;
+    const int top = y >= 0 ? 2 : 0;
     for (int h = 0; h < 2; ++h)
-      for (int i = 0; i < kPatchMoments; ++i) out.m[top + h][i] += row[h][i];
+      for (int i = 0; i < 3; ++i) out.quarter[top + h][i] += hsum(lo[h][i]);
   }
+  for (int i = 0; i < 3; ++i)
+    out.m[i] = (out.quarter[0][i] + out.quarter[1][i]) + (out.quarter[2][i] + out.quarter[3][i]);
+  for (int i = 0; i < 7; ++i) out.m[3 + i] = hsum(hi[i]);
+  for (int l = 0; l < kQuad; ++l) out.in_view += seenq[l];
   out.samples = static_cast<long>(W) * H;
-  out.ok = front && finish(&out);
+  out.ok = !any(behind) && finish(&out);
   return out;
 }
 
@@ -132,11 +142,13 @@ PatchSums reference_patch_sums(const HomographyModel& model, const HomographyDat
         In = L.desired[static_cast<std::size_t>(v) * W + u];
       }
       const double jd = In * std::abs(J.determinant()) * L.camera.pixel_area();
-      const int k = quarter(L, u, v);
+      const int k = (L.x[u] >= 0 ? 1 : 0) + (L.y[v] >= 0 ? 2 : 0);
       for (int i = 0; i < kPatchMoments; ++i) {
         int pp, qq;
         moment_pq(i, &pp, &qq);
-        out.m[k][i] += std::pow(x, pp) * std::pow(y, qq) * jd;
+        const double mi = std::pow(x, pp) * std::pow(y, qq) * jd;
+        out.m[i] += mi;
+        if (i < 3) out.quarter[k][i] += mi;
       }
     }
   out.samples = static_cast<long>(W) * H;
@@ -147,6 +159,7 @@ PatchSums reference_patch_sums(const HomographyModel& model, const HomographyDat
 PatchModel make_patch_model(double z_star, int level) {
   PatchModel m;
   m.interaction = make_interaction_model(Weight{}, kPatchOrder);
+  m.area = make_interaction_model(Weight{}, 1);
   m.params.set = FeatureSet::dof4;
   m.params.z_star = z_star;
   m.params.a_star = 1.0;
@@ -161,24 +174,25 @@ const char* patch_feature_name(int i) {
 
 void patch_features(const PatchModel& model, const PatchSums& sums, const Plane& plane, FeatureVector* s,
                     FeatureMatrix* L) {
-  double m[kPatchMoments], half[4][kPatchMoments];  // half: left, right, top, bottom
-  for (int i = 0; i < kPatchMoments; ++i) {
-    const double* q0 = sums.m[0];
-    const double* q1 = sums.m[1];
-    const double* q2 = sums.m[2];
-    const double* q3 = sums.m[3];
-    m[i] = q0[i] + q1[i] + q2[i] + q3[i];
-    half[0][i] = q0[i] + q2[i];
-    half[1][i] = q1[i] + q3[i];
-    half[2][i] = q0[i] + q1[i];
-    half[3][i] = q2[i] + q3[i];
+  // the halves' m00, m10, m01: left, right, top, bottom
+  const auto& q = sums.quarter;
+  double half[4][3];
+  for (int i = 0; i < 3; ++i) {
+    half[0][i] = q[0][i] + q[2][i];
+    half[1][i] = q[1][i] + q[3][i];
+    half[2][i] = q[0][i] + q[1][i];
+    half[3][i] = q[2][i] + q[3][i];
   }
-  double Lm[moment_count(kPatchOrder - 1) * 6], Lh[4][moment_count(kPatchOrder - 1) * 6];
-  evaluate_interaction(model.interaction, m, plane, Lm);
-  for (int h = 0; h < 4; ++h) evaluate_interaction(model.interaction, half[h], plane, Lh[h]);
+  // L of the whole patch's moments of order <= 2; the order-3 rows are not formed (they would need
+  // order 4) and are NaN, so that a feature that came to use them would show it in every test
+  double Lm[kPatchMoments * 6];
+  evaluate_interaction(model.interaction, sums.m, plane, Lm);
+  for (int i = moment_count(kPatchOrder - 1) * 6; i < kPatchMoments * 6; ++i) Lm[i] = NAN;
+  double Lh[4][6];
+  for (int h = 0; h < 4; ++h) evaluate_interaction(model.area, half[h], plane, Lh[h]);
   FeatureVector s4;
   FeatureMatrix L4;
-  compute_features_and_interaction(model.params, m, Lm, &s4, &L4);
+  compute_features_and_interaction(model.params, sums.m, Lm, &s4, &L4);
   s->setZero();
   L->setZero();
   for (int i = 0; i < 3; ++i) {
@@ -187,13 +201,21 @@ void patch_features(const PatchModel& model, const PatchSums& sums, const Plane&
   }
   (*s)[5] = s4[3];
   L->row(5) = L4.row(3);
-  const double a = m[0];
+  const double a = sums.m[0];
   Eigen::Map<const Eigen::Matrix<double, 1, 6>> La(Lm), Ll(Lh[0]), Lr(Lh[1]), Lt(Lh[2]), Lb(Lh[3]);
   // t = (a_1 - a_0) / a: L_t = (L_1 - L_0) / a - t L_a / a
   (*s)[3] = (half[1][0] - half[0][0]) / a;
   L->row(3) = (Lr - Ll) / a - (*s)[3] * La / a;
   (*s)[4] = (half[3][0] - half[2][0]) / a;
   L->row(4) = (Lb - Lt) / a - (*s)[4] * La / a;
+}
+
+void patch_rows_4dof(FeatureVector* s, FeatureMatrix* L) {
+  (*s)[3] = (*s)[5];
+  L->row(3) = L->row(5);
+  (*s)[4] = (*s)[5] = 0;
+  L->row(4).setZero();
+  L->row(5).setZero();
 }
 
 Plane plane_of(const Pose& cMc_star, double z_star) {

@@ -38,14 +38,16 @@
 
 namespace phomo {
 
-constexpr int kPatchOrder = 4;                          // moments summed (L of order <= 3)
-constexpr int kPatchMoments = moment_count(kPatchOrder);  // 15
+// The features use moments of order <= 2 (m00, m10, m01 of the halves), whose L needs order <= 3
+// (interaction.hpp: one order more without a weight).
+constexpr int kPatchOrder = 3;
+constexpr int kPatchMoments = moment_count(kPatchOrder);  // 10
 
 struct PatchSums {
-  // raw moments of the four quarters of the taught patch, in the current normalized
-  // coordinates: 0 left-top, 1 right-top, 2 left-bottom, 3 right-bottom (left: u_x < 0,
-  // top: u_y < 0)
-  double m[4][kPatchMoments] = {};
+  double m[kPatchMoments] = {};  // the whole patch's raw moments, current normalized coordinates
+  // m00, m10, m01 of the patch's four quarters: 0 left-top, 1 right-top, 2 left-bottom,
+  // 3 right-bottom (left: u_x < 0, top: u_y < 0)
+  double quarter[4][3] = {};
   long samples = 0;  // taught pixels summed
   long in_view = 0;  // of them, those measured in the frame (the others took T)
   bool ok = false;   // every sample in front of the camera, the sums finite, m00 > 0
@@ -62,7 +64,8 @@ PatchSums reference_patch_sums(const HomographyModel& model, const HomographyDat
                                const Eigen::Matrix3d& G, const double photo[4]);
 
 struct PatchModel {
-  InteractionModel interaction;  // no weight, moments of order <= kPatchOrder
+  InteractionModel interaction;  // no weight, moments of order <= kPatchOrder: L of order <= 2
+  InteractionModel area;         // no weight, order <= 1: L of m00
   FeatureParams params;          // the 4-DOF set (xn, yn, an, alpha) with a* and alpha's branch
   int level = 0;
 };
@@ -72,6 +75,9 @@ PatchModel make_patch_model(double z_star, int level);
 // s = (xn, yn, an, tx, ty, alpha) and L (6 x 6) from the sums, for the plane in the current frame.
 void patch_features(const PatchModel& model, const PatchSums& sums, const Plane& plane, FeatureVector* s,
                     FeatureMatrix* L);
+// The 4-DOF task's rows (vx vy vz wz): xn, yn, an, alpha in rows 0-3 (tx, ty read a tilt the
+// task does not drive), rows 4 and 5 zero.
+void patch_rows_4dof(FeatureVector* s, FeatureMatrix* L);
 // The feature names, in order.
 const char* patch_feature_name(int i);
 

@@ -61,8 +61,6 @@ int task_columns(const ServoConfig& c, std::array<int, 6>* cols) {
 
 ServoModel make_servo_model(const Intrinsics& camera, const ServoConfig& config, const ImageView& desired) {
   if (config.dof != 0 && config.dof != 4 && config.dof != 6) throw std::invalid_argument("dof must be 4 or 6");
-  if (config.method == Method::patch && config.dof == 4)
-    throw std::invalid_argument("the patch moments drive six DOF: dof must be 6 (or 0)");
   if (config.dof == 4 && config.features.set == FeatureSet::dof6 && !uses_alignment(config.method))
     throw std::invalid_argument("a 4-DOF task cannot use the 6-DOF features");
   ServoModel m;
@@ -105,11 +103,15 @@ ServoModel make_servo_model(const Intrinsics& camera, const ServoConfig& config,
     const double unit[4] = {1, 0, 0, 0};
     const PatchSums ps = patch_sums(m.homography, self, config.patch_level, Eigen::Matrix3d::Identity(), unit);
     if (!ps.ok) throw std::invalid_argument("desired image is black: the patch's m00 = 0");
-    m.patch.params.a_star = ps.m[0][0] + ps.m[1][0] + ps.m[2][0] + ps.m[3][0];
+    m.patch.params.a_star = ps.m[0];
     patch_features(m.patch, ps, p_star, &m.s_star, &m.L_star);
     m.patch.params.alpha_ref = m.s_star[5];
-    FeatureParams f6;
-    const double cs = lhat_condition(f6, m.L_star);
+    FeatureParams f;
+    if (config.dof == 4) {
+      f.set = FeatureSet::dof4;
+      patch_rows_4dof(&m.s_star, &m.L_star);
+    }
+    const double cs = lhat_condition(f, m.L_star);
     if (!(cs <= config.control.max_condition))
       throw std::invalid_argument("the taught patch's interaction matrix is ill-conditioned (cond " + std::to_string(cs) +
                                   " above control.max_condition)");
@@ -239,14 +241,20 @@ StepResult patch_step(const ServoModel& model, ServoData& data, const ImageView&
     return r;
   }
   patch_features(model.patch, r.patch, r.plane, &r.s, &r.L);
-  const FeatureParams f6;  // six features, alpha last
-  feature_error(f6, r.s, model.s_star, &r.e);
+  // six features, alpha last; the 4-DOF task (vx vy vz wz) on xn, yn, an, alpha
+  FeatureParams f;
+  if (c.dof == 4) {
+    f.set = FeatureSet::dof4;
+    patch_rows_4dof(&r.s, &r.L);  // s* and L* are in these rows already
+  }
+  const FeatureMatrix& L_star = model.L_star;
+  feature_error(f, r.s, model.s_star, &r.e);
   r.error_norm = r.e.norm();
   FeatureMatrix Lhat;
-  lhat_from(c.control.lhat, r.L, model.L_star, &Lhat);
-  ControlResult cr = control_step(c.control, f6, Lhat, r.e);
+  lhat_from(c.control.lhat, r.L, L_star, &Lhat);
+  ControlResult cr = control_step(c.control, f, Lhat, r.e);
   if (cr.damped && c.control.lhat != LhatMode::desired) {  // the way down: L*
-    const ControlResult cs = control_step(c.control, f6, model.L_star, r.e);
+    const ControlResult cs = control_step(c.control, f, L_star, r.e);
     if (!cs.damped) r.status = StepStatus::fallback_desired;
     cr = cs;
   }

@@ -43,7 +43,7 @@ def error_labels(method, n, dof=None):
     if method == "homography":
         names = HOMOGRAPHY_NAMES[4 if dof == 4 else 6]
     elif method == "patch":
-        names = PATCH_NAMES
+        names = ["xn", "yn", "an", "alpha"] if n == 4 else PATCH_NAMES
     else:
         names = FEATURE_NAMES.get(n, [])
     return names[:n] if len(names) >= n else [str(i) for i in range(n)]

@@ -840,6 +840,7 @@ TEST(Config, ConvergenceIsJudgedOnTheMeanOfTheLastFrames) {
     // a jitter of which every frame's norm exceeds 20 um, about the offset along x
     r.s(0) = (offset_m + (jitter(rng) >= 0 ? 25e-6 : -25e-6) + 0.2 * jitter(rng)) / model.config.z_star;
     r.s(1) = jitter(rng) / model.config.z_star;
+    r.estimate = r.s.head<6>();  // the homography's features are its estimate
     return r;
   };
   ConvergenceJudge j;

@@ -75,9 +75,11 @@ TEST(Patch, SumsMatchThePlainDefinition) {
     EXPECT_EQ(k.in_view, r.in_view);
     EXPECT_LT(k.in_view, k.samples);  // part of the patch is out of view: T stands in
     EXPECT_GT(k.in_view, k.samples / 2);
+    for (int i = 0; i < kPatchMoments; ++i)
+      EXPECT_NEAR(k.m[i], r.m[i], 1e-7 * std::abs(r.m[0])) << "level " << level << " m" << i;
     for (int q = 0; q < 4; ++q)
-      for (int i = 0; i < kPatchMoments; ++i)
-        EXPECT_NEAR(k.m[q][i], r.m[q][i], 1e-7 * std::abs(r.m[q][0]) + 1e-12) << "level " << level << " quarter " << q << " m" << i;
+      for (int i = 0; i < 3; ++i)
+        EXPECT_NEAR(k.quarter[q][i], r.quarter[q][i], 1e-7 * std::abs(r.m[0])) << "level " << level << " quarter " << q << " m" << i;
   }
   // behind the camera: refused
   Eigen::Matrix3d back = G;
@@ -96,7 +98,7 @@ TEST(Patch, InteractionMatchesFiniteDifferencesOfRenderedFrames) {
   const double unit[4] = {1, 0, 0, 0};
   {
     const PatchSums s0 = sums_at(sc, m, sc.desired, unit);
-    pm.params.a_star = s0.m[0][0] + s0.m[1][0] + s0.m[2][0] + s0.m[3][0];
+    pm.params.a_star = s0.m[0];
   }
   const Vector6d starts[3] = {Vector6d::Zero(), disp(0.03, -0.02, -0.30, 6, -8, 15), disp(0.08, 0.05, 0.05, -4, 3, -20)};
   const double h = 1e-3;
@@ -139,7 +141,7 @@ TEST(Patch, FeaturesAreUnchangedByTheLightTheAlignmentFits) {
     PatchModel p = make_patch_model(sc.z, 0);
     const double unit[4] = {1, 0, 0, 0};
     const PatchSums s0 = sums_at(sc, m, sc.desired, unit);
-    p.params.a_star = s0.m[0][0] + s0.m[1][0] + s0.m[2][0] + s0.m[3][0];
+    p.params.a_star = s0.m[0];
     return p;
   }();
   const Pose cMo = start_from(sc.desired, disp(0.03, -0.02, -0.2, 6, -8, 15));
