@@ -8,6 +8,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <random>
 
 #include "homography.hpp"
 #include "patch.hpp"
@@ -167,14 +169,14 @@ TEST(Patch, ClosedLoopReachesTheGoalFromTheThesisDisplacement) {
   cfg.z_star = sc.z;
   cfg.control.lhat = LhatMode::current;
   cfg.control.max_linear = cfg.control.max_angular = INFINITY;
-  cfg.control.gain = 1.0;
+  cfg.control.gain = 2.0;
   const ServoModel model = make_servo_model(sc.cam, cfg, des.view());
   EXPECT_LT(lhat_condition(FeatureParams{}, model.L_star), 100.0);
   for (const Vector6d& d : {disp(0.05, -0.125, 0.10, -5, 5, 25), disp(-0.05, 0.125, -0.10, 5, -5, -25)}) {
     ServoData data = make_servo_data(model);
     Pose pose = start_from(sc.desired, d);
     double e0 = -1, e_last = 0;
-    for (int k = 0; k < 250; ++k) {
+    for (int k = 0; k < 130; ++k) {  // exp(-2 x 0.04 x 130) = 3e-5
       const test::Rendered img = test::render_plane(sc.cam, pose, sc.tex);
       const StepResult r = servo_step(model, data, img.view(), nullptr);
       ASSERT_EQ(r.status, StepStatus::ok) << k;
@@ -186,5 +188,89 @@ TEST(Patch, ClosedLoopReachesTheGoalFromTheThesisDisplacement) {
     EXPECT_LT(final_.t.norm(), 1e-4);
     EXPECT_LT(angle_of(final_.R), 0.01 * kDeg);
     EXPECT_LT(e_last, 1e-3 * e0);
+  }
+}
+
+// A search for wrong zeros: from poses drawn in the thesis's 4.5.1 displacement (up to 5, 12.5,
+// 10 cm and 5, 5, 25 deg), damped Newton steps on the features at the true G and plane (no
+// alignment: the features themselves are searched), v = -0.5 L^-1 (s - s*). A run that settles
+// (|e| < 1e-9) away from the goal found a wrong zero; one that stalls found a minimum. Every run
+// of the patch features ends at the goal, with cond(L) bounded over every pose visited. The
+// whole image's 6-DOF moments (quartic weight, current L at the true plane) are searched the
+// same way for comparison and printed: they are what the patch replaces.
+TEST(Patch, NoWrongZeroWithinTheThesisDisplacement) {
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> U(-1, 1);
+  const test::Texture textures[2] = {test::dense_texture(), test::structured_texture()};
+  const char* names[2] = {"dense", "structured"};
+  for (int ti = 0; ti < 2; ++ti) {
+    Scene sc;
+    sc.tex = textures[ti];
+    const test::Rendered des = test::render_plane(sc.cam, sc.desired, sc.tex);
+    const HomographyModel m = model_of(sc, des);
+    PatchModel pm = make_patch_model(sc.z, 0);
+    const double unit[4] = {1, 0, 0, 0};
+    FeatureVector s_star;
+    FeatureMatrix L_star;
+    {
+      const PatchSums s0 = sums_at(sc, m, sc.desired, unit);
+      pm.params.a_star = s0.m[0];
+      patch_features(pm, s0, Plane::parallel(sc.z), &s_star, &L_star);
+      pm.params.alpha_ref = s_star[5];
+    }
+    // the whole image's moments, for comparison
+    ServoConfig wc;
+    wc.method = Method::moments;
+    wc.weight.kind = WeightKind::quartic;
+    wc.weight.a = weight_a_for_border(WeightKind::quartic, 1.0, 0.01, sc.cam.r_border());
+    wc.features.set = FeatureSet::dof6;
+    wc.control.lhat = LhatMode::current;
+    wc.control.gain = 0.5;
+    wc.control.max_linear = wc.control.max_angular = INFINITY;
+    wc.z_star = sc.z;
+    const ServoModel whole = make_servo_model(sc.cam, wc, des.view());
+    int goal = 0, wrong = 0, stalled = 0, whole_goal = 0, whole_wrong = 0;
+    double max_cond = 0;
+    const FeatureParams f6;
+    constexpr int kRuns = 10;
+    for (int run = 0; run < kRuns; ++run) {
+      const Vector6d d = disp(0.05 * U(rng), 0.125 * U(rng), 0.10 * U(rng), 5 * U(rng), 5 * U(rng), 25 * U(rng));
+      Pose pose = start_from(sc.desired, d), wpose = pose;
+      double e_norm = INFINITY;
+      ServoData wd = make_servo_data(whole);
+      double we = INFINITY;
+      for (int it = 0; it < 40; ++it) {
+        const Plane pl = plane_of(truth(pose, sc.desired), sc.z);
+        FeatureVector s, e;
+        FeatureMatrix L;
+        patch_features(pm, sums_at(sc, m, pose, unit), pl, &s, &L);
+        feature_error(f6, s, s_star, &e);
+        e_norm = e.norm();
+        max_cond = std::max(max_cond, lhat_condition(f6, L));
+        const Eigen::Matrix<double, 6, 6> Lsq = L;
+        const Vector6d v = -0.5 * Lsq.fullPivLu().solve(e);
+        pose = move_camera(pose, v, 1.0);
+        // the whole image's moments from the same start
+        const test::Rendered img = test::render_plane(sc.cam, wpose, sc.tex);
+        const Plane wpl = plane_of(truth(wpose, sc.desired), sc.z);
+        const StepResult wr = servo_step(whole, wd, img.view(), &wpl);
+        we = wr.error_norm;
+        wpose = move_camera(wpose, wr.twist, 1.0);
+      }
+      const Pose end = sc.desired * pose.inverse(), wend = sc.desired * wpose.inverse();
+      const bool home = end.t.norm() < 1e-4 && angle_of(end.R) < 0.01 * kDeg;
+      goal += home;
+      wrong += !home && e_norm < 1e-6;
+      stalled += !home && !(e_norm < 1e-6);
+      const bool whome = wend.t.norm() < 1e-4 && angle_of(wend.R) < 0.01 * kDeg;
+      whole_goal += whome;
+      whole_wrong += !whome && we < 1e-4;
+      EXPECT_TRUE(home) << names[ti] << " run " << run << ": ended " << end.t.norm() << " m, " << angle_of(end.R) / kDeg
+                        << " deg from the goal, |e| " << e_norm;
+    }
+    EXPECT_LT(max_cond, 1e3) << names[ti];
+    std::printf("[ zeros    ] %s: patch %d of %d at the goal, %d wrong zeros, %d stalled, max cond(L) %.1f; "
+                "whole-image 6-DOF quartic moments %d at the goal, %d wrong zeros (|e| < 1e-4 away from it)\n",
+                names[ti], goal, kRuns, wrong, stalled, max_cond, whole_goal, whole_wrong);
   }
 }
