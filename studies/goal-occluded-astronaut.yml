@@ -14,4 +14,6 @@ conditions:
   - {name: crossing, faults: {occluder: {size: 1.0, speed: 0.2, x0: 1.5, gray: 0.5}}}
 methods:
   - {name: default, config: default}
+# kind patch: the moment law on the taught patch's moments (docs/method.md); not tuned here
+  - {name: patch, config: default, kind: patch, lhat: current}
   - {name: no_light_model, config: default, homography_photometric: 0, homography_verify_cells: 0}

@@ -26,6 +26,8 @@ control: {iterations: 400, dt: 0.04}
 criteria: {error: 1.0e-10, ssd: 1.0, pose_m: 1.0e-3, pose_deg: 0.1}
 methods:
   - {name: default, config: default}
+# kind patch: the moment law on the taught patch's moments (docs/method.md); not tuned here
+  - {name: patch, config: default, kind: patch, lhat: current}
 # the first frame's shift search widened from 0.4 to 0.7 normalized units (the starts 0.5-0.67
 # off; its grid 2.6 times larger)
   - {name: range_0.7, config: default, homography_range: 0.7}

@@ -21,5 +21,7 @@ conditions:
   - {name: gradient-20, faults: {gradient: -0.2}}
 methods:
   - {name: default, config: default}
+# kind patch: the moment law on the taught patch's moments (docs/method.md); not tuned here
+  - {name: patch, config: default, kind: patch, lhat: current}
 # the default without the photometric model nor the verification (as landed before issue 20)
   - {name: no_light_model, config: default, homography_photometric: 0, homography_verify_cells: 0}

@@ -22,3 +22,5 @@ conditions:
   - {name: gradient-20, faults: {gradient: -0.2, noise_sigma: 1}}
 methods:
   - {name: default, config: default}
+# kind patch: the moment law on the taught patch's moments (docs/method.md); not tuned here
+  - {name: patch, config: default, kind: patch, lhat: current}

@@ -8,5 +8,7 @@ control: {iterations: 300, dt: 0.04}
 criteria: {error: 1.0e-10, ssd: 1.0, pose_m: 1.0e-3, pose_deg: 0.1}
 methods:
   - {name: default, config: default}
+# kind patch: the moment law on the taught patch's moments (docs/method.md); not tuned here
+  - {name: patch, config: default, kind: patch, lhat: current}
 # the default without the scale search (as landed before issue 20)
   - {name: no_scale_search, config: default, homography_max_scale: 1}

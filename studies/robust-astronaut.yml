@@ -15,3 +15,5 @@ conditions:
   - {name: occluder, faults: {occluder: {size: 0.4, speed: 0.1, start: 1.0, x0: 1.0, gray: 0.5}}}
 methods:
   - {name: default, config: default}
+# kind patch: the moment law on the taught patch's moments (docs/method.md); not tuned here
+  - {name: patch, config: default, kind: patch, lhat: current}

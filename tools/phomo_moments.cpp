@@ -155,6 +155,14 @@ int main(int argc, char** argv) {
         if (compute_moments(fm.moments, fd.moments, undistort_desired(des.view())) != MomentStatus::ok)
           throw std::runtime_error(desired_path + ": cannot compute moments");
         a_star = fd.moments.m[0];
+        // alpha on the controller's branch: the value nearest the desired image's alpha*
+        // (make_servo_model), not the principal value whose cut is at +-90 deg
+        if (!(a_star > 0)) throw std::runtime_error("the (desired) image is black: m00 = 0");
+        fm.features.a_star = a_star;
+        FeatureVector sd;
+        FeatureMatrix Ld;
+        moment_features(fm, fd, undistort_desired(des.view()), plane, &sd, &Ld);
+        fm.features.alpha_ref = sd[alpha_index(fm.features)];
       } else {
         compute_moments(fm.moments, fd.moments, target);
         a_star = fd.moments.m[0];
@@ -174,7 +182,11 @@ int main(int argc, char** argv) {
         rows.push_back(r);
       }
       out["features"] = {{"names", names}, {"values", values}, {"a_star", a_star}, {"z_star", fp.z_star},
-                         {"shift_deg", {fp.d1 * 180.0 / M_PI, fp.d2 * 180.0 / M_PI}}, {"rs", fp.rs}};
+                         {"shift_deg", {fp.d1 * 180.0 / M_PI, fp.d2 * 180.0 / M_PI}}, {"rs", fp.rs},
+                         // the branch alpha is reported on: nearest the desired image's alpha* (the
+                         // controller's), or the principal value in (-90, 90] deg without --desired
+                         {"alpha_ref", std::isfinite(fm.features.alpha_ref) ? nlohmann::ordered_json(fm.features.alpha_ref)
+                                                                            : nlohmann::ordered_json(nullptr)}};
       out["plane"] = {plane.A, plane.B, plane.C};
       out["L"] = rows;
     }

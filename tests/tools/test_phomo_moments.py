@@ -212,3 +212,31 @@ def test_four_dof_features_and_parallel_plane_rows(scene):
     # plain moments, parallel plane at Z = Z*: L_an = (0, 0, -1, ., ., 0), L_alpha(wz) = -1
     np.testing.assert_allclose(L[2, [0, 1, 2, 5]], [0, 0, -1, 0], atol=1e-9)
     assert L[3, 5] == pytest.approx(-1.0)
+
+
+def test_alpha_on_the_controllers_branch_with_desired(scene):
+    """--desired reports alpha on the branch nearest the desired image's alpha* (as the controller
+    does), so a rotation across the principal value's cut (+-90 deg) is continuous; without it,
+    the principal value."""
+    d, cam, _ = scene
+    h, w = 48, 64
+    v, u = np.mgrid[0:h, 0:w].astype(float)
+    x, y = (u - cam["cx"]) / cam["fx"], (v - cam["cy"]) / cam["fy"]
+
+    def ellipse(deg):  # an elongated bright blob whose axis is at deg in normalized coordinates
+        t = np.radians(deg)
+        a, b = np.cos(t) * x + np.sin(t) * y, -np.sin(t) * x + np.cos(t) * y
+        return (1 + 240 * np.exp(-(a ** 2 / 0.02 + b ** 2 / 0.002))).astype(np.uint8)
+
+    write_pgm(d / "desired.pgm", ellipse(86))
+    write_pgm(d / "cur.pgm", ellipse(94))
+    ref = numpy_features(numpy_moments(ellipse(94), cam, 3), 1.0, 1.0, 0.0, np.pi / 2)[5]
+    star = numpy_features(numpy_moments(ellipse(86), cam, 3), 1.0, 1.0, 0.0, np.pi / 2)[5]
+    assert star > 1.0 and ref < -1.0  # principal values on either side of the cut
+    on = json.loads(run(d / "cur.pgm", "--camera", d / "cam.yml", "--features", "6dof", "--desired",
+                        d / "desired.pgm", "--json").stdout)["features"]
+    off = json.loads(run(d / "cur.pgm", "--camera", d / "cam.yml", "--features", "6dof", "--json").stdout)["features"]
+    assert off["alpha_ref"] is None
+    assert off["values"][5] == pytest.approx(ref, rel=1e-9)
+    assert on["alpha_ref"] == pytest.approx(star, rel=1e-9)
+    assert on["values"][5] == pytest.approx(ref + np.pi, rel=1e-9)  # +94 deg, the desired's side of the cut
