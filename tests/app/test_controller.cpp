@@ -722,6 +722,52 @@ TEST(Controller, HomographyServoesRefusesAnotherSceneAndResumes) {
   expect_zero_twist(c);
 }
 
+// kind patch: the same acquisition and alignment, then the taught patch's moment features drive
+// (MODE_MOMENTS, s* the taught patch's, the error s - s*); a shifted view moves the camera back;
+// another scene is refused with a zero twist; CONVERGED is judged on the alignment's estimate.
+TEST(Controller, PatchServoesOnTheTaughtPatchsMomentsAndConvergesOnTheAlignment) {
+  Fixture f;
+  ControllerConfig cfg = f.config;
+  cfg.servo.method = Method::patch;
+  cfg.servo.control.lhat = LhatMode::current;
+  cfg.converged_frames = 2;
+  Controller c(cfg, f.cam, ImageView{f.desired.data(), W, H, W, PixelType::u8});
+  EXPECT_EQ(c.status.method, "patch");
+  c.on_image(gray_msg(pattern(3.0), 1000), 0, 10);
+  EXPECT_EQ(c.status.mode, +S::MODE_ACQUIRING);
+  expect_zero_twist(c);
+  c.on_image(gray_msg(pattern(3.0), 1020), 0, 10);
+  EXPECT_EQ(c.status.fault, +S::FAULT_NONE);
+  EXPECT_EQ(c.status.mode, +S::MODE_MOMENTS);
+  EXPECT_EQ(c.status.nfeatures, 6);
+  double de = 0;
+  for (int i = 0; i < 6; ++i) {
+    EXPECT_NEAR(c.status.error[i], c.status.features[i] - c.status.desired[i], 1e-6) << i;
+    de += std::fabs(c.status.error[i]);
+  }
+  EXPECT_GT(de, 0.0);
+  // the content moved 3 pixels to -u (the camera moved along +x): xn below xn*, back along -x
+  EXPECT_LT(c.twist.linear[0], 0.0);
+  EXPECT_LT(c.status.error[0], 0.0);
+  std::vector<std::uint8_t> other(static_cast<std::size_t>(W) * H);
+  for (int v = 0; v < H; ++v)
+    for (int u = 0; u < W; ++u)
+      other[static_cast<std::size_t>(v) * W + u] =
+          static_cast<std::uint8_t>(128 + 100 * std::sin(0.9 * u + 0.3 * v) * std::cos(0.55 * v - 0.2 * u));
+  c.on_image(gray_msg(other, 1040), 0, 10);
+  EXPECT_EQ(c.status.fault, +S::FAULT_NOT_ALIGNED);
+  expect_zero_twist(c);
+  // the taught view: searched afresh, then tracked, and converged on the alignment
+  std::int64_t t = 1060;
+  bool converged = false;
+  for (int k = 0; k < 8 && !converged; ++k, t += 20) {
+    c.on_image(gray_msg(pattern(0.0), t), 0, 10);
+    converged = c.status.mode == S::MODE_CONVERGED;
+  }
+  EXPECT_TRUE(converged);
+  expect_zero_twist(c);
+}
+
 // The search beside the frame path (the live process's worker): while it runs, every frame is
 // answered at once with a zero twist and MODE_ACQUIRING (the search held at a closed gate
 // cannot end: the frame path returned without waiting for it); once it ends, the next frame is

@@ -82,9 +82,12 @@ TEST(Allocation, ServoStepAllocatesNothingForEveryMethod) {
     }
 }
 
-// The homography's three paths: acquisition (first frame, and after a frame it could not
-// align), the warm start, and the refusal.
-TEST(Allocation, HomographyStepAllocatesNothingOnAnyPath) {
+// The homography's three paths (and kind patch's, which adds the patch's moments to each):
+// acquisition (first frame, and after a frame it could not align), the warm start, and the refusal.
+class AllocationAligned : public ::testing::TestWithParam<Method> {};
+INSTANTIATE_TEST_SUITE_P(Kinds, AllocationAligned, ::testing::Values(Method::homography, Method::patch),
+                         [](const auto& info) { return std::string(method_name(info.param)); });
+TEST_P(AllocationAligned, StepAllocatesNothingOnAnyPath) {
   const Intrinsics cam = intrinsics_from_fovy(160, 120, 50.0);
   std::vector<std::uint8_t> desired(160 * 120), img(160 * 120), black(160 * 120, 0);
   for (std::size_t i = 0; i < desired.size(); ++i) {
@@ -95,7 +98,7 @@ TEST(Allocation, HomographyStepAllocatesNothingOnAnyPath) {
   const ImageView dv{desired.data(), 160, 120, 160, PixelType::u8}, iv{img.data(), 160, 120, 160, PixelType::u8},
       bv{black.data(), 160, 120, 160, PixelType::u8};
   ServoConfig cfg;
-  cfg.method = Method::homography;
+  cfg.method = GetParam();
   const ServoModel model = make_servo_model(cam, cfg, dv);
   ServoData data = make_servo_data(model);
   int refused = 0, acquired = 0, warm = 0;
