@@ -699,6 +699,7 @@ struct Verdict {
   int textured = 0, agreeing = 0, occluded = 0;
   double min_zncc = 1;
   double outliers = 0;  // the fraction of the pixels used that the robust weights left out
+  double cut = INFINITY;  // the robust weights' cut of the pass judged
   bool verified = false;
 };
 
@@ -720,7 +721,9 @@ Verdict judge_alignment(const HomographyModel& m, const double* I, const double*
   const int nc = std::min(p.verify_cells, kMaxVerifyCells);
   CellSums cells[kMaxVerifyCells * kMaxVerifyCells];
   accumulate(L, I, clip, L.camera, G, ph, false, false, a, cut, nc > 0 ? cells : nullptr, nc, probe);
-  return verdict_of(m, *a, cells, G, ph);
+  Verdict v = verdict_of(m, *a, cells, G, ph);
+  v.cut = cut;
+  return v;
 }
 
 // The verdict on a pass over the finest level at G in the light ph: its sums a, its cells' sums
@@ -1231,6 +1234,7 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
   out->cells_agreeing = best.agreeing;
   out->cells_occluded = best.occluded;
   out->outliers = best.outliers;
+  out->cut = best.cut;
   out->min_zncc = best.min_zncc;
   out->noise = 255.0 * noise;
   {

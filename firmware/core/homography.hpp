@@ -190,6 +190,9 @@ struct HomographyResult {
   int cells_agreeing = 0;  // of them, those whose ZNCC reaches verify_zncc
   int cells_occluded = 0;  // of the others, those largely left out by the robust weights
   double outliers = 0;     // the fraction of the finest level's pixels used left out by the robust weights
+  // the robust weights' cut of the pass judged (|compensated error|, 0-1 scale): a pixel beyond it
+  // is not explained by the taught image and the light (an occluder); INFINITY: unweighted
+  double cut = INFINITY;
   double min_zncc = 0;     // the lowest ZNCC of a textured cell in view (1 when there is none)
   // The frame's noise std at the finest level before smoothing (0-255, Immerkaer's estimate;
   // NaN when too few unclipped pixels), and the residual that the two images' noise alone

@@ -18,7 +18,7 @@ bool finish(PatchSums* s) {
 }  // namespace
 
 PHOMO_HOT PatchSums patch_sums(const HomographyModel& model, const HomographyData& data, int level,
-                               const Eigen::Matrix3d& G, const double photo[4]) {
+                               const Eigen::Matrix3d& G, const double photo[4], double cut) {
   // A row's taught pixels in groups of kQuad, every operation lane by lane (the warp, the view
   // test, the bilinear sample, the light undone, the density, each sum in per-lane
   // accumulators in a fixed order: the same bits on every instruction set).
@@ -30,9 +30,9 @@ PHOMO_HOT PatchSums patch_sums(const HomographyModel& model, const HomographyDat
   const double umax = W - 1, vmax = H - 1;
   const double k = G.determinant() * c.pixel_area();
   const double g00 = G(0, 0), g10 = G(1, 0), g20 = G(2, 0);
-  const double c1 = photo[1], c3 = photo[3];
+  const double c1 = photo[1], c3 = photo[3], ic0 = 1.0 / photo[0];
   const LQuad lane = {0, 1, 2, 3};
-  LQuad behind = {}, seenq = {};
+  LQuad behind = {}, seenq = {}, occq = {};
   // order 2 and 3 of the whole patch: x^2, xy, y^2, x^3, x^2 y, x y^2, y^3
   Quad hi[7] = {};
   for (int v = 0; v < H; ++v) {
@@ -71,7 +71,10 @@ PHOMO_HOT PatchSums patch_sums(const HomographyModel& model, const HomographyDat
       const Quad i00 = {p0[0], p1[0], p2[0], p3[0]}, i01 = {p0[1], p1[1], p2[1], p3[1]};
       const Quad i10 = {p0[W], p1[W], p2[W], p3[W]}, i11 = {p0[W + 1], p1[W + 1], p2[W + 1], p3[W + 1]};
       const Quad Ib = (1 - fv) * ((1 - fu) * i00 + fu * i01) + fv * ((1 - fu) * i10 + fu * i11);
-      const Quad In = view ? (Ib - c3) / (gy + c1 * x) : t;
+      const Quad gain = gy + c1 * x, e = (Ib - gain * t - c3) * ic0;
+      const LQuad occ = view & ((e < 0 ? -e : e) >= cut);
+      occq -= occ;
+      const Quad In = view & ~occ ? (Ib - c3) / gain : t;
       const Quad j = front ? In * (k * (iw * iw * iw)) : quad(0.0);
       const LQuad right = x >= 0;
       const Quad jr = right ? j : quad(0.0), jl = j - jr;
@@ -97,14 +100,17 @@ PHOMO_HOT PatchSums patch_sums(const HomographyModel& model, const HomographyDat
   for (int i = 0; i < 3; ++i)
     out.m[i] = (out.quarter[0][i] + out.quarter[1][i]) + (out.quarter[2][i] + out.quarter[3][i]);
   for (int i = 0; i < 7; ++i) out.m[3 + i] = hsum(hi[i]);
-  for (int l = 0; l < kQuad; ++l) out.in_view += seenq[l];
+  for (int l = 0; l < kQuad; ++l) {
+    out.in_view += seenq[l];
+    out.occluded += occq[l];
+  }
   out.samples = static_cast<long>(W) * H;
   out.ok = !any(behind) && finish(&out);
   return out;
 }
 
 PatchSums reference_patch_sums(const HomographyModel& model, const HomographyData& data, int level,
-                               const Eigen::Matrix3d& G, const double photo[4]) {
+                               const Eigen::Matrix3d& G, const double photo[4], double cut) {
   PatchSums out;
   const HomographyLevel& L = model.levels[static_cast<std::size_t>(level)];
   const double* I = data.current[static_cast<std::size_t>(level)].data();
@@ -136,8 +142,12 @@ PatchSums reference_patch_sums(const HomographyModel& model, const HomographyDat
         auto at = [&](int uu, int vv) { return I[static_cast<std::size_t>(vv) * W + uu]; };
         const double Ib = (1 - a) * (1 - b) * at(u0, v0) + a * (1 - b) * at(u0 + 1, v0) + (1 - a) * b * at(u0, v0 + 1) +
                           a * b * at(u0 + 1, v0 + 1);
-        In = (Ib - photo[3]) / (photo[0] + photo[1] * L.x[u] + photo[2] * L.y[v]);
+        const double gain = photo[0] + photo[1] * L.x[u] + photo[2] * L.y[v];
+        const double t = L.desired[static_cast<std::size_t>(v) * W + u];
+        const bool occluded = std::abs((Ib - gain * t - photo[3]) / photo[0]) >= cut;
+        In = occluded ? t : (Ib - photo[3]) / gain;
         ++out.in_view;
+        out.occluded += occluded;
       } else {
         In = L.desired[static_cast<std::size_t>(v) * W + u];
       }

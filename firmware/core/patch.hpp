@@ -49,19 +49,24 @@ struct PatchSums {
   // 3 right-bottom (left: u_x < 0, top: u_y < 0)
   double quarter[4][3] = {};
   long samples = 0;  // taught pixels summed
-  long in_view = 0;  // of them, those measured in the frame (the others took T)
+  long in_view = 0;  // of them, those in the frame
+  long occluded = 0; // of those, the ones beyond the cut (they took T, like those out of view)
   bool ok = false;   // every sample in front of the camera, the sums finite, m00 > 0
 };
 
 // The sums at G and photo (HomographyResult's) over the taught level `level` against the
-// frame's level of the same index (after prepare_homography_frame). Allocation-free.
+// frame's level of the same index (after prepare_homography_frame). cut: the alignment's robust
+// cut (HomographyResult::cut): a sample seen with |compensated error| (I - (c0 + c1 u_x + c2 u_y)
+// T - c3) / c0 at least this is what the taught image and the light do not explain (an occluder)
+// and takes T(u) like a sample out of view; INFINITY: every sample seen is measured.
+// Allocation-free.
 PatchSums patch_sums(const HomographyModel& model, const HomographyData& data, int level,
-                     const Eigen::Matrix3d& G, const double photo[4]);
+                     const Eigen::Matrix3d& G, const double photo[4], double cut = INFINITY);
 
 // The plain definition: one sample at a time, every moment by pow(); the independent
 // reference the kernel is tested against.
 PatchSums reference_patch_sums(const HomographyModel& model, const HomographyData& data, int level,
-                               const Eigen::Matrix3d& G, const double photo[4]);
+                               const Eigen::Matrix3d& G, const double photo[4], double cut = INFINITY);
 
 struct PatchModel {
   InteractionModel interaction;  // no weight, moments of order <= kPatchOrder: L of order <= 2

@@ -233,7 +233,8 @@ StepResult patch_step(const ServoModel& model, ServoData& data, const ImageView&
   Pose cMcs;
   if (!align_step(model, data, image, &r, &cMcs)) return r;
   r.plane = r.plane_estimate = plane_of(cMcs, c.z_star);
-  r.patch = patch_sums(model.homography, data.homography, model.patch.level, r.alignment.G, r.alignment.photo);
+  r.patch = patch_sums(model.homography, data.homography, model.patch.level, r.alignment.G, r.alignment.photo,
+                       r.alignment.cut);
   if (!r.patch.ok) {  // part of the patch behind the camera, or no light in it
     r.status = StepStatus::not_aligned;
     r.error_norm = INFINITY;

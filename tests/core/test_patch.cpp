@@ -71,6 +71,7 @@ TEST(Patch, SumsMatchThePlainDefinition) {
   for (int level : {0, 1}) {
     const PatchSums k = patch_sums(m, d, level, G, photo);
     const PatchSums r = reference_patch_sums(m, d, level, G, photo);
+    EXPECT_EQ(k.occluded, 0);
     ASSERT_TRUE(k.ok);
     ASSERT_TRUE(r.ok);
     EXPECT_EQ(k.samples, r.samples);
@@ -83,6 +84,16 @@ TEST(Patch, SumsMatchThePlainDefinition) {
       for (int i = 0; i < 3; ++i)
         EXPECT_NEAR(k.quarter[q][i], r.quarter[q][i], 1e-7 * std::abs(r.m[0])) << "level " << level << " quarter " << q << " m" << i;
   }
+  // an occluder (a dark square) and the alignment's cut: its samples take T, alike in both
+  test::Rendered occ = cur;
+  for (int v = 60; v < 120; ++v)
+    for (int u = 100; u < 170; ++u) occ.pixels[static_cast<std::size_t>(v) * sc.cam.width + u] = 0.02;
+  HomographyData od = make_homography_data(m);
+  ASSERT_EQ(prepare_homography_frame(m, od, occ.view()), MomentStatus::ok);
+  const PatchSums ko = patch_sums(m, od, 0, G, photo, 0.08), ro = reference_patch_sums(m, od, 0, G, photo, 0.08);
+  EXPECT_GT(ko.occluded, 2000);
+  EXPECT_EQ(ko.occluded, ro.occluded);
+  for (int i = 0; i < kPatchMoments; ++i) EXPECT_NEAR(ko.m[i], ro.m[i], 1e-7 * std::abs(ro.m[0])) << "occluded m" << i;
   // behind the camera: refused
   Eigen::Matrix3d back = G;
   back.row(2) *= -1;
@@ -156,6 +167,37 @@ TEST(Patch, FeaturesAreUnchangedByTheLightTheAlignmentFits) {
   patch_features(pm, sums_at(sc, m, cMo, unit, 1.3, 0.1), pl, &raw, &L);
   EXPECT_LT((a - b).cwiseAbs().maxCoeff(), 1e-9);
   EXPECT_GT(std::abs(raw[2] - a[2]), 0.05);  // the light not undone reads as depth
+}
+
+// An occluder's pixels, beyond the alignment's cut, take the taught value: the features move by
+// a fraction of what the occluder itself does to them.
+TEST(Patch, AnOccluderBeyondTheCutHardlyMovesTheFeatures) {
+  const Scene sc;
+  const test::Rendered des = test::render_plane(sc.cam, sc.desired, sc.tex);
+  const HomographyModel m = model_of(sc, des);
+  PatchModel pm = make_patch_model(sc.z, 0);
+  const double unit[4] = {1, 0, 0, 0};
+  pm.params.a_star = sums_at(sc, m, sc.desired, unit).m[0];
+  const Pose cMo = start_from(sc.desired, disp(0.03, -0.02, -0.1, 4, -5, 10));
+  const Plane pl = plane_of(truth(cMo, sc.desired), sc.z);
+  const Eigen::Matrix3d G = homography_of(truth(cMo, sc.desired), sc.z);
+  test::Rendered img = test::render_plane(sc.cam, cMo, sc.tex);
+  auto features = [&](const test::Rendered& f, double cut) {
+    HomographyData d = make_homography_data(m);
+    EXPECT_EQ(prepare_homography_frame(m, d, f.view()), MomentStatus::ok);
+    FeatureVector s;
+    FeatureMatrix L;
+    patch_features(pm, patch_sums(m, d, 0, G, unit, cut), pl, &s, &L);
+    return s;
+  };
+  const FeatureVector clean = features(img, INFINITY);
+  for (int v = 40; v < 110; ++v)
+    for (int u = 180; u < 260; ++u) img.pixels[static_cast<std::size_t>(v) * sc.cam.width + u] = 0.95;  // a bright card
+  const FeatureVector raw = features(img, INFINITY), cut = features(img, 0.08);
+  const double moved = (raw - clean).cwiseAbs().maxCoeff(), left = (cut - clean).cwiseAbs().maxCoeff();
+  EXPECT_GT(moved, 5e-3);
+  EXPECT_LT(left, 0.05 * moved) << "moved " << moved << ", left " << left;
+  std::printf("[ occluder ] the features moved %.3g by the card, %.3g with its pixels beyond the cut\n", moved, left);
 }
 
 // The moment law from the thesis's 4.5.1 displacement (every sign of one combination): the
