@@ -14,7 +14,6 @@ namespace {
 // A level pixel whose support is clipped for more than this fraction is left out: strictly
 // at the finest level, where the pose is decided; loosely on the coarser ones, whose wide
 // supports would otherwise leave nothing of a partly overexposed view to acquire on.
-constexpr double kMaxClippedFinest = 0.0, kMaxClippedCoarse = 0.5;
 
 using Vector8d = Eigen::Matrix<double, 8, 1>;
 using Matrix8d = Eigen::Matrix<double, 8, 8>;

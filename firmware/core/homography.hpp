@@ -114,6 +114,9 @@ struct HomographyParams {
 };
 
 constexpr int kMaxVerifyCells = 8;
+// A level pixel is clipped when more than this fraction of its support is (the finest level:
+// any; coarser: half), in the frame or in the taught image.
+constexpr double kMaxClippedFinest = 0.0, kMaxClippedCoarse = 0.5;
 
 struct HomographyLevel {
   Intrinsics camera;   // the camera of the level

@@ -25,6 +25,8 @@ PHOMO_HOT PatchSums patch_sums(const HomographyModel& model, const HomographyDat
   PatchSums out;
   const HomographyLevel& L = model.levels[static_cast<std::size_t>(level)];
   const double* I = data.current[static_cast<std::size_t>(level)].data();
+  const double* clip = data.unclipped ? nullptr : data.clipped[static_cast<std::size_t>(level)].data();
+  const double lim = L.index == 0 ? kMaxClippedFinest : kMaxClippedCoarse;
   const Intrinsics& c = L.camera;
   const int W = c.width, H = c.height;
   const double umax = W - 1, vmax = H - 1;
@@ -38,19 +40,22 @@ PHOMO_HOT PatchSums patch_sums(const HomographyModel& model, const HomographyDat
   for (int v = 0; v < H; ++v) {
     const double y = L.y[v];
     const double* T = L.desired.data() + static_cast<std::size_t>(v) * W;
+    const double* Tc = L.clipped.data() + static_cast<std::size_t>(v) * W;
     const double wy = G(2, 1) * y + G(2, 2), ny = G(0, 1) * y + G(0, 2), my = G(1, 1) * y + G(1, 2);
     const double gy = photo[0] + photo[2] * y;
     Quad lo[2][3] = {};  // m00, m10, m01 of the row's left and right parts
     for (int u = 0; u < W; u += kQuad) {
       const int n = std::min(kQuad, W - u);
-      Quad x, t;
+      Quad x, t, tc;
       if (n == kQuad) {
         x = load4(L.x.data() + u);
         t = load4(T + u);
+        tc = load4(Tc + u);
       } else {
         const int k1 = u + (n > 1), k2 = u + (n > 2 ? 2 : 0), k3 = u + (n > 3 ? 3 : 0);
         x = Quad{L.x[u], L.x[k1], L.x[k2], L.x[k3]};
         t = Quad{T[u], T[k1], T[k2], T[k3]};
+        tc = Quad{Tc[u], Tc[k1], Tc[k2], Tc[k3]};
       }
       const LQuad live = lane < n;
       const Quad w = g20 * x + wy;
@@ -71,8 +76,17 @@ PHOMO_HOT PatchSums patch_sums(const HomographyModel& model, const HomographyDat
       const Quad i00 = {p0[0], p1[0], p2[0], p3[0]}, i01 = {p0[1], p1[1], p2[1], p3[1]};
       const Quad i10 = {p0[W], p1[W], p2[W], p3[W]}, i11 = {p0[W + 1], p1[W + 1], p2[W + 1], p3[W + 1]};
       const Quad Ib = (1 - fv) * ((1 - fu) * i00 + fu * i01) + fv * ((1 - fu) * i10 + fu * i11);
+      Quad cl = {};
+      if (clip) {
+        auto worst = [&](int a) {
+          const double* q = clip + a;
+          return std::max(std::max(q[0], q[1]), std::max(q[W], q[W + 1]));
+        };
+        cl = Quad{worst(at[0]), worst(at[1]), worst(at[2]), worst(at[3])};
+      }
       const Quad gain = gy + c1 * x, e = (Ib - gain * t - c3) * ic0;
-      const LQuad occ = view & ((e < 0 ? -e : e) >= cut);
+      // beyond the cut (an occluder), or clipped in the frame or the taught image: T
+      const LQuad occ = view & (((e < 0 ? -e : e) >= cut) | (tc > lim) | (cl > lim));
       occq -= occ;
       const Quad In = view & ~occ ? (Ib - c3) / gain : t;
       const Quad j = front ? In * (k * (iw * iw * iw)) : quad(0.0);
@@ -144,7 +158,14 @@ PatchSums reference_patch_sums(const HomographyModel& model, const HomographyDat
                           a * b * at(u0 + 1, v0 + 1);
         const double gain = photo[0] + photo[1] * L.x[u] + photo[2] * L.y[v];
         const double t = L.desired[static_cast<std::size_t>(v) * W + u];
-        const bool occluded = std::abs((Ib - gain * t - photo[3]) / photo[0]) >= cut;
+        const double lim = L.index == 0 ? kMaxClippedFinest : kMaxClippedCoarse;
+        bool clipped = L.clipped[static_cast<std::size_t>(v) * W + u] > lim;
+        if (!data.unclipped) {
+          const std::vector<double>& cf = data.clipped[static_cast<std::size_t>(level)];
+          for (int dv = 0; dv < 2; ++dv)
+            for (int du = 0; du < 2; ++du) clipped = clipped || cf[static_cast<std::size_t>(v0 + dv) * W + u0 + du] > lim;
+        }
+        const bool occluded = clipped || std::abs((Ib - gain * t - photo[3]) / photo[0]) >= cut;
         In = occluded ? t : (Ib - photo[3]) / gain;
         ++out.in_view;
         out.occluded += occluded;

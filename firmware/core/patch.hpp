@@ -50,7 +50,7 @@ struct PatchSums {
   double quarter[4][3] = {};
   long samples = 0;  // taught pixels summed
   long in_view = 0;  // of them, those in the frame
-  long occluded = 0; // of those, the ones beyond the cut (they took T, like those out of view)
+  long occluded = 0; // of those, the ones beyond the cut or clipped (they took T, like those out of view)
   bool ok = false;   // every sample in front of the camera, the sums finite, m00 > 0
 };
 
@@ -58,7 +58,9 @@ struct PatchSums {
 // frame's level of the same index (after prepare_homography_frame). cut: the alignment's robust
 // cut (HomographyResult::cut): a sample seen with |compensated error| (I - (c0 + c1 u_x + c2 u_y)
 // T - c3) / c0 at least this is what the taught image and the light do not explain (an occluder)
-// and takes T(u) like a sample out of view; INFINITY: every sample seen is measured.
+// and takes T(u) like a sample out of view; INFINITY: every sample seen is measured. So does a
+// sample clipped (black or white) in the frame or in the taught image: it tells nothing of the
+// light (the alignment leaves the same pixels out).
 // Allocation-free.
 PatchSums patch_sums(const HomographyModel& model, const HomographyData& data, int level,
                      const Eigen::Matrix3d& G, const double photo[4], double cut = INFINITY);

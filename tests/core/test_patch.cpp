@@ -46,9 +46,9 @@ HomographyModel model_of(const Scene& sc, const test::Rendered& des) {
 
 // The sums at the true G of a pose (no alignment: what is tested is the moments and their L).
 PatchSums sums_at(const Scene& sc, const HomographyModel& m, const Pose& cMo, const double photo[4], double gain = 1.0,
-                  double bias = 0.0) {
+                  double bias = 0.0, bool clamp = false) {
   test::Rendered img = test::render_plane(sc.cam, cMo, sc.tex);
-  for (double& p : img.pixels) p = gain * p + bias;
+  for (double& p : img.pixels) p = clamp ? std::clamp(gain * p + bias, 0.0, 1.0) : gain * p + bias;
   HomographyData d = make_homography_data(m);
   EXPECT_EQ(prepare_homography_frame(m, d, img.view()), MomentStatus::ok);
   return patch_sums(m, d, 0, homography_of(truth(cMo, sc.desired), sc.z), photo);
@@ -167,6 +167,26 @@ TEST(Patch, FeaturesAreUnchangedByTheLightTheAlignmentFits) {
   patch_features(pm, sums_at(sc, m, cMo, unit, 1.3, 0.1), pl, &raw, &L);
   EXPECT_LT((a - b).cwiseAbs().maxCoeff(), 1e-9);
   EXPECT_GT(std::abs(raw[2] - a[2]), 0.05);  // the light not undone reads as depth
+  // a gain that clips the bright parts white: the clipped samples take T, the others the light
+  // undone (without: the white parts read darker than taught, 17 cm of depth at gain 1.6)
+  auto sums8 = [&](double gain, const double photo[4]) {  // the frame in 8 bits, white at 255
+    test::Rendered img = test::render_plane(sc.cam, cMo, sc.tex);
+    for (double& p : img.pixels) p = std::clamp(gain * p, 0.0, 1.0);
+    const std::vector<std::uint8_t> q = test::quantize(img, PixelType::u8, sc.cam.width);
+    HomographyData d = make_homography_data(m);
+    EXPECT_EQ(prepare_homography_frame(m, d, ImageView{q.data(), sc.cam.width, sc.cam.height,
+                                                      static_cast<std::size_t>(sc.cam.width), PixelType::u8}),
+              MomentStatus::ok);
+    return patch_sums(m, d, 0, homography_of(truth(cMo, sc.desired), sc.z), photo);
+  };
+  const double bright[4] = {1.6, 0, 0, 0};
+  const PatchSums clipped = sums8(1.6, bright), plain8 = sums8(1.0, unit);
+  EXPECT_GT(clipped.occluded, clipped.samples / 50);
+  EXPECT_EQ(plain8.occluded, 0);
+  FeatureVector c, c0;
+  patch_features(pm, clipped, pl, &c, &L);
+  patch_features(pm, plain8, pl, &c0, &L);
+  EXPECT_LT((c0 - c).cwiseAbs().maxCoeff(), 2e-4) << "clipped " << clipped.occluded << " of " << clipped.samples;
 }
 
 // An occluder's pixels, beyond the alignment's cut, take the taught value: the features move by
