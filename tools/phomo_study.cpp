@@ -996,11 +996,20 @@ int main(int argc, char** argv) {
                                  {"false_converged", per_cond[c][2]}});
       std::array<int, 6> task_cols;
       sum["methods"][m.name] = {{"kind", method_name(m.servo.method)},
-                                {"weight", m.servo.method == Method::luminance ? "-" : weight_name(m.servo.weight.kind)},
+                                // what the kind uses: the alignment's kinds weigh no moment (patch: its own
+                                // six features, homography: the pose), luminance has no L-hat
+                                {"weight", m.servo.method == Method::luminance || uses_alignment(m.servo.method)
+                                               ? "-"
+                                               : weight_name(m.servo.weight.kind)},
                                 {"dof", task_columns(m.servo, &task_cols)},
-                                {"features", m.servo.features.size()},
-                                {"border", m.servo.weight.kind == WeightKind::none ? 0.0 : m.border},
-                                {"lhat", m.servo.method == Method::luminance ? "-" : lhat_mode_name(m.servo.control.lhat)},
+                                // the entries of the law's error (status_t.nfeatures): homography's pose, 6
+                                {"features", m.servo.method == Method::homography ? 6
+                                             : m.servo.method == Method::patch   ? task_columns(m.servo, &task_cols)
+                                                                                 : m.servo.features.size()},
+                                {"border", m.servo.weight.kind == WeightKind::none || uses_alignment(m.servo.method) ? 0.0 : m.border},
+                                {"lhat", m.servo.method == Method::luminance || m.servo.method == Method::homography
+                                             ? "-"
+                                             : lhat_mode_name(m.servo.control.lhat)},
                                 {"rate", n ? static_cast<double>(ok) / n : 0.0},
                                 {"converged", ok},
                                 {"total", n},

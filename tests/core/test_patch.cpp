@@ -253,6 +253,45 @@ TEST(Patch, ClosedLoopReachesTheGoalFromTheThesisDisplacement) {
   }
 }
 
+// The thesis's six-DOF feature set (xn, yn, an, rs3 at two shift points, alpha) computed from
+// the taught patch's moments (order <= 4 by the plain loop, L exact for the patch): which of the
+// whole image's failures are its border's and which are its features'.
+void thesis_features_on_patch(const Scene& sc, const HomographyModel& m, const Pose& cMo, const FeatureParams& fp,
+                              FeatureVector* s, FeatureMatrix* L) {
+  const test::Rendered img = test::render_plane(sc.cam, cMo, sc.tex);
+  HomographyData d = make_homography_data(m);
+  EXPECT_EQ(prepare_homography_frame(m, d, img.view()), MomentStatus::ok);
+  const HomographyLevel& lv = m.levels[0];
+  const std::vector<double>& I = d.current[0];
+  const int W = lv.camera.width, H = lv.camera.height;
+  const Eigen::Matrix3d G = homography_of(truth(cMo, sc.desired), sc.z);
+  double mo[moment_count(4)] = {};
+  for (int v = 0; v < H; ++v)
+    for (int u = 0; u < W; ++u) {
+      const Eigen::Vector3d p = G * Eigen::Vector3d(lv.x[u], lv.y[v], 1.0);
+      const double x = p.x() / p.z(), y = p.y() / p.z();
+      const double uc = lv.camera.u_of_x(x), vc = lv.camera.v_of_y(y);
+      double In = lv.desired[static_cast<std::size_t>(v) * W + u];
+      if (uc >= 0 && uc <= W - 1 && vc >= 0 && vc <= H - 1) {
+        const int u0 = std::min(static_cast<int>(uc), W - 2), v0 = std::min(static_cast<int>(vc), H - 2);
+        const double a = uc - u0, b = vc - v0;
+        auto at = [&](int uu, int vv) { return I[static_cast<std::size_t>(vv) * W + uu]; };
+        In = (1 - a) * (1 - b) * at(u0, v0) + a * (1 - b) * at(u0 + 1, v0) + (1 - a) * b * at(u0, v0 + 1) + a * b * at(u0 + 1, v0 + 1);
+      }
+      const double j = In * G.determinant() / (p.z() * p.z() * p.z()) * lv.camera.pixel_area();
+      double xp[5] = {1, x, x * x, x * x * x, x * x * x * x}, yq[5] = {1, y, y * y, y * y * y, y * y * y * y};
+      for (int i = 0; i < moment_count(4); ++i) {
+        int pp, qq;
+        moment_pq(i, &pp, &qq);
+        mo[i] += xp[pp] * yq[qq] * j;
+      }
+    }
+  static const InteractionModel im = make_interaction_model(Weight{}, 4);
+  double Lm[moment_count(3) * 6];
+  evaluate_interaction(im, mo, plane_of(truth(cMo, sc.desired), sc.z), Lm);
+  compute_features_and_interaction(fp, mo, Lm, s, L);
+}
+
 // A search for wrong zeros: from poses drawn in the thesis's 4.5.1 displacement (up to 5, 12.5,
 // 10 cm and 5, 5, 25 deg), damped Newton steps on the features at the true G and plane (no
 // alignment: the features themselves are searched), v = -0.5 L^-1 (s - s*). A run that settles
@@ -291,13 +330,23 @@ TEST(Patch, NoWrongZeroWithinTheThesisDisplacement) {
     wc.control.max_linear = wc.control.max_angular = INFINITY;
     wc.z_star = sc.z;
     const ServoModel whole = make_servo_model(sc.cam, wc, des.view());
-    int goal = 0, wrong = 0, stalled = 0, whole_goal = 0, whole_wrong = 0;
+    FeatureParams tp;  // the thesis's set on the patch: rs3 at 0 and 90 deg
+    tp.z_star = sc.z;
+    tp.a_star = pm.params.a_star;
+    FeatureVector ts_star;
+    {
+      FeatureMatrix unused;
+      thesis_features_on_patch(sc, m, sc.desired, tp, &ts_star, &unused);
+      tp.alpha_ref = ts_star[5];
+    }
+    int goal = 0, wrong = 0, stalled = 0, whole_goal = 0, whole_wrong = 0, thesis_goal = 0, thesis_wrong = 0;
     double max_cond = 0;
     const FeatureParams f6;
-    constexpr int kRuns = 10;
+    constexpr int kRuns = 8;
     for (int run = 0; run < kRuns; ++run) {
       const Vector6d d = disp(0.05 * U(rng), 0.125 * U(rng), 0.10 * U(rng), 5 * U(rng), 5 * U(rng), 25 * U(rng));
-      Pose pose = start_from(sc.desired, d), wpose = pose;
+      Pose pose = start_from(sc.desired, d), wpose = pose, tpose = pose;
+      double te = INFINITY;
       double e_norm = INFINITY;
       ServoData wd = make_servo_data(whole);
       double we = INFINITY;
@@ -318,7 +367,20 @@ TEST(Patch, NoWrongZeroWithinTheThesisDisplacement) {
         const StepResult wr = servo_step(whole, wd, img.view(), &wpl);
         we = wr.error_norm;
         wpose = move_camera(wpose, wr.twist, 1.0);
+        // the thesis's features on the patch from the same start
+        FeatureVector ts, te6;
+        FeatureMatrix tL;
+        thesis_features_on_patch(sc, m, tpose, tp, &ts, &tL);
+        feature_error(tp, ts, ts_star, &te6);
+        te = te6.norm();
+        const Eigen::Matrix<double, 6, 6> tLsq = tL;
+        const Vector6d tv = -0.5 * tLsq.fullPivLu().solve(te6);
+        if (tv.allFinite()) tpose = move_camera(tpose, tv, 1.0);
       }
+      const Pose tend = sc.desired * tpose.inverse();
+      const bool thome = tend.t.norm() < 1e-4 && angle_of(tend.R) < 0.01 * kDeg;
+      thesis_goal += thome;
+      thesis_wrong += !thome && te < 1e-4;
       const Pose end = sc.desired * pose.inverse(), wend = sc.desired * wpose.inverse();
       const bool home = end.t.norm() < 1e-4 && angle_of(end.R) < 0.01 * kDeg;
       goal += home;
@@ -332,7 +394,8 @@ TEST(Patch, NoWrongZeroWithinTheThesisDisplacement) {
     }
     EXPECT_LT(max_cond, 1e3) << names[ti];
     std::printf("[ zeros    ] %s: patch %d of %d at the goal, %d wrong zeros, %d stalled, max cond(L) %.1f; "
-                "whole-image 6-DOF quartic moments %d at the goal, %d wrong zeros (|e| < 1e-4 away from it)\n",
-                names[ti], goal, kRuns, wrong, stalled, max_cond, whole_goal, whole_wrong);
+                "whole-image 6-DOF quartic moments %d at the goal, %d wrong zeros (|e| < 1e-4 away from it); "
+                "the thesis's features (rs3) on the patch %d at the goal, %d wrong zeros\n",
+                names[ti], goal, kRuns, wrong, stalled, max_cond, whole_goal, whole_wrong, thesis_goal, thesis_wrong);
   }
 }

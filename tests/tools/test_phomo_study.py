@@ -269,7 +269,8 @@ methods:
     assert "2 to run (2 done)" in err and list(both["methods"]) == ["default", "other"]
     assert both["methods"]["default"] == summary["methods"]["default"]
     assert summary["displacement"]["translation_m"] == [0.05, 0.125, 0.10]
-    assert summary["methods"]["default"]["dof"] == 6 and summary["methods"]["default"]["features"] == 4
+    assert summary["methods"]["default"]["dof"] == 6 and summary["methods"]["default"]["features"] == 6
+    assert summary["methods"]["default"]["weight"] == "-" and summary["methods"]["default"]["lhat"] == "-"
     bad = study("--spec", spec, "--out", tmp_path / "o", "--methods", "nosuch")
     assert bad.returncode != 0 and "no method nosuch" in bad.stderr
     # explicit starting poses: the same pose as the desired one is a start at the goal
