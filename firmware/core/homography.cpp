@@ -307,17 +307,7 @@ PHOMO_HOT void accumulate(const HomographyLevel& L, const double* I, const doubl
       const int n = std::min(kQuad, W - 1 - u);
       // vectors built whole (from a load, or an initializer), never lane by lane: a vector
       // written a lane at a time through memory is read back only after the stores drain
-      Quad x, t, tc;
-      if (n == kQuad) {
-        x = load4(L.x.data() + u);
-        t = load4(T + u);
-        tc = load4(Tc + u);
-      } else {
-        const int k1 = u + (n > 1), k2 = u + (n > 2 ? 2 : 0), k3 = u + (n > 3 ? 3 : 0);
-        x = Quad{L.x[u], L.x[k1], L.x[k2], L.x[k3]};
-        t = Quad{T[u], T[k1], T[k2], T[k3]};
-        tc = Quad{Tc[u], Tc[k1], Tc[k2], Tc[k3]};
-      }
+      const Quad x = load_lanes(L.x.data() + u, n), t = load_lanes(T + u, n), tc = load_lanes(Tc + u, n);
       const Quad w = g20 * x + wy;
       const LQuad front = (w > 1e-9) & (lane < n);
       const Quad iw = 1.0 / (front ? w : quad(1.0));
@@ -325,24 +315,11 @@ PHOMO_HOT void accumulate(const HomographyLevel& L, const double* I, const doubl
       const Quad vcr = c.cy + c.fy * (g10 * x + my) * iw;
       const LQuad view = front & (ucr >= 0) & (ucr <= umax) & (vcr >= 0) & (vcr <= vmax);
       const Quad uc = view ? ucr : quad(0.0), vc = view ? vcr : quad(0.0);
-      IQuad u0 = __builtin_convertvector(uc, IQuad), v0 = __builtin_convertvector(vc, IQuad);
-      u0 = u0 >= Wc - 1 ? IQuad{} + (Wc - 2) : u0;
-      v0 = v0 >= Hc - 1 ? IQuad{} + (Hc - 2) : v0;
-      const Quad fu = uc - __builtin_convertvector(u0, Quad), fv = vc - __builtin_convertvector(v0, Quad);
-      const IQuad at = v0 * Wc + u0;
-      const double *p0 = I + at[0], *p1 = I + at[1], *p2 = I + at[2], *p3 = I + at[3];
-      const Quad i00 = {p0[0], p1[0], p2[0], p3[0]}, i01 = {p0[1], p1[1], p2[1], p3[1]};
-      const Quad i10 = {p0[Wc], p1[Wc], p2[Wc], p3[Wc]}, i11 = {p0[Wc + 1], p1[Wc + 1], p2[Wc + 1], p3[Wc + 1]};
-      Quad cl = {};
-      if (clip) {
-        auto worst = [&](int k) {
-          const double* c = clip + k;
-          return std::max(std::max(c[0], c[1]), std::max(c[Wc], c[Wc + 1]));
-        };
-        cl = Quad{worst(at[0]), worst(at[1]), worst(at[2]), worst(at[3])};
-      }
+      IQuad at;
+      const Quad Ib = bilinear_lanes(I, Wc, Hc, uc, vc, &at);
+      const Quad cl = clip ? worst_of_four(clip, Wc, at) : Quad{};
       const LQuad used = view & (tc <= lim) & (cl <= lim);
-      const Quad Iw = view ? (1 - fv) * ((1 - fu) * i00 + fu * i01) + fv * ((1 - fu) * i10 + fu * i11) : quad(0.0);
+      const Quad Iw = view ? Ib : quad(0.0);
       const Quad xt = x * t;
       const Quad e = used ? (Iw - (gy + c1 * x) * t - c3) * ic0 : quad(0.0);
       const Quad ae = e < 0 ? -e : e;

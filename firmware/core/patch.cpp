@@ -46,17 +46,7 @@ PHOMO_HOT PatchSums patch_sums(const HomographyModel& model, const HomographyDat
     Quad lo[2][3] = {};  // m00, m10, m01 of the row's left and right parts
     for (int u = 0; u < W; u += kQuad) {
       const int n = std::min(kQuad, W - u);
-      Quad x, t, tc;
-      if (n == kQuad) {
-        x = load4(L.x.data() + u);
-        t = load4(T + u);
-        tc = load4(Tc + u);
-      } else {
-        const int k1 = u + (n > 1), k2 = u + (n > 2 ? 2 : 0), k3 = u + (n > 3 ? 3 : 0);
-        x = Quad{L.x[u], L.x[k1], L.x[k2], L.x[k3]};
-        t = Quad{T[u], T[k1], T[k2], T[k3]};
-        tc = Quad{Tc[u], Tc[k1], Tc[k2], Tc[k3]};
-      }
+      const Quad x = load_lanes(L.x.data() + u, n), t = load_lanes(T + u, n), tc = load_lanes(Tc + u, n);
       const LQuad live = lane < n;
       const Quad w = g20 * x + wy;
       const LQuad front = live & (w > 1e-9);
@@ -67,23 +57,9 @@ PHOMO_HOT PatchSums patch_sums(const HomographyModel& model, const HomographyDat
       const LQuad view = front & (ucr >= 0) & (ucr <= umax) & (vcr >= 0) & (vcr <= vmax);
       seenq -= view;
       const Quad uc = view ? ucr : quad(0.0), vc = view ? vcr : quad(0.0);
-      IQuad u0 = __builtin_convertvector(uc, IQuad), v0 = __builtin_convertvector(vc, IQuad);
-      u0 = u0 >= W - 1 ? IQuad{} + (W - 2) : u0;
-      v0 = v0 >= H - 1 ? IQuad{} + (H - 2) : v0;
-      const Quad fu = uc - __builtin_convertvector(u0, Quad), fv = vc - __builtin_convertvector(v0, Quad);
-      const IQuad at = v0 * W + u0;
-      const double *p0 = I + at[0], *p1 = I + at[1], *p2 = I + at[2], *p3 = I + at[3];
-      const Quad i00 = {p0[0], p1[0], p2[0], p3[0]}, i01 = {p0[1], p1[1], p2[1], p3[1]};
-      const Quad i10 = {p0[W], p1[W], p2[W], p3[W]}, i11 = {p0[W + 1], p1[W + 1], p2[W + 1], p3[W + 1]};
-      const Quad Ib = (1 - fv) * ((1 - fu) * i00 + fu * i01) + fv * ((1 - fu) * i10 + fu * i11);
-      Quad cl = {};
-      if (clip) {
-        auto worst = [&](int a) {
-          const double* q = clip + a;
-          return std::max(std::max(q[0], q[1]), std::max(q[W], q[W + 1]));
-        };
-        cl = Quad{worst(at[0]), worst(at[1]), worst(at[2]), worst(at[3])};
-      }
+      IQuad at;
+      const Quad Ib = bilinear_lanes(I, W, H, uc, vc, &at);
+      const Quad cl = clip ? worst_of_four(clip, W, at) : Quad{};
       const Quad gain = gy + c1 * x, e = (Ib - gain * t - c3) * ic0;
       // beyond the cut (an occluder), or clipped in the frame or the taught image: T
       const LQuad occ = view & (((e < 0 ? -e : e) >= cut) | (tc > lim) | (cl > lim));

@@ -140,6 +140,37 @@ namespace {
 StepStatus status_of(MomentStatus s) {
   return s == MomentStatus::size_mismatch ? StepStatus::size_mismatch : StepStatus::bad_image;
 }
+// The moment law on r's L and e: v = -gain Lhat^-1 e with the configured Lhat, L* when that is
+// damped (the way down), the status set (fallback_desired, damped, non_finite: zero twist).
+void moment_law(const ControlParams& control, const FeatureParams& f, const FeatureMatrix& L_star, StepResult* r) {
+  FeatureMatrix Lhat;
+  lhat_from(control.lhat, r->L, L_star, &Lhat);
+  ControlResult cr = control_step(control, f, Lhat, r->e);
+  if (cr.damped && control.lhat != LhatMode::desired) {  // the way down: L*
+    const ControlResult cs = control_step(control, f, L_star, r->e);
+    if (!cs.damped) r->status = StepStatus::fallback_desired;
+    cr = cs;
+  }
+  r->twist = cr.twist;
+  r->condition = cr.condition;
+  r->saturated = cr.saturated;
+  if (!cr.finite) {
+    r->status = StepStatus::non_finite;
+    r->twist.setZero();
+  } else if (cr.damped) {
+    r->status = StepStatus::damped;
+  }
+}
+
+// A bounded run of damped steps, then the final hold with its reason.
+void bound_damped_run(const ControlParams& control, int* damped_frames, StepResult* r) {
+  *damped_frames = r->status == StepStatus::damped ? *damped_frames + 1 : 0;
+  if (*damped_frames > control.max_damped_frames) {
+    r->status = StepStatus::ill_conditioned;
+    r->twist.setZero();
+  }
+}
+
 // The alignment of the frame (homography and patch): false, with the status set, when there is
 // none to act on; else cMc* decomposed and the estimate (c*t_c / Z*, theta-u) filled.
 bool align_step(const ServoModel& model, ServoData& data, const ImageView& image, StepResult* r, Pose* cMcs) {
@@ -251,29 +282,13 @@ StepResult patch_step(const ServoModel& model, ServoData& data, const ImageView&
   const FeatureMatrix& L_star = model.L_star;
   feature_error(f, r.s, model.s_star, &r.e);
   r.error_norm = r.e.norm();
-  FeatureMatrix Lhat;
-  lhat_from(c.control.lhat, r.L, L_star, &Lhat);
-  ControlResult cr = control_step(c.control, f, Lhat, r.e);
-  if (cr.damped && c.control.lhat != LhatMode::desired) {  // the way down: L*
-    const ControlResult cs = control_step(c.control, f, L_star, r.e);
-    if (!cs.damped) r.status = StepStatus::fallback_desired;
-    cr = cs;
-  }
-  r.twist = cr.twist;
-  r.condition = cr.condition;
-  r.saturated = cr.saturated;
-  if (!cr.finite || !r.e.allFinite()) {
+  if (!r.e.allFinite()) {
     r.status = StepStatus::non_finite;
-    r.twist.setZero();
     r.e.setZero();
-  } else if (cr.damped) {
-    r.status = StepStatus::damped;
+    return r;
   }
-  data.damped_frames = r.status == StepStatus::damped ? data.damped_frames + 1 : 0;
-  if (data.damped_frames > c.control.max_damped_frames) {
-    r.status = StepStatus::ill_conditioned;
-    r.twist.setZero();
-  }
+  moment_law(c.control, f, L_star, &r);
+  bound_damped_run(c.control, &data.damped_frames, &r);
   return r;
 }
 
@@ -330,19 +345,7 @@ StepResult servo_step(const ServoModel& model, ServoData& data, const ImageView&
   }
 
   if (mode == ServoMode::moments) {
-    FeatureMatrix Lhat;
-    lhat_from(c.control.lhat, r.L, model.L_star, &Lhat);
-    ControlResult cr = control_step(c.control, model.moments.features, Lhat, r.e);
-    if (cr.damped && c.control.lhat != LhatMode::desired) {  // the way down: L*
-      const ControlResult cs = control_step(c.control, model.moments.features, model.L_star, r.e);
-      if (!cs.damped) r.status = StepStatus::fallback_desired;
-      cr = cs;
-    }
-    r.twist = cr.twist;
-    r.condition = cr.condition;
-    r.saturated = cr.saturated;
-    if (!cr.finite) r.status = StepStatus::non_finite;
-    else if (cr.damped) r.status = StepStatus::damped;
+    moment_law(c.control, model.moments.features, model.L_star, &r);
   } else {
     LuminanceResult lr;
     const bool fine = data.level == 1 && model.has_fine_level();
@@ -377,12 +380,7 @@ StepResult servo_step(const ServoModel& model, ServoData& data, const ImageView&
       if (c.method == Method::hybrid) data.mode = ServoMode::moments;  // the moments' turn next frame
     }
   }
-  // A bounded run of damped steps, then the final hold with its reason.
-  data.damped_frames = r.status == StepStatus::damped ? data.damped_frames + 1 : 0;
-  if (data.damped_frames > c.control.max_damped_frames) {
-    r.status = StepStatus::ill_conditioned;
-    r.twist.setZero();
-  }
+  bound_damped_run(c.control, &data.damped_frames, &r);
   if (data.mode == ServoMode::moments) {
     data.ssd_at_switch = 0;
     if (c.method == Method::hybrid) data.level = 0;  // a new luminance phase starts coarse

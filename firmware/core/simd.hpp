@@ -46,6 +46,40 @@ inline FQuad load4f(const float* p) {
 inline double hsum(const Quad& b) { return (b[0] + b[1]) + (b[2] + b[3]); }
 inline bool any(const LQuad& m) { return (m[0] | m[1] | m[2] | m[3]) != 0; }
 
+// The first n (1 to kQuad) values from p as a vector built whole (a load, or an initializer
+// whose missing lanes repeat p[0]): never lane by lane, since a vector written a lane at a time
+// through memory is read back only after the stores drain.
+__attribute__((always_inline)) inline Quad load_lanes(const double* p, int n) {
+  if (n == kQuad) return load4(p);
+  return Quad{p[0], p[n > 1 ? 1 : 0], p[n > 2 ? 2 : 0], p[n > 3 ? 3 : 0]};
+}
+
+// Bilinear samples of a row-major W x H image (W, H >= 2) at (u, v) in [0, W-1] x [0, H-1]
+// lane by lane (a lane not to be sampled passes 0, 0), and each lane's top-left pixel index.
+__attribute__((always_inline)) inline Quad bilinear_lanes(const double* I, int W, int H, const Quad& u, const Quad& v,
+                                                          IQuad* at_out) {
+  IQuad u0 = __builtin_convertvector(u, IQuad), v0 = __builtin_convertvector(v, IQuad);
+  u0 = u0 >= W - 1 ? IQuad{} + (W - 2) : u0;
+  v0 = v0 >= H - 1 ? IQuad{} + (H - 2) : v0;
+  const Quad fu = u - __builtin_convertvector(u0, Quad), fv = v - __builtin_convertvector(v0, Quad);
+  const IQuad at = v0 * W + u0;
+  const double *p0 = I + at[0], *p1 = I + at[1], *p2 = I + at[2], *p3 = I + at[3];
+  const Quad i00 = {p0[0], p1[0], p2[0], p3[0]}, i01 = {p0[1], p1[1], p2[1], p3[1]};
+  const Quad i10 = {p0[W], p1[W], p2[W], p3[W]}, i11 = {p0[W + 1], p1[W + 1], p2[W + 1], p3[W + 1]};
+  *at_out = at;
+  return (1 - fv) * ((1 - fu) * i00 + fu * i01) + fv * ((1 - fu) * i10 + fu * i11);
+}
+
+// The largest of the 2 x 2 values of a row-major image of width W at each lane's index at.
+__attribute__((always_inline)) inline Quad worst_of_four(const double* c, int W, const IQuad& at) {
+  auto worst = [&](int k) {
+    const double* q = c + k;
+    const double a = q[0] > q[1] ? q[0] : q[1], b = q[W] > q[W + 1] ? q[W] : q[W + 1];
+    return a > b ? a : b;
+  };
+  return Quad{worst(at[0]), worst(at[1]), worst(at[2]), worst(at[3])};
+}
+
 inline Block load(const double* p) {
   Block b;
   std::memcpy(&b, p, sizeof b);

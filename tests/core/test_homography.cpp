@@ -11,24 +11,13 @@
 
 #include "homography.hpp"
 #include "plane_render.hpp"
+#include "poses.hpp"
 #include "servo.hpp"
 
 using namespace phomo;
+using namespace phomo::test;  // poses.hpp
 
 namespace {
-
-constexpr double kDeg = M_PI / 180.0;
-
-Vector6d disp(double tx, double ty, double tz, double rx_deg, double ry_deg, double rz_deg) {
-  Vector6d d;
-  d << tx, ty, tz, rx_deg * kDeg, ry_deg * kDeg, rz_deg * kDeg;
-  return d;
-}
-
-// The start cMo from the displacement c*Mc of the thesis's experiments.
-Pose start_from(const Pose& desired, const Vector6d& d) { return pose_from_vector(d).inverse() * desired; }
-
-double angle_of(const Eigen::Matrix3d& R) { return theta_u_from_rotation(R).norm(); }
 
 TEST(Homography, DecompositionRecoversThePose) {
   std::mt19937 rng(7);
@@ -94,9 +83,6 @@ struct Scene {
   Pose desired = pose_from_vector((Vector6d() << 0, 0, 1.2, 0, 0, 0).finished());
   test::Texture tex = test::blob_texture(3);
 };
-
-// cMc* of a start, from the poses: X_c = cMo oMc* X_c*
-Pose truth(const Pose& cMo, const Pose& desired) { return cMo * desired.inverse(); }
 
 // The homography servo taught at the scene's desired pose.
 ServoConfig homography_config(const Scene& sc, int dof = 0, bool speed_limits = true) {

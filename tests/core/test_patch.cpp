@@ -14,22 +14,13 @@
 #include "homography.hpp"
 #include "patch.hpp"
 #include "plane_render.hpp"
+#include "poses.hpp"
 #include "servo.hpp"
 
 using namespace phomo;
+using namespace phomo::test;  // poses.hpp
 
 namespace {
-
-constexpr double kDeg = M_PI / 180.0;
-
-Vector6d disp(double tx, double ty, double tz, double rx_deg, double ry_deg, double rz_deg) {
-  Vector6d d;
-  d << tx, ty, tz, rx_deg * kDeg, ry_deg * kDeg, rz_deg * kDeg;
-  return d;
-}
-Pose start_from(const Pose& desired, const Vector6d& d) { return pose_from_vector(d).inverse() * desired; }
-Pose truth(const Pose& cMo, const Pose& desired) { return cMo * desired.inverse(); }
-double angle_of(const Eigen::Matrix3d& R) { return theta_u_from_rotation(R).norm(); }
 
 struct Scene {
   Intrinsics cam = test::fd_camera();

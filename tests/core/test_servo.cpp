@@ -6,15 +6,15 @@
 #include <cstdio>
 
 #include "plane_render.hpp"
+#include "poses.hpp"
 #include "servo.hpp"
 
 using namespace phomo;
+using namespace phomo::test;  // poses.hpp
 
 namespace {
 
 constexpr double kDt = 0.04;
-constexpr double kDeg = M_PI / 180.0;
-
 struct Trace {
   std::vector<double> err;
   std::vector<ServoMode> modes;
@@ -22,18 +22,6 @@ struct Trace {
   double t_err = 0, r_err = 0;  // final pose error: metres, radians
   std::vector<StepStatus> status;
 };
-
-// The initial camera pose from the displacement c*Mc (translation, theta-u) of the
-// thesis's experiments: cMo = (c*Mc)^-1 c*Mo.
-Pose start_from(const Pose& desired, const Vector6d& displacement) {
-  return pose_from_vector(displacement).inverse() * desired;
-}
-
-Vector6d disp(double tx, double ty, double tz, double rx_deg, double ry_deg, double rz_deg) {
-  Vector6d d;
-  d << tx, ty, tz, rx_deg * kDeg, ry_deg * kDeg, rz_deg * kDeg;
-  return d;
-}
 
 Trace simulate(const ServoModel& model, const Pose& desired, Pose pose, const test::Texture& tex,
              int iterations, bool true_plane, bool quantize = false) {
