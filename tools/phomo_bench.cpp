@@ -236,17 +236,20 @@ void bench_size(int w, int h, int frames, std::vector<Result>& out, double* sink
   ServoData d_patch = make_servo_data(patch), d_patch_law = make_servo_data(patch);
   const StepResult patch_r = servo_step(patch, d_patch_law, cur, nullptr);
   steps.push_back({"frame_patch", frames, [&] { return servo_step(patch, d_patch, cur, nullptr).twist[0]; }, {}});
-  steps.push_back({"patch_law", frames, [&] {
-                     const PatchSums ps = patch_sums(patch.homography, d_patch_law.homography, patch.patch.level,
-                                                     patch_r.alignment.G, patch_r.alignment.photo);
-                     FeatureVector s, e;
-                     FeatureMatrix L, Lhat;
-                     patch_features(patch.patch, ps, patch_r.plane, &s, &L);
-                     const FeatureParams f6;
-                     feature_error(f6, s, patch.s_star, &e);
-                     lhat_from(LhatMode::current, L, patch.L_star, &Lhat);
-                     return control_step(patch_cfg.control, f6, Lhat, e).twist[0];
-                   }, {}});
+  auto patch_law = [&](int level) {  // on the last alignment: the sums, features, L, the solve
+    const PatchSums ps = patch_sums(patch.homography, d_patch_law.homography, level, patch_r.alignment.G,
+                                    patch_r.alignment.photo, patch_r.alignment.cut);
+    FeatureVector s, e;
+    FeatureMatrix L, Lhat;
+    patch_features(patch.patch, ps, patch_r.plane, &s, &L);
+    const FeatureParams f6;
+    feature_error(f6, s, patch.s_star, &e);
+    lhat_from(LhatMode::current, L, patch.L_star, &Lhat);
+    return control_step(patch_cfg.control, f6, Lhat, e).twist[0];
+  };
+  steps.push_back({"patch_law", frames, [&] { return patch_law(0); }, {}});
+  // homography.patch_level 1: the sums on the level above the finest (a quarter of the samples)
+  if (patch.homography.levels.size() > 1) steps.push_back({"patch_law_level1", frames, [&] { return patch_law(1); }, {}});
   steps.push_back({"frame_wpm_6dof", frames, [&] { return servo_step(wpm6, d_wpm6, cur, nullptr).twist[0]; }, {}});
   steps.push_back({"frame_pm_4dof", frames, [&] { return servo_step(pm4, d_pm4, cur, nullptr).twist[0]; }, {}});
   steps.push_back({"frame_luminance", frames, [&] { return servo_step(lum, d_lum, cur, nullptr).twist[0]; }, {}});
