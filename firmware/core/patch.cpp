@@ -37,55 +37,61 @@ PHOMO_HOT PatchSums patch_sums(const HomographyModel& model, const HomographyDat
   LQuad behind = {}, seenq = {}, occq = {};
   // order 2 and 3 of the whole patch: x^2, xy, y^2, x^3, x^2 y, x y^2, y^3
   Quad hi[7] = {};
+  // the first column of the patch's right half (u_x >= 0): each row runs its left columns, then its
+  // right ones, so that a group of lanes lies in one half (no blend, fewer live accumulators)
+  int ucut = 0;
+  while (ucut < W && L.x[ucut] < 0) ++ucut;
   for (int v = 0; v < H; ++v) {
     const double y = L.y[v];
     const double* T = L.desired.data() + static_cast<std::size_t>(v) * W;
     const double* Tc = L.clipped.data() + static_cast<std::size_t>(v) * W;
     const double wy = G(2, 1) * y + G(2, 2), ny = G(0, 1) * y + G(0, 2), my = G(1, 1) * y + G(1, 2);
     const double gy = photo[0] + photo[2] * y;
-    Quad lo[2][3] = {};  // m00, m10, m01 of the row's left and right parts
-    for (int u = 0; u < W; u += kQuad) {
-      const int n = std::min(kQuad, W - u);
-      const Quad x = load_lanes(L.x.data() + u, n), t = load_lanes(T + u, n), tc = load_lanes(Tc + u, n);
-      const LQuad live = lane < n;
-      const Quad w = g20 * x + wy;
-      const LQuad front = live & (w > 1e-9);
-      behind |= live & ~front;
-      const Quad iw = 1.0 / (front ? w : quad(1.0));
-      const Quad xc = (g00 * x + ny) * iw, yc = (g10 * x + my) * iw;
-      const Quad ucr = c.cx + c.fx * xc, vcr = c.cy + c.fy * yc;
-      const LQuad view = front & (ucr >= 0) & (ucr <= umax) & (vcr >= 0) & (vcr <= vmax);
-      seenq -= view;
-      const Quad uc = view ? ucr : quad(0.0), vc = view ? vcr : quad(0.0);
-      IQuad at;
-      const Quad Ib = bilinear_lanes(I, W, H, uc, vc, &at);
-      const Quad cl = clip ? worst_of_four(clip, W, at) : Quad{};
-      const Quad gain = gy + c1 * x, e = (Ib - gain * t - c3) * ic0;
-      // beyond the cut (an occluder), or clipped in the frame or the taught image: T
-      const LQuad occ = view & (((e < 0 ? -e : e) >= cut) | (tc > lim) | (cl > lim));
-      occq -= occ;
-      const Quad In = view & ~occ ? (Ib - c3) / gain : t;
-      const Quad j = front ? In * (k * (iw * iw * iw)) : quad(0.0);
-      const LQuad right = x >= 0;
-      const Quad jr = right ? j : quad(0.0), jl = j - jr;
-      lo[0][0] += jl;
-      lo[0][1] += jl * xc;
-      lo[0][2] += jl * yc;
-      lo[1][0] += jr;
-      lo[1][1] += jr * xc;
-      lo[1][2] += jr * yc;
-      const Quad jx = j * xc, jy = j * yc;
-      hi[0] += jx * xc;
-      hi[1] += jx * yc;
-      hi[2] += jy * yc;
-      hi[3] += jx * xc * xc;
-      hi[4] += jx * xc * yc;
-      hi[5] += jx * yc * yc;
-      hi[6] += jy * yc * yc;
-    }
     const int top = y >= 0 ? 2 : 0;
-    for (int h = 0; h < 2; ++h)
-      for (int i = 0; i < 3; ++i) out.quarter[top + h][i] += hsum(lo[h][i]);
+    // columns [u_begin, u_end) of the row into lo (m00, m10, m01 of that half) and hi
+    auto half = [&](int u_begin, int u_end, double* quarter) __attribute__((always_inline)) {
+      Quad lo[3] = {};
+      for (int u = u_begin; u < u_end; u += kQuad) {
+        const int n = std::min(kQuad, u_end - u);
+        const Quad x = load_lanes(L.x.data() + u, n), t = load_lanes(T + u, n), tc = load_lanes(Tc + u, n);
+        const LQuad live = lane < n;
+        const Quad w = g20 * x + wy;
+        const LQuad front = live & (w > 1e-9);
+        behind |= live & ~front;
+        const Quad gain = gy + c1 * x;
+        // one division for both reciprocals: 1 / w and 1 / gain from 1 / (w gain)
+        const Quad r = 1.0 / (front ? w * gain : quad(1.0));
+        const Quad iw = r * gain, igain = r * w;
+        const Quad xc = (g00 * x + ny) * iw, yc = (g10 * x + my) * iw;
+        const Quad ucr = c.cx + c.fx * xc, vcr = c.cy + c.fy * yc;
+        const LQuad view = front & (ucr >= 0) & (ucr <= umax) & (vcr >= 0) & (vcr <= vmax);
+        seenq -= view;
+        const Quad uc = view ? ucr : quad(0.0), vc = view ? vcr : quad(0.0);
+        IQuad at;
+        const Quad Ib = bilinear_lanes(I, W, H, uc, vc, &at);
+        const Quad cl = clip ? worst_of_four(clip, W, at) : Quad{};
+        const Quad e = (Ib - gain * t - c3) * ic0;
+        // beyond the cut (an occluder), or clipped in the frame or the taught image: T
+        const LQuad occ = view & (((e < 0 ? -e : e) >= cut) | (tc > lim) | (cl > lim));
+        occq -= occ;
+        const Quad In = view & ~occ ? (Ib - c3) * igain : t;
+        const Quad j = front ? In * (k * (iw * iw * iw)) : quad(0.0);
+        const Quad jx = j * xc, jy = j * yc;
+        lo[0] += j;
+        lo[1] += jx;
+        lo[2] += jy;
+        hi[0] += jx * xc;
+        hi[1] += jx * yc;
+        hi[2] += jy * yc;
+        hi[3] += jx * xc * xc;
+        hi[4] += jx * xc * yc;
+        hi[5] += jx * yc * yc;
+        hi[6] += jy * yc * yc;
+      }
+      for (int i = 0; i < 3; ++i) quarter[i] += hsum(lo[i]);
+    };
+    half(0, ucut, out.quarter[top]);
+    half(ucut, W, out.quarter[top + 1]);
   }
   for (int i = 0; i < 3; ++i)
     out.m[i] = (out.quarter[0][i] + out.quarter[1][i]) + (out.quarter[2][i] + out.quarter[3][i]);
