@@ -259,7 +259,8 @@ def make(run, out):
         ax[0].legend(fontsize=8, ncol=2, loc="best")
         ax[1].legend(fontsize=8, ncol=2, loc="lower left")
         save(fig, "errors.png", f"{what[0].upper() + what[1:]} against time; shaded: "
-                                + ("the homography mode (yellow), " if method == "homography" else "the luminance phase (blue), ")
+                                + ("the homography mode (yellow), " if method == "homography" else
+                                   "" if method in ("patch", "moments") else "the luminance phase (blue), ")
                                 + "holds (red), converged (green).")
 
         lat = np.array([s.total_us for s in st]) / 1e3
@@ -349,8 +350,9 @@ def make(run, out):
             a.axis("off")
         save(fig, "images.png", "First and last images, the taught image, and last minus desired"
                                 + (" (unaligned: the light of the last frame included)." if run.status and
-                                   run.status[-1].method == "homography" else
-                                   " (the residual the luminance phase drives to zero)."))
+                                   run.status[-1].method in ("homography", "patch") else
+                                   " (the residual the luminance phase drives to zero)." if run.status and
+                                   run.status[-1].method in ("luminance", "hybrid") else "."))
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     ok = summary["converged"]
     head = "CONVERGED" if ok else "NOT CONVERGED"

@@ -264,7 +264,9 @@ def test_report_killed_at_random_instants_is_old_or_new_never_broken(run_log, tm
     ("homography", 6, 6, ["tx/Z*", "ty/Z*", "tz/Z*", "thetau_x", "thetau_y", "thetau_z"], "pose error"),
     ("homography", 6, 4, ["X/Z*", "Y/Z*", "Z/Z*", "(0) tilt x", "(0) tilt y", "-phi_z"], "pose error"),
     ("moments", 6, 6, ["xn", "yn", "an", "rs_p1", "rs_p2", "alpha"], "feature errors"),
-    ("hybrid", 4, 4, ["xn", "yn", "an", "alpha"], "feature errors")])
+    ("hybrid", 4, 4, ["xn", "yn", "an", "alpha"], "feature errors"),
+    ("patch", 6, 6, ["xn", "yn", "an", "tx", "ty", "alpha"], "patch feature errors"),
+    ("patch", 4, 4, ["xn", "yn", "an", "alpha"], "patch feature errors")])
 def test_monitor_and_report_name_what_each_kind_drives_to_zero(tmp_path, method, n, dof, labels, kind):
     """Issue 24: the monitor and the report named the moment features for the homography's
     pose error, and the monitor never showed CONVERGED once the plant stopped."""
