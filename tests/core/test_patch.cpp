@@ -45,6 +45,15 @@ PatchSums sums_at(const Scene& sc, const HomographyModel& m, const Pose& cMo, co
   return patch_sums(m, d, 0, homography_of(truth(cMo, sc.desired), sc.z), photo);
 }
 
+// The patch model taught at the scene's desired pose: a* from the taught sums (alpha's branch left
+// principal: the tests compare features, not errors).
+PatchModel taught_patch_model(const Scene& sc, const HomographyModel& m) {
+  PatchModel pm = make_patch_model(sc.z, 0);
+  const double unit[4] = {1, 0, 0, 0};
+  pm.params.a_star = sums_at(sc, m, sc.desired, unit).m[0];
+  return pm;
+}
+
 }  // namespace
 
 // The kernel (powers by products, the Jacobian in closed form det G / w^3, quarters by row and
@@ -98,12 +107,8 @@ TEST(Patch, InteractionMatchesFiniteDifferencesOfRenderedFrames) {
   const Scene sc;
   const test::Rendered des = test::render_plane(sc.cam, sc.desired, sc.tex);
   const HomographyModel m = model_of(sc, des);
-  PatchModel pm = make_patch_model(sc.z, 0);
+  const PatchModel pm = taught_patch_model(sc, m);
   const double unit[4] = {1, 0, 0, 0};
-  {
-    const PatchSums s0 = sums_at(sc, m, sc.desired, unit);
-    pm.params.a_star = s0.m[0];
-  }
   const Vector6d starts[3] = {Vector6d::Zero(), disp(0.03, -0.02, -0.30, 6, -8, 15), disp(0.08, 0.05, 0.05, -4, 3, -20)};
   const double h = 1e-3;
   for (int c = 0; c < 3; ++c) {
@@ -141,13 +146,7 @@ TEST(Patch, FeaturesAreUnchangedByTheLightTheAlignmentFits) {
   const Scene sc;
   const test::Rendered des = test::render_plane(sc.cam, sc.desired, sc.tex);
   const HomographyModel m = model_of(sc, des);
-  const PatchModel pm = [&] {
-    PatchModel p = make_patch_model(sc.z, 0);
-    const double unit[4] = {1, 0, 0, 0};
-    const PatchSums s0 = sums_at(sc, m, sc.desired, unit);
-    p.params.a_star = s0.m[0];
-    return p;
-  }();
+  const PatchModel pm = taught_patch_model(sc, m);
   const Pose cMo = start_from(sc.desired, disp(0.03, -0.02, -0.2, 6, -8, 15));
   const Plane pl = plane_of(truth(cMo, sc.desired), sc.z);
   const double unit[4] = {1, 0, 0, 0}, light[4] = {1.3, 0, 0, 0.1};
@@ -186,9 +185,8 @@ TEST(Patch, AnOccluderBeyondTheCutHardlyMovesTheFeatures) {
   const Scene sc;
   const test::Rendered des = test::render_plane(sc.cam, sc.desired, sc.tex);
   const HomographyModel m = model_of(sc, des);
-  PatchModel pm = make_patch_model(sc.z, 0);
+  const PatchModel pm = taught_patch_model(sc, m);
   const double unit[4] = {1, 0, 0, 0};
-  pm.params.a_star = sums_at(sc, m, sc.desired, unit).m[0];
   const Pose cMo = start_from(sc.desired, disp(0.03, -0.02, -0.1, 4, -5, 10));
   const Plane pl = plane_of(truth(cMo, sc.desired), sc.z);
   const Eigen::Matrix3d G = homography_of(truth(cMo, sc.desired), sc.z);
