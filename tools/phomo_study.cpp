@@ -75,6 +75,10 @@ struct Spec {
   // shown as an 8 x 8 map (columns: translation signs, rows: rotation signs).
   bool signs = false;
   double disp_t[3] = {0, 0, 0}, disp_r_deg[3] = {0, 0, 0};
+  // keep only the sign combinations whose start sees at least this fraction of the target's
+  // area (in front of the camera, inside the image): the thesis's 3.4.1 tasks are defined where
+  // the target stays in view; 0 keeps all 64
+  double in_view = 0;
   // Or explicit starting poses cMo [tx, ty, tz, rx, ry, rz] (a scene's start, a demo's)
   std::vector<Vector6d> explicit_starts;
   int iterations = 300;
@@ -195,8 +199,10 @@ Spec parse_spec(const std::string& path) {
   if (const YAML::Node g = root["displacement"]) {
     if (root["grid"]) fail(s, "displacement", "a spec has a grid or a displacement, not both");
     for (const auto& kv : g)
-      if (!std::set<std::string>{"translation", "rotation_deg"}.count(kv.first.as<std::string>()))
-        fail(s, "displacement." + kv.first.as<std::string>(), "unknown key (translation, rotation_deg)");
+      if (!std::set<std::string>{"translation", "rotation_deg", "in_view"}.count(kv.first.as<std::string>()))
+        fail(s, "displacement." + kv.first.as<std::string>(), "unknown key (translation, rotation_deg, in_view)");
+    if (g["in_view"]) s.in_view = g["in_view"].as<double>();
+    if (!(s.in_view >= 0 && s.in_view <= 1)) fail(s, "displacement.in_view", "must be in [0, 1] (a fraction of the target)");
     const auto t = g["translation"] ? g["translation"].as<std::vector<double>>() : std::vector<double>{};
     const auto r = g["rotation_deg"] ? g["rotation_deg"].as<std::vector<double>>() : std::vector<double>{};
     if (t.size() != 3 || r.size() != 3) fail(s, "displacement", "needs translation: [x, y, z] (m) and rotation_deg: [x, y, z]");
@@ -404,17 +410,36 @@ Spec parse_spec(const std::string& path) {
 
 std::vector<Start> base_starts(const Spec& s);
 
-// Every start in every condition: condition c's copy of start i is start c * n + i.
+// Every start in every condition: condition c's copy of start i is start c * n + i (n: one
+// past the last base index; a displacement's starts left out of view keep their numbers).
 std::vector<Start> starts(const Spec& s) {
   const std::vector<Start> base = base_starts(s);
+  const int n = base.empty() ? 0 : base.back().index + 1;
   std::vector<Start> out;
   for (int c = 0; c < static_cast<int>(s.conditions.size()); ++c)
     for (Start st : base) {
-      st.index += c * static_cast<int>(base.size());
+      st.index += c * n;
       st.condition = c;
       out.push_back(st);
     }
   return out;
+}
+
+// The fraction of the target's area that a camera at cMo sees (in front of it, inside the
+// image), from a 41 x 41 grid of points over the target rectangle (z = 0 of the target frame).
+double target_in_view(const Spec& s, const Pose& cMo) {
+  const Intrinsics cam = intrinsics_from_fovy(s.scene.width, s.scene.height, s.scene.fovy);
+  constexpr int n = 41;
+  int seen = 0;
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) {
+      const Eigen::Vector3d p((i + 0.5) / n - 0.5, (j + 0.5) / n - 0.5, 0);
+      const Eigen::Vector3d c = cMo.R * Eigen::Vector3d(p.x() * s.scene.target.width, p.y() * s.scene.target.height, 0) + cMo.t;
+      if (c.z() <= 1e-6) continue;
+      const double u = cam.u_of_x(c.x() / c.z()), v = cam.v_of_y(c.y() / c.z());
+      seen += u >= -0.5 && u <= cam.width - 0.5 && v >= -0.5 && v <= cam.height - 0.5;
+    }
+  return static_cast<double>(seen) / (n * n);
 }
 
 std::vector<Start> base_starts(const Spec& s) {
@@ -439,8 +464,11 @@ std::vector<Start> base_starts(const Spec& s) {
           d[3 + i] = (rc >> i & 1 ? -1.0 : 1.0) * s.disp_r_deg[i] * M_PI / 180.0;
         }
         const Pose cMo = pose_from_vector(d).inverse() * desired;
-        out.push_back({idx++, 0, tc, rc, d[3] * 180.0 / M_PI, d[4] * 180.0 / M_PI, vector_from_pose(cMo)});
+        const int index = idx++;  // the sign code: a start left out keeps its place in the map
+        if (s.in_view > 0 && target_in_view(s, cMo) < s.in_view) continue;
+        out.push_back({index, 0, tc, rc, d[3] * 180.0 / M_PI, d[4] * 180.0 / M_PI, vector_from_pose(cMo)});
       }
+    if (out.empty()) fail(s, "displacement.in_view", "no sign combination keeps that much of the target in view");
     return out;
   }
   const int nt = static_cast<int>(s.tilts.size());
@@ -751,10 +779,10 @@ int main(int argc, char** argv) {
       all = kept;
     }
     if (limit > 0) {  // the first K starts of each condition
-      const int per = static_cast<int>(starts(spec).size() / spec.conditions.size());
+      std::map<int, int> taken;  // condition -> starts kept
       std::vector<Start> kept;
       for (const Start& st : all)
-        if (st.index % per < limit) kept.push_back(st);
+        if (taken[st.condition]++ < limit) kept.push_back(st);
       all = kept;
     }
     fs::create_directories(out);
@@ -922,7 +950,8 @@ int main(int argc, char** argv) {
                    {"signs", spec.signs}, {"tilts_deg", spec.tilts}};
     if (spec.signs)
       sum["displacement"] = {{"translation_m", {spec.disp_t[0], spec.disp_t[1], spec.disp_t[2]}},
-                             {"rotation_deg", {spec.disp_r_deg[0], spec.disp_r_deg[1], spec.disp_r_deg[2]}}};
+                             {"rotation_deg", {spec.disp_r_deg[0], spec.disp_r_deg[1], spec.disp_r_deg[2]}},
+                             {"in_view", spec.in_view}};
     auto faults_json = [](const sim::FaultSpec& f) {
       return nlohmann::ordered_json{{"gain", f.gain}, {"bias", f.bias}, {"gradient", f.gradient},
                                     {"noise_sigma", f.noise_sigma}, {"occluder_size_m", f.occluder_size}};

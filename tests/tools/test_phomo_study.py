@@ -287,6 +287,62 @@ methods:
     assert abs(float(rows[0]["translation_error_m"]) - 0.02) < 1e-9
 
 
+def _rotation(w):
+    """Rodrigues: the rotation of the theta-u vector w."""
+    import numpy as np
+    th = float(np.linalg.norm(w))
+    if th < 1e-15:
+        return np.eye(3)
+    k = np.asarray(w) / th
+    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + np.sin(th) * K + (1 - np.cos(th)) * K @ K
+
+
+def test_displacement_in_view_keeps_the_sign_combinations_that_see_the_whole_target(tmp_path):
+    """The thesis's 3.4.1 displacement on a 0.6 m target seen from 1.2 m: the kept sign codes
+    are those whose start sees the target's four corners (an independent projection: a convex
+    target is wholly in view when its corners are), numbered as in the full 64, and --limit
+    takes the first kept ones."""
+    import numpy as np
+    scene = tmp_path / "small.scene.yml"
+    scene.write_text("camera: {width: 320, height: 240, fovy: 45}\n"
+                     "target: {generator: astronaut, width: 0.6, height: 0.6, black_surround: true}\n")
+    spec = tmp_path / "v.yml"
+    body = f"""scene: {scene}
+desired: [0.0, 0.0, 1.2, 0.0, 0.0, 0.0]
+displacement: {{{{translation: [1.0, 1.0, 1.0], rotation_deg: [25, 10, 55]{{extra}}}}}}
+control: {{{{iterations: 1}}}}
+methods:
+  - {{{{name: plain, kind: moments, weight: none, features: 4dof}}}}
+"""
+    spec.write_text(body.format(extra=", in_view: 1.0"))
+    summary, _ = run(spec, tmp_path / "o")
+    kept = sorted(int(r["start"]) for r in csv.DictReader(open(tmp_path / "o" / "grid.csv")))
+    fy = 120 / np.tan(np.radians(22.5))
+    expect = []
+    for rc in range(8):
+        for tc in range(8):
+            t = np.array([(-1 if tc >> i & 1 else 1) * v for i, v in enumerate((1.0, 1.0, 1.0))])
+            r = np.radians([(-1 if rc >> i & 1 else 1) * v for i, v in enumerate((25, 10, 55))])
+            R = _rotation(r)  # the start camera in the desired frame; the target 1.2 m ahead
+            inside = True
+            for cx, cy in ((-0.3, -0.3), (0.3, -0.3), (0.3, 0.3), (-0.3, 0.3)):
+                p = R.T @ (np.array([cx, cy, 1.2]) - t)
+                u, v = 159.5 + fy * p[0] / p[2], 119.5 + fy * p[1] / p[2]
+                inside &= p[2] > 0 and -0.5 <= u <= 319.5 and -0.5 <= v <= 239.5
+            if inside:
+                expect.append(rc * 8 + tc)
+    assert kept == expect and 0 < len(kept) < 64, (kept, expect)
+    assert summary["starts"] == len(kept) and summary["displacement"]["in_view"] == 1.0
+    limited, _ = run(spec, tmp_path / "l", "--limit", 1)
+    assert limited["starts"] == 1
+    assert [int(r["start"]) for r in csv.DictReader(open(tmp_path / "l" / "starts.csv"))] == [kept[0]]
+    for bad, needle in ((", in_view: 1.5", "displacement.in_view"), (", in_veiw: 1", "displacement.in_veiw")):
+        spec.write_text(body.format(extra=bad))
+        r = study("--spec", spec, "--out", tmp_path / "b")
+        assert r.returncode == 1 and needle in r.stderr, r.stderr
+
+
 def test_one_study_at_a_time_in_a_directory(tmp_path):
     spec = write_spec(tmp_path / "s.yml")
     first = subprocess.Popen([BUILD / "bin" / "phomo-study", "--spec", spec, "--out", tmp_path / "o", "--jobs", "1"],
