@@ -13,6 +13,9 @@ criteria: {error: 1.0e-10, ssd: 1.0, pose_m: 1.0e-3, pose_deg: 0.1}
 methods:
 # the shipped controller configuration, exactly as phomo-ctl runs it
   - {name: default, config: default}
+# the default without the first frame's moment candidates (the grid of rotations, scales and
+# shifts alone)
+  - {name: no_moment_starts, config: default, homography_moment_starts: 0}
 # the moment law on the taught patch's moments (kind patch), current L; not tuned here
   - {name: patch, config: default, kind: patch, lhat: current}
 # the thesis's law for the task: plain photometric moments (no weight: the zero border

@@ -279,7 +279,7 @@ Spec parse_spec(const std::string& path) {
         "mu", "max_linear", "max_angular", "dof", "luminance_scale", "to_luminance", "to_moments", "ssd_growth",
         "plane", "luminance_refine", "luminance_level_width", "homography_coarsest_width", "homography_finest_width",
         "homography_range", "homography_starts", "homography_photometric", "homography_verify_cells",
-        "homography_max_scale", "homography_robust", "homography_robust_floor", "patch_level"};
+        "homography_max_scale", "homography_moment_starts", "homography_robust", "homography_robust_floor", "patch_level"};
     std::string known;
     for (const auto& k : method_keys) known += (known.empty() ? "" : ", ") + k;
     for (const auto& kv : m)
@@ -365,6 +365,9 @@ Spec parse_spec(const std::string& path) {
     if (m["homography_photometric"]) c.homography.photometric = m["homography_photometric"].as<int>();
     if (m["homography_verify_cells"]) c.homography.verify_cells = m["homography_verify_cells"].as<int>();
     if (m["homography_max_scale"]) c.homography.acquisition_max_scale = m["homography_max_scale"].as<double>();
+    if (m["homography_moment_starts"]) c.homography.acquisition_moment_starts = m["homography_moment_starts"].as<int>();
+    need(c.homography.acquisition_moment_starts >= 0 && c.homography.acquisition_moment_starts <= 360,
+         key + "homography_moment_starts", "must be in [0, 360] (0: no moment candidates)");
     if (m["homography_robust"]) c.homography.robust = m["homography_robust"].as<double>();
     if (m["homography_robust_floor"]) c.homography.robust_floor = m["homography_robust_floor"].as<double>();
     need(std::isfinite(c.homography.robust_floor) && c.homography.robust_floor > 0, key + "homography_robust_floor",

@@ -101,6 +101,9 @@ homography:             # kinds homography and patch: the taught image aligned b
   acquisition_range: 0.4  # with shifts in x and y up to this (normalized: 0.4 is 22 deg of view)
   acquisition_max_scale: 2.0  # and scales (nearer or farther than taught) up to this factor either way
   acquisition_scale_steps: 2  # per factor of 2 (2: 0.5, 0.71, 1, 1.41, 2); max_scale 1: none
+  acquisition_moment_starts: 36  # and the affine maps matching the two images' intensity centroid and
+                                 # covariance, at this many rotations (a target wholly in view on a
+                                 # plain floor, at any scale and shift); 0: none
   acquisition_max_rotation: 90.0  # degrees about the optical axis from the taught view, at most
                                   # (a texture symmetric under a half turn aligns both ways)
   min_overlap: 0.3      # fraction of the taught pixels in view below which the frame is not aligned
@@ -328,7 +331,7 @@ void apply(const Node& root, const Reader& r, ControllerConfig& c) {
     HomographyParams& h = s.homography;
     r.only(n, "homography", {"patch_level", "coarsest_width", "finest_width", "iterations", "tolerance", "acquisition_starts",
                              "acquisition_range", "acquisition_max_rotation", "min_overlap", "max_residual", "accept_residual",
-                             "acquisition_max_scale", "acquisition_scale_steps", "photometric", "max_gain", "max_gradient", "verify_cells", "verify_texture", "verify_zncc",
+                             "acquisition_max_scale", "acquisition_scale_steps", "acquisition_moment_starts", "photometric", "max_gain", "max_gradient", "verify_cells", "verify_texture", "verify_zncc",
                              "verify_fraction", "verify_occluded", "robust", "robust_floor", "match_noise", "match_residual"});
     r.integer(n["coarsest_width"], "homography.coarsest_width", &h.coarsest_width);
     r.integer(n["patch_level"], "homography.patch_level", &s.patch_level);
@@ -361,6 +364,9 @@ void apply(const Node& root, const Reader& r, ControllerConfig& c) {
     r.integer(n["acquisition_scale_steps"], "homography.acquisition_scale_steps", &h.acquisition_scale_steps);
     r.check(h.acquisition_scale_steps >= 1 && h.acquisition_scale_steps <= 8, "homography.acquisition_scale_steps",
             "must be in [1, 8] (scales per factor of 2)");
+    r.integer(n["acquisition_moment_starts"], "homography.acquisition_moment_starts", &h.acquisition_moment_starts);
+    r.check(h.acquisition_moment_starts >= 0 && h.acquisition_moment_starts <= 360, "homography.acquisition_moment_starts",
+            "must be in [0, 360] (0: no moment candidates)");
     r.integer(n["photometric"], "homography.photometric", &h.photometric);
     r.check(h.photometric >= 0 && h.photometric <= 2, "homography.photometric", "must be 0, 1 or 2 (none, gain and bias, with a gradient)");
     r.num(n["max_gain"], "homography.max_gain", &h.max_gain);
@@ -575,6 +581,7 @@ std::string settings_json(const ControllerConfig& c) {
                        {"max_residual", s.homography.max_residual}, {"accept_residual", s.homography.accept_residual},
                        {"acquisition_max_scale", s.homography.acquisition_max_scale},
                        {"acquisition_scale_steps", s.homography.acquisition_scale_steps},
+                       {"acquisition_moment_starts", s.homography.acquisition_moment_starts},
                        {"photometric", s.homography.photometric}, {"max_gain", s.homography.max_gain},
                        {"max_gradient", s.homography.max_gradient}, {"verify_cells", s.homography.verify_cells},
                        {"verify_texture", s.homography.verify_texture}, {"verify_zncc", s.homography.verify_zncc},

@@ -154,6 +154,11 @@ constexpr double kOccludedCell = 0.1;
 // Acquisition: grid candidates that put the taught centre this close (coarsest-level pixels),
 // at neighbouring scales and rotations, are one place (align_homography).
 constexpr double kAlikePixels = 2.5;
+// The robust scale is the informative pixels' (accumulate): a taught pixel is flat below this
+// gradient (grey levels a pixel, |T_x| + |T_y| of the smoothed level), and the scale falls back
+// to every pixel used when fewer than kMinInformative are informative.
+constexpr double kFlatGrey = 0.5;
+constexpr long kMinInformative = 64;
 
 // The fraction of each k x k block of an integer image at the type's black or white; returns
 // whether any pixel is.
@@ -249,7 +254,20 @@ PHOMO_HOT void accumulate(const HomographyLevel& L, const double* I, const doubl
   const bool weighted = std::isfinite(cut);
   const double icut = weighted ? 1.0 / cut : 0.0;
   long hist[kErrorHistogram + 2];  // the last: the lanes not used
-  if (median) std::fill(hist, hist + kErrorHistogram + 2, 0L);
+  // the same over the informative pixels alone: those whose taught neighbourhood has a gradient
+  // (|T_x| + |T_y| at least kFlatGrey grey levels a pixel; the steepest-descent images' x and y
+  // rows are fx T_x and fy T_y). The robust scale is theirs: a flat taught pixel (a black floor
+  // around a target, a clear sky) has no error whatever the geometry, and a median over a view
+  // that is mostly floor is about 0 (a 0.6 m target on black seen from 1.2 m: the cut fell to
+  // the floor's 4.7 grey levels and left out the target's own pixels as outliers, so that a fit
+  // turned a quarter turn on the target's square outline scored a residual of 0.4).
+  long ihist[kErrorHistogram + 2];
+  if (median) {
+    std::fill(hist, hist + kErrorHistogram + 2, 0L);
+    std::fill(ihist, ihist + kErrorHistogram + 2, 0L);
+  }
+  const double flat = kFlatGrey / 255.0 * std::min(L.camera.fx, L.camera.fy);
+  LQuad informq = {};
   const double lim = L.index == 0 ? kMaxClippedFinest : kMaxClippedCoarse;
   const double c0 = ph.c[0], c1 = ph.c[1], c2 = ph.c[2], c3 = ph.c[3], ic0 = 1.0 / c0;
   const double g00 = G(0, 0), g10 = G(1, 0), g20 = G(2, 0);
@@ -370,6 +388,11 @@ PHOMO_HOT void accumulate(const HomographyLevel& L, const double* I, const doubl
         IQuad bin = __builtin_convertvector(bq < kErrorHistogram ? bq : quad(kErrorHistogram), IQuad);
         bin = __builtin_convertvector(used, IQuad) != 0 ? bin : IQuad{} + (kErrorHistogram + 1);
         for (int l = 0; l < kQuad; ++l) ++hist[bin[l]];
+        const Quad gsum = (s[2] < 0 ? -s[2] : s[2]) + (s[5] < 0 ? -s[5] : s[5]);
+        const LQuad informative = used & (gsum >= flat);
+        informq -= informative;
+        const IQuad ibin = __builtin_convertvector(informative, IQuad) != 0 ? bin : IQuad{} + (kErrorHistogram + 1);
+        for (int l = 0; l < kQuad; ++l) ++ihist[ibin[l]];
       }
       if (crow) {
         // the ZNCC judges every pixel used: an outlier still counts there
@@ -425,9 +448,15 @@ PHOMO_HOT void accumulate(const HomographyLevel& L, const double* I, const doubl
   a->in_view = in_view;
   a->median_abs = NAN;
   if (median) {
+    // over the informative pixels when there are enough of them, else over every pixel used
+    long informative = 0;
+    for (int l = 0; l < kQuad; ++l) informative += informq[l];
+    const bool inf = informative >= kMinInformative;
+    const long* h = inf ? ihist : hist;
+    const long total = inf ? informative : count;
     long seen = 0;
     int bin = 0;
-    for (; bin < kErrorHistogram && 2 * (seen + hist[bin]) < count; ++bin) seen += hist[bin];
+    for (; bin < kErrorHistogram && 2 * (seen + h[bin]) < total; ++bin) seen += h[bin];
     a->median_abs = (bin + 0.5) / kErrorBins;
     if (hist_out) std::copy(hist, hist + kErrorHistogram + 1, hist_out);
   }
@@ -687,27 +716,30 @@ bool trusted(const HomographyParams& p, const Eigen::Matrix3d& G, const Verdict&
 }
 
 Verdict verdict_of(const HomographyModel& m, const Accum& a, const CellSums* cells, const Eigen::Matrix3d& G,
-                   const Photo& ph);
+                   const Photo& ph, int lt = 0);
 
-// probe: a->beyond counts the pixels used with |e| at least this (INFINITY: not counted)
-Verdict judge_alignment(const HomographyModel& m, const double* I, const double* clip, const Eigen::Matrix3d& G,
+// The judged pass: the taught level lt (0, or the one matching a frame much farther than taught)
+// against the frame's finest level I. probe: a->beyond counts the pixels used with |e| at least
+// this (INFINITY: not counted)
+Verdict judge_alignment(const HomographyModel& m, int lt, const double* I, const double* clip, const Eigen::Matrix3d& G,
                         const Photo& ph, double cut, Accum* a, double probe = INFINITY) {
   const HomographyParams& p = m.params;
-  const HomographyLevel& L = m.levels[0];
+  const HomographyLevel& L = m.levels[lt];
   const int nc = std::min(p.verify_cells, kMaxVerifyCells);
   CellSums cells[kMaxVerifyCells * kMaxVerifyCells];
-  accumulate(L, I, clip, L.camera, G, ph, false, false, a, cut, nc > 0 ? cells : nullptr, nc, probe);
-  Verdict v = verdict_of(m, *a, cells, G, ph);
+  accumulate(L, I, clip, m.levels[0].camera, G, ph, false, false, a, cut, nc > 0 ? cells : nullptr, nc, probe);
+  Verdict v = verdict_of(m, *a, cells, G, ph, lt);
   v.cut = cut;
   return v;
 }
 
-// The verdict on a pass over the finest level at G in the light ph: its sums a, its cells' sums
-// (verify_cells x verify_cells of them).
+// The verdict on a pass over the taught level lt (the finest, or the one matching a frame much
+// farther than taught) at G in the light ph: its sums a, its cells' sums (verify_cells x
+// verify_cells of them).
 Verdict verdict_of(const HomographyModel& m, const Accum& a, const CellSums* cells, const Eigen::Matrix3d& G,
-                   const Photo& ph) {
+                   const Photo& ph, int lt) {
   const HomographyParams& p = m.params;
-  const HomographyLevel& L = m.levels[0];
+  const HomographyLevel& L = m.levels[lt];
   const int nc = std::min(p.verify_cells, kMaxVerifyCells);
   Verdict v;
   v.outliers = a.count > 0 ? static_cast<double>(a.outliers) / a.count : 0.0;
@@ -766,7 +798,66 @@ Verdict verdict_of(const HomographyModel& m, const Accum& a, const CellSums* cel
   return v;
 }
 
+// sqrt of a 2 x 2 symmetric positive definite matrix [a b; b c]: (S + sqrt(det S) I) / sqrt(tr S + 2 sqrt(det S))
+Eigen::Matrix2d sqrt_spd(double a, double b, double c) {
+  const double r = std::sqrt(a * c - b * b);
+  Eigen::Matrix2d S;
+  S << a + r, b, b, c + r;
+  return S / std::sqrt(a + c + 2 * r);
+}
+
+// The level offset of G's scale (frame over taught): round(log2 s), s the linear magnification at
+// the taught image centre (the area's, det G / G22^3, square-rooted); 0 when not defined.
+int level_offset(const Eigen::Matrix3d& G) {
+  const double mag = G.determinant() / (G(2, 2) * G(2, 2) * G(2, 2));
+  return mag > 0 && std::isfinite(mag) ? static_cast<int>(std::lround(0.5 * std::log2(mag))) : 0;
+}
+
 }  // namespace
+
+IntensitySpread intensity_spread(const double* I, const Intrinsics& c, double noise) {
+  IntensitySpread s;
+  constexpr int kBins = 1024;
+  long hist[kBins] = {};
+  const long n = static_cast<long>(c.width) * c.height;
+  for (long i = 0; i < n; ++i)
+    if (I[i] >= 0) ++hist[std::min(kBins - 1, static_cast<int>(I[i] * kBins))];
+  long acc = 0;
+  int b = 0;
+  for (; b < kBins - 1; ++b)
+    if ((acc += hist[b]) >= n / 20) break;
+  const double floor = (b + 1.0) / kBins + 3.0 * kSmoothedNoise * (std::isfinite(noise) ? noise : 0.0);
+  double m0 = 0, mx = 0, my = 0, mxx = 0, mxy = 0, myy = 0, peak = 0;
+  for (int v = 0; v < c.height; ++v) {
+    const double y = c.y_of_v(v);
+    const double* row = I + static_cast<std::size_t>(v) * c.width;
+    double r0 = 0, rx = 0, rxx = 0;
+    for (int u = 0; u < c.width; ++u) {
+      const double w = row[u] - floor;
+      if (!(w > 0)) continue;
+      const double x = c.x_of_u(u);
+      r0 += w;
+      rx += w * x;
+      rxx += w * x * x;
+      peak = std::max(peak, w);
+    }
+    m0 += r0;
+    mx += rx;
+    my += r0 * y;
+    mxx += rxx;
+    mxy += rx * y;
+    myy += r0 * y * y;
+  }
+  if (!(m0 > 0) || !std::isfinite(m0) || m0 < 16 * peak) return s;
+  s.mass = m0 * c.pixel_area();
+  s.xg = mx / m0;
+  s.yg = my / m0;
+  s.sxx = mxx / m0 - s.xg * s.xg;
+  s.sxy = mxy / m0 - s.xg * s.yg;
+  s.syy = myy / m0 - s.yg * s.yg;
+  s.ok = s.sxx > 0 && s.syy > 0 && s.sxx * s.syy - s.sxy * s.sxy > 1e-6 * (s.sxx + s.syy) * (s.sxx + s.syy);
+  return s;
+}
 
 HomographyModel make_homography_model(const Intrinsics& camera, const HomographyParams& params,
                                       const ImageView& desired, double z_star) {
@@ -781,7 +872,8 @@ HomographyModel make_homography_model(const Intrinsics& camera, const Homography
       params.verify_cells < 0 || params.verify_cells > kMaxVerifyCells || !(params.verify_zncc >= -1 && params.verify_zncc <= 1) ||
       !(params.verify_fraction >= 0 && params.verify_fraction <= 1) || !(params.verify_texture >= 0) ||
       !(params.acquisition_max_scale >= 1 && params.acquisition_max_scale <= 8) || params.acquisition_scale_steps < 1 ||
-      params.acquisition_scale_steps > 8 || !(params.match_noise >= 0 && std::isfinite(params.match_noise)) ||
+      params.acquisition_scale_steps > 8 || params.acquisition_moment_starts < 0 || params.acquisition_moment_starts > 360 ||
+      !(params.match_noise >= 0 && std::isfinite(params.match_noise)) ||
       !(params.match_residual >= 0 && std::isfinite(params.match_residual)))
     throw std::invalid_argument("homography: parameters out of range");
   if (!(z_star > 0)) throw std::invalid_argument("homography: z_star must be positive");
@@ -812,6 +904,7 @@ HomographyModel make_homography_model(const Intrinsics& camera, const Homography
     for (std::size_t l = 0; l < m.levels.size(); ++l) m.levels[l].clipped = cl[l];
   }
   build_pyramid(m, desired, raw.data(), raw2.data(), tmp.data(), lv.data(), &m.noise, m.levels[0].clipped.data());
+  m.spread = intensity_spread(lv[0].data(), m.levels[0].camera, m.noise);
   for (std::size_t l = 0; l < m.levels.size(); ++l) {
     HomographyLevel& L = m.levels[l];
     L.desired = lv[l];
@@ -943,9 +1036,19 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
     const bool weighted = std::isfinite(cut);
     if (start_done) --lt, --lc;
     for (; lt >= 0 && lc >= 0; --lt, --lc) align_pair(lt, lc, m.params.iterations, Gc, pc, weighted ? &cut : nullptr);
-    if (!paired) align_pair(0, 0, m.params.iterations, Gc, pc, weighted ? &cut : nullptr);
+    // A frame much farther than taught (its scale's level offset below 0: under 0.7 of the taught
+    // size) ends, and is judged, on the pair that matches that scale: the frame's finest level
+    // against the taught level that is as coarse as the frame sees the target. The taught image's
+    // finer detail is not in such a frame; at the finest taught level it reads as a loss of
+    // contrast (grass seen at 0.4 of its taught size: a gain of 0.39 and a bias of 73 grey levels
+    // fitted, no cell judged, never verified). Any other frame ends on the finest pair.
+    int jt = 0;
+    if (!paired) {
+      jt = std::clamp(-level_offset(*Gc), 0, top);
+      align_pair(jt, 0, m.params.iterations, Gc, pc, weighted ? &cut : nullptr);
+    }
     if (!(budget > 0)) return Verdict{};  // the near stage's budget spent: its caller runs the rest
-    return judge_alignment(m, d.current[0].data(), frame_clip(0), *Gc, *pc, cut, &a);
+    return judge_alignment(m, jt, d.current[0].data(), frame_clip(0), *Gc, *pc, cut, &a);
   };
   // the pair a scale s (frame over taught) starts on: the level offset round(log2 s), as
   // coarse as the pyramid allows
@@ -1015,10 +1118,8 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
   };
   Verdict best;
   if (d.valid) {
-    // on the level pair of the previous frame's scale (the area magnification at the taught
-    // image centre, det G / G22^3)
-    const double mag = G.determinant() / (G(2, 2) * G(2, 2) * G(2, 2));
-    const int off = mag > 0 && std::isfinite(mag) ? static_cast<int>(std::lround(0.5 * std::log2(mag))) : 0;
+    // on the level pair of the previous frame's scale
+    const int off = level_offset(G);
     int lt = top, lc = top;
     start_pair(off, &lt, &lc);
     // A tracked frame starts kTrackLevels above the finest pair: a frame's motion is a pixel or
@@ -1172,6 +1273,49 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
       double cut = INFINITY;
       align_pair(lt, lc, 2 * m.params.iterations, &c.G, &c.ph, &cut);
       if (rescore(&c, cut)) cands.keep(c);
+    }
+    // Candidates from the images' intensity moments: the affine maps x -> A x + c that carry the
+    // taught image's centroid and covariance onto the frame's, A = S_f^(1/2) Q S_t^(-1/2) for
+    // acquisition_moment_starts rotations Q (the covariances fix A up to a rotation). On a target
+    // wholly in view on a plain background one of them is near the answer, whatever the scale and
+    // the shift (the thesis's 3.4.1 tasks: the target at 0.4 of its taught size, 0.3 of the view
+    // off, turned 55 deg and tilted 25); elsewhere they are wrong places, scored like the grid's.
+    if (m.params.acquisition_moment_starts > 0 && m.spread.ok) {
+      const IntensitySpread f = intensity_spread(d.current[0].data(), m.levels[0].camera, noise);
+      if (f.ok) {
+        const IntensitySpread& t = m.spread;
+        const Eigen::Matrix2d Sf = sqrt_spd(f.sxx, f.sxy, f.syy), St = sqrt_spd(t.sxx, t.sxy, t.syy).inverse();
+        const int n = m.params.acquisition_moment_starts;
+        for (int k = 0; k < n; ++k) {
+          const double th = 2.0 * M_PI * k / n;
+          Eigen::Matrix2d Q;
+          Q << std::cos(th), -std::sin(th), std::sin(th), std::cos(th);
+          const Eigen::Matrix2d A = Sf * Q * St;
+          // the rotation of A's polar factor: about the optical axis, within the largest allowed
+          const double rot = std::atan2(A(1, 0) - A(0, 1), A(0, 0) + A(1, 1));
+          if (std::abs(rot) > m.params.acquisition_max_rotation + M_PI / n) continue;
+          Candidate c;
+          c.G.setIdentity();
+          c.G.topLeftCorner<2, 2>() = A;
+          c.G(0, 2) = f.xg - A(0, 0) * t.xg - A(0, 1) * t.yg;
+          c.G(1, 2) = f.yg - A(1, 0) * t.xg - A(1, 1) * t.yg;
+          const double det = A.determinant();
+          if (!(det > 0) || !c.G.allFinite()) continue;
+          c.offset = level_offset(c.G);
+          int lt = top, lc = top;
+          start_pair(c.offset, &lt, &lc);
+          const HomographyLevel& Lt = m.levels[lt];
+          accumulate(Lt, d.current[lc].data(), frame_clip(lc), m.levels[lc].camera, c.G, unit, false, false, &a);
+          double msc = INFINITY;
+          if (overlap_of(a, static_cast<long>(Lt.camera.width - 2) * (Lt.camera.height - 2)) < m.params.min_overlap ||
+              !fit_photometric(m.params, Lt.camera, a, &c.ph, &msc))
+            continue;
+          if (m.params.robust > 0 && !rescore(&c, INFINITY)) continue;
+          double cut = INFINITY;
+          align_pair(lt, lc, 2 * m.params.iterations, &c.G, &c.ph, &cut);
+          if (rescore(&c, cut)) cands.keep(c);
+        }
+      }
     }
     const double accept = m.params.accept_residual / 255.0;
     bool best_verified = false;

@@ -69,6 +69,13 @@ struct HomographyParams {
   // acquisition_scale_steps per factor of 2 (2: 0.5, 0.71, 1, 1.41, 2); 1: no scale search
   double acquisition_max_scale = 2.0;
   int acquisition_scale_steps = 2;
+  // The search also starts from the affine maps that carry the taught image's intensity
+  // centroid and covariance onto the frame's, at this many rotations (360 / n apart, within
+  // acquisition_max_rotation): the covariances fix the map up to a rotation. On a target wholly
+  // in view on a plain background (the thesis's zero border assumption) one of them is near the
+  // answer at any scale and shift, where the grid stops at acquisition_max_scale and
+  // acquisition_range. 0: none.
+  int acquisition_moment_starts = 36;
   double min_overlap = 0.3;   // fraction of the taught pixels in view below which the alignment fails
   // An alignment whose residual (RMS, 0-255) at the finest level exceeds this is not
   // trusted: the next frame is acquired afresh.
@@ -136,12 +143,22 @@ struct HomographyLevel {
   std::vector<double> clipped;  // the clipped fraction of the taught pixel's support
 };
 
+// An image's intensity moments above its dark floor (the 5th percentile plus three times its
+// smoothed noise), in normalized coordinates: mass, centroid, covariance (acquisition's moment
+// candidates). ok: mass enough for a covariance (at least 16 pixels' worth, positive definite).
+struct IntensitySpread {
+  double mass = 0, xg = 0, yg = 0, sxx = 0, sxy = 0, syy = 0;
+  bool ok = false;
+};
+IntensitySpread intensity_spread(const double* image, const Intrinsics& camera, double noise);
+
 struct HomographyModel {
   Intrinsics full;
   HomographyParams params;
   double z_star = 1.0;
   std::vector<HomographyLevel> levels;  // finest first
   double noise = NAN;  // the taught image's noise std at the finest level before smoothing (0-1; NaN: none estimated)
+  IntensitySpread spread;  // the taught finest level's (acquisition_moment_starts)
 };
 
 // How a tracked frame (HomographyData::valid) is aligned: from a start near the finest

@@ -410,6 +410,102 @@ TEST(Homography, AcquiresFromHalfAndTwiceTheTaughtDepth) {
   EXPECT_LT(without, n);
 }
 
+// The intensity moments the moment candidates start from, against the closed form of an
+// elliptical Gaussian drawn directly in normalized coordinates on black (its centroid and
+// covariance are the Gaussian's own), with a bias added (the dark floor takes it off).
+TEST(Homography, IntensitySpreadIsTheCentroidAndCovarianceAboveTheFloor) {
+  const Intrinsics cam = test::fd_camera();
+  const double mx = 0.07, my = -0.05, a = 0.010, b = 0.003, c = 0.005;  // covariance [a b; b c]
+  const double det = a * c - b * b;
+  for (double bias : {0.0, 0.1}) {
+    std::vector<double> img(static_cast<std::size_t>(cam.width) * cam.height);
+    for (int v = 0; v < cam.height; ++v)
+      for (int u = 0; u < cam.width; ++u) {
+        const double dx = cam.x_of_u(u) - mx, dy = cam.y_of_v(v) - my;
+        const double q = (c * dx * dx - 2 * b * dx * dy + a * dy * dy) / det;
+        img[static_cast<std::size_t>(v) * cam.width + u] = bias + 0.8 * std::exp(-0.5 * q);
+      }
+    const IntensitySpread s = intensity_spread(img.data(), cam, 0.0);
+    ASSERT_TRUE(s.ok) << bias;
+    EXPECT_NEAR(s.xg, mx, 2e-4) << bias;
+    EXPECT_NEAR(s.yg, my, 2e-4) << bias;
+    EXPECT_NEAR(s.sxx, a, 0.03 * a) << bias;
+    EXPECT_NEAR(s.sxy, b, 0.03 * a) << bias;
+    EXPECT_NEAR(s.syy, c, 0.03 * a) << bias;
+    // the mass: 0.8 * 2 pi sqrt(det), in normalized units
+    EXPECT_NEAR(s.mass, 0.8 * 2 * M_PI * std::sqrt(det), 0.03 * s.mass) << bias;
+  }
+  // a black image, and a uniform one, have no spread to match
+  std::vector<double> flat(static_cast<std::size_t>(cam.width) * cam.height, 0.0);
+  EXPECT_FALSE(intensity_spread(flat.data(), cam, 0.0).ok);
+  std::fill(flat.begin(), flat.end(), 0.5);
+  EXPECT_FALSE(intensity_spread(flat.data(), cam, 0.0).ok);
+}
+
+// The thesis's 3.4.1 task: a 0.6 m target on black seen from 1.2 m, the camera displaced by
+// [1, 1, 1] m and [25, 10, 55] deg in the sign combinations that keep the target wholly in
+// view: it is seen at about 0.4 of its taught size, turned 55 deg and tilted, past the grid's
+// scales (0.5-2) and shifts. Found with the moment candidates, judged in the image (the
+// target's corners within a pixel), and no wrong fit trusted with them or without.
+TEST(Homography, AcquiresAWholeTargetOnBlackFromAfarByItsMoments) {
+  Scene sc;
+  const test::Texture inner = test::blob_texture(3);
+  sc.tex = [inner](double X, double Y) { return std::abs(X) < 0.3 && std::abs(Y) < 0.3 ? inner(X, Y) : 0.0; };
+  const test::Rendered des = test::render_plane(sc.cam, sc.desired, sc.tex, 2);
+  const HomographyModel m = make_homography_model(sc.cam, HomographyParams{}, des.view(), sc.z);
+  HomographyParams none;
+  none.acquisition_moment_starts = 0;
+  const HomographyModel m0 = make_homography_model(sc.cam, none, des.view(), sc.z);
+  int n = 0, found = 0, found_without = 0;
+  for (int code = 0; code < 64; ++code) {
+    const double s[6] = {code & 1 ? -1.0 : 1.0, code & 2 ? -1.0 : 1.0, code & 4 ? -1.0 : 1.0,
+                         code & 8 ? -1.0 : 1.0, code & 16 ? -1.0 : 1.0, code & 32 ? -1.0 : 1.0};
+    const Pose start = start_from(sc.desired, disp(s[0], s[1], s[2], 25 * s[3], 10 * s[4], 55 * s[5]));
+    bool in_view = true;
+    for (double cx : {-0.3, 0.3})
+      for (double cy : {-0.3, 0.3}) {
+        const Eigen::Vector3d p = start * Eigen::Vector3d(cx, cy, 0);
+        const double u = sc.cam.u_of_x(p.x() / p.z()), v = sc.cam.v_of_y(p.y() / p.z());
+        in_view = in_view && p.z() > 0 && u > 0 && u < sc.cam.width - 1 && v > 0 && v < sc.cam.height - 1;
+      }
+    if (!in_view) continue;
+    ++n;
+    const test::Rendered cur = test::render_plane(sc.cam, start, sc.tex, 2);
+    const Pose tr = truth(start, sc.desired);
+    HomographyData d = make_homography_data(m);
+    HomographyResult r;
+    ASSERT_EQ(align_homography(m, d, cur.view(), &r), MomentStatus::ok);
+    // judged in the image: the target's corners where the fit puts them against where they are
+    // (the pose from afar is a coarse reading of the fit: at 0.4 of the taught size a tilt and a
+    // shift along the plane make nearly the same image, and the approach refines it)
+    const Eigen::Matrix3d Gt = homography_of(tr, sc.z);
+    auto corner_error = [&](const Eigen::Matrix3d& G) {
+      double worst = 0;
+      for (double cx : {-0.25, 0.25})
+        for (double cy : {-0.25, 0.25}) {
+          const Eigen::Vector3d p = G * Eigen::Vector3d(cx, cy, 1), q = Gt * Eigen::Vector3d(cx, cy, 1);
+          worst = std::max(worst, sc.cam.fx * (p.head<2>() / p.z() - q.head<2>() / q.z()).norm());
+        }
+      return worst;
+    };
+    const bool near = r.ok && corner_error(r.G) < 1.0;
+    EXPECT_TRUE(near) << "code " << code << " ok " << r.ok << " residual " << r.residual << " corner error (pixels) "
+                      << corner_error(r.G);
+    found += near;
+    HomographyData d0 = make_homography_data(m0);
+    HomographyResult r0;
+    align_homography(m0, d0, cur.view(), &r0);
+    // the grid alone finds these renders too; what neither may do is trust a wrong fit (before
+    // the robust scale was the textured pixels', a fit a quarter turn off on the square outline
+    // was trusted in all four, the target's own pixels left out as outliers)
+    EXPECT_FALSE(r0.ok && corner_error(r0.G) >= 1.0) << "code " << code << " corner error " << corner_error(r0.G);
+    found_without += r0.ok && corner_error(r0.G) < 1.0;
+  }
+  EXPECT_GE(n, 2);
+  EXPECT_EQ(found, n);
+  std::printf("[ measured ] %d of %d starts in view found with the moment candidates, %d without\n", found, n, found_without);
+}
+
 // Views that a residual alone can take for the taught one are refused by the verification:
 // the taught image mirrored, half of the goal view hidden by a flat grey card, a darker
 // copy with its contrast inverted (not a change of light), and another texture.
