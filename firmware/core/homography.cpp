@@ -158,6 +158,10 @@ constexpr double kAlikePixels = 2.5;
 // gradient (grey levels a pixel, |T_x| + |T_y| of the smoothed level), and the scale falls back
 // to every pixel used when fewer than kMinInformative are informative.
 constexpr double kFlatGrey = 0.5;
+// Acquisition's moment candidates: scored this many levels below the pair of their scale, the
+// best this many distinct rotations refined.
+constexpr int kMomentFiner = 2;
+constexpr int kMomentCandidates = 3;
 constexpr long kMinInformative = 64;
 
 // The fraction of each k x k block of an integer image at the type's black or white; returns
@@ -1279,41 +1283,53 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
     // acquisition_moment_starts rotations Q (the covariances fix A up to a rotation). On a target
     // wholly in view on a plain background one of them is near the answer, whatever the scale and
     // the shift (the thesis's 3.4.1 tasks: the target at 0.4 of its taught size, 0.3 of the view
-    // off, turned 55 deg and tilted 25); elsewhere they are wrong places, scored like the grid's.
+    // off, turned 55 deg and tilted 25); elsewhere they are wrong places. Their shift and scale are
+    // the moments' own, their rotation what is left to tell: they are scored kMomentFiner levels
+    // below the pair of their scale, where the target has pixels enough to show it (on the pair
+    // itself a 0.6 m target seen at 0.4 of its size is a blob of 9 pixels, every rotation alike),
+    // and the best kMomentCandidates distinct rotations are refined after the grid's candidates
+    // when none of those fits the finest level to accept_residual.
+    Best<kMomentCandidates> moment;
     if (m.params.acquisition_moment_starts > 0 && m.spread.ok) {
       const IntensitySpread f = intensity_spread(d.current[0].data(), m.levels[0].camera, noise);
       if (f.ok) {
         const IntensitySpread& t = m.spread;
         const Eigen::Matrix2d Sf = sqrt_spd(f.sxx, f.sxy, f.syy), St = sqrt_spd(t.sxx, t.sxy, t.syy).inverse();
         const int n = m.params.acquisition_moment_starts;
+        const double step = 2.0 * M_PI / n + 1e-9;
+        auto alike = [&](const Candidate& x, const Candidate& y) {
+          return std::abs(std::remainder(x.rotation - y.rotation, 2.0 * M_PI)) <= step;
+        };
         for (int k = 0; k < n; ++k) {
           const double th = 2.0 * M_PI * k / n;
           Eigen::Matrix2d Q;
           Q << std::cos(th), -std::sin(th), std::sin(th), std::cos(th);
           const Eigen::Matrix2d A = Sf * Q * St;
-          // the rotation of A's polar factor: about the optical axis, within the largest allowed
-          const double rot = std::atan2(A(1, 0) - A(0, 1), A(0, 0) + A(1, 1));
-          if (std::abs(rot) > m.params.acquisition_max_rotation + M_PI / n) continue;
           Candidate c;
+          // the rotation of A's polar factor: about the optical axis, within the largest allowed
+          c.rotation = std::atan2(A(1, 0) - A(0, 1), A(0, 0) + A(1, 1));
+          if (std::abs(c.rotation) > m.params.acquisition_max_rotation + M_PI / n) continue;
           c.G.setIdentity();
           c.G.topLeftCorner<2, 2>() = A;
           c.G(0, 2) = f.xg - A(0, 0) * t.xg - A(0, 1) * t.yg;
           c.G(1, 2) = f.yg - A(1, 0) * t.xg - A(1, 1) * t.yg;
-          const double det = A.determinant();
-          if (!(det > 0) || !c.G.allFinite()) continue;
+          if (!(A.determinant() > 0) || !c.G.allFinite()) continue;
           c.offset = level_offset(c.G);
           int lt = top, lc = top;
           start_pair(c.offset, &lt, &lc);
+          const int down = std::min({kMomentFiner, lt, lc});
+          lt -= down;
+          lc -= down;
           const HomographyLevel& Lt = m.levels[lt];
           accumulate(Lt, d.current[lc].data(), frame_clip(lc), m.levels[lc].camera, c.G, unit, false, false, &a);
           double msc = INFINITY;
           if (overlap_of(a, static_cast<long>(Lt.camera.width - 2) * (Lt.camera.height - 2)) < m.params.min_overlap ||
               !fit_photometric(m.params, Lt.camera, a, &c.ph, &msc))
             continue;
-          if (m.params.robust > 0 && !rescore(&c, INFINITY)) continue;
-          double cut = INFINITY;
-          align_pair(lt, lc, 2 * m.params.iterations, &c.G, &c.ph, &cut);
-          if (rescore(&c, cut)) cands.keep(c);
+          c.score = relative_score(a, msc);
+          c.offset = lt - lc;  // now the pair itself: taught level lt, the frame's lc
+          c.log_scale = lc;
+          moment.keep_distinct(c, alike);
         }
       }
     }
@@ -1333,13 +1349,29 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
       }
       if (best_verified && best.ms <= accept * accept) break;
     }
-    // the fit kept, once more at the finest pair: a candidate that ended its levels on the
-    // iteration cap is finished here rather than on the next frame (texture5's start 10 of
-    // 4.5.1: a residual of 0.29, 5.5 mm off, accepted; 0.035 once finished)
+    // the moment candidates, when no grid candidate fitted to accept_residual: from the pair they
+    // were scored on (Candidate::offset its level difference, log_scale the frame's level)
+    if (!(best_verified && best.ms <= accept * accept))
+      for (int i = 0; i < moment.n; ++i) {
+        Eigen::Matrix3d Gc = moment.at[i].G;
+        Photo pc = moment.at[i].ph;
+        const int lc = static_cast<int>(moment.at[i].log_scale), lt = lc + moment.at[i].offset;
+        const Verdict v = refine(&Gc, &pc, lt, lc);
+        if ((v.verified && !best_verified) || (v.verified == best_verified && v.ms < best.ms)) {
+          best = v;
+          best_verified = v.verified;
+          G = Gc;
+        }
+        if (best_verified && best.ms <= accept * accept) break;
+      }
+    // the fit kept, once more at the finest pair (or, for a frame much farther than taught, the
+    // pair of its scale): a candidate that ended its levels on the iteration cap is finished here
+    // rather than on the next frame (texture5's start 10 of 4.5.1: a residual of 0.29, 5.5 mm
+    // off, accepted; 0.035 once finished)
     if (best_verified) {
       Eigen::Matrix3d Gf = G;
       Photo pf = best.ph;
-      const Verdict v = refine(&Gf, &pf, 0, 0);
+      const Verdict v = refine(&Gf, &pf, std::clamp(-level_offset(G), 0, top), 0);
       if (v.verified && v.ms <= best.ms) {
         best = v;
         G = Gf;
