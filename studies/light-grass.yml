@@ -1,7 +1,8 @@
 # A changed light between teach and servo (issue 20), on grass (held out: never run in a
 # changed light before its figures; the light model, the verification and the rules since were
 # chosen on the astronaut, gravel and rocket): taught in the clean scene, servoed from every
-# 4.5.1 sign combination under each condition (gain, bias, a left-to-right gain gradient of +-20 %, and the clean scene as the reference).
+# 4.5.1 sign combination under each condition (gain, bias, a left-to-right gain gradient of
+# +-20 %, and the clean scene as the reference).
 # Converged: final SSD (against the goal's view in the same light) below 1 and the pose
 # within 1 mm and 0.1 deg; claimed_converged / false_converged: the runs the controller
 # would have reported CONVERGED, and those it would have farther than that from the goal.
