@@ -8,7 +8,7 @@
 scene: target-grass.scene.yml
 desired: [0.0, 0.0, 1.2, 0.0, 0.0, 0.0]
 displacement: {translation: [2.0, 1.0, 1.0], rotation_deg: [25, 30, 55], in_view: 1.0}
-control: {iterations: 400, dt: 0.04}
+control: {iterations: 600, dt: 0.04}  # 2.45 m at the default's 0.2 m/s: 300 frames at least
 criteria: {error: 1.0e-10, ssd: 1.0, pose_m: 1.0e-3, pose_deg: 0.1}
 methods:
 # the shipped controller configuration, exactly as phomo-ctl runs it

@@ -1132,8 +1132,11 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
     // the astronaut: 0.1 of the view at the coarsest level, not recovered below). A start that
     // does not verify there runs again coarse to fine from the top, from the same start.
     // The two parts can run apart (TrackStage): the near start on the frame path, the run from
-    // the top beside it.
-    const int down = std::max(0, std::min(lt, lc) - kTrackLevels);
+    // the top beside it. Neither level of the pair is more than kTrackLevels above the finest: a
+    // frame at half the taught scale or less started on the coarsest taught level, where a 0.6 m
+    // target seen from afar is a blob of 9 pixels, and every second frame was lost there (the
+    // thesis's 3.4.1 large motions, traced) and acquired again.
+    const int down = std::max(0, std::max(lt, lc) - kTrackLevels);
     const Eigen::Matrix3d G0 = G;
     const Photo ph0 = ph;
     const bool near = d.stage != TrackStage::from_top || down == 0;
