@@ -257,6 +257,10 @@ StepResult homography_step(const ServoModel& model, ServoData& data, const Image
 }
 
 
+// The turn about the optical axis of an alignment G (taught to current): the angle of the polar
+// rotation of its upper 2 x 2, the image's rotation in the normalized coordinates alpha is in.
+double alignment_turn(const Eigen::Matrix3d& G) { return std::atan2(G(1, 0) - G(0, 1), G(0, 0) + G(1, 1)); }
+
 // Method::patch: align, the taught patch's moments in the frame, the moment law (servo.hpp).
 StepResult patch_step(const ServoModel& model, ServoData& data, const ImageView& image) {
   StepResult r;
@@ -281,6 +285,13 @@ StepResult patch_step(const ServoModel& model, ServoData& data, const ImageView&
   }
   const FeatureMatrix& L_star = model.L_star;
   feature_error(f, r.s, model.s_star, &r.e);
+  // alpha is an orientation modulo a half turn and its error is wrapped to +-90 deg: a view
+  // turned farther reads the other way, and the law turned the camera to the half turn, where
+  // every feature is at its target again (the thesis's 3.4.1 large motions: 2 of 4 runs on the
+  // astronaut ended 179.9 deg off). The alignment's own turn about the optical axis (G's polar
+  // rotation) picks the branch: the error is the moments' within a quarter turn of it.
+  const int ia = alpha_index(f);
+  if (std::isfinite(r.e[ia])) r.e[ia] += M_PI * std::round((alignment_turn(r.alignment.G) - r.e[ia]) / M_PI);
   r.error_norm = r.e.norm();
   if (!r.e.allFinite()) {
     r.status = StepStatus::non_finite;

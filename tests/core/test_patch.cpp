@@ -242,6 +242,37 @@ TEST(Patch, ClosedLoopReachesTheGoalFromTheThesisDisplacement) {
   }
 }
 
+// alpha is an orientation modulo a half turn: a view turned more than a quarter turn about the
+// optical axis reads, wrapped, as turned the other way, and the law would turn the camera to the
+// half turn, where every feature is at its target again. The alignment's own turn picks the
+// branch: a frame turned 100 deg (tracked from the true G) has alpha's error +100 deg, not -80,
+// and the commanded wz turns the camera back the way it came.
+TEST(Patch, AlphasBranchIsTheAlignmentsBeyondAQuarterTurn) {
+  Scene sc;
+  sc.tex = test::blob_texture(3);
+  const test::Rendered des = test::render_plane(sc.cam, sc.desired, sc.tex);
+  ServoConfig cfg;
+  cfg.method = Method::patch;
+  cfg.z_star = sc.z;
+  cfg.control.lhat = LhatMode::current;
+  cfg.control.max_linear = cfg.control.max_angular = INFINITY;
+  const ServoModel model = make_servo_model(sc.cam, cfg, des.view());
+  for (double turn : {100.0, -100.0, 60.0}) {
+    const Pose start = start_from(sc.desired, disp(0, 0, 0, 0, 0, turn));
+    const test::Rendered img = test::render_plane(sc.cam, start, sc.tex);
+    ServoData data = make_servo_data(model);
+    data.homography.G = homography_of(truth(start, sc.desired), sc.z);
+    data.homography.valid = true;
+    const StepResult r = servo_step(model, data, img.view(), nullptr);
+    ASSERT_EQ(r.status, StepStatus::ok) << turn;
+    // the image turns the other way from the camera (c*Mc about +z by turn: the scene by -turn)
+    const double image_turn = -turn * kDeg;
+    EXPECT_NEAR(r.e[5], image_turn, 2 * kDeg) << turn;
+    // driven back: the camera's wz opposes its turn, whichever way is shorter for the wrapped error
+    EXPECT_LT(r.twist[5] * turn, 0.0) << turn << " wz " << r.twist[5];
+  }
+}
+
 // The thesis's six-DOF feature set (xn, yn, an, rs3 at two shift points, alpha) computed from
 // the taught patch's moments (order <= 4 by the plain loop, L exact for the patch): which of the
 // whole image's failures are its border's and which are its features'.
