@@ -211,17 +211,22 @@ TEST(Patch, AnOccluderBeyondTheCutHardlyMovesTheFeatures) {
 
 // The moment law from the thesis's 4.5.1 displacement (every sign of one combination): the
 // camera ends at the goal, measured on the poses, and the feature error decreases.
-TEST(Patch, ClosedLoopReachesTheGoalFromTheThesisDisplacement) {
-  Scene sc;
-  sc.tex = test::blob_texture(3);
-  const test::Rendered des = test::render_plane(sc.cam, sc.desired, sc.tex);
+// The patch servo on a blob texture, current L, no speed limit (the closed-loop tests).
+ServoConfig patch_config(const Scene& sc) {
   ServoConfig cfg;
   cfg.method = Method::patch;
   cfg.z_star = sc.z;
   cfg.control.lhat = LhatMode::current;
   cfg.control.max_linear = cfg.control.max_angular = INFINITY;
   cfg.control.gain = 2.0;
-  const ServoModel model = make_servo_model(sc.cam, cfg, des.view());
+  return cfg;
+}
+
+TEST(Patch, ClosedLoopReachesTheGoalFromTheThesisDisplacement) {
+  Scene sc;
+  sc.tex = test::blob_texture(3);
+  const test::Rendered des = test::render_plane(sc.cam, sc.desired, sc.tex);
+  const ServoModel model = make_servo_model(sc.cam, patch_config(sc), des.view());
   EXPECT_LT(lhat_condition(FeatureParams{}, model.L_star), 100.0);
   for (const Vector6d& d : {disp(0.05, -0.125, 0.10, -5, 5, 25), disp(-0.05, 0.125, -0.10, 5, -5, -25)}) {
     ServoData data = make_servo_data(model);
@@ -251,12 +256,7 @@ TEST(Patch, AlphasBranchIsTheAlignmentsBeyondAQuarterTurn) {
   Scene sc;
   sc.tex = test::blob_texture(3);
   const test::Rendered des = test::render_plane(sc.cam, sc.desired, sc.tex);
-  ServoConfig cfg;
-  cfg.method = Method::patch;
-  cfg.z_star = sc.z;
-  cfg.control.lhat = LhatMode::current;
-  cfg.control.max_linear = cfg.control.max_angular = INFINITY;
-  const ServoModel model = make_servo_model(sc.cam, cfg, des.view());
+  const ServoModel model = make_servo_model(sc.cam, patch_config(sc), des.view());
   for (double turn : {100.0, -100.0, 60.0}) {
     const Pose start = start_from(sc.desired, disp(0, 0, 0, 0, 0, turn));
     const test::Rendered img = test::render_plane(sc.cam, start, sc.tex);

@@ -287,23 +287,13 @@ methods:
     assert abs(float(rows[0]["translation_error_m"]) - 0.02) < 1e-9
 
 
-def _rotation(w):
-    """Rodrigues: the rotation of the theta-u vector w."""
-    import numpy as np
-    th = float(np.linalg.norm(w))
-    if th < 1e-15:
-        return np.eye(3)
-    k = np.asarray(w) / th
-    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + np.sin(th) * K + (1 - np.cos(th)) * K @ K
-
-
 def test_displacement_in_view_keeps_the_sign_combinations_that_see_the_whole_target(tmp_path):
     """The thesis's 3.4.1 displacement on a 0.6 m target seen from 1.2 m: the kept sign codes
     are those whose start sees the target's four corners (an independent projection: a convex
     target is wholly in view when its corners are), numbered as in the full 64, and --limit
     takes the first kept ones."""
     import numpy as np
+    from phomo_host.plot import rotation  # theta-u to a rotation (Rodrigues), the host's
     scene = tmp_path / "small.scene.yml"
     scene.write_text("camera: {width: 320, height: 240, fovy: 45}\n"
                      "target: {generator: astronaut, width: 0.6, height: 0.6, black_surround: true}\n")
@@ -324,7 +314,7 @@ methods:
         for tc in range(8):
             t = np.array([(-1 if tc >> i & 1 else 1) * v for i, v in enumerate((1.0, 1.0, 1.0))])
             r = np.radians([(-1 if rc >> i & 1 else 1) * v for i, v in enumerate((25, 10, 55))])
-            R = _rotation(r)  # the start camera in the desired frame; the target 1.2 m ahead
+            R = rotation(r)  # the start camera in the desired frame; the target 1.2 m ahead
             inside = True
             for cx, cy in ((-0.3, -0.3), (0.3, -0.3), (0.3, 0.3), (-0.3, 0.3)):
                 p = R.T @ (np.array([cx, cy, 1.2]) - t)
