@@ -225,6 +225,17 @@ void bench_size(int w, int h, int frames, std::vector<Result>& out, double* sink
                      d_homa.homography.valid = false;
                      return servo_step(hom, d_homa, cur, nullptr).twist[0];
                    }, {}});
+  // the same search without the moment candidates (homography.acquisition_moment_starts 0): what
+  // scoring them costs where the grid's candidates fit
+  ServoConfig hom_nm_cfg = hom_cfg;
+  hom_nm_cfg.homography.finest_width = 320;
+  hom_nm_cfg.homography.acquisition_moment_starts = 0;
+  const ServoModel hom_nm = make_servo_model(cam, hom_nm_cfg, view);
+  ServoData d_homa_nm = make_servo_data(hom_nm);
+  steps.push_back({"frame_homography_acquisition_no_moments", few, [&] {
+                     d_homa_nm.homography.valid = false;
+                     return servo_step(hom_nm, d_homa_nm, cur, nullptr).twist[0];
+                   }, {}});
   // kind patch: the alignment above, then the taught patch's moments, their features and L, and
   // the 6x6 solve (frame_patch); the part beyond the alignment alone (patch_law, on the frame's
   // last alignment), the "per-frame moment law"
