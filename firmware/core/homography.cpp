@@ -825,7 +825,7 @@ IntensitySpread intensity_spread(const double* I, const Intrinsics& c, double no
   long hist[kBins] = {};
   const long n = static_cast<long>(c.width) * c.height;
   for (long i = 0; i < n; ++i)
-    if (I[i] >= 0) ++hist[std::min(kBins - 1, static_cast<int>(I[i] * kBins))];
+    if (I[i] >= 0) ++hist[static_cast<int>(std::min(I[i] * kBins, kBins - 1.0))];  // (any value: no overflow)
   long acc = 0;
   int b = 0;
   for (; b < kBins - 1; ++b)
