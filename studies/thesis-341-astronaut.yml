@@ -2,9 +2,9 @@
 # 1.2 m, parallel (the thesis does not give its desired pose or target size): the displacement
 # [1, 1, 1] m and [25, 10, 55] deg, in every sign combination that keeps the whole target in
 # view at the start (displacement.in_view: 1, the thesis's zero border assumption; the others
-# are left out and keep their numbers in the map). Its "large motions" ([2, 1, 1] m,
-# [25, 30, 55] deg): studies/thesis-341-large-astronaut.yml. Converged: final SSD below 1, the
-# pose within 1 mm and 0.1 deg.
+# are left out and keep their numbers in the map). Its "large motions" ([2, 1, 1] m, [25, 30,
+# 55] deg): studies/thesis-341-large-astronaut.yml. Converged: final SSD below 1, the pose
+# within 1 mm and 0.1 deg.
 scene: target-astronaut.scene.yml
 desired: [0.0, 0.0, 1.2, 0.0, 0.0, 0.0]
 displacement: {translation: [1.0, 1.0, 1.0], rotation_deg: [25, 10, 55], in_view: 1.0}

@@ -1,10 +1,10 @@
-# The thesis's 3.4.1 tasks (its Fig. 3.3-3.7), on a 0.6 m grass target (held out: never run before its figures) on black seen from
-# 1.2 m, parallel (the thesis does not give its desired pose or target size): the displacement
-# [2, 1, 1] m and [25, 30, 55] deg (its "large motions"), in every sign combination that keeps the whole target in
-# view at the start (displacement.in_view: 1, the thesis's zero border assumption; the others
-# are left out and keep their numbers in the map). The first task ([1, 1, 1] m,
-# [25, 10, 55] deg): studies/thesis-341-grass.yml. Converged: final SSD below 1, the
-# pose within 1 mm and 0.1 deg.
+# The thesis's 3.4.1 tasks (its Fig. 3.3-3.7), on a 0.6 m grass target (held out: never run
+# before its figures) on black seen from 1.2 m, parallel (the thesis does not give its desired
+# pose or target size): the displacement [2, 1, 1] m and [25, 30, 55] deg (its "large
+# motions"), in every sign combination that keeps the whole target in view at the start
+# (displacement.in_view: 1, the thesis's zero border assumption; the others are left out and
+# keep their numbers in the map). The first task ([1, 1, 1] m, [25, 10, 55] deg):
+# studies/thesis-341-grass.yml. Converged: final SSD below 1, the pose within 1 mm and 0.1 deg.
 scene: target-grass.scene.yml
 desired: [0.0, 0.0, 1.2, 0.0, 0.0, 0.0]
 displacement: {translation: [2.0, 1.0, 1.0], rotation_deg: [25, 30, 55], in_view: 1.0}
