@@ -670,6 +670,7 @@ struct Candidate {
   int offset = 0;
   double score = INFINITY;
   double rotation = 0, log_scale = 0;  // of the grid point it started from (acquisition)
+  int lt = 0, lc = 0;  // a moment candidate: the level pair it was scored on, and is refined from
 };
 
 // The N best (smallest score) candidates, sorted.
@@ -1330,43 +1331,36 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
               !fit_photometric(m.params, Lt.camera, a, &c.ph, &msc))
             continue;
           c.score = relative_score(a, msc);
-          c.offset = lt - lc;  // now the pair itself: taught level lt, the frame's lc
-          c.log_scale = lc;
+          c.lt = lt;
+          c.lc = lc;
           moment.keep_distinct(c, alike);
         }
       }
     }
     const double accept = m.params.accept_residual / 255.0;
     bool best_verified = false;
-    for (int i = 0; i < cands.n; ++i) {
-      Eigen::Matrix3d Gc = cands.at[i].G;
-      Photo pc = cands.at[i].ph;
-      int lt = top, lc = top;
-      start_pair(cands.at[i].offset, &lt, &lc);
-      const Verdict v = refine(&Gc, &pc, lt - 1, lc - 1);
-      // a verified fit before any unverified one, then the smaller residual
+    // a candidate refined from the pair (lt, lc); kept when better: a verified fit before any
+    // unverified one, then the smaller residual. True once a verified fit reaches accept.
+    auto try_candidate = [&](const Candidate& c, int lt, int lc) {
+      Eigen::Matrix3d Gc = c.G;
+      Photo pc = c.ph;
+      const Verdict v = refine(&Gc, &pc, lt, lc);
       if ((v.verified && !best_verified) || (v.verified == best_verified && v.ms < best.ms)) {
         best = v;
         best_verified = v.verified;
         G = Gc;
       }
-      if (best_verified && best.ms <= accept * accept) break;
+      return best_verified && best.ms <= accept * accept;
+    };
+    bool accepted = false;
+    for (int i = 0; i < cands.n && !accepted; ++i) {
+      int lt = top, lc = top;
+      start_pair(cands.at[i].offset, &lt, &lc);
+      accepted = try_candidate(cands.at[i], lt - 1, lc - 1);
     }
     // the moment candidates, when no grid candidate fitted to accept_residual: from the pair they
-    // were scored on (Candidate::offset its level difference, log_scale the frame's level)
-    if (!(best_verified && best.ms <= accept * accept))
-      for (int i = 0; i < moment.n; ++i) {
-        Eigen::Matrix3d Gc = moment.at[i].G;
-        Photo pc = moment.at[i].ph;
-        const int lc = static_cast<int>(moment.at[i].log_scale), lt = lc + moment.at[i].offset;
-        const Verdict v = refine(&Gc, &pc, lt, lc);
-        if ((v.verified && !best_verified) || (v.verified == best_verified && v.ms < best.ms)) {
-          best = v;
-          best_verified = v.verified;
-          G = Gc;
-        }
-        if (best_verified && best.ms <= accept * accept) break;
-      }
+    // were scored on
+    for (int i = 0; i < moment.n && !accepted; ++i) accepted = try_candidate(moment.at[i], moment.at[i].lt, moment.at[i].lc);
     // the fit kept, once more at the finest pair (or, for a frame much farther than taught, the
     // pair of its scale): a candidate that ended its levels on the iteration cap is finished here
     // rather than on the next frame (texture5's start 10 of 4.5.1: a residual of 0.29, 5.5 mm
