@@ -482,6 +482,14 @@ double overlap_of(const Accum& a, long interior) {
   return std::max(taught, std::isfinite(a.covered) ? std::min(1.0, a.covered) : 0.0);
 }
 
+// The least overlap a level's passes and the search's candidates go on with: min_overlap less
+// the share the border of the frame's level takes (its view ends a pixel short of each edge:
+// half the taught view in sight, 0.36 at the finest level, reads 0.295 at 20 x 15 pixels, and
+// the right candidate was dropped there). Trust is judged at the finest level on min_overlap.
+double level_min_overlap(const HomographyParams& p, const Intrinsics& frame) {
+  return p.min_overlap * (1.0 - 2.0 / frame.width) * (1.0 - 2.0 / frame.height);
+}
+
 Eigen::Matrix3d normalized(const Eigen::Matrix3d& G) {
   const double d = G.determinant();
   return d > 0 ? Eigen::Matrix3d(G / std::cbrt(d)) : G;
@@ -630,7 +638,7 @@ int align_level(const HomographyModel& m, const HomographyLevel& L, const double
     accumulate(L, I, clip, ic, *G, *ph, it == 0, cut != nullptr || first_median, a, cut ? *cut : INFINITY);
     if (cut) *cut = robust_cut(m.params, a->median_abs);
     if (first_median) *start_cut = robust_cut(m.params, a->median_abs);
-    if (a->count < 16 || overlap_of(*a, interior) < m.params.min_overlap) return it + 1;
+    if (a->count < 16 || overlap_of(*a, interior) < level_min_overlap(m.params, ic)) return it + 1;
     if (it == 0) solver.compute(a->H);
     if (!solver.ok) return it + 1;  // no texture in view to fix the eight parameters
     Photo fit = *ph;
@@ -796,9 +804,12 @@ Verdict verdict_of(const HomographyModel& m, const Accum& a, const CellSums* cel
   // A disagreeing cell whose pixels the robust weights largely left out is occluded (an
   // object in front, a changed part): it does not count against the fit, up to
   // verify_occluded of the textured cells. A wrong fit leaves its errors large everywhere,
-  // the scale with them, and few outliers: its cells disagree without being occluded.
+  // the scale with them, and few outliers: its cells disagree without being occluded. Each cell
+  // excused costs an agreeing one: at least 3 agree beyond the excused (a mirrored view fitted
+  // on 39 % of the taught one, six textured cells in view, four agreeing and two excused, was
+  // verified; the right half-view fits agree in 9-13 of 9-13).
   const int judged = v.textured - v.occluded;
-  v.verified = v.agreeing >= 3 && v.agreeing >= p.verify_fraction * judged &&
+  v.verified = v.agreeing >= 3 + v.occluded && v.agreeing >= p.verify_fraction * judged &&
                v.occluded <= p.verify_occluded * v.textured;
   return v;
 }
@@ -1207,52 +1218,11 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
              std::abs(a.log_scale - b.log_scale) <= step_scale &&
              std::hypot(a.G(0, 2) - b.G(0, 2), a.G(1, 2) - b.G(1, 2)) <= alike;
     };
-    Best<kGrid> grid;
     const Photo unit;
-    const int nscale =
-        static_cast<int>(std::round(std::log2(m.params.acquisition_max_scale) * m.params.acquisition_scale_steps));
-    for (int si = 0; si <= 2 * nscale; ++si) {
-      // 1, then nearer and farther in turn: 2^(1/steps), 2^(-1/steps), ...
-      const int e = (si + 1) / 2 * (si % 2 ? 1 : -1);
-      const double sc = std::exp2(static_cast<double>(e) / m.params.acquisition_scale_steps);
-      const int off = static_cast<int>(std::lround(std::log2(sc)));
-      int lt = top, lc = top;
-      start_pair(off, &lt, &lc);
-      const HomographyLevel& Lt = m.levels[lt];
-      const Intrinsics& cc = m.levels[lc].camera;
-      const long tinterior = static_cast<long>(Lt.camera.width - 2) * (Lt.camera.height - 2);
-      // shifts of whole pixels of the frame's level
-      const int shu = static_cast<int>(std::ceil(m.params.acquisition_range * cc.fx));
-      const int shv = static_cast<int>(std::ceil(m.params.acquisition_range * cc.fy));
-      for (int s = 0; s < m.params.acquisition_starts; ++s) {
-        // 0, +-step, +-2 step, ... within the largest rotation allowed
-        const int k = (s + 1) / 2 * (s % 2 ? 1 : -1);
-        const double th = 2.0 * M_PI * k / m.params.acquisition_starts;
-        if (std::abs(th) > m.params.acquisition_max_rotation + 1e-12 || (s > 0 && std::abs(th) > M_PI - 1e-12 && k < 0))
-          continue;
-        for (int j = -shv; j <= shv; ++j)
-          for (int i = -shu; i <= shu; ++i) {
-            Candidate c;
-            c.G << sc * std::cos(th), -sc * std::sin(th), i / cc.fx, sc * std::sin(th), sc * std::cos(th), j / cc.fy, 0,
-                0, 1;
-            c.offset = off;
-            c.rotation = th;
-            c.log_scale = std::log(sc);
-            accumulate(Lt, d.current[lc].data(), frame_clip(lc), cc, c.G, unit, false, false, &a);
-            if (overlap_of(a, tinterior) < m.params.min_overlap) continue;
-            double msc = INFINITY;
-            if (fit_photometric(m.params, Lt.camera, a, &c.ph, &msc)) {
-              c.score = relative_score(a, msc);
-              grid.keep_distinct(c, similar);
-            }
-          }
-      }
-    }
-    // a candidate's score on its level pair after one pass in its fitted light (the robust cut
+    // a candidate's score on its level pair (lt, lc) after one pass in its fitted light (the robust cut
     // from its errors) and one weighted pass; false when it fits no longer
     auto rescore = [&](Candidate* c, double cut) {
-      int lt = top, lc = top;
-      start_pair(c->offset, &lt, &lc);
+      const int lt = c->lt, lc = c->lc;
       const HomographyLevel& Lt = m.levels[lt];
       const Intrinsics& cc = m.levels[lc].camera;
       if (!std::isfinite(cut)) {
@@ -1261,27 +1231,104 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
       }
       accumulate(Lt, d.current[lc].data(), frame_clip(lc), cc, c->G, c->ph, false, false, &a, cut);
       double msc = INFINITY;
-      if (overlap_of(a, static_cast<long>(Lt.camera.width - 2) * (Lt.camera.height - 2)) < m.params.min_overlap ||
+      if (overlap_of(a, static_cast<long>(Lt.camera.width - 2) * (Lt.camera.height - 2)) < level_min_overlap(m.params, cc) ||
           !c->G.allFinite() || !fit_photometric(m.params, Lt.camera, a, &c->ph, &msc))
         return false;
       c->score = relative_score(a, msc);
       return true;
     };
-    Best<kCandidates> coarse;
-    for (int i = 0; i < grid.n; ++i) {
-      Candidate c = grid.at[i];
-      if (m.params.robust > 0 && !rescore(&c, INFINITY)) continue;
-      coarse.keep(c);
-    }
-    Best<kCandidates> cands;
-    for (int i = 0; i < coarse.n; ++i) {
-      Candidate c = coarse.at[i];
-      int lt = top, lc = top;
-      start_pair(c.offset, &lt, &lc);
-      double cut = INFINITY;
-      align_pair(lt, lc, 2 * m.params.iterations, &c.G, &c.ph, &cut);
-      if (rescore(&c, cut)) cands.keep(c);
-    }
+    const double accept = m.params.accept_residual / 255.0;
+    bool best_verified = false;
+    // a candidate refined from the pair (lt, lc); kept when better: a verified fit before any
+    // unverified one, then the smaller residual. True once a verified fit reaches accept.
+    auto try_candidate = [&](const Candidate& c, int lt, int lc) {
+      Eigen::Matrix3d Gc = c.G;
+      Photo pc = c.ph;
+      const Verdict v = refine(&Gc, &pc, lt, lc);
+      if ((v.verified && !best_verified) || (v.verified == best_verified && v.ms < best.ms)) {
+        best = v;
+        best_verified = v.verified;
+        G = Gc;
+      }
+      return best_verified && best.ms <= accept * accept;
+    };
+    // One stage of the grid search, its best candidates refined in turn; true once one is
+    // accepted. Stage wide: the shifts beyond acquisition_range only, scored a level finer than
+    // the near stage, a pixel of that level apart. With half the taught view out of the frame
+    // the coarsest level keeps a strip of 4-5 of its 15 rows in view, too few to tell the right
+    // place: the right candidate scored below wrong ones and, once aligned, read an overlap
+    // under min_overlap (the test's starts 0.5 of 0.8 normalized units off in y and turned 10
+    // deg: 0/2 found there; a level finer with two of its pixels between shifts 1/2, with one 2/2).
+    auto grid_stage = [&](bool wide) {
+      const int down = wide ? 1 : 0;
+      Best<kGrid> grid;
+      const int nscale =
+          static_cast<int>(std::round(std::log2(m.params.acquisition_max_scale) * m.params.acquisition_scale_steps));
+      for (int si = 0; si <= 2 * nscale; ++si) {
+        // 1, then nearer and farther in turn: 2^(1/steps), 2^(-1/steps), ...
+        const int e = (si + 1) / 2 * (si % 2 ? 1 : -1);
+        const double sc = std::exp2(static_cast<double>(e) / m.params.acquisition_scale_steps);
+        const int off = static_cast<int>(std::lround(std::log2(sc)));
+        int lt = top, lc = top;
+        start_pair(off, &lt, &lc);
+        const int dn = std::min({down, lt, lc});
+        lt -= dn;
+        lc -= dn;
+        const HomographyLevel& Lt = m.levels[lt];
+        const Intrinsics& cc = m.levels[lc].camera;
+        const long tinterior = static_cast<long>(Lt.camera.width - 2) * (Lt.camera.height - 2);
+        // shifts of whole pixels of the pair's frame level: within acquisition_range; widened,
+        // those beyond it out to where min_overlap of the view (at this scale) can stay in view
+        const int shu = static_cast<int>(std::ceil(m.params.acquisition_range * cc.fx));
+        const int shv = static_cast<int>(std::ceil(m.params.acquisition_range * cc.fy));
+        const int wu = wide ? std::max(shu, static_cast<int>(std::ceil((1.0 - m.params.min_overlap) * cc.width))) : shu;
+        const int wv = wide ? std::max(shv, static_cast<int>(std::ceil((1.0 - m.params.min_overlap) * cc.height))) : shv;
+        for (int s = 0; s < m.params.acquisition_starts; ++s) {
+          // 0, +-step, +-2 step, ... within the largest rotation allowed
+          const int k = (s + 1) / 2 * (s % 2 ? 1 : -1);
+          const double th = 2.0 * M_PI * k / m.params.acquisition_starts;
+          if (std::abs(th) > m.params.acquisition_max_rotation + 1e-12 || (s > 0 && std::abs(th) > M_PI - 1e-12 && k < 0))
+            continue;
+          for (int j = -wv; j <= wv; ++j)
+            for (int i = -wu; i <= wu; ++i) {
+              if (wide && std::abs(i) <= shu && std::abs(j) <= shv) continue;
+              Candidate c;
+              c.G << sc * std::cos(th), -sc * std::sin(th), i / cc.fx, sc * std::sin(th), sc * std::cos(th),
+                  j / cc.fy, 0, 0, 1;
+              c.offset = off;
+              c.lt = lt;
+              c.lc = lc;
+              c.rotation = th;
+              c.log_scale = std::log(sc);
+              accumulate(Lt, d.current[lc].data(), frame_clip(lc), cc, c.G, unit, false, false, &a);
+              if (overlap_of(a, tinterior) < level_min_overlap(m.params, cc)) continue;
+              double msc = INFINITY;
+              if (fit_photometric(m.params, Lt.camera, a, &c.ph, &msc)) {
+                c.score = relative_score(a, msc);
+                grid.keep_distinct(c, similar);
+              }
+            }
+        }
+      }
+      Best<kCandidates> coarse;
+      for (int i = 0; i < grid.n; ++i) {
+        Candidate c = grid.at[i];
+        if (m.params.robust > 0 && !rescore(&c, INFINITY)) continue;
+        coarse.keep(c);
+      }
+      Best<kCandidates> cands;
+      for (int i = 0; i < coarse.n; ++i) {
+        Candidate c = coarse.at[i];
+        double cut = INFINITY;
+        align_pair(c.lt, c.lc, 2 * m.params.iterations, &c.G, &c.ph, &cut);
+        if (rescore(&c, cut)) cands.keep(c);
+      }
+      bool accepted = false;
+      for (int i = 0; i < cands.n && !accepted; ++i)
+        accepted = try_candidate(cands.at[i], std::max(0, cands.at[i].lt - 1), std::max(0, cands.at[i].lc - 1));
+      return accepted;
+    };
+    bool accepted = grid_stage(false);
     // Candidates from the images' intensity moments: the affine maps x -> A x + c that carry the
     // taught image's centroid and covariance onto the frame's, A = S_f^(1/2) Q S_t^(-1/2) for
     // acquisition_moment_starts rotations Q (the covariances fix A up to a rotation). On a target
@@ -1294,7 +1341,7 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
     // and the best kMomentCandidates distinct rotations are refined after the grid's candidates
     // when none of those fits the finest level to accept_residual.
     Best<kMomentCandidates> moment;
-    if (m.params.acquisition_moment_starts > 0 && m.spread.ok) {
+    if (!accepted && m.params.acquisition_moment_starts > 0 && m.spread.ok) {
       const IntensitySpread f = intensity_spread(d.current[0].data(), m.levels[0].camera, noise);
       if (f.ok) {
         const IntensitySpread& t = m.spread;
@@ -1327,7 +1374,8 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
           const HomographyLevel& Lt = m.levels[lt];
           accumulate(Lt, d.current[lc].data(), frame_clip(lc), m.levels[lc].camera, c.G, unit, false, false, &a);
           double msc = INFINITY;
-          if (overlap_of(a, static_cast<long>(Lt.camera.width - 2) * (Lt.camera.height - 2)) < m.params.min_overlap ||
+          if (overlap_of(a, static_cast<long>(Lt.camera.width - 2) * (Lt.camera.height - 2)) <
+                  level_min_overlap(m.params, m.levels[lc].camera) ||
               !fit_photometric(m.params, Lt.camera, a, &c.ph, &msc))
             continue;
           c.score = relative_score(a, msc);
@@ -1337,30 +1385,12 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
         }
       }
     }
-    const double accept = m.params.accept_residual / 255.0;
-    bool best_verified = false;
-    // a candidate refined from the pair (lt, lc); kept when better: a verified fit before any
-    // unverified one, then the smaller residual. True once a verified fit reaches accept.
-    auto try_candidate = [&](const Candidate& c, int lt, int lc) {
-      Eigen::Matrix3d Gc = c.G;
-      Photo pc = c.ph;
-      const Verdict v = refine(&Gc, &pc, lt, lc);
-      if ((v.verified && !best_verified) || (v.verified == best_verified && v.ms < best.ms)) {
-        best = v;
-        best_verified = v.verified;
-        G = Gc;
-      }
-      return best_verified && best.ms <= accept * accept;
-    };
-    bool accepted = false;
-    for (int i = 0; i < cands.n && !accepted; ++i) {
-      int lt = top, lc = top;
-      start_pair(cands.at[i].offset, &lt, &lc);
-      accepted = try_candidate(cands.at[i], lt - 1, lc - 1);
-    }
     // the moment candidates, when no grid candidate fitted to accept_residual: from the pair they
     // were scored on
     for (int i = 0; i < moment.n && !accepted; ++i) accepted = try_candidate(moment.at[i], moment.at[i].lt, moment.at[i].lc);
+    // the shifts beyond acquisition_range, when nothing nearer fitted (half the taught view out of
+    // the frame): a stage of its own, so that what the near search acquires is acquired alike
+    if (!accepted && m.params.acquisition_widen) accepted = grid_stage(true);
     // the fit kept, once more at the finest pair (or, for a frame much farther than taught, the
     // pair of its scale): a candidate that ended its levels on the iteration cap is finished here
     // rather than on the next frame (texture5's start 10 of 4.5.1: a residual of 0.29, 5.5 mm

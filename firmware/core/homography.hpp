@@ -17,7 +17,8 @@
 // Hessian is summed over the pixels in view on a level's first iteration. Each frame starts
 // from the previous frame's G; a first frame (or one after a failure) is acquired by a
 // search at the coarsest level over rotations about the optical axis (up to
-// acquisition_max_rotation) and shifts (up to acquisition_range), its best candidates
+// acquisition_max_rotation) and shifts (up to acquisition_range, then beyond while min_overlap
+// allows), its best candidates
 // refined coarse to fine until one fits the finest level (docs/method.md).
 //
 // Light changes between teach and servo: the frame is modelled as
@@ -65,6 +66,11 @@ struct HomographyParams {
   // with shifts in x and y of up to this (normalized units: 0.4 is 22 deg of view), one
   // coarsest-level pixel apart
   double acquisition_range = 0.4;
+  // When no candidate within acquisition_range fits, the search goes on over the shifts beyond
+  // it, out to where min_overlap of the taught pixels can stay in view (a frame that sees half
+  // the taught view), as a stage of its own after the moment candidates: what the near search
+  // acquires is acquired as without it.
+  bool acquisition_widen = true;
   // and scales (the camera nearer or farther than taught) up to this factor either way,
   // acquisition_scale_steps per factor of 2 (2: 0.5, 0.71, 1, 1.41, 2); 1: no scale search
   double acquisition_max_scale = 2.0;
@@ -98,7 +104,7 @@ struct HomographyParams {
   // (and at least 3 of them) agree. verify_cells 0: no verification.
   // A disagreeing cell with more than a tenth of its pixels left out by the robust weights
   // is occluded and not judged, up to verify_occluded of the textured cells (beyond: not
-  // verified).
+  // verified), and each such cell asks one more agreeing cell than the 3.
   int verify_cells = 6;
   double verify_texture = 2.0;
   double verify_zncc = 0.6;

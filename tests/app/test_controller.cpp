@@ -515,6 +515,8 @@ TEST(Config, DefaultsAndNamedErrors) {
   EXPECT_NE(error_of("homography:\n  min_overlap: 0\n").find("homography.min_overlap: must be in (0, 1]"),
             std::string::npos);
   EXPECT_NE(error_of("homography:\n  acquisition_range: 3\n").find("homography.acquisition_range"), std::string::npos);
+  EXPECT_NE(error_of("homography:\n  acquisition_widen: 2\n").find("homography.acquisition_widen: must be true or false"),
+            std::string::npos);
   EXPECT_EQ(error_of("homography:\n  finest_width: 0\n"), "");
   // issue 21: what an integrator gets wrong, each measured moving the robot: a limit of 0 (it
   // meant "none"), absurd gains and limits, infinite or NaN values, a watchdog that never or

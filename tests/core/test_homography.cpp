@@ -410,6 +410,48 @@ TEST(Homography, AcquiresFromHalfAndTwiceTheTaughtDepth) {
   EXPECT_LT(without, n);
 }
 
+// Half the taught view out of the frame: the camera shifted sideways by 0.5-0.56 normalized
+// units (36-53 % of the taught pixels in view), past acquisition_range (0.4), and turned. The
+// widened stage finds every one (the pose within 5 mm and 0.2 deg of the render's truth, as from
+// half and twice the depth: from a part of the view the tilt is read coarsely); the near search
+// alone misses most of them, and neither trusts a wrong fit.
+TEST(Homography, AcquiresHalfTheTaughtViewBeyondTheNearRange) {
+  Scene sc;
+  const test::Rendered des = test::render_plane(sc.cam, sc.desired, sc.tex);
+  const HomographyModel m = make_homography_model(sc.cam, HomographyParams{}, des.view(), sc.z);
+  HomographyParams near;
+  near.acquisition_widen = false;
+  const HomographyModel m0 = make_homography_model(sc.cam, near, des.view(), sc.z);
+  int n = 0, found = 0, found_near = 0;
+  for (const Vector6d& dp : {disp(0.66, 0, 0, 0, 0, 15), disp(-0.66, 0, 0, 0, 0, -15), disp(0, 0.6, 0, 0, 0, -10),
+                             disp(0, -0.6, 0, 0, 0, 10), disp(0.6, 0.3, 0.05, 0, 0, 10)}) {
+    const Pose start = start_from(sc.desired, dp);
+    const test::Rendered cur = test::render_plane(sc.cam, start, sc.tex);
+    const Pose tr = truth(start, sc.desired);
+    auto right = [&](const HomographyResult& r) {
+      const Pose est = decompose_homography(r.G, sc.z);
+      return (est.t - tr.t).norm() < 5e-3 && angle_of(est.R.transpose() * tr.R) < 0.2 * kDeg;
+    };
+    HomographyData d = make_homography_data(m);
+    HomographyResult r;
+    ASSERT_EQ(align_homography(m, d, cur.view(), &r), MomentStatus::ok);
+    EXPECT_TRUE(r.ok && right(r)) << "start " << n << " ok " << r.ok << " overlap " << r.overlap << " residual "
+                                  << r.residual;
+    EXPECT_FALSE(r.ok && !right(r)) << "start " << n;
+    EXPECT_LT(r.overlap, 0.6) << "start " << n;  // half the view, as meant
+    found += r.ok && right(r);
+    HomographyData d0 = make_homography_data(m0);
+    HomographyResult r0;
+    align_homography(m0, d0, cur.view(), &r0);
+    EXPECT_FALSE(r0.ok && !right(r0)) << "start " << n << " (near search)";
+    found_near += r0.ok && right(r0);
+    ++n;
+  }
+  EXPECT_EQ(found, n);
+  EXPECT_LT(found_near, n);
+  std::printf("[ measured ] half-view starts found: %d of %d widened, %d by the near search alone\n", found, n, found_near);
+}
+
 // The intensity moments the moment candidates start from, against the closed form of an
 // elliptical Gaussian drawn directly in normalized coordinates on black (its centroid and
 // covariance are the Gaussian's own), with a bias added (the dark floor takes it off).
