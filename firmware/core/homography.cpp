@@ -240,12 +240,14 @@ struct Accum {
 // coefficients c and the robust weight w of e (cut: infinite for none), the weighted sums
 // that fit the coefficients again, and (median: when asked, for the next pass's cut) the
 // median |e|. cells: the verification's sums
-// (ncell x ncell cells), or nullptr.
+// (ncell x ncell cells), or nullptr. gradient false: b is not summed (a score: the light's sums,
+// the residual and the counts alone).
 // L: the taught level; I, clip and c: the frame's level (the same level, or another on
 // acquisition at another scale).
 PHOMO_HOT void accumulate(const HomographyLevel& L, const double* I, const double* clip, const Intrinsics& c,
                 const Eigen::Matrix3d& G, const Photo& ph, bool with_H, bool median, Accum* a, double cut = INFINITY,
-                CellSums* cells = nullptr, int ncell = 0, double probe = INFINITY, long* hist_out = nullptr) {
+                CellSums* cells = nullptr, int ncell = 0, double probe = INFINITY, long* hist_out = nullptr,
+                bool gradient = true) {
   // The pixels of a row in groups of kQuad: the warp, the view test, the interpolation, the
   // error, the weight and every sum computed lane by lane (one vector instruction per
   // operation on any instruction set), each sum in per-lane accumulators: a fixed order of
@@ -282,12 +284,47 @@ PHOMO_HOT void accumulate(const HomographyLevel& L, const double* I, const doubl
   LQuad viewq = {}, usedq = {}, outq = {}, beyondq = {};
   double P[10] = {}, q[4] = {};
   const LQuad lane = {0, 1, 2, 3};
+  // A pixel out of view adds nothing to any sum but the cells' pixel counts and, unweighted, the
+  // Hessian of the pixels not used: without those, a row's groups of lanes that cannot be in
+  // view are skipped (a search's candidate shifted half a view, a camera nearer than taught).
+  // The warp maps a taught row to a segment, and w > 0 and each edge of the frame are linear
+  // inequalities in x along it: the pixels in view are an interval of the row, taken a pixel
+  // wider each side and to whole groups, so that the lanes and the sums are those of the full
+  // row, bit for bit.
+  const bool cull = !h_less && cells == nullptr;
+  // the steepest-descent images are read for b (gradient), H and the median's informative pixels;
+  // a search's score needs none of them (b left zero)
+  const bool sd = gradient || with_H || median;
   for (int v = 1; v < Hh - 1; ++v) {
     const double y = L.y[v];
     const double* T = L.desired.data() + static_cast<std::size_t>(v) * W;
     const double* Tc = L.clipped.data() + static_cast<std::size_t>(v) * W;
     const float* sdr = L.sd.data() + static_cast<std::size_t>(v - 1) * 8 * Wp;
     const double wy = G(2, 1) * y + G(2, 2), ny = G(0, 1) * y + G(0, 2), my = G(1, 1) * y + G(1, 2);
+    int u_begin = 1, u_end = W - 1;
+    if (cull) {
+      double x0 = -INFINITY, x1 = INFINITY;
+      auto bound = [&](double alpha, double beta) {  // alpha x + beta >= 0
+        if (alpha > 0)
+          x0 = std::max(x0, -beta / alpha);
+        else if (alpha < 0)
+          x1 = std::min(x1, -beta / alpha);
+        else if (beta < 0)
+          x1 = -INFINITY;
+      };
+      bound(g20, wy);
+      const double au = c.fx * g00 + c.cx * g20, bu = c.fx * ny + c.cx * wy;
+      const double av = c.fy * g10 + c.cy * g20, bv = c.fy * my + c.cy * wy;
+      bound(au, bu);
+      bound(umax * g20 - au, umax * wy - bu);
+      bound(av, bv);
+      bound(vmax * g20 - av, vmax * wy - bv);
+      if (!(x0 <= x1)) continue;  // no pixel of the row in view (a NaN bound keeps the row whole)
+      const double ulo = L.camera.cx + L.camera.fx * x0 - 2, uhi = L.camera.cx + L.camera.fx * x1 + 2;
+      if (ulo > 1) u_begin = ulo >= W ? W : 1 + (static_cast<int>(ulo) - 1) / kQuad * kQuad;
+      if (uhi < W - 1) u_end = uhi < 1 ? 1 : static_cast<int>(uhi) + 1;
+      if (u_begin >= u_end) continue;
+    }
     const double gy = c0 + c2 * y;
     // the photometric sums of this row; y is constant along it
     Quad rTT = {}, rxTT = {}, rT = {}, rxxTT = {}, rxT = {}, rIT = {}, rIxT = {}, rI = {};
@@ -325,7 +362,7 @@ PHOMO_HOT void accumulate(const HomographyLevel& L, const double* I, const doubl
       ctotal -= mask;
       cout -= mask & out;
     };
-    for (int u = 1; u < W - 1; u += kQuad) {
+    for (int u = u_begin; u < u_end; u += kQuad) {
       const int n = std::min(kQuad, W - 1 - u);
       // vectors built whole (from a load, or an initializer), never lane by lane: a vector
       // written a lane at a time through memory is read back only after the stores drain
@@ -368,35 +405,37 @@ PHOMO_HOT void accumulate(const HomographyLevel& L, const double* I, const doubl
       rIxT += wI * xt;
       rI += wI;
       iiq += wI * Iw;
-      Quad s[8];
-      for (int i = 0; i < 8; ++i) s[i] = __builtin_convertvector(load4f(sdr + i * Wp + (u - 1)), Quad);
-      for (int i = 0; i < 8; ++i) bq[i] += s[i] * we;
-      if (h_sum) {
-        int k = 0;
-        for (int i = 0; i < 8; ++i) {
-          const Quad ws = wt * s[i];
-          for (int j = i; j < 8; ++j) hq[k++] += ws * s[j];
-        }
-      } else if (h_less) {
-        const LQuad unused = (lane < n) & ~used;
-        if (any(unused)) {
+      if (sd) {
+        Quad s[8];
+        for (int i = 0; i < 8; ++i) s[i] = __builtin_convertvector(load4f(sdr + i * Wp + (u - 1)), Quad);
+        for (int i = 0; i < 8; ++i) bq[i] += s[i] * we;
+        if (h_sum) {
           int k = 0;
           for (int i = 0; i < 8; ++i) {
-            const Quad us = unused ? s[i] : quad(0.0);
-            for (int j = i; j < 8; ++j) hq[k++] += us * s[j];
+            const Quad ws = wt * s[i];
+            for (int j = i; j < 8; ++j) hq[k++] += ws * s[j];
+          }
+        } else if (h_less) {
+          const LQuad unused = (lane < n) & ~used;
+          if (any(unused)) {
+            int k = 0;
+            for (int i = 0; i < 8; ++i) {
+              const Quad us = unused ? s[i] : quad(0.0);
+              for (int j = i; j < 8; ++j) hq[k++] += us * s[j];
+            }
           }
         }
-      }
-      if (median) {
-        const Quad bq = ae * kErrorBins;
-        IQuad bin = __builtin_convertvector(bq < kErrorHistogram ? bq : quad(kErrorHistogram), IQuad);
-        bin = __builtin_convertvector(used, IQuad) != 0 ? bin : IQuad{} + (kErrorHistogram + 1);
-        for (int l = 0; l < kQuad; ++l) ++hist[bin[l]];
-        const Quad gsum = (s[2] < 0 ? -s[2] : s[2]) + (s[5] < 0 ? -s[5] : s[5]);
-        const LQuad informative = used & (gsum >= flat);
-        informq -= informative;
-        const IQuad ibin = __builtin_convertvector(informative, IQuad) != 0 ? bin : IQuad{} + (kErrorHistogram + 1);
-        for (int l = 0; l < kQuad; ++l) ++ihist[ibin[l]];
+        if (median) {
+          const Quad bq = ae * kErrorBins;
+          IQuad bin = __builtin_convertvector(bq < kErrorHistogram ? bq : quad(kErrorHistogram), IQuad);
+          bin = __builtin_convertvector(used, IQuad) != 0 ? bin : IQuad{} + (kErrorHistogram + 1);
+          for (int l = 0; l < kQuad; ++l) ++hist[bin[l]];
+          const Quad gsum = (s[2] < 0 ? -s[2] : s[2]) + (s[5] < 0 ? -s[5] : s[5]);
+          const LQuad informative = used & (gsum >= flat);
+          informq -= informative;
+          const IQuad ibin = __builtin_convertvector(informative, IQuad) != 0 ? bin : IQuad{} + (kErrorHistogram + 1);
+          for (int l = 0; l < kQuad; ++l) ++ihist[ibin[l]];
+        }
       }
       if (crow) {
         // the ZNCC judges every pixel used: an outlier still counts there
@@ -1300,7 +1339,8 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
               c.lc = lc;
               c.rotation = th;
               c.log_scale = std::log(sc);
-              accumulate(Lt, d.current[lc].data(), frame_clip(lc), cc, c.G, unit, false, false, &a);
+              accumulate(Lt, d.current[lc].data(), frame_clip(lc), cc, c.G, unit, false, false, &a, INFINITY, nullptr, 0,
+                         INFINITY, nullptr, false);
               if (overlap_of(a, tinterior) < level_min_overlap(m.params, cc)) continue;
               double msc = INFINITY;
               if (fit_photometric(m.params, Lt.camera, a, &c.ph, &msc)) {
