@@ -1429,8 +1429,12 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
     // were scored on
     for (int i = 0; i < moment.n && !accepted; ++i) accepted = try_candidate(moment.at[i], moment.at[i].lt, moment.at[i].lc);
     // the shifts beyond acquisition_range, when nothing nearer fitted (half the taught view out of
-    // the frame): a stage of its own, so that what the near search acquires is acquired alike
-    if (!accepted && m.params.acquisition_widen) accepted = grid_stage(true);
+    // the frame): a stage of its own, so that what the near search acquires is acquired alike.
+    // Not when a nearer fit was verified (above accept_residual: noise, light) or fitted to
+    // accept_residual unverified (the view is there, part of it hidden or changed: the goal view
+    // half covered by a card, held frame after frame, searched each time; a mirrored view)
+    if (!accepted && m.params.acquisition_widen && !best_verified && !(best.ms <= accept * accept))
+      accepted = grid_stage(true);
     // the fit kept, once more at the finest pair (or, for a frame much farther than taught, the
     // pair of its scale): a candidate that ended its levels on the iteration cap is finished here
     // rather than on the next frame (texture5's start 10 of 4.5.1: a residual of 0.29, 5.5 mm
