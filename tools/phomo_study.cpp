@@ -35,7 +35,8 @@
 using namespace phomo;
 namespace fs = std::filesystem;
 
-static const char* kUsage = "phomo-study --spec FILE --out DIR [--jobs N] [--limit K] [--methods A,B] [--trace START]";
+static const char* kUsage =
+    "phomo-study --spec FILE --out DIR [--jobs N] [--limit K] [--methods A,B] [--trace START] [--shard K/N | --merge]";
 
 namespace {
 
@@ -753,8 +754,27 @@ int main(int argc, char** argv) {
                trace = cli::to_int(f, v);
                if (trace < 0) throw cli::UsageError("--trace takes a start index (0, 1, ...)");
              });
+    int shard_k = -1, shard_n = 0;
+    p.custom("--shard", "K/N",
+             "run slice K of N (K from 0) into DIR/shard-K-of-N: the starts at positions K, K + N, ... of the\n"
+             "study's list (after --conditions and --limit). Slices run anywhere DIR is shared (phomo-shards runs\n"
+             "them on Ray); --merge, or any later run on DIR, takes their rows",
+             [&](const std::string& f, const std::string& v) {
+               const std::size_t slash = v.find('/');
+               if (slash == std::string::npos) throw cli::UsageError(f + " takes K/N (slice K of N, K from 0), not " + v);
+               shard_k = cli::to_int(f, v.substr(0, slash));
+               shard_n = cli::to_int(f, v.substr(slash + 1));
+               if (shard_n < 1 || shard_k < 0 || shard_k >= shard_n)
+                 throw cli::UsageError(f + ": K/N needs N >= 1 and 0 <= K < N (got " + v + ")");
+             });
+    bool merge = false;
+    p.flag("--merge", merge,
+           "run nothing: take the rows of DIR's finished slices (DIR/shard-K-of-N) into DIR/starts.csv and write\n"
+           "the summary; exit 1, no summary, when a run of the study is in no slice (the slices removed once taken)");
     if (!p.parse(argc, argv)) return 0;
     if (spec_path.empty() || out.empty()) throw cli::UsageError("--spec and --out are required");
+    if (merge && shard_n > 0) throw cli::UsageError("--merge takes the slices' rows; it runs no slice (--shard)");
+    if (merge && trace >= 0) throw cli::UsageError("--merge runs nothing: no --trace");
     Spec spec = load_spec(spec_path);
     const std::vector<MethodSpec> every_method = spec.methods;  // the directory keeps them all
     if (!only.empty()) {
@@ -788,6 +808,17 @@ int main(int argc, char** argv) {
       for (const Start& st : all)
         if (taken[st.condition]++ < limit) kept.push_back(st);
       all = kept;
+    }
+    // a slice: every n-th start of the list, into a study directory of its own inside DIR (rows
+    // depend on nothing but the start and the method: a slice's are the whole study's)
+    const std::string study_dir = out;
+    if (shard_n > 0) {
+      std::vector<Start> kept;
+      for (std::size_t i = static_cast<std::size_t>(shard_k); i < all.size(); i += static_cast<std::size_t>(shard_n))
+        kept.push_back(all[i]);
+      all = kept;
+      out = study_dir + "/shard-" + std::to_string(shard_k) + "-of-" + std::to_string(shard_n);
+      if (all.empty()) std::fprintf(stderr, "phomo-study: slice %d of %d holds no start\n", shard_k, shard_n);
     }
     fs::create_directories(out);
     if (trace >= 0) {
@@ -872,16 +903,54 @@ int main(int argc, char** argv) {
       }
       fs::rename(tmp, csv);
     };
-    if (!old_parts.empty()) {
-      std::fprintf(stderr, "phomo-study: %zu rows recovered from %zu part files of an interrupted run\n", recovered,
-                   old_parts.size());
+    // the slices' rows (a study's directory, not a slice's): from their tables and the part files of
+    // a killed slice; a slice still running (its lock held) is refused, not read half done
+    std::vector<std::string> slices;
+    std::vector<int> slice_locks;
+    if (shard_n == 0) {
+      for (const auto& e : fs::directory_iterator(out))
+        if (e.is_directory() && e.path().filename().string().rfind("shard-", 0) == 0) slices.push_back(e.path().string());
+      std::sort(slices.begin(), slices.end());
+      std::size_t taken = 0;
+      for (const std::string& dir : slices) {
+        const int fd = ::open((dir + "/.lock").c_str(), O_CREAT | O_RDWR | O_CLOEXEC, 0644);
+        if (fd < 0 || flock(fd, LOCK_EX | LOCK_NB) != 0)
+          throw std::runtime_error(dir + ": that slice is still running (wait for it, or stop it, then merge)");
+        slice_locks.push_back(fd);
+        const std::size_t before = done.size();
+        const auto lines = complete_lines(dir + "/starts.csv");
+        for (std::size_t i = 1; i < lines.size(); ++i) take(lines[i]);
+        for (const auto& part : part_files(dir))
+          for (const auto& line : complete_lines(part)) take(line);
+        taken += done.size() - before;
+      }
+      if (!slices.empty())
+        std::fprintf(stderr, "phomo-study: %zu rows taken from %zu slices\n", taken, slices.size());
+    }
+    if (!old_parts.empty() || !slices.empty()) {
+      if (!old_parts.empty())
+        std::fprintf(stderr, "phomo-study: %zu rows recovered from %zu part files of an interrupted run\n", recovered,
+                     old_parts.size());
       write_csv(every_method);
       for (const auto& p : old_parts) fs::remove(p);
+      // the slices' rows are in the table (written aside and renamed): the slices go
+      for (const std::string& dir : slices) fs::remove_all(dir);
+      for (int fd : slice_locks) ::close(fd);
     }
     std::vector<std::pair<int, int>> todo;  // (position in `all`, method index)
     for (int si = 0; si < static_cast<int>(all.size()); ++si)
       for (int mi = 0; mi < static_cast<int>(spec.methods.size()); ++mi)
         if (!done.count({all[si].index, spec.methods[mi].name})) todo.push_back({si, mi});
+    if (merge) {
+      if (!todo.empty()) {
+        std::fprintf(stderr,
+                     "phomo-study: --merge: %zu of %zu runs (start x method) are in no finished slice of %s: not merged\n"
+                     "  (run the missing slices, or the same command without --merge to run them here)\n",
+                     todo.size(), all.size() * spec.methods.size(), out.c_str());
+        return 1;
+      }
+      jobs = 0;  // nothing to run: the summary below
+    }
     std::fprintf(stderr, "phomo-study: %zu starts x %zu methods, %zu to run (%zu done), %d jobs\n", all.size(),
                  spec.methods.size(), todo.size(), done.size(), jobs);
     // one rasterizer thread per worker (llvmpipe): the workers already fill the cores
