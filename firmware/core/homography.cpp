@@ -1430,11 +1430,17 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
     for (int i = 0; i < moment.n && !accepted; ++i) accepted = try_candidate(moment.at[i], moment.at[i].lt, moment.at[i].lc);
     // the shifts beyond acquisition_range, when nothing nearer fitted (half the taught view out of
     // the frame): a stage of its own, so that what the near search acquires is acquired alike.
-    // Not when a nearer fit was verified (above accept_residual: noise, light) or fitted to
-    // accept_residual unverified (the view is there, part of it hidden or changed: the goal view
-    // half covered by a card, held frame after frame, searched each time; a mirrored view)
-    if (!accepted && m.params.acquisition_widen && !best_verified && !(best.ms <= accept * accept))
-      accepted = grid_stage(true);
+    // Not when a nearer fit was verified (above accept_residual: noise, light), nor when one fitted
+    // to accept_residual, unverified, seeing more of the taught view than any shift beyond
+    // acquisition_range leaves in view (the view is there, part of it hidden or changed: the goal
+    // view half covered by a card, held frame after frame and searched each time, 761 -> 150 ms).
+    // A fit of a third of the view to accept_residual is no such sign: a half-view start of the
+    // astronaut fitted 36 % of it at a wrong place with a residual of 2.56.
+    const Intrinsics& c0 = m.levels[0].camera;
+    const double wide_overlap = std::max(1.0 - m.params.acquisition_range * c0.fx / c0.width,
+                                         1.0 - m.params.acquisition_range * c0.fy / c0.height);
+    const bool there = best_verified || (best.ms <= accept * accept && best.overlap > wide_overlap);
+    if (!accepted && m.params.acquisition_widen && !there) accepted = grid_stage(true);
     // the fit kept, once more at the finest pair (or, for a frame much farther than taught, the
     // pair of its scale): a candidate that ended its levels on the iteration cap is finished here
     // rather than on the next frame (texture5's start 10 of 4.5.1: a residual of 0.29, 5.5 mm
