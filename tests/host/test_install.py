@@ -29,7 +29,7 @@ def test_pip_install_host_into_a_clean_venv(tmp_path):
     f.write_event(1, "PHOMO_TWIST", t.encode())
     f.close()
     env = {k: v for k, v in os.environ.items() if k not in ("PHOMO_BUILD", "PYTHONPATH")}
-    for tool in ("phomo-log", "phomo-plot", "phomo-monitor"):
+    for tool in ("phomo-log", "phomo-plot", "phomo-monitor", "phomo-shards"):
         v = subprocess.run([env_dir / "bin" / tool, "--version"], capture_output=True, text=True, env=env, cwd=tmp_path)
         assert v.returncode == 0 and v.stdout.strip() == f"{tool} 0.4.0", v.stderr
     info = subprocess.run([env_dir / "bin" / "phomo-log", "info", log, "--json"], capture_output=True, text=True, env=env,

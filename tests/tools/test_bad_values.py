@@ -71,7 +71,8 @@ def test_bad_value_is_a_named_error(i, snap, tmp_path):
 
 
 @pytest.mark.parametrize("tool", ["phomo-ctl", "phomo-sim", "phomo-study", "phomo-camera", "phomo-moments", "phomo-tune",
-                                  "phomo-bench", "phomo-latency", "phomo-log", "phomo-plot", "phomo-monitor"])
+                                  "phomo-bench", "phomo-latency", "phomo-log", "phomo-plot", "phomo-monitor",
+                                  "phomo-shards"])
 def test_every_tool_has_version_and_help(tool):
     path = BIN / tool if (BIN / tool).exists() else ROOT / ".venv" / "bin" / tool
     v = subprocess.run([path, "--version"], capture_output=True, text=True, timeout=20)
