@@ -239,4 +239,23 @@ install(CODE "
 install(DIRECTORY ${CMAKE_BINARY_DIR}/assets/ DESTINATION ${CMAKE_INSTALL_DATADIR}/phomo/assets OPTIONAL)
 
 enable_testing()
+# The core from Python (firmware/python/phomo_core.cpp, pybind11): a module beside the LCM types
+# in build/python (make build points the venv at it). A shared module needs position-independent
+# code: the core (and the configuration reader) compiled again for it, so the static libraries
+# the controller links stay as they are. pybind11 and the interpreter are the venv's (make passes
+# them); without them the module is not built, and said so.
+set(PYBIND11_FINDPYTHON ON)
+find_package(pybind11 CONFIG QUIET)
+if(pybind11_FOUND)
+  get_target_property(PHOMO_CORE_SOURCES phomo_core SOURCES)
+  pybind11_add_module(phomo_core_py MODULE firmware/python/phomo_core.cpp ${PHOMO_CORE_SOURCES}
+                      firmware/app/config.cpp firmware/app/atomic_file.cpp)
+  set_target_properties(phomo_core_py PROPERTIES OUTPUT_NAME phomo_core LIBRARY_OUTPUT_DIRECTORY ${PHOMO_LCM_PY})
+  target_include_directories(phomo_core_py PRIVATE firmware/core firmware/app)
+  target_link_libraries(phomo_core_py PRIVATE Eigen3::Eigen yaml-cpp)
+  message(STATUS "phomo_core (Python): built with ${Python_EXECUTABLE}")
+else()
+  message(STATUS "phomo_core (Python): not built (no pybind11: make setup installs it into the venv)")
+endif()
+
 add_subdirectory(tests)

@@ -24,9 +24,16 @@ APT_PACKAGES := build-essential cmake ninja-build pkg-config git \
 
 all: build
 
+# the Python module (phomo_core) with the venv's interpreter and pybind11, once make setup made
+# them (asked when the recipe runs: make test runs setup first, in the same make)
+PY_FLAGS = $$(if [ -x $(VENV)/bin/pybind11-config ]; then echo -DPython_EXECUTABLE=$(abspath $(VENV))/bin/python \
+  -Dpybind11_DIR=$$($(VENV)/bin/pybind11-config --cmakedir); fi)
+
 build:
-	cmake -S . -B $(BUILD) -G Ninja -DPHOMO_WERROR=$(WERROR) $(CMAKE_FLAGS) > /dev/null
+	cmake -S . -B $(BUILD) -G Ninja -DPHOMO_WERROR=$(WERROR) $(PY_FLAGS) $(CMAKE_FLAGS) > /dev/null
 	cmake --build $(BUILD) -j $(JOBS)
+	@if [ -d $(VENV) ]; then site=$$($(VENV)/bin/python -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])') && \
+	  echo "$(abspath $(BUILD))/python" > "$$site/phomo_build.pth"; fi
 	@if [ ! -f $(BUILD)/assets/LICENSE.txt ] || [ tools/examples/natural_textures.py -nt $(BUILD)/assets/LICENSE.txt ]; then \
 	  if [ -x $(VENV)/bin/python ]; then $(VENV)/bin/python tools/examples/natural_textures.py $(BUILD)/assets; \
 	  else echo "note: no $(VENV) yet (make setup): the natural textures are not written"; fi; fi
