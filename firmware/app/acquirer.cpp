@@ -48,7 +48,7 @@ Acquirer::~Acquirer() {
     gate_open_ = true;
   }
   cv_.notify_all();
-  thread_.join();  // a search under way ends first (a few hundred ms at most)
+  thread_.join();  // a search under way ends first (at most about a second: the widened stage of a half view)
 }
 
 void Acquirer::start(const ImageView& frame) {
