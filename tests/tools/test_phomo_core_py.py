@@ -8,20 +8,16 @@ import subprocess
 import numpy as np
 import pytest
 
-from test_phomo_moments import CAMERA_YAML, TOOL, numpy_moments, write_pgm
+from test_phomo_moments import TOOL, make_scene, numpy_moments, write_pgm
 
 import phomo_core as pc  # noqa: E402  (make build builds it; never skipped: a missing module is a failure)
 
 
 @pytest.fixture
 def scene(tmp_path):
-    h, w = 48, 64
-    cam = dict(w=w, h=h, fx=70.0, fy=66.0, cx=30.2, cy=25.7)
-    (tmp_path / "cam.yml").write_text(CAMERA_YAML.format(**cam))
-    v, u = np.mgrid[0:h, 0:w]
-    img = (120 + 90 * np.sin(0.21 * u + 0.4) * np.cos(0.17 * v) + 0.5 * u).clip(0, 255).astype(np.uint8)
-    write_pgm(tmp_path / "img.pgm", img)
-    return tmp_path, cam, img, pc.Camera(w, h, cam["fx"], cam["fy"], cam["cx"], cam["cy"])
+    """phomo-moments' own scene (a 64 x 48 camera, an 8-bit pattern as a PGM), and its Camera."""
+    d, cam, img = make_scene(tmp_path)
+    return d, cam, img, pc.Camera(cam["w"], cam["h"], cam["fx"], cam["fy"], cam["cx"], cam["cy"])
 
 
 def tool(*args):

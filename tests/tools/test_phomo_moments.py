@@ -35,8 +35,8 @@ def write_pgm(path, img):
     path.write_bytes(b"P5\n%d %d\n%d\n" % (img.shape[1], img.shape[0], maxval) + data)
 
 
-@pytest.fixture
-def scene(tmp_path):
+def make_scene(tmp_path):
+    """A 64 x 48 camera file and an 8-bit pattern written as a PGM into tmp_path."""
     h, w = 48, 64
     cam = dict(w=w, h=h, fx=70.0, fy=66.0, cx=30.2, cy=25.7)
     (tmp_path / "cam.yml").write_text(CAMERA_YAML.format(**cam))
@@ -44,6 +44,11 @@ def scene(tmp_path):
     img = (120 + 90 * np.sin(0.21 * u + 0.4) * np.cos(0.17 * v) + 0.5 * u).clip(0, 255).astype(np.uint8)
     write_pgm(tmp_path / "img.pgm", img)
     return tmp_path, cam, img
+
+
+@pytest.fixture
+def scene(tmp_path):
+    return make_scene(tmp_path)
 
 
 def run(*args, check=True):
