@@ -280,7 +280,7 @@ Spec parse_spec(const std::string& path) {
         "mu", "max_linear", "max_angular", "dof", "luminance_scale", "to_luminance", "to_moments", "ssd_growth",
         "plane", "luminance_refine", "luminance_level_width", "homography_coarsest_width", "homography_finest_width",
         "homography_range", "homography_starts", "homography_photometric", "homography_verify_cells",
-        "homography_max_scale", "homography_moment_starts", "homography_widen", "homography_robust", "homography_robust_floor", "patch_level"};
+        "homography_max_scale", "homography_moment_starts", "homography_widen", "homography_half_turns", "homography_robust", "homography_robust_floor", "patch_level"};
     std::string known;
     for (const auto& k : method_keys) known += (known.empty() ? "" : ", ") + k;
     for (const auto& kv : m)
@@ -363,6 +363,7 @@ Spec parse_spec(const std::string& path) {
     if (m["homography_finest_width"]) c.homography.finest_width = m["homography_finest_width"].as<int>();
     if (m["homography_range"]) c.homography.acquisition_range = m["homography_range"].as<double>();
     if (m["homography_widen"]) c.homography.acquisition_widen = m["homography_widen"].as<bool>();
+    if (m["homography_half_turns"]) c.homography.acquisition_half_turns = m["homography_half_turns"].as<bool>();
     if (m["homography_starts"]) c.homography.acquisition_starts = m["homography_starts"].as<int>();
     if (m["homography_photometric"]) c.homography.photometric = m["homography_photometric"].as<int>();
     if (m["homography_verify_cells"]) c.homography.verify_cells = m["homography_verify_cells"].as<int>();

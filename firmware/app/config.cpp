@@ -101,6 +101,7 @@ homography:             # kinds homography and patch: the taught image aligned b
   acquisition_range: 0.4  # with shifts in x and y up to this (normalized: 0.4 is 22 deg of view)
   acquisition_widen: true  # then, when nothing nearer fits, the shifts beyond it while min_overlap
                            # of the taught view can stay in view (half the view out of the frame)
+  acquisition_half_turns: true  # and before those, the rotations halfway between the starts'
   acquisition_max_scale: 2.0  # and scales (nearer or farther than taught) up to this factor either way
   acquisition_scale_steps: 2  # per factor of 2 (2: 0.5, 0.71, 1, 1.41, 2); max_scale 1: none
   acquisition_moment_starts: 36  # and the affine maps matching the two images' intensity centroid and
@@ -338,7 +339,7 @@ void apply(const Node& root, const Reader& r, ControllerConfig& c) {
   if (const Node n = root["homography"]; !absent(n)) {
     HomographyParams& h = s.homography;
     r.only(n, "homography", {"patch_level", "coarsest_width", "finest_width", "iterations", "tolerance", "acquisition_starts",
-                             "acquisition_range", "acquisition_widen", "acquisition_max_rotation", "min_overlap", "max_residual", "accept_residual",
+                             "acquisition_range", "acquisition_widen", "acquisition_half_turns", "acquisition_max_rotation", "min_overlap", "max_residual", "accept_residual",
                              "acquisition_max_scale", "acquisition_scale_steps", "acquisition_moment_starts", "photometric", "max_gain", "max_gradient", "verify_cells", "verify_texture", "verify_zncc",
                              "verify_fraction", "verify_occluded", "robust", "robust_floor", "match_noise", "match_residual"});
     r.integer(n["coarsest_width"], "homography.coarsest_width", &h.coarsest_width);
@@ -350,6 +351,7 @@ void apply(const Node& root, const Reader& r, ControllerConfig& c) {
     r.integer(n["acquisition_starts"], "homography.acquisition_starts", &h.acquisition_starts);
     r.num(n["acquisition_range"], "homography.acquisition_range", &h.acquisition_range);
     r.boolean(n["acquisition_widen"], "homography.acquisition_widen", &h.acquisition_widen);
+    r.boolean(n["acquisition_half_turns"], "homography.acquisition_half_turns", &h.acquisition_half_turns);
     double max_rot_deg = h.acquisition_max_rotation * 180.0 / M_PI;
     r.num(n["acquisition_max_rotation"], "homography.acquisition_max_rotation", &max_rot_deg);
     r.check(max_rot_deg >= 0 && max_rot_deg <= 180, "homography.acquisition_max_rotation", "must be in [0, 180] (degrees)");
@@ -587,6 +589,7 @@ std::string settings_json(const ControllerConfig& c) {
                        {"iterations", s.homography.iterations}, {"acquisition_starts", s.homography.acquisition_starts},
                        {"acquisition_range", s.homography.acquisition_range},
                        {"acquisition_widen", s.homography.acquisition_widen},
+                       {"acquisition_half_turns", s.homography.acquisition_half_turns},
                        {"acquisition_max_rotation_deg", s.homography.acquisition_max_rotation * 180.0 / M_PI}, {"min_overlap", s.homography.min_overlap},
                        {"max_residual", s.homography.max_residual}, {"accept_residual", s.homography.accept_residual},
                        {"acquisition_max_scale", s.homography.acquisition_max_scale},

@@ -1298,7 +1298,10 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
     // place: the right candidate scored below wrong ones and, once aligned, read an overlap
     // under min_overlap (the test's starts 0.5 of 0.8 normalized units off in y and turned 10
     // deg: 0/2 found there; a level finer with two of its pixels between shifts 1/2, with one 2/2).
-    auto grid_stage = [&](bool wide) {
+    // Stage turn 0.5: the near shifts at the rotations halfway between the grid's (on a sparse
+    // texture Gauss-Newton from 6 deg off does not reach the right place: rocket's start 17 of
+    // 4.5.1, turned 26 deg, was never acquired; found from 30 deg).
+    auto grid_stage = [&](bool wide, double turn) {
       const int down = wide ? 1 : 0;
       Best<kGrid> grid;
       const int nscale =
@@ -1325,7 +1328,7 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
         for (int s = 0; s < m.params.acquisition_starts; ++s) {
           // 0, +-step, +-2 step, ... within the largest rotation allowed
           const int k = (s + 1) / 2 * (s % 2 ? 1 : -1);
-          const double th = 2.0 * M_PI * k / m.params.acquisition_starts;
+          const double th = 2.0 * M_PI * (k + turn) / m.params.acquisition_starts;
           if (std::abs(th) > m.params.acquisition_max_rotation + 1e-12 || (s > 0 && std::abs(th) > M_PI - 1e-12 && k < 0))
             continue;
           for (int j = -wv; j <= wv; ++j)
@@ -1368,7 +1371,7 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
         accepted = try_candidate(cands.at[i], std::max(0, cands.at[i].lt - 1), std::max(0, cands.at[i].lc - 1));
       return accepted;
     };
-    bool accepted = grid_stage(false);
+    bool accepted = grid_stage(false, 0.0);
     // Candidates from the images' intensity moments: the affine maps x -> A x + c that carry the
     // taught image's centroid and covariance onto the frame's, A = S_f^(1/2) Q S_t^(-1/2) for
     // acquisition_moment_starts rotations Q (the covariances fix A up to a rotation). On a target
@@ -1440,7 +1443,11 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
     const double wide_overlap = std::max(1.0 - m.params.acquisition_range * c0.fx / c0.width,
                                          1.0 - m.params.acquisition_range * c0.fy / c0.height);
     const bool there = best_verified || (best.ms <= accept * accept && best.overlap > wide_overlap);
-    if (!accepted && m.params.acquisition_widen && !there) accepted = grid_stage(true);
+    // the rotations halfway between the grid's, when nothing fitted (not even an unverified fit:
+    // that one may be the half step's wrong neighbour)
+    const bool full = d.failed_searches % kFullSearchEvery == 0;
+    if (!accepted && full && !best_verified && m.params.acquisition_half_turns) accepted = grid_stage(false, 0.5);
+    if (!accepted && full && m.params.acquisition_widen && !there) accepted = grid_stage(true, 0.0);
     // the fit kept, once more at the finest pair (or, for a frame much farther than taught, the
     // pair of its scale): a candidate that ended its levels on the iteration cap is finished here
     // rather than on the next frame (texture5's start 10 of 4.5.1: a residual of 0.29, 5.5 mm
@@ -1477,6 +1484,7 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
   // no estimate of the noise (too few unclipped pixels): the floor alone
   out->matched = out->ok && out->residual <= m.params.match_noise * (std::isfinite(out->noise_residual) ? out->noise_residual : 0.0) +
                                                  m.params.match_residual;
+  if (out->acquired) d.failed_searches = out->ok ? 0 : (d.failed_searches + 1) % kFullSearchEvery;
   // the motion prediction needs two tracked frames in a row
   d.tracked = out->ok && d.valid && !out->acquired;
   if (d.tracked) d.G_before = d.G;

@@ -71,6 +71,9 @@ struct HomographyParams {
   // the taught view), as a stage of its own after the moment candidates: what the near search
   // acquires is acquired as without it.
   bool acquisition_widen = true;
+  // Before it, when nothing fitted verified, the near shifts at the rotations halfway between
+  // acquisition_starts' (a sparse texture turned between two of them).
+  bool acquisition_half_turns = true;
   // and scales (the camera nearer or farther than taught) up to this factor either way,
   // acquisition_scale_steps per factor of 2 (2: 0.5, 0.71, 1, 1.41, 2); 1: no scale search
   double acquisition_max_scale = 2.0;
@@ -127,6 +130,10 @@ struct HomographyParams {
 };
 
 constexpr int kMaxVerifyCells = 8;
+// While nothing is found, the search's costly stages run on one first frame in this many (a view
+// that held nothing a moment ago seldom holds it now: a camera held by a fault sees the same view;
+// studies' held starts ran 600 full searches of 1 s each)
+constexpr int kFullSearchEvery = 8;
 // A level pixel is clipped when more than this fraction of its support is (the finest level:
 // any; coarser: half), in the frame or in the taught image.
 constexpr double kMaxClippedFinest = 0.0, kMaxClippedCoarse = 0.5;
@@ -196,6 +203,9 @@ struct HomographyData {
   // start continues their motion
   Eigen::Matrix3d G_before = Eigen::Matrix3d::Identity();
   bool tracked = false;
+  // first-frame searches in a row that found nothing, modulo kFullSearchEvery: the search's later
+  // stages (the half turns, the widened shifts) run when it is 0
+  int failed_searches = 0;
   bool prepared = false;                     // current and clipped hold a frame not yet aligned
   double noise = NAN;                        // that frame's noise (0-1; prepare_homography_frame)
   TrackStage stage = TrackStage::whole;      // how a tracked frame is aligned (set by the caller)

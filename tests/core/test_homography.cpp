@@ -452,6 +452,38 @@ TEST(Homography, AcquiresHalfTheTaughtViewBeyondTheNearRange) {
   std::printf("[ measured ] half-view starts found: %d of %d widened, %d by the near search alone\n", found, n, found_near);
 }
 
+// While nothing is found, the search's costly stages (the half turns, the widened shifts) run on
+// the first search and then on one in kFullSearchEvery: a held camera sees the same view frame
+// after frame. Counted by the Gauss-Newton iterations the searches ran (no clock): the same
+// frame of another texture, searched again and again with the same data.
+TEST(Homography, TheCostlyStagesRunOnOneFailedSearchInEight) {
+  Scene sc;
+  const test::Rendered des = test::render_plane(sc.cam, sc.desired, sc.tex);
+  const HomographyModel m = make_homography_model(sc.cam, HomographyParams{}, des.view(), sc.z);
+  const test::Rendered other = test::render_plane(sc.cam, sc.desired, test::blob_texture(11));
+  HomographyData d = make_homography_data(m);
+  std::vector<long> its;
+  for (int k = 0; k < 2 * kFullSearchEvery + 1; ++k) {
+    HomographyResult r;
+    ASSERT_EQ(align_homography(m, d, other.view(), &r), MomentStatus::ok);
+    ASSERT_FALSE(r.ok) << k;
+    ASSERT_TRUE(r.acquired) << k;
+    its.push_back(r.iterations);
+  }
+  for (int k = 0; k < static_cast<int>(its.size()); ++k) {
+    if (k % kFullSearchEvery == 0)
+      EXPECT_EQ(its[k], its[0]) << k;  // the whole search, the same each time
+    else
+      EXPECT_LT(its[k], its[0]) << k;  // the near stage and the moment candidates alone
+  }
+  for (int k = 2; k < kFullSearchEvery; ++k) EXPECT_EQ(its[k], its[1]) << k;
+  // a fresh start (or a found view) searches whole again
+  HomographyData fresh = make_homography_data(m);
+  HomographyResult r;
+  align_homography(m, fresh, other.view(), &r);
+  EXPECT_EQ(r.iterations, its[0]);
+}
+
 // The intensity moments the moment candidates start from, against the closed form of an
 // elliptical Gaussian drawn directly in normalized coordinates on black (its centroid and
 // covariance are the Gaussian's own), with a bias added (the dark floor takes it off).
