@@ -84,6 +84,12 @@ struct Scene {
   test::Texture tex = test::blob_texture(3);
 };
 
+// The alignment's model taught at the scene's desired pose (the default parameters, or p).
+HomographyModel taught_model(const Scene& sc, const HomographyParams& p = HomographyParams{}) {
+  const test::Rendered des = test::render_plane(sc.cam, sc.desired, sc.tex);
+  return make_homography_model(sc.cam, p, des.view(), sc.z);
+}
+
 // The homography servo taught at the scene's desired pose.
 ServoConfig homography_config(const Scene& sc, int dof = 0, bool speed_limits = true) {
   ServoConfig cfg;
@@ -417,11 +423,9 @@ TEST(Homography, AcquiresFromHalfAndTwiceTheTaughtDepth) {
 // alone misses most of them, and neither trusts a wrong fit.
 TEST(Homography, AcquiresHalfTheTaughtViewBeyondTheNearRange) {
   Scene sc;
-  const test::Rendered des = test::render_plane(sc.cam, sc.desired, sc.tex);
-  const HomographyModel m = make_homography_model(sc.cam, HomographyParams{}, des.view(), sc.z);
   HomographyParams near;
   near.acquisition_widen = false;
-  const HomographyModel m0 = make_homography_model(sc.cam, near, des.view(), sc.z);
+  const HomographyModel m = taught_model(sc), m0 = taught_model(sc, near);
   int n = 0, found = 0, found_near = 0;
   for (const Vector6d& dp : {disp(0.66, 0, 0, 0, 0, 15), disp(-0.66, 0, 0, 0, 0, -15), disp(0, 0.6, 0, 0, 0, -10),
                              disp(0, -0.6, 0, 0, 0, 10), disp(0.6, 0.3, 0.05, 0, 0, 10)}) {
@@ -458,8 +462,7 @@ TEST(Homography, AcquiresHalfTheTaughtViewBeyondTheNearRange) {
 // frame of another texture, searched again and again with the same data.
 TEST(Homography, TheCostlyStagesRunOnOneFailedSearchInEight) {
   Scene sc;
-  const test::Rendered des = test::render_plane(sc.cam, sc.desired, sc.tex);
-  const HomographyModel m = make_homography_model(sc.cam, HomographyParams{}, des.view(), sc.z);
+  const HomographyModel m = taught_model(sc);
   const test::Rendered other = test::render_plane(sc.cam, sc.desired, test::blob_texture(11));
   HomographyData d = make_homography_data(m);
   std::vector<long> its;
