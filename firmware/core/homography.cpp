@@ -714,10 +714,9 @@ double relative_score(const Accum& a, double ms) {
 struct Candidate {
   Eigen::Matrix3d G = Eigen::Matrix3d::Identity();
   Photo ph;
-  int offset = 0;
   double score = INFINITY;
   double rotation = 0, log_scale = 0;  // of the grid point it started from (acquisition)
-  int lt = 0, lc = 0;  // a moment candidate: the level pair it was scored on, and is refined from
+  int lt = 0, lc = 0;  // the level pair it was scored on (taught, frame), and is refined from
 };
 
 // The N best (smallest score) candidates, sorted.
@@ -1337,7 +1336,6 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
               Candidate c;
               c.G << sc * std::cos(th), -sc * std::sin(th), i / cc.fx, sc * std::sin(th), sc * std::cos(th),
                   j / cc.fy, 0, 0, 1;
-              c.offset = off;
               c.lt = lt;
               c.lc = lc;
               c.rotation = th;
@@ -1408,9 +1406,8 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
           c.G(0, 2) = f.xg - A(0, 0) * t.xg - A(0, 1) * t.yg;
           c.G(1, 2) = f.yg - A(1, 0) * t.xg - A(1, 1) * t.yg;
           if (!(A.determinant() > 0) || !c.G.allFinite()) continue;
-          c.offset = level_offset(c.G);
           int lt = top, lc = top;
-          start_pair(c.offset, &lt, &lc);
+          start_pair(level_offset(c.G), &lt, &lc);
           const int down = std::min({kMomentFiner, lt, lc});
           lt -= down;
           lc -= down;
