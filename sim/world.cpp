@@ -5,6 +5,7 @@
 
 #include <GL/osmesa.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <opencv2/imgcodecs.hpp>
@@ -99,8 +100,12 @@ std::string scene_mjcf(const Scene& s) {
     << "  </asset>\n"
     << "  <worldbody>\n"
     << "    <body name=\"target\" mocap=\"true\">\n"
+    // a plane's third size is its rendering grid's spacing: MuJoCo draws one quad per cell.
+    // One cell: the texture is mapped in perspective all the same (renders differ by one
+    // grey level on 2-5 pixels in 10,000), and a 320 x 240 frame of a 3.5 m target takes
+    // 2.3 ms instead of 7 (a grid of 0.01 m: 122,500 quads a frame)
     << "      <geom name=\"target\" type=\"plane\" size=\"" << s.target.width / 2 << " " << s.target.height / 2
-    << " 0.01\" material=\"target\" contype=\"0\" conaffinity=\"0\"/>\n"
+    << " " << std::max(s.target.width, s.target.height) << "\" material=\"target\" contype=\"0\" conaffinity=\"0\"/>\n"
     << "    </body>\n";
   if (s.faults.occluder_size > 0)
     x << "    <body name=\"occluder\" mocap=\"true\" pos=\"50 0 0\">\n"
@@ -108,7 +113,7 @@ std::string scene_mjcf(const Scene& s) {
       << " 0.001\" material=\"occluder\" contype=\"0\" conaffinity=\"0\"/>\n"
       << "    </body>\n";
   if (s.target.black_surround)
-    x << "    <geom name=\"floor\" type=\"plane\" pos=\"0 0 -0.005\" size=\"50 50 0.1\" material=\"floor\" contype=\"0\" "
+    x << "    <geom name=\"floor\" type=\"plane\" pos=\"0 0 -0.005\" size=\"50 50 100\" material=\"floor\" contype=\"0\" "
          "conaffinity=\"0\"/>\n";
   if (s.plant == "arm") {
     x << arm_mjcf(s);
