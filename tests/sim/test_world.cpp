@@ -270,6 +270,28 @@ TEST(World, SameTwistsGiveByteIdenticalImages) {
   }
 }
 
+
+// MuJoCo draws a plane as a grid of quads, one per cell of its third size: at the 0.01 m it
+// had, a 3.5 m target was 122,500 quads a frame and a render cost 5.9-6.2 ms instead of
+// 1.1-1.3 (320 x 240), every study 2.5 times longer. Each plane is one cell, and the image of
+// a plane is the same whatever its grid: the marks land where the pinhole model puts them
+// (above) with one cell as with many.
+TEST(World, EveryPlaneIsDrawnAsOneGridCell) {
+  for (bool surround : {false, true}) {
+    Scene s = marks_scene();
+    s.target.black_surround = surround;
+    World w(s);
+    const mjModel* m = w.model();
+    int planes = 0;
+    for (int g = 0; g < m->ngeom; ++g) {
+      if (m->geom_type[g] != mjGEOM_PLANE) continue;
+      ++planes;
+      const double* size = m->geom_size + 3 * g;
+      EXPECT_GE(size[2], 2 * std::max(size[0], size[1])) << "plane geom " << g << ": grid spacing " << size[2];
+    }
+    EXPECT_EQ(planes, surround ? 2 : 1);
+  }
+}
 TEST(World, NaturalTexturesLoad) {
   for (const char* name : {"gravel", "grass", "brick", "astronaut"}) {
     Scene s = small_scene();
