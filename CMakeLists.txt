@@ -140,8 +140,12 @@ add_custom_command(
   COMMAND ${CMAKE_COMMAND} -E make_directory ${PHOMO_LCM_CPP} ${PHOMO_LCM_PY}
   COMMAND ${LCM_GEN} --cpp --cpp-hpath ${PHOMO_LCM_CPP} ${PHOMO_LCM_FILES}
   COMMAND ${LCM_GEN} --python --ppath ${PHOMO_LCM_PY} ${PHOMO_LCM_FILES}
+  # the core under the package's name too (import phomo; phomo.moments): docs/tools.md
+  COMMAND ${CMAKE_COMMAND} -DTAIL=${CMAKE_SOURCE_DIR}/firmware/python/phomo_init_tail.py
+          -DINIT=${PHOMO_LCM_PY}/phomo/__init__.py -P ${CMAKE_SOURCE_DIR}/firmware/python/append_core_hook.cmake
   COMMAND ${CMAKE_COMMAND} -E touch ${PHOMO_LCM_STAMP}
-  DEPENDS ${PHOMO_LCM_FILES}
+  DEPENDS ${PHOMO_LCM_FILES} ${CMAKE_SOURCE_DIR}/firmware/python/phomo_init_tail.py
+          ${CMAKE_SOURCE_DIR}/firmware/python/append_core_hook.cmake
   COMMENT "lcm-gen: C++ and Python message types")
 add_custom_target(phomo_lcmgen DEPENDS ${PHOMO_LCM_STAMP})
 add_library(phomo_lcmtypes INTERFACE)

@@ -1,8 +1,8 @@
 // phomo_core: the numerical core from Python (pybind11). Images are numpy arrays read in
 // place (uint8, uint16, float32 or float64, 2-D, rows of contiguous pixels; any row stride):
-// no copy, as the controller reads an LCM image. The module is named phomo_core, not phomo:
-// `phomo` is the Python package of the LCM message types (firmware/lcmtypes), which the host
-// tools import.
+// no copy, as the controller reads an LCM image. The module is named phomo_core: `phomo` is
+// the Python package of the LCM message types (firmware/lcmtypes), to which the build appends a
+// lookup of this module's names (firmware/python/phomo_init_tail.py): `phomo.moments` works too.
 #include <pybind11/eigen.h>
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>

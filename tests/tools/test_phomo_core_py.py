@@ -47,6 +47,23 @@ def test_moments_equal_the_tool_and_the_definition(scene):
         assert abs(ours[pc.moment_index(int(n[1]), int(n[2]))] - v) <= 1e-12 * max(1.0, abs(v)), n
 
 
+def test_import_phomo_gives_the_core_beside_the_message_types(scene):
+    """`import phomo` (the LCM types' package, which the build extends): the same moments as
+    phomo-moments to 1e-12, the message types as before, and a clear error for a name in neither."""
+    import phomo
+
+    d, cam, img, _ = scene
+    camera = phomo.Camera(cam["w"], cam["h"], cam["fx"], cam["fy"], cam["cx"], cam["cy"])
+    ref = tool(d / "img.pgm", "--camera", d / "cam.yml", "--order", 4, "--weight", "none")
+    names = [f"m{p}{q}" for s in range(5) for q in range(s + 1) for p in [s - q]]
+    assert close(phomo.moments(img, camera, order=4), [ref["moments"][n] for n in names])
+    assert phomo.Servo is pc.Servo and "Aligner" in dir(phomo)
+    msg = phomo.twist_t()
+    assert phomo.twist_t.decode(msg.encode()).frame_id == msg.frame_id
+    with pytest.raises(AttributeError, match="neither a message type nor in phomo_core"):
+        phomo.no_such_thing
+
+
 def test_images_are_read_in_place_whatever_their_layout(scene):
     _, _, img, camera = scene
     m = pc.moments(img, camera)
