@@ -234,6 +234,11 @@ def test_monitor_shows_a_running_servo_live(taught):
     # first counts them all)
     picture = taught / "live.png"
     pic_cmd = [*mon_cmd, "--picture", picture, "--desired", taught / "desired"]
+    # the run paced by the plant, not by the machine's speed: each frame published 25 ms after it
+    # is rendered, so 80 frames last at least 2 s, ten of the monitors' refreshes (unpaced, a
+    # 160 x 120 lockstep run ended inside one refresh once the renders got 5x cheaper)
+    paced = taught / "paced.yml"
+    paced.write_text(SCENE + "faults: {latency_ms: 25}\n")
     with private_network() as prefix:
         ctl = start_ctl(prefix, taught)
         mon = subprocess.Popen([*prefix, *mon_cmd], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -242,7 +247,7 @@ def test_monitor_shows_a_running_servo_live(taught):
         pmon = subprocess.Popen([*prefix, *pic_cmd], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         assert "listening on" in wait_for_stderr(pmon, "listening on")
         try:
-            sim = subprocess.run([*prefix, BUILD / "bin" / "phomo-sim", "--scene", taught / "scene.yml", "--lockstep",
+            sim = subprocess.run([*prefix, BUILD / "bin" / "phomo-sim", "--scene", paced, "--lockstep",
                                   "--frames", "80", "--lcm-url", URL], capture_output=True, text=True, timeout=120)
             out, err = mon.communicate(timeout=30)
             pout, perr = pmon.communicate(timeout=60)
