@@ -108,7 +108,7 @@ tune-example: build
 demo: setup build
 	BUILD=$(BUILD) PY=$(VENV)/bin/python tools/demo.sh
 
-# Convergence studies (long: 2-6 minutes per method and spec on this machine; hours in all)
+# Convergence studies (long: the default 1.5-2 min per 243-start spec on this machine, docs/results.md Run time; every method of every spec: hours)
 STUDY_JOBS ?= $(JOBS)
 STUDIES ?= thesis-4dof-texture thesis-4dof-blocks 6dof-texture 6dof-texture-near 4dof-gravel \
   6dof-451-astronaut 6dof-451-gravel 6dof-451-coffee 6dof-451-rocket 6dof-451-texture5 \
