@@ -4,6 +4,7 @@
 #include <fcntl.h>
 #include <sys/file.h>
 #include <sys/prctl.h>
+#include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 #include <yaml-cpp/yaml.h>
@@ -1000,6 +1001,15 @@ int main(int argc, char** argv) {
     }
     if (isatty(STDERR_FILENO)) std::fprintf(stderr, "\n");
     for (pid_t k : kids) waitpid(k, nullptr, 0);
+    if (!todo.empty() && !g_stop_requested) {  // what the runs cost: the workers' CPU, the wall clock
+      rusage ru{};
+      getrusage(RUSAGE_CHILDREN, &ru);
+      const double cpu = static_cast<double>(ru.ru_utime.tv_sec + ru.ru_stime.tv_sec) +
+                         1e-6 * static_cast<double>(ru.ru_utime.tv_usec + ru.ru_stime.tv_usec);
+      const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      std::fprintf(stderr, "phomo-study: %zu runs in %.1f s, %.1f CPU-s in the workers (%.2f a run)\n", todo.size(), wall,
+                   cpu, cpu / static_cast<double>(todo.size()));
+    }
     // merge (deterministic order: start, then method order of the spec)
     const std::vector<std::string> parts = part_files(out);
     for (const auto& p : parts)
