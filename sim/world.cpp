@@ -101,9 +101,10 @@ std::string scene_mjcf(const Scene& s) {
     << "  <worldbody>\n"
     << "    <body name=\"target\" mocap=\"true\">\n"
     // a plane's third size is its rendering grid's spacing: MuJoCo draws one quad per cell.
-    // One cell: the texture is mapped in perspective all the same (renders differ by one
-    // grey level on 2-5 pixels in 10,000), and a 320 x 240 frame of a 3.5 m target takes
-    // 2.3 ms instead of 7 (a grid of 0.01 m: 122,500 quads a frame)
+    // One cell (the spacing is the plane's extent; the floor's below likewise): the texture is
+    // mapped in perspective all the same (renders differ by one grey level on 2-5 pixels in
+    // 10,000), and a 320 x 240 frame of a 3.5 m target takes 1.1-1.3 ms instead of 5.9-6.2
+    // (a grid of 0.01 m: 122,500 quads a frame; docs/sim.md)
     << "      <geom name=\"target\" type=\"plane\" size=\"" << s.target.width / 2 << " " << s.target.height / 2
     << " " << std::max(s.target.width, s.target.height) << "\" material=\"target\" contype=\"0\" conaffinity=\"0\"/>\n"
     << "    </body>\n";

@@ -270,7 +270,6 @@ TEST(World, SameTwistsGiveByteIdenticalImages) {
   }
 }
 
-
 // MuJoCo draws a plane as a grid of quads, one per cell of its third size: at the 0.01 m it
 // had, a 3.5 m target was 122,500 quads a frame and a render cost 5.9-6.2 ms instead of
 // 1.1-1.3 (320 x 240), every study 2.5 times longer. Each plane is one cell, and the image of
@@ -292,6 +291,7 @@ TEST(World, EveryPlaneIsDrawnAsOneGridCell) {
     EXPECT_EQ(planes, surround ? 2 : 1);
   }
 }
+
 TEST(World, NaturalTexturesLoad) {
   for (const char* name : {"gravel", "grass", "brick", "astronaut"}) {
     Scene s = small_scene();
