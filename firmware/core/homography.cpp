@@ -860,11 +860,21 @@ Eigen::Matrix2d sqrt_spd(double a, double b, double c) {
   return S / std::sqrt(a + c + 2 * r);
 }
 
-// The level offset of G's scale (frame over taught): round(log2 s), s the linear magnification at
-// the taught image centre (the area's, det G / G22^3, square-rooted); 0 when not defined.
+// The level offset of G's scale (frame over taught): floor(log2 s + kPairBias), s the linear
+// magnification at the taught image centre (the area's, det G / G22^3, square-rooted); 0 when
+// not defined. The pair it gives, the taught level `offset` octaves coarser than the frame's
+// level (or the frame's that many finer), shows the taught level to the frame magnified by
+// [2^-kPairBias, 2^(1 - kPairBias)): [0.84, 1.68). The taught level is never much finer than
+// the frame sees it: detail the frame lacks is not fitted as a loss of contrast. Rounding
+// (0.71 to 1.41) paired grass seen at 0.35-0.39 of its taught size, near the boundary, with the
+// taught level it saw at 0.7-0.78: fits with a gain of 0.52-0.57 and a residual of 6 frame after
+// frame, Gauss-Newton at its caps, tracking lost and the search's fit refused; at 1.4-1.56 the
+// gain is 0.92-1.0 and the residual 1.7-2.4 (the thesis's 3.4.1 large motions, traced). Frames
+// near the taught scale (0.84 to 1.68) keep the finest pair.
+constexpr double kPairBias = 0.25;
 int level_offset(const Eigen::Matrix3d& G) {
   const double mag = G.determinant() / (G(2, 2) * G(2, 2) * G(2, 2));
-  return mag > 0 && std::isfinite(mag) ? static_cast<int>(std::lround(0.5 * std::log2(mag))) : 0;
+  return mag > 0 && std::isfinite(mag) ? static_cast<int>(std::floor(0.5 * std::log2(mag) + kPairBias)) : 0;
 }
 
 }  // namespace
@@ -1090,7 +1100,7 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
     const bool weighted = std::isfinite(cut);
     if (start_done) --lt, --lc;
     for (; lt >= 0 && lc >= 0; --lt, --lc) align_pair(lt, lc, m.params.iterations, Gc, pc, weighted ? &cut : nullptr);
-    // A frame much farther than taught (its scale's level offset below 0: under 0.7 of the taught
+    // A frame much farther than taught (its scale's level offset below 0: under 0.84 of the taught
     // size) ends, and is judged, on the pair that matches that scale: the frame's finest level
     // against the taught level that is as coarse as the frame sees the target. The taught image's
     // finer detail is not in such a frame; at the finest taught level it reads as a loss of
@@ -1104,8 +1114,8 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
     if (!(budget > 0)) return Verdict{};  // the near stage's budget spent: its caller runs the rest
     return judge_alignment(m, jt, d.current[0].data(), frame_clip(0), *Gc, *pc, cut, &a);
   };
-  // the pair a scale s (frame over taught) starts on: the level offset round(log2 s), as
-  // coarse as the pyramid allows
+  // the pair a scale s (frame over taught) starts on: the level offset floor(log2 s + kPairBias),
+  // as coarse as the pyramid allows
   auto start_pair = [&](int offset, int* lt, int* lc) {
     offset = std::clamp(offset, -top, top);
     *lc = top - std::max(0, -offset);

@@ -416,6 +416,49 @@ TEST(Homography, AcquiresFromHalfAndTwiceTheTaughtDepth) {
   EXPECT_LT(without, n);
 }
 
+// A camera farther than taught sees a fine texture at a scale between the pyramid's octaves: a
+// frame at 0.72-0.8 of the taught size (1.5-1.67 m for the 1.2 m goal) rendered with 4 x 4
+// samples a pixel (the area a real pixel integrates: the texture's finest detail averaged away),
+// tracked from the truth at three depths. Each is fitted in the taught light (the gain within
+// 0.1 of 1) with the view's corners within 0.1 pixel: the pair shows the taught level to the
+// frame magnified (1.4-1.6), never finer than the frame sees it. Paired by rounding, with the
+// taught level it sees at 0.72-0.8 (its detail read as a loss of contrast), measured before the
+// rule: every frame's gain more than 0.1 from 1 (0.83 at 1.67 m), the corners up to 0.28 pixel
+// off (0.03 with it).
+TEST(Homography, AFrameBetweenOctavesIsFittedOnThePairThatMagnifiesTheTaughtLevel) {
+  Scene sc;
+  const test::Texture blobs = test::blob_texture(5);
+  // detail of 2.5-3.5 taught pixels (4 mm a pixel at 1.2 m) over the blobs
+  sc.tex = [blobs](double X, double Y) {
+    return 0.5 * blobs(X, Y) + 0.25 + 0.12 * std::sin(2 * M_PI * X / 0.010) * std::sin(2 * M_PI * Y / 0.012) +
+           0.08 * std::sin(2 * M_PI * (X + 0.6 * Y) / 0.014);
+  };
+  const HomographyModel m = taught_model(sc);
+  double worst_gain = 0, worst_corner = 0;
+  for (double dz : {-0.30, -0.38, -0.47}) {
+    const Pose at = start_from(sc.desired, disp(0.02, -0.01, dz, 3, -2, 15));
+    const test::Rendered cur = test::render_plane(sc.cam, at, sc.tex, 4);
+    const Eigen::Matrix3d Gt = homography_of(truth(at, sc.desired), sc.z);
+    HomographyData d = make_homography_data(m);
+    d.G = Gt;
+    d.valid = true;
+    HomographyResult r;
+    ASSERT_EQ(align_homography(m, d, cur.view(), &r), MomentStatus::ok);
+    double corner = 0;
+    for (double cx : {-0.4, 0.4})
+      for (double cy : {-0.3, 0.3}) {
+        const Eigen::Vector3d p = r.G * Eigen::Vector3d(cx, cy, 1), q = Gt * Eigen::Vector3d(cx, cy, 1);
+        corner = std::max(corner, sc.cam.fx * (p.head<2>() / p.z() - q.head<2>() / q.z()).norm());
+      }
+    EXPECT_TRUE(r.ok) << "dz " << dz << " residual " << r.residual << " gain " << r.photo[0];
+    EXPECT_NEAR(r.photo[0], 1.0, 0.1) << "dz " << dz << " residual " << r.residual;
+    EXPECT_LT(corner, 0.1) << "dz " << dz << " gain " << r.photo[0];
+    worst_gain = std::max(worst_gain, std::abs(r.photo[0] - 1));
+    worst_corner = std::max(worst_corner, corner);
+  }
+  std::printf("[ measured ] between octaves: gain within %.3f of 1, corners within %.3f pixel\n", worst_gain, worst_corner);
+}
+
 // Half the taught view out of the frame: the camera shifted sideways by 0.5-0.56 normalized
 // units (36-53 % of the taught pixels in view), past acquisition_range (0.4), and turned. The
 // widened stage finds every one (the pose within 5 mm and 0.2 deg of the render's truth, as from
