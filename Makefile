@@ -20,7 +20,7 @@ APT_PACKAGES := build-essential cmake ninja-build pkg-config git \
   python3 python3-venv python3-pip iproute2 systemd clang libclang-rt-14-dev \
   liblcm-java libjchart2d-java default-jdk-headless qemu-user
 
-.PHONY: all build install lcm-spy-types lcm-spy setup setup-apt setup-venv setup-compare test test-cpp test-py test-sanitize bench bench-compare clean demo tune-example fuzz study
+.PHONY: all build install lcm-spy-types lcm-spy setup setup-apt setup-venv setup-compare test test-cpp test-py test-sanitize bench bench-compare clean demo tune-example fuzz study study-zeros
 
 all: build
 
@@ -118,6 +118,16 @@ study: build
 	  $(BUILD)/bin/phomo-study --spec studies/$$s.yml --out out/study/$$s --jobs $(STUDY_JOBS) || exit 1; \
 	  $(VENV)/bin/phomo-plot study out/study/$$s > /dev/null || exit 1; done
 	python3 tools/study_table.py $(addprefix out/study/,$(STUDIES)) | tee out/study/tables.md
+
+# The taught patch's wrong-zero search on every shipped scene's texture (docs/results.md; about
+# 3 CPU-s a start, 16 starts a texture: 8-10 min on two cores)
+ZERO_SCENES ?= painting blocks brick coffee grass gravel rocket texture5 texture9 target-astronaut target-grass
+ZERO_RUNS ?= 16
+study-zeros: build
+	@mkdir -p out/zeros
+	printf '%s\n' $(ZERO_SCENES) | xargs -P $(JOBS) -I{} sh -c \
+	  '$(BUILD)/bin/phomo-zeros studies/{}.scene.yml --runs $(ZERO_RUNS) --json out/zeros/{}.json > out/zeros/{}.md'
+	@head -2 out/zeros/painting.md; for s in $(ZERO_SCENES); do tail -1 out/zeros/$$s.md; done | tee out/zeros/table.md
 
 # The C++ tests under AddressSanitizer + UndefinedBehaviorSanitizer (own build directory)
 SAN_BUILD ?= build-asan

@@ -1,5 +1,5 @@
 # Test support: a renderer that needs no OpenGL (exact homography of a textured plane).
-add_library(phomo_testsupport STATIC support/plane_render.cpp)
+add_library(phomo_testsupport STATIC support/plane_render.cpp support/patch_probe.cpp)
 target_include_directories(phomo_testsupport PUBLIC support)
 target_link_libraries(phomo_testsupport PUBLIC phomo_core)
 
@@ -69,3 +69,9 @@ if(NOT PHOMO_SANITIZE)
   target_link_libraries(test_ctl_allocation PRIVATE phomo_app phomo_alloccount GTest::gtest GTest::gtest_main)
   add_test(NAME test_ctl_allocation COMMAND test_ctl_allocation)
 endif()
+
+# phomo-zeros (tools/phomo_zeros.cpp): the patch's wrong-zero search on the shipped scenes'
+# textures, on the exact renderer of these tests; a study from the source tree (make
+# study-zeros), built with the tests so that it does not rot, never installed.
+add_executable(phomo-zeros ${CMAKE_SOURCE_DIR}/tools/phomo_zeros.cpp)
+target_link_libraries(phomo-zeros PRIVATE phomo_testsupport phomo_sim phomo_app)

@@ -13,6 +13,7 @@
 
 #include "homography.hpp"
 #include "patch.hpp"
+#include "patch_probe.hpp"
 #include "plane_render.hpp"
 #include "poses.hpp"
 #include "servo.hpp"
@@ -22,35 +23,14 @@ using namespace phomo::test;  // poses.hpp
 
 namespace {
 
-struct Scene {
-  Intrinsics cam = test::fd_camera();
-  double z = 1.2;
-  Pose desired = pose_from_vector((Vector6d() << 0, 0, 1.2, 0, 0, 0).finished());
-  test::Texture tex = test::dense_texture();
-};
-
-HomographyModel model_of(const Scene& sc, const test::Rendered& des) {
-  HomographyParams p;
-  p.finest_width = 0;  // the camera's full resolution as the finest level
-  return make_homography_model(sc.cam, p, des.view(), sc.z);
-}
-
-// The sums at the true G of a pose (no alignment: what is tested is the moments and their L).
-PatchSums sums_at(const Scene& sc, const HomographyModel& m, const Pose& cMo, const double photo[4], double gain = 1.0,
-                  double bias = 0.0, bool clamp = false) {
-  test::Rendered img = test::render_plane(sc.cam, cMo, sc.tex);
-  for (double& p : img.pixels) p = clamp ? std::clamp(gain * p + bias, 0.0, 1.0) : gain * p + bias;
-  HomographyData d = make_homography_data(m);
-  EXPECT_EQ(prepare_homography_frame(m, d, img.view()), MomentStatus::ok);
-  return patch_sums(m, d, 0, homography_of(truth(cMo, sc.desired), sc.z), photo);
-}
+using Scene = test::PatchScene;
 
 // The patch model taught at the scene's desired pose: a* from the taught sums (alpha's branch left
 // principal: the tests compare features, not errors).
 PatchModel taught_patch_model(const Scene& sc, const HomographyModel& m) {
   PatchModel pm = make_patch_model(sc.z, 0);
   const double unit[4] = {1, 0, 0, 0};
-  pm.params.a_star = sums_at(sc, m, sc.desired, unit).m[0];
+  pm.params.a_star = patch_sums_at(sc, m, sc.desired, unit).m[0];
   return pm;
 }
 
@@ -61,7 +41,7 @@ PatchModel taught_patch_model(const Scene& sc, const HomographyModel& m) {
 TEST(Patch, SumsMatchThePlainDefinition) {
   const Scene sc;
   const test::Rendered des = test::render_plane(sc.cam, sc.desired, sc.tex);
-  const HomographyModel m = model_of(sc, des);
+  const HomographyModel m = patch_scene_model(sc, des);
   const Pose start = start_from(sc.desired, disp(0.12, -0.05, 0.08, 4, -3, 20));
   const test::Rendered cur = test::render_plane(sc.cam, start, sc.tex);
   HomographyData d = make_homography_data(m);
@@ -106,14 +86,14 @@ TEST(Patch, SumsMatchThePlainDefinition) {
 TEST(Patch, InteractionMatchesFiniteDifferencesOfRenderedFrames) {
   const Scene sc;
   const test::Rendered des = test::render_plane(sc.cam, sc.desired, sc.tex);
-  const HomographyModel m = model_of(sc, des);
+  const HomographyModel m = patch_scene_model(sc, des);
   const PatchModel pm = taught_patch_model(sc, m);
   const double unit[4] = {1, 0, 0, 0};
   const Vector6d starts[3] = {Vector6d::Zero(), disp(0.03, -0.02, -0.30, 6, -8, 15), disp(0.08, 0.05, 0.05, -4, 3, -20)};
   const double h = 1e-3;
   for (int c = 0; c < 3; ++c) {
     const Pose cMo = start_from(sc.desired, starts[c]);
-    const PatchSums s0 = sums_at(sc, m, cMo, unit);
+    const PatchSums s0 = patch_sums_at(sc, m, cMo, unit);
     ASSERT_TRUE(s0.ok);
     FeatureVector f0;
     FeatureMatrix L;
@@ -123,8 +103,8 @@ TEST(Patch, InteractionMatchesFiniteDifferencesOfRenderedFrames) {
       tw[j] = 1.0;
       FeatureVector fp, fm;
       FeatureMatrix unused;
-      patch_features(pm, sums_at(sc, m, move_camera(cMo, tw, h), unit), plane_of(truth(move_camera(cMo, tw, h), sc.desired), sc.z), &fp, &unused);
-      patch_features(pm, sums_at(sc, m, move_camera(cMo, tw, -h), unit), plane_of(truth(move_camera(cMo, tw, -h), sc.desired), sc.z), &fm, &unused);
+      patch_features(pm, patch_sums_at(sc, m, move_camera(cMo, tw, h), unit), plane_of(truth(move_camera(cMo, tw, h), sc.desired), sc.z), &fp, &unused);
+      patch_features(pm, patch_sums_at(sc, m, move_camera(cMo, tw, -h), unit), plane_of(truth(move_camera(cMo, tw, -h), sc.desired), sc.z), &fm, &unused);
       const FeatureVector fd = (fp - fm) / (2 * h);
       for (int i = 0; i < 6; ++i) {
         // a wrong sign, a missing term or a column swapped is of the order of the entries (0.1-3).
@@ -145,16 +125,16 @@ TEST(Patch, InteractionMatchesFiniteDifferencesOfRenderedFrames) {
 TEST(Patch, FeaturesAreUnchangedByTheLightTheAlignmentFits) {
   const Scene sc;
   const test::Rendered des = test::render_plane(sc.cam, sc.desired, sc.tex);
-  const HomographyModel m = model_of(sc, des);
+  const HomographyModel m = patch_scene_model(sc, des);
   const PatchModel pm = taught_patch_model(sc, m);
   const Pose cMo = start_from(sc.desired, disp(0.03, -0.02, -0.2, 6, -8, 15));
   const Plane pl = plane_of(truth(cMo, sc.desired), sc.z);
   const double unit[4] = {1, 0, 0, 0}, light[4] = {1.3, 0, 0, 0.1};
   FeatureVector a, b, raw;
   FeatureMatrix L;
-  patch_features(pm, sums_at(sc, m, cMo, unit), pl, &a, &L);
-  patch_features(pm, sums_at(sc, m, cMo, light, 1.3, 0.1), pl, &b, &L);
-  patch_features(pm, sums_at(sc, m, cMo, unit, 1.3, 0.1), pl, &raw, &L);
+  patch_features(pm, patch_sums_at(sc, m, cMo, unit), pl, &a, &L);
+  patch_features(pm, patch_sums_at(sc, m, cMo, light, 1.3, 0.1), pl, &b, &L);
+  patch_features(pm, patch_sums_at(sc, m, cMo, unit, 1.3, 0.1), pl, &raw, &L);
   EXPECT_LT((a - b).cwiseAbs().maxCoeff(), 1e-9);
   EXPECT_GT(std::abs(raw[2] - a[2]), 0.05);  // the light not undone reads as depth
   // a gain that clips the bright parts white: the clipped samples take T, the others the light
@@ -184,7 +164,7 @@ TEST(Patch, FeaturesAreUnchangedByTheLightTheAlignmentFits) {
 TEST(Patch, AnOccluderBeyondTheCutHardlyMovesTheFeatures) {
   const Scene sc;
   const test::Rendered des = test::render_plane(sc.cam, sc.desired, sc.tex);
-  const HomographyModel m = model_of(sc, des);
+  const HomographyModel m = patch_scene_model(sc, des);
   const PatchModel pm = taught_patch_model(sc, m);
   const double unit[4] = {1, 0, 0, 0};
   const Pose cMo = start_from(sc.desired, disp(0.03, -0.02, -0.1, 4, -5, 10));
@@ -273,149 +253,31 @@ TEST(Patch, AlphasBranchIsTheAlignmentsBeyondAQuarterTurn) {
   }
 }
 
-// The thesis's six-DOF feature set (xn, yn, an, rs3 at two shift points, alpha) computed from
-// the taught patch's moments (order <= 4 by the plain loop, L exact for the patch): which of the
-// whole image's failures are its border's and which are its features'.
-void thesis_features_on_patch(const Scene& sc, const HomographyModel& m, const Pose& cMo, const FeatureParams& fp,
-                              FeatureVector* s, FeatureMatrix* L) {
-  const test::Rendered img = test::render_plane(sc.cam, cMo, sc.tex);
-  HomographyData d = make_homography_data(m);
-  EXPECT_EQ(prepare_homography_frame(m, d, img.view()), MomentStatus::ok);
-  const HomographyLevel& lv = m.levels[0];
-  const std::vector<double>& I = d.current[0];
-  const int W = lv.camera.width, H = lv.camera.height;
-  const Eigen::Matrix3d G = homography_of(truth(cMo, sc.desired), sc.z);
-  double mo[moment_count(4)] = {};
-  for (int v = 0; v < H; ++v)
-    for (int u = 0; u < W; ++u) {
-      const Eigen::Vector3d p = G * Eigen::Vector3d(lv.x[u], lv.y[v], 1.0);
-      const double x = p.x() / p.z(), y = p.y() / p.z();
-      const double uc = lv.camera.u_of_x(x), vc = lv.camera.v_of_y(y);
-      double In = lv.desired[static_cast<std::size_t>(v) * W + u];
-      if (uc >= 0 && uc <= W - 1 && vc >= 0 && vc <= H - 1) {
-        const int u0 = std::min(static_cast<int>(uc), W - 2), v0 = std::min(static_cast<int>(vc), H - 2);
-        const double a = uc - u0, b = vc - v0;
-        auto at = [&](int uu, int vv) { return I[static_cast<std::size_t>(vv) * W + uu]; };
-        In = (1 - a) * (1 - b) * at(u0, v0) + a * (1 - b) * at(u0 + 1, v0) + (1 - a) * b * at(u0, v0 + 1) + a * b * at(u0 + 1, v0 + 1);
-      }
-      const double j = In * G.determinant() / (p.z() * p.z() * p.z()) * lv.camera.pixel_area();
-      double xp[5] = {1, x, x * x, x * x * x, x * x * x * x}, yq[5] = {1, y, y * y, y * y * y, y * y * y * y};
-      for (int i = 0; i < moment_count(4); ++i) {
-        int pp, qq;
-        moment_pq(i, &pp, &qq);
-        mo[i] += xp[pp] * yq[qq] * j;
-      }
-    }
-  static const InteractionModel im = make_interaction_model(Weight{}, 4);
-  double Lm[moment_count(3) * 6];
-  evaluate_interaction(im, mo, plane_of(truth(cMo, sc.desired), sc.z), Lm);
-  compute_features_and_interaction(fp, mo, Lm, s, L);
-}
-
-// A search for wrong zeros: from poses drawn in the thesis's 4.5.1 displacement (up to 5, 12.5,
-// 10 cm and 5, 5, 25 deg), damped Newton steps on the features at the true G and plane (no
-// alignment: the features themselves are searched), v = -0.5 L^-1 (s - s*). A run that settles
-// (|e| < 1e-9) away from the goal found a wrong zero; one that stalls found a minimum. Every run
-// of the patch features ends at the goal, with cond(L) bounded over every pose visited. The
-// whole image's 6-DOF moments (quartic weight, current L at the true plane) are searched the
-// same way for comparison and printed: they are what the patch replaces.
+// A search for wrong zeros (patch_probe.hpp): from poses drawn in the thesis's 4.5.1
+// displacement, damped Newton steps on the features at the true G and plane (no alignment: the
+// features themselves are searched). Every run of the patch features ends at the goal, with
+// cond(L) bounded over every pose visited. The whole image's 6-DOF moments and the thesis's
+// features on the patch are searched from the same starts and printed: what the patch replaces.
+// phomo-zeros runs the same search on every shipped texture (docs/results.md).
 TEST(Patch, NoWrongZeroWithinTheThesisDisplacement) {
-  std::mt19937 rng(11);
-  std::uniform_real_distribution<double> U(-1, 1);
   const test::Texture textures[2] = {test::dense_texture(), test::structured_texture()};
   const char* names[2] = {"dense", "structured"};
   for (int ti = 0; ti < 2; ++ti) {
     Scene sc;
     sc.tex = textures[ti];
-    const test::Rendered des = test::render_plane(sc.cam, sc.desired, sc.tex);
-    const HomographyModel m = model_of(sc, des);
-    PatchModel pm = make_patch_model(sc.z, 0);
-    const double unit[4] = {1, 0, 0, 0};
-    FeatureVector s_star;
-    FeatureMatrix L_star;
-    {
-      const PatchSums s0 = sums_at(sc, m, sc.desired, unit);
-      pm.params.a_star = s0.m[0];
-      patch_features(pm, s0, Plane::parallel(sc.z), &s_star, &L_star);
-      pm.params.alpha_ref = s_star[5];
-    }
-    // the whole image's moments, for comparison
-    ServoConfig wc;
-    wc.method = Method::moments;
-    wc.weight.kind = WeightKind::quartic;
-    wc.weight.a = weight_a_for_border(WeightKind::quartic, 1.0, 0.01, sc.cam.r_border());
-    wc.features.set = FeatureSet::dof6;
-    wc.control.lhat = LhatMode::current;
-    wc.control.gain = 0.5;
-    wc.control.max_linear = wc.control.max_angular = INFINITY;
-    wc.z_star = sc.z;
-    const ServoModel whole = make_servo_model(sc.cam, wc, des.view());
-    FeatureParams tp;  // the thesis's set on the patch: rs3 at 0 and 90 deg
-    tp.z_star = sc.z;
-    tp.a_star = pm.params.a_star;
-    FeatureVector ts_star;
-    {
-      FeatureMatrix unused;
-      thesis_features_on_patch(sc, m, sc.desired, tp, &ts_star, &unused);
-      tp.alpha_ref = ts_star[5];
-    }
-    int goal = 0, wrong = 0, stalled = 0, whole_goal = 0, whole_wrong = 0, thesis_goal = 0, thesis_wrong = 0;
-    double max_cond = 0;
-    const FeatureParams f6;
     constexpr int kRuns = 8;
+    const test::ZeroSearch z = test::search_wrong_zeros(sc, kRuns, 11 + ti);
     for (int run = 0; run < kRuns; ++run) {
-      const Vector6d d = disp(0.05 * U(rng), 0.125 * U(rng), 0.10 * U(rng), 5 * U(rng), 5 * U(rng), 25 * U(rng));
-      Pose pose = start_from(sc.desired, d), wpose = pose, tpose = pose;
-      double te = INFINITY;
-      double e_norm = INFINITY;
-      ServoData wd = make_servo_data(whole);
-      double we = INFINITY;
-      for (int it = 0; it < 40; ++it) {
-        const Plane pl = plane_of(truth(pose, sc.desired), sc.z);
-        FeatureVector s, e;
-        FeatureMatrix L;
-        patch_features(pm, sums_at(sc, m, pose, unit), pl, &s, &L);
-        feature_error(f6, s, s_star, &e);
-        e_norm = e.norm();
-        max_cond = std::max(max_cond, lhat_condition(f6, L));
-        const Eigen::Matrix<double, 6, 6> Lsq = L;
-        const Vector6d v = -0.5 * Lsq.fullPivLu().solve(e);
-        pose = move_camera(pose, v, 1.0);
-        // the whole image's moments from the same start
-        const test::Rendered img = test::render_plane(sc.cam, wpose, sc.tex);
-        const Plane wpl = plane_of(truth(wpose, sc.desired), sc.z);
-        const StepResult wr = servo_step(whole, wd, img.view(), &wpl);
-        we = wr.error_norm;
-        wpose = move_camera(wpose, wr.twist, 1.0);
-        // the thesis's features on the patch from the same start
-        FeatureVector ts, te6;
-        FeatureMatrix tL;
-        thesis_features_on_patch(sc, m, tpose, tp, &ts, &tL);
-        feature_error(tp, ts, ts_star, &te6);
-        te = te6.norm();
-        const Eigen::Matrix<double, 6, 6> tLsq = tL;
-        const Vector6d tv = -0.5 * tLsq.fullPivLu().solve(te6);
-        if (tv.allFinite()) tpose = move_camera(tpose, tv, 1.0);
-      }
-      const Pose tend = sc.desired * tpose.inverse();
-      const bool thome = tend.t.norm() < 1e-4 && angle_of(tend.R) < 0.01 * kDeg;
-      thesis_goal += thome;
-      thesis_wrong += !thome && te < 1e-4;
-      const Pose end = sc.desired * pose.inverse(), wend = sc.desired * wpose.inverse();
-      const bool home = end.t.norm() < 1e-4 && angle_of(end.R) < 0.01 * kDeg;
-      goal += home;
-      wrong += !home && e_norm < 1e-6;
-      stalled += !home && !(e_norm < 1e-6);
-      const bool whome = wend.t.norm() < 1e-4 && angle_of(wend.R) < 0.01 * kDeg;
-      whole_goal += whome;
-      whole_wrong += !whome && we < 1e-4;
-      EXPECT_TRUE(home) << names[ti] << " run " << run << ": ended " << end.t.norm() << " m, " << angle_of(end.R) / kDeg
-                        << " deg from the goal, |e| " << e_norm;
+      const test::ZeroRun& r = z.patch_runs[run];
+      EXPECT_TRUE(r.home) << names[ti] << " run " << run << ": ended " << r.end_m << " m, " << r.end_deg
+                          << " deg from the goal, |e| " << r.e_norm;
     }
-    EXPECT_LT(max_cond, 1e3) << names[ti];
+    EXPECT_EQ(z.goal, kRuns) << names[ti];
+    EXPECT_LT(z.max_cond, 1e3) << names[ti];
     std::printf("[ zeros    ] %s: patch %d of %d at the goal, %d wrong zeros, %d stalled, max cond(L) %.1f; "
                 "whole-image 6-DOF quartic moments %d at the goal, %d wrong zeros (|e| < 1e-4 away from it); "
                 "the thesis's features (rs3) on the patch %d at the goal, %d wrong zeros\n",
-                names[ti], goal, kRuns, wrong, stalled, max_cond, whole_goal, whole_wrong, thesis_goal, thesis_wrong);
+                names[ti], z.goal, kRuns, z.wrong, z.stalled, z.max_cond, z.whole_goal, z.whole_wrong, z.thesis_goal,
+                z.thesis_wrong);
   }
 }
