@@ -27,11 +27,20 @@ for kind in moments default; do
     kill -0 "$CTL" 2>/dev/null || { cat "$OUT/ctl-$kind.log" >&2; exit 1; }
     sleep 0.01
   done
-  "$BUILD/bin/phomo-latency" "$OUT/desired/desired.png" --frames "$FRAMES" --lcm-url "$URL" --label "$kind, idle"
+  # the default tracks: timed on frames that jump back and forth (the worst for its motion
+  # prediction) and on frames that move on as a servo's do; the moments are the same on either
+  motions="alternate"
+  [ "$kind" = default ] && motions="alternate circle"
+  for motion in $motions; do
+    "$BUILD/bin/phomo-latency" "$OUT/desired/desired.png" --frames "$FRAMES" --lcm-url "$URL" --motion "$motion" \
+      --label "$kind, $motion, idle"
+  done
   LOAD=()
   for _ in $(seq "$(nproc)"); do (while :; do :; done) & LOAD+=($!); done
-  "$BUILD/bin/phomo-latency" "$OUT/desired/desired.png" --frames "$FRAMES" --lcm-url "$URL" \
-    --label "$kind, loaded ($(nproc) busy loops)"
+  for motion in $motions; do
+    "$BUILD/bin/phomo-latency" "$OUT/desired/desired.png" --frames "$FRAMES" --lcm-url "$URL" --motion "$motion" \
+      --label "$kind, $motion, loaded ($(nproc) busy loops)"
+  done
   kill "${LOAD[@]}" 2>/dev/null || true
   kill -TERM "$CTL"; wait "$CTL" || true
 done

@@ -17,27 +17,49 @@
 
 using namespace phomo;
 
-static const char* kUsage = "phomo-latency IMAGE.png [--frames N] [--lcm-url URL] [--label TEXT]";
+static const char* kUsage =
+    "phomo-latency IMAGE.png [--frames N] [--motion alternate|circle] [--lcm-url URL] [--label TEXT]";
 
 int main(int argc, char** argv) {
   return cli::run("phomo-latency", kUsage, [&]() {
     cli::Parser p("phomo-latency", kUsage,
                   "End-to-end latency over LCM against a running phomo-ctl: publishes IMAGE as PHOMO_IMAGE frames and\n"
                   "times each until the twist that answers it arrives; prints percentiles (microseconds) as JSON.");
-    std::string path, url = "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304", label = "idle";
+    std::string path, url = "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304", label = "idle", motion = "alternate";
     int frames = 10000;
     p.app.add_option("IMAGE", path, "the image to publish (the controller's camera size)")->required();
     p.option("--frames", frames, "frames to publish and time");
+    p.option("--motion", motion,
+             "alternate: IMAGE and IMAGE shifted by (2, -1.5) pixels, in turn (each frame jumps back: the worst for a\n"
+             "tracker that predicts the motion); circle: IMAGE shifted along a circle of 6 pixels, 0.31 pixel a frame,\n"
+             "and turned by up to 0.5 deg (a servo's frames: the motion goes on)")
+        ->check(CLI::IsMember({"alternate", "circle"}));
     p.option("--lcm-url", url, "LCM URL")->type_name("URL");
     p.option("--label", label, "a label copied into the JSON (the load the run was taken under)");
     if (!p.parse(argc, argv)) return 0;
     if (path.empty()) throw cli::UsageError("missing IMAGE");
     cv::Mat img = cv::imread(path, cv::IMREAD_GRAYSCALE);
     if (img.empty()) throw std::runtime_error(path + ": cannot read image");
-    // two frames a few pixels apart, alternated: the controller does real work each time
-    cv::Mat shifted;
-    const cv::Mat M = (cv::Mat_<double>(2, 3) << 1, 0, 2.0, 0, 1, -1.5);
-    cv::warpAffine(img, shifted, M, img.size(), cv::INTER_LINEAR, cv::BORDER_REFLECT);
+    // the frames published in turn, each different from the last: the controller does real work each time
+    std::vector<cv::Mat> sequence;
+    if (motion == "alternate") {
+      cv::Mat shifted;
+      const cv::Mat M = (cv::Mat_<double>(2, 3) << 1, 0, 2.0, 0, 1, -1.5);
+      cv::warpAffine(img, shifted, M, img.size(), cv::INTER_LINEAR, cv::BORDER_REFLECT);
+      sequence = {img, shifted};
+    } else {
+      constexpr int kSteps = 120;
+      const cv::Point2f centre(0.5f * img.cols, 0.5f * img.rows);
+      for (int k = 0; k < kSteps; ++k) {
+        const double th = 2 * M_PI * k / kSteps;
+        cv::Mat M = cv::getRotationMatrix2D(centre, 0.5 * std::sin(th), 1.0);
+        M.at<double>(0, 2) += 6.0 * std::cos(th);
+        M.at<double>(1, 2) += 6.0 * std::sin(th);
+        cv::Mat f;
+        cv::warpAffine(img, f, M, img.size(), cv::INTER_LINEAR, cv::BORDER_REFLECT);
+        sequence.push_back(f);
+      }
+    }
     lcm::LCM lc(url);
     if (!lc.good()) throw std::runtime_error("LCM: cannot open " + url);
     // the measuring end runs real-time too where permitted, or it measures its own waits
@@ -74,7 +96,7 @@ int main(int argc, char** argv) {
     us.reserve(frames);
     long lost = 0;
     for (int k = 0; k < frames + 20; ++k) {
-      const cv::Mat& src = k % 2 ? shifted : img;
+      const cv::Mat& src = sequence[static_cast<std::size_t>(k) % sequence.size()];
       msg.data.assign(src.data, src.data + msg.size);
       // the capture time on the monotonic clock (the controller's): frames of a second run
       // against the same controller are newer than the first run's, and their age is true
@@ -102,7 +124,7 @@ int main(int argc, char** argv) {
     }
     std::sort(us.begin(), us.end());
     auto pct = [&](double p) { return us.empty() ? NAN : us[std::min(us.size() - 1, static_cast<std::size_t>(std::ceil(p * us.size()) - 1))]; };
-    nlohmann::ordered_json out{{"label", label},      {"width", img.cols},     {"height", img.rows},
+    nlohmann::ordered_json out{{"label", label},      {"motion", motion},      {"width", img.cols},     {"height", img.rows},
                                {"frames", us.size()}, {"lost", lost},          {"p50_us", pct(0.5)},
                                {"p99_us", pct(0.99)}, {"p999_us", pct(0.999)}, {"max_us", us.empty() ? NAN : us.back()},
                                {"sched_fifo", rt},

@@ -485,21 +485,23 @@ def test_a_flood_of_frames_is_served_newest_first(taught):
 def test_phomo_latency_twice_against_one_controller(taught):
     """Issue 22: a second phomo-latency run against the same controller got no answer (it
     numbered its frames from 1 each run, and the controller rightly refuses frames not newer
-    than the last). Its frames now carry the monotonic capture time: both runs are answered."""
+    than the last). Its frames now carry the monotonic capture time: both runs are answered, the
+    second on frames that move along a circle (--motion circle) as a servo's do."""
     with private_network() as prefix:
         ctl = start_ctl(prefix, taught)
         try:
             runs = []
-            for _ in range(2):
+            for motion in ("alternate", "circle"):
                 r = subprocess.run([*prefix, BUILD / "bin" / "phomo-latency", taught / "desired" / "desired.png",
-                                    "--frames", "30", "--lcm-url", URL], capture_output=True, text=True, timeout=120)
+                                    "--frames", "30", "--motion", motion, "--lcm-url", URL],
+                                   capture_output=True, text=True, timeout=120)
                 assert r.returncode == 0, r.stderr
                 runs.append(json.loads(r.stdout))
         finally:
             rc, err = stop(ctl)
     assert rc == 0, err
-    for r in runs:
-        assert r["frames"] == 30 and r["lost"] == 0, runs
+    for r, motion in zip(runs, ("alternate", "circle")):
+        assert r["frames"] == 30 and r["lost"] == 0 and r["motion"] == motion, runs
 
 
 def test_monitor_draws_the_servo_from_a_log(taught):
