@@ -1,6 +1,6 @@
 // phomo-zeros: the search for the taught patch's wrong zeros (tests/support/patch_probe.hpp) on
 // the textures of shipped scenes: the scene's own texture on the plane (sim/textures.hpp, the
-// image the simulator draws), rendered by the exact renderer at 3 x 3 samples a pixel (the true
+// image the simulator draws), rendered by the exact renderer at 3 x 3 samples a pixel (--samples; the true
 // homography of every pose is known: no alignment, the features alone are searched), taught at
 // 1.2 m. For each texture: the patch features' runs that end at the goal, wrong zeros, stalls and
 // the largest cond(L) over every pose visited; the whole image's 6-DOF quartic moments and the
@@ -21,7 +21,7 @@
 
 using namespace phomo;
 
-static const char* kUsage = "phomo-zeros SCENE.yml... [--runs N] [--seed S] [--json OUT.json]";
+static const char* kUsage = "phomo-zeros SCENE.yml... [--runs N] [--steps K] [--samples S] [--seed S] [--json OUT.json]";
 
 namespace {
 
@@ -51,7 +51,7 @@ int main(int argc, char** argv) {
                   "on each scene's texture (damped Newton on the features at the true homography), beside the\n"
                   "whole image's 6-DOF moments and the thesis's features on the patch from the same starts.");
     std::vector<std::string> scenes;
-    int runs = 16;
+    int runs = 16, steps = 40, samples = 3;
     unsigned seed = 1;
     std::string json_path;
     p.app.add_option("SCENE", scenes, "scene files (YAML) whose textures are searched")->required();
@@ -59,6 +59,14 @@ int main(int argc, char** argv) {
       runs = cli::to_int(f, v);
       if (runs < 1) throw cli::UsageError("--runs must be at least 1");
     }, std::to_string(runs));
+    p.custom("--steps", "K", "damped Newton steps a start", [&](const std::string& f, const std::string& v) {
+      steps = cli::to_int(f, v);
+      if (steps < 1) throw cli::UsageError("--steps must be at least 1");
+    }, std::to_string(steps));
+    p.custom("--samples", "S", "the renderer's samples a pixel, per axis", [&](const std::string& f, const std::string& v) {
+      samples = cli::to_int(f, v);
+      if (samples < 1 || samples > 16) throw cli::UsageError("--samples must be in [1, 16]");
+    }, std::to_string(samples));
     p.custom("--seed", "S", "the starts' random seed", [&](const std::string& f, const std::string& v) {
       const int s = cli::to_int(f, v);
       if (s < 0) throw cli::UsageError("--seed must be non-negative");
@@ -75,9 +83,9 @@ int main(int argc, char** argv) {
       test::PatchScene sc;
       sc.cam = intrinsics_from_fovy(scene.width, scene.height, scene.fovy);
       sc.tex = texture_of(scene.target);
-      sc.samples = 3;
+      sc.samples = samples;
       const auto t0 = std::chrono::steady_clock::now();
-      const test::ZeroSearch z = test::search_wrong_zeros(sc, runs, seed);
+      const test::ZeroSearch z = test::search_wrong_zeros(sc, runs, seed, steps);
       const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       const std::string name = std::filesystem::path(path).stem().stem().string();
       std::printf("| %s | %d/%d | %d | %d | %.1f | %d/%d | %d | %d/%d | %d | %.0f |\n", name.c_str(), z.goal, z.runs, z.wrong,
@@ -93,6 +101,8 @@ int main(int argc, char** argv) {
       out.push_back({{"scene", path},
                      {"texture", name},
                      {"runs", z.runs},
+                     {"steps", steps},
+                     {"samples", samples},
                      {"patch", {{"goal", z.goal}, {"wrong", z.wrong}, {"stalled", z.stalled}, {"max_cond", z.max_cond}}},
                      {"whole_image_6dof", {{"goal", z.whole_goal}, {"wrong", z.whole_wrong}}},
                      {"thesis_on_patch", {{"goal", z.thesis_goal}, {"wrong", z.thesis_wrong}}},

@@ -94,7 +94,8 @@ ServoModel make_servo_model(const Intrinsics& camera, const ServoConfig& config,
   if (config.method == Method::patch) {
     if (config.patch_level < 0 || config.patch_level >= static_cast<int>(m.homography.levels.size()))
       throw std::invalid_argument("patch_level " + std::to_string(config.patch_level) + " is not a homography level (0 to " +
-                                  std::to_string(m.homography.levels.size() - 1) + ")");
+                                  std::to_string(m.homography.levels.size() - 1) +
+                                  "): set homography.patch_level within them (0 for a camera at most coarsest_width wide)");
     // s* and L*: the taught image's own sums (G = I, no light change, every sample seen)
     m.patch = make_patch_model(config.z_star, config.patch_level);
     HomographyData self = make_homography_data(m.homography);

@@ -68,7 +68,7 @@ void thesis_features_on_patch(const PatchScene& sc, const HomographyModel& m, co
   compute_features_and_interaction(fp, mo, Lm, s, L);
 }
 
-ZeroSearch search_wrong_zeros(const PatchScene& sc, int runs, unsigned seed) {
+ZeroSearch search_wrong_zeros(const PatchScene& sc, int runs, unsigned seed, int steps) {
   std::mt19937 rng(seed);
   std::uniform_real_distribution<double> U(-1, 1);
   const Rendered des = render_scene(sc, sc.desired);
@@ -115,7 +115,7 @@ ZeroSearch search_wrong_zeros(const PatchScene& sc, int runs, unsigned seed) {
     Pose pose = start_from(sc.desired, d), wpose = pose, tpose = pose;
     double te = INFINITY, e_norm = INFINITY, we = INFINITY;
     ServoData wd = make_servo_data(whole);
-    for (int it = 0; it < 40; ++it) {
+    for (int it = 0; it < steps; ++it) {
       const Plane pl = plane_of(truth(pose, sc.desired), sc.z);
       FeatureVector s, e;
       FeatureMatrix L;

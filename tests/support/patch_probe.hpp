@@ -40,7 +40,7 @@ void thesis_features_on_patch(const PatchScene& sc, const HomographyModel& m, co
                               FeatureVector* s, FeatureMatrix* L);
 
 // A search for wrong zeros: from poses drawn uniformly in the thesis's 4.5.1 displacement (up to
-// 5, 12.5, 10 cm and 5, 5, 25 deg), 40 damped Newton steps v = -0.5 L^-1 (s - s*) on the patch's
+// 5, 12.5, 10 cm and 5, 5, 25 deg), `steps` damped Newton steps (40 unless asked) v = -0.5 L^-1 (s - s*) on the patch's
 // features at the true G and plane. A run that settles (|e| < 1e-6) away from the goal (1e-4 m,
 // 0.01 deg) found a wrong zero; one that does not settle, a minimum or a stall. The whole image's
 // 6-DOF moments (quartic weight, current L at the true plane; wrong: |e| < 1e-4 away from the
@@ -58,6 +58,6 @@ struct ZeroSearch {
   int thesis_goal = 0, thesis_wrong = 0;  // the thesis's features on the patch
   std::vector<ZeroRun> patch_runs;
 };
-ZeroSearch search_wrong_zeros(const PatchScene& sc, int runs, unsigned seed);
+ZeroSearch search_wrong_zeros(const PatchScene& sc, int runs, unsigned seed, int steps = 40);
 
 }  // namespace phomo::test
