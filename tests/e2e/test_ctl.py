@@ -224,12 +224,34 @@ def test_two_controllers_on_one_url_both_hold(taught):
     assert sum((x - y) ** 2 for x, y in zip(out["final_cMo"][:3], start[:3])) ** 0.5 < 0.01, out
 
 
+def read_json_until(proc, done, timeout=120.0):
+    """Reads proc's stdout (JSON lines) until done(line) holds: an event, not a fixed time (a
+    loaded machine only makes the wait longer). Returns the lines read; kills proc after timeout
+    seconds without it (the assertions on the lines then say what was seen)."""
+    import threading
+    timer = threading.Timer(timeout, proc.kill)
+    timer.start()
+    lines = []
+    try:
+        for line in iter(proc.stdout.readline, ""):
+            lines.append(json.loads(line))
+            if done(lines[-1]):
+                break
+    finally:
+        timer.cancel()
+    return lines
+
+
 def test_monitor_shows_a_running_servo_live(taught):
     """phomo-monitor attached to a lockstep run in a private network namespace: it shows
     the servo as it runs (mode, errors, frame time against the deadline, the twist, the
     configuration, one publisher), then the watchdog hold once the plant stops; the
-    controller misses no deadline with it attached."""
-    mon_cmd = [ROOT / ".venv" / "bin" / "phomo-monitor", "--lcm-url", URL, "--duration", "7", "--json", "--rate", "5"]
+    controller misses no deadline with it attached. The monitors run until that hold is shown
+    with every status counted (events), then are stopped with Ctrl-C (SIGINT): no time limit
+    that a loaded machine could outlast (a 7 s --duration ended before the 80th status with
+    two studies and the suite beside it)."""
+    rate = 5
+    mon_cmd = [ROOT / ".venv" / "bin" / "phomo-monitor", "--lcm-url", URL, "--json", "--rate", str(rate)]
     # a second monitor draws the picture live (drawing takes a while: it drops statuses, the
     # first counts them all)
     picture = taught / "live.png"
@@ -241,6 +263,7 @@ def test_monitor_shows_a_running_servo_live(taught):
     paced.write_text(SCENE + "faults: {latency_ms: 25}\n")
     with private_network() as prefix:
         ctl = start_ctl(prefix, taught)
+        t0 = time.monotonic()
         mon = subprocess.Popen([*prefix, *mon_cmd], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         first = wait_for_stderr(mon, "listening on")  # subscribed: the run starts now, not after a guess
         assert "listening on" in first, first
@@ -249,7 +272,13 @@ def test_monitor_shows_a_running_servo_live(taught):
         try:
             sim = subprocess.run([*prefix, BUILD / "bin" / "phomo-sim", "--scene", paced, "--lockstep",
                                   "--frames", "80", "--lcm-url", URL], capture_output=True, text=True, timeout=120)
+            seen = read_json_until(mon, lambda x: x.get("statuses", 0) >= 80 and x.get("verdict") == "holding: watchdog")
+            # the picture monitor: until it has drawn a frame of the run
+            pseen = read_json_until(pmon, lambda x: (x.get("picture") or {}).get("frame") is not None)
+            for m in (mon, pmon):
+                m.send_signal(signal.SIGINT)
             out, err = mon.communicate(timeout=30)
+            elapsed = time.monotonic() - t0
             pout, perr = pmon.communicate(timeout=60)
         finally:
             rc, cerr = stop(ctl)
@@ -257,7 +286,7 @@ def test_monitor_shows_a_running_servo_live(taught):
                 if m.poll() is None:
                     m.kill()
     assert sim.returncode == 0 and mon.returncode == 0, (sim.stderr, err)
-    lines = [json.loads(x) for x in out.splitlines()]
+    lines = seen + [json.loads(x) for x in out.splitlines()]
     final = lines[-1]["final"]
     live = [x for x in lines[:-1] if x.get("mode") in ("moments", "luminance", "converged")]
     assert len(live) >= 2, lines  # refreshed while the servo ran
@@ -268,12 +297,12 @@ def test_monitor_shows_a_running_servo_live(taught):
     assert final["statuses"] >= 80 and final["verdict"] == "holding: watchdog", final
     # misses are the machine's timing (reported, not asserted); allocations are counts
     assert isinstance(final["deadline_misses"], int) and final["deadline_misses"] >= 0 and final["allocations"] == 0
-    assert len(lines) - 1 <= 7 * 5 + 2  # the refresh rate is bounded
+    assert len(lines) - 1 <= rate * elapsed + 2, (len(lines), elapsed)  # the refresh rate is bounded
     # the picture, drawn live at every refresh: the moment kind's plain difference, the frames seen
     assert pmon.returncode == 0, perr
-    drawn = [json.loads(x)["picture"] for x in pout.splitlines()[:-1]]
+    drawn = [p["picture"] for p in pseen + [json.loads(x) for x in pout.splitlines()[:-1]] if "picture" in p]
     drawn = [p for p in drawn if p["frame"] is not None]
-    assert drawn, pout
+    assert drawn, (pseen, pout)
     assert all(p["path"] == str(picture) and not p["aligned"] for p in drawn), drawn
     assert any(p["difference_mean_abs"] > 0 for p in drawn) and picture.stat().st_size > 10000
 
