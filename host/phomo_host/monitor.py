@@ -189,8 +189,10 @@ def main(argv=None):
             except Exception:  # a message that does not decode is not ours to show
                 pass
         sub = lc.subscribe(channel, handler)
-        # bounded: old messages dropped, never queued without end (images: the newest only)
-        sub.set_queue_capacity(1 if channel == a.image_channel and cls is types.image_t else 8)
+        # bounded: old messages dropped, never queued without end (images: the newest only; the
+        # small messages 256 deep, 10 s of a 25 Hz controller, so that a monitor starved by a
+        # loaded machine for a moment still counts every status: 8 dropped some under two studies)
+        sub.set_queue_capacity(1 if channel == a.image_channel and cls is types.image_t else 256)
     # subscribed: what is published from now on is shown (scripts wait for this line)
     print(f"phomo-monitor: listening on {a.lcm_url or 'the default LCM URL'} ({a.status_channel}, {a.twist_channel}, "
           f"{a.config_channel})", file=sys.stderr, flush=True)

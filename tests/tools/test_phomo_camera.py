@@ -173,7 +173,9 @@ def test_a_frame_too_large_is_refused_with_its_size(tmp_path):
     d.mkdir()
     Image.fromarray(np.full((1200, 1600), 128, np.uint8)).save(d / "big.png")
     Image.fromarray(frames(1)[0]).save(d / "small.png")
-    code, summary, err = run_camera(["--images", d, "--max-frame-mib", "1"])  # unpaced: no frame dropped for lateness
+    # unpaced (--rate 0): no frame dropped for lateness (at the default rate a loaded machine read
+    # the large PNG late, dropped it as late and never measured its size)
+    code, summary, err = run_camera(["--images", d, "--max-frame-mib", "1", "--rate", "0"])
     assert code == 0, err
     assert summary["too_large_frames"] == 1 and summary["frames_published"] == 1, summary
     assert "1600 x 1200 (1920000 bytes)" in err, err
