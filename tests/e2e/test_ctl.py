@@ -273,8 +273,10 @@ def test_monitor_shows_a_running_servo_live(taught):
             sim = subprocess.run([*prefix, BUILD / "bin" / "phomo-sim", "--scene", paced, "--lockstep",
                                   "--frames", "80", "--lcm-url", URL], capture_output=True, text=True, timeout=120)
             seen = read_json_until(mon, lambda x: x.get("statuses", 0) >= 80 and x.get("verdict") == "holding: watchdog")
-            # the picture monitor: until it has drawn a frame of the run
-            pseen = read_json_until(pmon, lambda x: (x.get("picture") or {}).get("frame") is not None)
+            # the picture monitor: until it has drawn a frame of the run that differs from the taught
+            # image (its first picture under load can come before any difference is drawn)
+            pseen = read_json_until(pmon, lambda x: (x.get("picture") or {}).get("frame") is not None and
+                                    (x.get("picture") or {}).get("difference_mean_abs", 0) > 0)
             for m in (mon, pmon):
                 m.send_signal(signal.SIGINT)
             out, err = mon.communicate(timeout=30)
