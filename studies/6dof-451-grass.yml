@@ -17,9 +17,8 @@ methods:
 # taught image carried into the frame by the default's alignment, their exact L at the
 # alignment's plane, current L); nothing of it tuned on this texture
   - {name: patch, config: default, kind: patch, lhat: current}
-# the same summed on the finest level (four times the samples: 0.65 ms against 0.17; the default
-# patch_level is 1)
-  - {name: patch_level0, config: default, kind: patch, lhat: current, patch_level: 0}
+# the same summed on the level above the finest (a quarter of the samples: 0.17 ms against 0.65)
+  - {name: patch_level1, config: default, kind: patch, lhat: current, patch_level: 1}
 # the same with the finest level 160 pixels wide (half resolution here)
   - {name: homography_160, config: default, homography_finest_width: 160}
 # the default before (partitioned: 4-DOF moments on vx vy vz wz with Lhat mean, then the

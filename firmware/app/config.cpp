@@ -91,8 +91,8 @@ hybrid:
   to_moments: 0.2       # moments error above which the moments take back (hysteresis)
   ssd_growth: 4.0       # or when the luminance SSD grows this much over its value at the switch
 homography:             # kinds homography and patch: the taught image aligned by the plane's homography
-  patch_level: 1        # kind patch: the level the patch's moments are summed on (0: the finest used;
-                        # 1: the level above, a quarter of the samples)
+  patch_level: 0        # kind patch: the level the patch's moments are summed on (0: the finest used;
+                        # 1: the level above, a quarter of the samples, less accurate in a changed light)
   coarsest_width: 24    # pixels: the coarsest pyramid level is the first at most this wide
   finest_width: 320     # pixels: the finest level used (0: full resolution); 320 at 640 x 480:
                         # 2 x 2 blocks, 3-5 ms a frame; 160: 1-1.5 ms, coarser on hard edges
