@@ -259,19 +259,17 @@ PHOMO_HOT void accumulate(const HomographyLevel& L, const double* I, const doubl
   const double umax = Wc - 1, vmax = Hc - 1;
   const bool weighted = std::isfinite(cut);
   const double icut = weighted ? 1.0 / cut : 0.0;
-  long hist[kErrorHistogram + 2];  // the last: the lanes not used
-  // the same over the informative pixels alone: those whose taught neighbourhood has a gradient
-  // (|T_x| + |T_y| at least kFlatGrey grey levels a pixel; the steepest-descent images' x and y
+  // |e| binned over the pixels used, each bin twice: 2 bin + 1 counts the informative pixels, 2 bin
+  // the others (one count a lane, not two); the last bin: the lanes not used. The histogram of
+  // every pixel used sums the pair, the robust scale's reads the odd counts. Informative pixels: those whose taught neighbourhood has a gradient
+  // those whose taught neighbourhood has a gradient (|T_x| + |T_y| at least kFlatGrey grey levels a pixel; the steepest-descent images' x and y
   // rows are fx T_x and fy T_y). The robust scale is theirs: a flat taught pixel (a black floor
   // around a target, a clear sky) has no error whatever the geometry, and a median over a view
   // that is mostly floor is about 0 (a 0.6 m target on black seen from 1.2 m: the cut fell to
   // the floor's 4.7 grey levels and left out the target's own pixels as outliers, so that a fit
   // turned a quarter turn on the target's square outline scored a residual of 0.4).
-  long ihist[kErrorHistogram + 2];
-  if (median) {
-    std::fill(hist, hist + kErrorHistogram + 2, 0L);
-    std::fill(ihist, ihist + kErrorHistogram + 2, 0L);
-  }
+  long hist2[2 * (kErrorHistogram + 2)];
+  if (median) std::fill(hist2, hist2 + 2 * (kErrorHistogram + 2), 0L);
   const double flat = kFlatGrey / 255.0 * std::min(L.camera.fx, L.camera.fy);
   LQuad informq = {};
   const double lim = L.index == 0 ? kMaxClippedFinest : kMaxClippedCoarse;
@@ -406,10 +404,14 @@ PHOMO_HOT void accumulate(const HomographyLevel& L, const double* I, const doubl
       rI += wI;
       iiq += wI * Iw;
       if (sd) {
-        Quad s[8];
-        for (int i = 0; i < 8; ++i) s[i] = __builtin_convertvector(load4f(sdr + i * Wp + (u - 1)), Quad);
-        for (int i = 0; i < 8; ++i) bq[i] += s[i] * we;
+        // each steepest-descent row read where it is used (from L1): the eight held through the
+        // pass's other sums were spilled and reloaded; a group's 8 rows are adjacent (one address)
+        const float* sdg = sdr + (u - 1) * 8;
+        auto sd_row = [&](int i) { return to_quad(load4f(sdg + i * kQuad)); };
+        for (int i = 0; i < 8; ++i) bq[i] += sd_row(i) * we;
         if (h_sum) {
+          Quad s[8];
+          for (int i = 0; i < 8; ++i) s[i] = sd_row(i);
           int k = 0;
           for (int i = 0; i < 8; ++i) {
             const Quad ws = wt * s[i];
@@ -418,6 +420,8 @@ PHOMO_HOT void accumulate(const HomographyLevel& L, const double* I, const doubl
         } else if (h_less) {
           const LQuad unused = (lane < n) & ~used;
           if (any(unused)) {
+            Quad s[8];
+            for (int i = 0; i < 8; ++i) s[i] = sd_row(i);
             int k = 0;
             for (int i = 0; i < 8; ++i) {
               const Quad us = unused ? s[i] : quad(0.0);
@@ -427,20 +431,26 @@ PHOMO_HOT void accumulate(const HomographyLevel& L, const double* I, const doubl
         }
         if (median) {
           const Quad bq = ae * kErrorBins;
-          IQuad bin = __builtin_convertvector(bq < kErrorHistogram ? bq : quad(kErrorHistogram), IQuad);
-          bin = __builtin_convertvector(used, IQuad) != 0 ? bin : IQuad{} + (kErrorHistogram + 1);
-          for (int l = 0; l < kQuad; ++l) ++hist[bin[l]];
-          const Quad gsum = (s[2] < 0 ? -s[2] : s[2]) + (s[5] < 0 ? -s[5] : s[5]);
+          IQuad bin = to_iquad(bq < kErrorHistogram ? bq : quad(kErrorHistogram));
+          bin = to_iquad(used) != 0 ? bin : IQuad{} + (kErrorHistogram + 1);
+          const Quad s2 = sd_row(2), s5 = sd_row(5);
+          const Quad gsum = (s2 < 0 ? -s2 : s2) + (s5 < 0 ? -s5 : s5);
           const LQuad informative = used & (gsum >= flat);
           informq -= informative;
-          const IQuad ibin = __builtin_convertvector(informative, IQuad) != 0 ? bin : IQuad{} + (kErrorHistogram + 1);
-          for (int l = 0; l < kQuad; ++l) ++ihist[ibin[l]];
+          const IQuad slot = 2 * bin - to_iquad(informative);  // (all bits set: -1)
+          for (int l = 0; l < kQuad; ++l) ++hist2[slot[l]];
         }
       }
       if (crow) {
         // the ZNCC judges every pixel used: an outlier still counts there
         const LQuad out = used & ~inlier, pix = lane + u;
         LQuad todo = lane < n;
+        // a group wholly in the current cell (nine groups in ten at 8 cells a row): the loop's first
+        // turn, without its tests
+        if (u + n <= cnext) {
+          cell_add(todo, t, Iw, used, out);
+          continue;
+        }
         for (;;) {
           const LQuad here = todo & (pix < cnext);
           if (any(here)) cell_add(here, t, Iw, used, out);
@@ -495,13 +505,14 @@ PHOMO_HOT void accumulate(const HomographyLevel& L, const double* I, const doubl
     long informative = 0;
     for (int l = 0; l < kQuad; ++l) informative += informq[l];
     const bool inf = informative >= kMinInformative;
-    const long* h = inf ? ihist : hist;
     const long total = inf ? informative : count;
+    auto count_at = [&](int bin) { return inf ? hist2[2 * bin + 1] : hist2[2 * bin] + hist2[2 * bin + 1]; };
     long seen = 0;
     int bin = 0;
-    for (; bin < kErrorHistogram && 2 * (seen + h[bin]) < total; ++bin) seen += h[bin];
+    for (; bin < kErrorHistogram && 2 * (seen + count_at(bin)) < total; ++bin) seen += count_at(bin);
     a->median_abs = (bin + 0.5) / kErrorBins;
-    if (hist_out) std::copy(hist, hist + kErrorHistogram + 1, hist_out);
+    if (hist_out)
+      for (int b = 0; b <= kErrorHistogram; ++b) hist_out[b] = hist2[2 * b] + hist2[2 * b + 1];
   }
   a->beyond = 0;
   for (int l = 0; l < kQuad; ++l) a->beyond += beyondq[l];
@@ -983,10 +994,10 @@ HomographyModel make_homography_model(const Intrinsics& camera, const Homography
         const double x = L.x[u], y = L.y[v], r = gx * x + gy * y;
         // d(x', y') / dp at p = 0 for G = I + [p0 p1 p2; p3 p4 p5; p6 p7 0]
         const double s[8] = {gx * x, gx * y, gx, gy * x, gy * y, gy, -x * r, -y * r};
-        float* o = L.sd.data() + static_cast<std::size_t>(v - 1) * 8 * L.sd_stride + (u - 1);
+        static_assert(kQuad == 4, "sd_index: groups of 4");
         double sf[8];
         for (int i = 0; i < 8; ++i) {
-          o[static_cast<std::size_t>(i) * L.sd_stride] = static_cast<float>(s[i]);
+          L.sd[L.sd_index(u, v, i)] = static_cast<float>(s[i]);
           sf[i] = static_cast<float>(s[i]);
         }
         int k = 0;

@@ -146,10 +146,16 @@ struct HomographyLevel {
   std::vector<double> x, y;     // normalized coordinates of columns and rows
   // steepest-descent images in single precision (they set the step's direction, not its fixed
   // point: the error is exact, in double; half the bytes are half the memory a frame streams
-  // through, and locks): per interior row, the 8 parameters' rows of sd_stride values each (the
-  // interior pixels, padded with zeros to a multiple of 4 for the kernel's lanes)
+  // through, and locks): per interior row, sd_stride pixels (the interior ones, padded with zeros
+  // to a multiple of 4 for the kernel's lanes) in groups of 4, each group's 8 parameters' 4 values
+  // in turn (the kernel reads a group's 32 from one address)
   std::vector<float> sd;
   int sd_stride = 0;
+  // where parameter i's value of interior pixel (u, v) (1 <= u < width - 1, 1 <= v < height - 1) is in sd
+  std::size_t sd_index(int u, int v, int i) const {
+    return static_cast<std::size_t>(v - 1) * 8 * sd_stride + static_cast<std::size_t>((u - 1) / 4) * 32 +
+           static_cast<std::size_t>(i) * 4 + static_cast<std::size_t>((u - 1) % 4);
+  }
   // the template Hessian: sum of SD^T SD over every interior pixel (the upper triangle, row by
   // row); an unweighted pass takes it less the pixels it does not use
   double hessian[36] = {};

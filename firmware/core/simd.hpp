@@ -33,6 +33,17 @@ typedef int IQuad __attribute__((vector_size(kQuad * sizeof(int))));
 typedef float FQuad __attribute__((vector_size(kQuad * sizeof(float))));
 
 inline Quad quad(double x) { return Quad{} + x; }
+
+// Lane-wise conversions between the four-lane types, written lane by lane: GCC 12 lowers
+// __builtin_convertvector of these in a target_clones function piecewise (two 2-lane conversions
+// through the stack: 4-6 instructions a call, 40 a group of the alignment's pass for its eight
+// steepest-descent rows), while this form compiles to the one instruction (vcvtps2pd, vcvtdq2pd,
+// vcvttpd2dq) the target has. The same conversions: the same bits.
+inline Quad to_quad(const FQuad& f) { return Quad{double(f[0]), double(f[1]), double(f[2]), double(f[3])}; }
+inline Quad to_quad(const IQuad& i) { return Quad{double(i[0]), double(i[1]), double(i[2]), double(i[3])}; }
+inline IQuad to_iquad(const Quad& d) { return IQuad{int(d[0]), int(d[1]), int(d[2]), int(d[3])}; }
+// a mask's lanes (0 or all bits set) as ints
+inline IQuad to_iquad(const LQuad& m) { return IQuad{int(m[0]), int(m[1]), int(m[2]), int(m[3])}; }
 inline Quad load4(const double* p) {
   Quad b;
   std::memcpy(&b, p, sizeof b);
@@ -44,7 +55,12 @@ inline FQuad load4f(const float* p) {
   return b;
 }
 inline double hsum(const Quad& b) { return (b[0] + b[1]) + (b[2] + b[3]); }
-inline bool any(const LQuad& m) { return (m[0] | m[1] | m[2] | m[3]) != 0; }
+// whether any lane is set, by halving the vector (two ors of shuffled vectors): the lanes read one
+// by one cost 22 instructions a call (callgrind), a third of them in the cells' loop of every pass
+inline bool any(const LQuad& m) {
+  const LQuad h = m | __builtin_shufflevector(m, m, 2, 3, 0, 1);
+  return (h[0] | h[1]) != 0;
+}
 
 // The first n (1 to kQuad) values from p as a vector built whole (a load, or an initializer
 // whose missing lanes repeat p[0]): never lane by lane, since a vector written a lane at a time
@@ -58,10 +74,10 @@ __attribute__((always_inline)) inline Quad load_lanes(const double* p, int n) {
 // lane by lane (a lane not to be sampled passes 0, 0), and each lane's top-left pixel index.
 __attribute__((always_inline)) inline Quad bilinear_lanes(const double* I, int W, int H, const Quad& u, const Quad& v,
                                                           IQuad* at_out) {
-  IQuad u0 = __builtin_convertvector(u, IQuad), v0 = __builtin_convertvector(v, IQuad);
+  IQuad u0 = to_iquad(u), v0 = to_iquad(v);
   u0 = u0 >= W - 1 ? IQuad{} + (W - 2) : u0;
   v0 = v0 >= H - 1 ? IQuad{} + (H - 2) : v0;
-  const Quad fu = u - __builtin_convertvector(u0, Quad), fv = v - __builtin_convertvector(v0, Quad);
+  const Quad fu = u - to_quad(u0), fv = v - to_quad(v0);
   const IQuad at = v0 * W + u0;
   const double *p0 = I + at[0], *p1 = I + at[1], *p2 = I + at[2], *p3 = I + at[3];
   const Quad i00 = {p0[0], p1[0], p2[0], p3[0]}, i01 = {p0[1], p1[1], p2[1], p3[1]};

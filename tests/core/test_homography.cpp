@@ -100,6 +100,62 @@ ServoConfig homography_config(const Scene& sc, int dof = 0, bool speed_limits = 
   return cfg;
 }
 
+// The steepest-descent store: every interior pixel's 8 values at their own index (each index
+// once, the padding zero), equal to the definition (the taught level's central differences
+// through d(x', y')/dp of G = I + [p0 p1 p2; p3 p4 p5; p6 p7 0]) to single precision, on levels
+// whose interior widths (201, 100, 49) are no multiple of the kernel's lanes.
+TEST(Homography, SteepestDescentImagesAreStoredPixelByPixel) {
+  Intrinsics cam;
+  cam.width = 203;
+  cam.height = 151;
+  cam.fx = cam.fy = 190.0;
+  cam.cx = 101.3;
+  cam.cy = 74.8;
+  const Scene sc;
+  const test::Rendered img = test::render_plane(cam, sc.desired, sc.tex);
+  std::vector<std::uint8_t> des8(img.pixels.size());
+  for (std::size_t i = 0; i < img.pixels.size(); ++i)
+    des8[i] = static_cast<std::uint8_t>(std::clamp(std::round(255.0 * img.pixels[i]), 0.0, 255.0));
+  const ImageView dv{des8.data(), cam.width, cam.height, static_cast<std::size_t>(cam.width), PixelType::u8};
+  HomographyParams params;
+  params.finest_width = 0;
+  const HomographyModel m = make_homography_model(cam, params, dv, sc.z);
+  ASSERT_GE(m.levels.size(), 3u);
+  for (const HomographyLevel& L : m.levels) {
+    const Intrinsics& c = L.camera;
+    const int W = c.width, H = c.height;
+    std::vector<int> hits(L.sd.size(), 0);
+    double worst = 0;
+    for (int v = 1; v < H - 1; ++v)
+      for (int u = 1; u < W - 1; ++u) {
+        auto T = [&](int uu, int vv) { return L.desired[static_cast<std::size_t>(vv) * W + uu]; };
+        const double gx = 0.5 * c.fx * (T(u + 1, v) - T(u - 1, v)), gy = 0.5 * c.fy * (T(u, v + 1) - T(u, v - 1));
+        const double x = c.x_of_u(u), y = c.y_of_v(v), r = gx * x + gy * y;
+        const double want[8] = {gx * x, gx * y, gx, gy * x, gy * y, gy, -x * r, -y * r};
+        for (int i = 0; i < 8; ++i) {
+          const std::size_t at = L.sd_index(u, v, i);
+          ASSERT_LT(at, L.sd.size()) << "level " << L.index << " (" << u << ", " << v << ") " << i;
+          ++hits[at];
+          const double err = std::abs(L.sd[at] - want[i]) / (std::abs(want[i]) + 1e-6);
+          worst = std::max(worst, err);
+        }
+      }
+    EXPECT_LT(worst, 2e-7) << "level " << L.index;  // float rounding (2^-24 = 6e-8) and an ulp of the gradient
+    long once = 0, zero_pad = 0, pad = 0;
+    for (std::size_t k = 0; k < L.sd.size(); ++k) {
+      EXPECT_LE(hits[k], 1) << "level " << L.index << " index " << k;
+      once += hits[k] == 1;
+      if (hits[k] == 0) {
+        ++pad;
+        zero_pad += L.sd[k] == 0.0f;
+      }
+    }
+    EXPECT_EQ(once, 8L * (W - 2) * (H - 2)) << "level " << L.index;
+    EXPECT_EQ(zero_pad, pad) << "level " << L.index;
+    EXPECT_EQ(pad, 8L * (H - 2) * (L.sd_stride - (W - 2))) << "level " << L.index;
+  }
+}
+
 // The vectorized kernel (lanes of pixels, the template Hessian less the pixels not used, the
 // frame's clipped lookups skipped when nothing is clipped) against plain loops over the same
 // level data: a frame size whose interior rows are no multiple of the lanes, part of the taught
@@ -180,10 +236,10 @@ TEST(Homography, PassSumsMatchPlainLoops) {
               }
               wt = (1 - r * r) * (1 - r * r);
             }
-            // the steepest-descent image as the model stores it (per row, the 8 parameters' rows)
+            // the steepest-descent image as the model stores it, found by its index (the layout's
+            // own test checks the values against their definition)
             Eigen::Matrix<double, 8, 1> sd;
-            for (int i = 0; i < 8; ++i)
-              sd[i] = L.sd[(static_cast<std::size_t>(v - 1) * 8 + i) * L.sd_stride + (u - 1)];
+            for (int i = 0; i < 8; ++i) sd[i] = L.sd[L.sd_index(u, v, i)];
             H += wt * sd * sd.transpose();
             b += wt * e * sd;
             const Eigen::Vector4d phi(T, x * T, y * T, 1);
