@@ -145,6 +145,8 @@ constexpr double kMadToSigma = 1.4826;
 constexpr int kTrackLevels = 3;
 constexpr int kFineIterations = 5;
 constexpr double kFineReach = 1.0;
+// (kHessianPassCost, homography.hpp: a weighted pass that sums the Hessian, its 36 products a
+// pixel, took 11.8 M instructions over a 320 x 240 level, a plain one 5.1 M; callgrind, the v3 clone)
 // A tracked frame is weighted when at least this fraction of its start's pixels are outliers.
 constexpr double kMinOutliers = 0.02;
 // A cell that disagrees with more than this fraction of its pixels left out is occluded (a card
@@ -668,8 +670,9 @@ double robust_cut(const HomographyParams& p, double median_abs) {
 // start_cut (unweighted, cut nullptr): the robust cut of the first pass's errors, stored. reach:
 // a first step that moves a corner more than this (level pixels) ends the run (the motion is
 // beyond the level's reach). converged: set when a step ended under the tolerance.
-// budget: pixels left for the passes (each pass spends its level's interior; nullptr: none); a
-// run that finds it spent stops before its next pass.
+// budget: pixels left for the passes (each pass spends its level's interior, a weighted pass that
+// sums the Hessian kHessianPassCost times that; nullptr: none); a run that finds it spent stops
+// before its next pass.
 int align_level(const HomographyModel& m, const HomographyLevel& L, const double* I, const double* clip,
                 const Intrinsics& ic, int iterations, Eigen::Matrix3d* G, Photo* ph, Accum* a, double* cut,
                 double* start_cut = nullptr, double reach = INFINITY, bool* converged = nullptr,
@@ -682,7 +685,7 @@ int align_level(const HomographyModel& m, const HomographyLevel& L, const double
   for (; it < iterations; ++it) {
     if (budget) {
       if (*budget <= 0) return it;
-      *budget -= static_cast<double>(interior);
+      *budget -= static_cast<double>(interior) * (it == 0 && cut ? kHessianPassCost : 1.0);
     }
     const bool first_median = start_cut && !cut && it == 0;
     accumulate(L, I, clip, ic, *G, *ph, it == 0, cut != nullptr || first_median, a, cut ? *cut : INFINITY);
@@ -1154,6 +1157,7 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
       std::fill(cells, cells + kMaxVerifyCells * kMaxVerifyCells, CellSums{});
       accumulate(L0, d.current[0].data(), frame_clip(0), c0, *Gc, *pc, it == 0, it == 0 && robust, &a, INFINITY,
                  nc > 0 ? cells : nullptr, nc, cut0, hist);
+      spend(L0);  // (unweighted: the template's Hessian, a plain pass's cost)
       ++out->iterations;
       long beyond = a.beyond;
       if (it == 0 && robust) {  // the start's cut, and the pixels beyond it from the pass's histogram
@@ -1217,6 +1221,14 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
     // outliers (beyond the cut of its start's errors), or is not trusted, starts again from G0
     // kTrackLevels above as before.
     bool fine = false;
+    // The near stage's budget covers its every pass, the finest-level start's included: that start
+    // runs whole (at most kFineIterations plain passes, 5 of the 8 the budget holds at the default's
+    // 320 x 240 finest level), and what it spent the run from three levels up no longer has (a
+    // refused frame's near part ran 5 passes more than the budget before: 11 ms on a quiet machine).
+    if (d.stage == TrackStage::near) budget = kNearBudgetPixels;
+    auto note_near = [&]() {
+      if (d.stage == TrackStage::near && std::isfinite(budget)) out->near_spent = kNearBudgetPixels - budget;
+    };
     if (near && lt == lc && d.stage != TrackStage::rest) {
       // from the motion of the last two frames continued (the camera's motion changes little
       // from a frame to the next); the runs from kTrackLevels up start from the last alignment
@@ -1225,14 +1237,15 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
         if (P.allFinite()) G = P;
       }
       fine = fine_first(&G, &ph, &best);
+      note_near();
       if (!fine) {
         G = G0;
         ph = ph0;
       }
     }
     if (near && !fine) {
-      if (d.stage == TrackStage::near) budget = kNearBudgetPixels;
       best = refine(&G, &ph, lt - down, lc - down, true);
+      note_near();
       if (d.stage == TrackStage::near && budget <= 0) {
         // over its budget: the caller runs the rest (stage rest) on the same levels, from the same start
         d.retry = d.retry_near = true;

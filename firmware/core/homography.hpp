@@ -187,15 +187,17 @@ struct HomographyModel {
 // ok); or the run from the top alone (from_top). The controller runs the near start on the
 // frame path and the run from the top beside it (firmware/app/acquirer.hpp).
 //
-// The near stage is bounded: its run from three levels up stops once its passes have gone through
-// kNearBudgetPixels level pixels (retry_near set: the caller runs the rest,
+// The near stage is bounded: its run from three levels up stops once its passes, the finest-level
+// start's included, have gone through kNearBudgetPixels level pixels (retry_near set: the caller runs the rest,
 // stage rest: that run in full, then from the top when needed, from the same start: what whole
 // computes after a finest-level start that failed, bit for bit).
 enum class TrackStage { whole = 0, near = 1, from_top = 2, rest = 3 };
-// the near stage's budget for its run from three levels up, in pixels of its passes: 8 passes
-// over the default's finest level at 640 x 480 (320 x 240), about 8 ms on a loaded 2-core machine;
-// a time budget in effect (a pass costs its pixels), whatever the camera's size
+// the near stage's budget, in pixels of its passes (the finest-level start's and the run's from
+// three levels up): 8 plain passes over the default's finest level at 640 x 480 (320 x 240); a
+// time budget in effect (a pass costs its pixels, a weighted one that sums the Hessian
+// kHessianPassCost times them), whatever the camera's size
 constexpr double kNearBudgetPixels = 8.0 * 320 * 240;
+constexpr double kHessianPassCost = 2.3;
 
 struct HomographyData {
   std::vector<std::vector<double>> current;  // per level, smoothed
@@ -244,6 +246,9 @@ struct HomographyResult {
   bool matched = false;    // ok, and the residual within what noise explains (HomographyParams::match_noise)
   bool verified = false;   // the verification passed (or verify_cells is 0)
   int iterations = 0;    // Gauss-Newton iterations over all levels (acquisition included)
+  // stage near: the budget its passes spent (level pixels, a weighted pass that sums the Hessian
+  // counted kHessianPassCost times): at most kNearBudgetPixels before its last pass; 0 otherwise
+  double near_spent = 0;
   bool acquired = false; // this frame started from the acquisition search
   bool ok = false;
 };

@@ -848,9 +848,17 @@ TEST(Homography, TheNearStageIsBoundedAndItsRestGivesTheWholeResult) {
     align_homography(m, whole, f->view(), &rw);
     split.stage = TrackStage::near;
     align_homography(m, split, f->view(), &rn);
+    // the frame path's cost, counted (not timed): the budget and at most what its passes cross it by
+    // (the pass that crossed it, a weighted one that sums the Hessian, and the plain pass after it)
+    const double pass = static_cast<double>(m.levels[0].camera.width - 2) * (m.levels[0].camera.height - 2);
+    EXPECT_GT(rn.near_spent, 0.0);
+    EXPECT_LE(rn.near_spent, kNearBudgetPixels + (kHessianPassCost + 1) * pass) << "near stage over its bound";
     if (split.retry) {
       EXPECT_FALSE(rn.ok);
       over_budget += split.retry_near;
+      if (split.retry_near) {
+        EXPECT_GE(rn.near_spent, kNearBudgetPixels);
+      }
       split.stage = split.retry_near ? TrackStage::rest : TrackStage::from_top;
       ASSERT_TRUE(split.prepared);
       align_prepared_homography(m, split, &rr);
