@@ -100,22 +100,33 @@ ServoConfig homography_config(const Scene& sc, int dof = 0, bool speed_limits = 
   return cfg;
 }
 
-// The steepest-descent store: every interior pixel's 8 values at their own index (each index
-// once, the padding zero), equal to the definition (the taught level's central differences
-// through d(x', y')/dp of G = I + [p0 p1 p2; p3 p4 p5; p6 p7 0]) to single precision, on levels
-// whose interior widths (201, 100, 49) are no multiple of the kernel's lanes.
-TEST(Homography, SteepestDescentImagesAreStoredPixelByPixel) {
+// A camera whose levels' interior widths (201, 100, 49) are no multiple of the kernel's lanes.
+Intrinsics odd_camera() {
   Intrinsics cam;
   cam.width = 203;
   cam.height = 151;
   cam.fx = cam.fy = 190.0;
   cam.cx = 101.3;
   cam.cy = 74.8;
-  const Scene sc;
-  const test::Rendered img = test::render_plane(cam, sc.desired, sc.tex);
-  std::vector<std::uint8_t> des8(img.pixels.size());
+  return cam;
+}
+
+// A render as 8-bit pixels at a gain (clipped to 0-255).
+std::vector<std::uint8_t> to_u8(const test::Rendered& img, double gain = 1.0) {
+  std::vector<std::uint8_t> out(img.pixels.size());
   for (std::size_t i = 0; i < img.pixels.size(); ++i)
-    des8[i] = static_cast<std::uint8_t>(std::clamp(std::round(255.0 * img.pixels[i]), 0.0, 255.0));
+    out[i] = static_cast<std::uint8_t>(std::clamp(std::round(255.0 * gain * img.pixels[i]), 0.0, 255.0));
+  return out;
+}
+
+// The steepest-descent store: every interior pixel's 8 values at their own index (each index
+// once, the padding zero), equal to the definition (the taught level's central differences
+// through d(x', y')/dp of G = I + [p0 p1 p2; p3 p4 p5; p6 p7 0]) to single precision, on levels
+// whose interior widths (201, 100, 49) are no multiple of the kernel's lanes.
+TEST(Homography, SteepestDescentImagesAreStoredPixelByPixel) {
+  const Intrinsics cam = odd_camera();
+  const Scene sc;
+  const std::vector<std::uint8_t> des8 = to_u8(test::render_plane(cam, sc.desired, sc.tex));
   const ImageView dv{des8.data(), cam.width, cam.height, static_cast<std::size_t>(cam.width), PixelType::u8};
   HomographyParams params;
   params.finest_width = 0;
@@ -161,19 +172,8 @@ TEST(Homography, SteepestDescentImagesAreStoredPixelByPixel) {
 // level data: a frame size whose interior rows are no multiple of the lanes, part of the taught
 // image out of view, clipped pixels or none, weighted and not, a light that is not the identity.
 TEST(Homography, PassSumsMatchPlainLoops) {
-  Intrinsics cam;
-  cam.width = 203;
-  cam.height = 151;
-  cam.fx = cam.fy = 190.0;
-  cam.cx = 101.3;
-  cam.cy = 74.8;
+  const Intrinsics cam = odd_camera();
   const Scene sc;
-  auto to_u8 = [&](const test::Rendered& img, double g) {
-    std::vector<std::uint8_t> out(img.pixels.size());
-    for (std::size_t i = 0; i < img.pixels.size(); ++i)
-      out[i] = static_cast<std::uint8_t>(std::clamp(std::round(255.0 * g * img.pixels[i]), 0.0, 255.0));
-    return out;
-  };
   const std::vector<std::uint8_t> des8 = to_u8(test::render_plane(cam, sc.desired, sc.tex), 1.0);
   const ImageView dv{des8.data(), cam.width, cam.height, static_cast<std::size_t>(cam.width), PixelType::u8};
   HomographyParams params;
