@@ -246,24 +246,30 @@ struct Accum {
 // the residual and the counts alone).
 // L: the taught level; I, clip and c: the frame's level (the same level, or another on
 // acquisition at another scale).
-PHOMO_HOT void accumulate(const HomographyLevel& L, const double* I, const double* clip, const Intrinsics& c,
+PHOMO_HOT void accumulate(const HomographyLevel& L, const float* I, const float* clip, const Intrinsics& c,
                 const Eigen::Matrix3d& G, const Photo& ph, bool with_H, bool median, Accum* a, double cut = INFINITY,
                 CellSums* cells = nullptr, int ncell = 0, double probe = INFINITY, long* hist_out = nullptr,
                 bool gradient = true) {
-  // The pixels of a row in groups of kQuad: the warp, the view test, the interpolation, the
-  // error, the weight and every sum computed lane by lane (one vector instruction per
-  // operation on any instruction set), each sum in per-lane accumulators: a fixed order of
-  // additions, the same bits on every CPU. An unweighted pass's H is the level's template
-  // Hessian less the pixels not used (out of view, clipped), summed only where a group has some.
+  // The pixels of a row in groups of kOct: the warp and the view test in double (two four-lane
+  // halves: which pixels are in view is decided as a plain double loop decides it), the
+  // interpolation, the error, the weight and every sum in float lanes (one vector instruction per
+  // eight pixels and operation on AVX2), each sum in per-lane float accumulators over one row,
+  // added to double per row: a fixed order of additions, the same bits on every CPU. An
+  // unweighted pass's H is the level's template Hessian less the pixels not used (out of view,
+  // clipped), summed only where a group has some.
+  // Single precision: intensities in [0, 1] (8-bit data: steps of 4e-3) and their errors to 6e-8,
+  // each row's sums (at most a few hundred terms a lane) to about 1e-6 of their size, before the
+  // pass adds them in double; a level's warp to 1e-12 pixel as before.
   const int W = L.camera.width, Hh = L.camera.height;  // the taught level's
   const int Wc = c.width, Hc = c.height;                 // the frame's
   const int Wp = L.sd_stride;
   const double umax = Wc - 1, vmax = Hc - 1;
   const bool weighted = std::isfinite(cut);
-  const double icut = weighted ? 1.0 / cut : 0.0;
+  const float icut = weighted ? static_cast<float>(1.0 / cut) : 0.0f;
+  const float probef = std::isfinite(probe) ? static_cast<float>(probe) : INFINITY;
   // |e| binned over the pixels used, each bin twice: 2 bin + 1 counts the informative pixels, 2 bin
   // the others (one count a lane, not two); the last bin: the lanes not used. The histogram of
-  // every pixel used sums the pair, the robust scale's reads the odd counts. Informative pixels: those whose taught neighbourhood has a gradient
+  // every pixel used sums the pair, the robust scale's reads the odd counts. Informative pixels:
   // those whose taught neighbourhood has a gradient (|T_x| + |T_y| at least kFlatGrey grey levels a pixel; the steepest-descent images' x and y
   // rows are fx T_x and fy T_y). The robust scale is theirs: a flat taught pixel (a black floor
   // around a target, a clear sky) has no error whatever the geometry, and a median over a view
@@ -272,18 +278,20 @@ PHOMO_HOT void accumulate(const HomographyLevel& L, const double* I, const doubl
   // turned a quarter turn on the target's square outline scored a residual of 0.4).
   long hist2[2 * (kErrorHistogram + 2)];
   if (median) std::fill(hist2, hist2 + 2 * (kErrorHistogram + 2), 0L);
-  const double flat = kFlatGrey / 255.0 * std::min(L.camera.fx, L.camera.fy);
-  LQuad informq = {};
-  const double lim = L.index == 0 ? kMaxClippedFinest : kMaxClippedCoarse;
-  const double c0 = ph.c[0], c1 = ph.c[1], c2 = ph.c[2], c3 = ph.c[3], ic0 = 1.0 / c0;
+  const float flat = static_cast<float>(kFlatGrey / 255.0 * std::min(L.camera.fx, L.camera.fy));
+  IOct informq = {};
+  const float lim = static_cast<float>(L.index == 0 ? kMaxClippedFinest : kMaxClippedCoarse);
+  const double c0 = ph.c[0], c1 = ph.c[1], c2 = ph.c[2], c3 = ph.c[3];
+  const float c1f = static_cast<float>(c1), c3f = static_cast<float>(c3), ic0f = static_cast<float>(1.0 / c0);
   const double g00 = G(0, 0), g10 = G(1, 0), g20 = G(2, 0);
   // H: summed (weighted), or the template's less the unused pixels' (unweighted)
   const bool h_sum = with_H && weighted, h_less = with_H && !weighted;
-  Quad hq[36] = {}, bq[8] = {};
-  Quad iiq = {}, wsumq = {}, areaq = {};
-  LQuad viewq = {}, usedq = {}, outq = {}, beyondq = {};
+  double hd[36] = {}, bd[8] = {};
+  double iid = 0, wsumd = 0, aread = 0;
+  IOct viewq = {}, usedq = {}, outq = {}, beyondq = {};
   double P[10] = {}, q[4] = {};
-  const LQuad lane = {0, 1, 2, 3};
+  const IOct lane = {0, 1, 2, 3, 4, 5, 6, 7};
+  const LQuad lane4 = {0, 1, 2, 3};
   // A pixel out of view adds nothing to any sum but the cells' pixel counts and, unweighted, the
   // Hessian of the pixels not used: without those, a row's groups of lanes that cannot be in
   // view are skipped (a search's candidate shifted half a view, a camera nearer than taught).
@@ -297,8 +305,8 @@ PHOMO_HOT void accumulate(const HomographyLevel& L, const double* I, const doubl
   const bool sd = gradient || with_H || median;
   for (int v = 1; v < Hh - 1; ++v) {
     const double y = L.y[v];
-    const double* T = L.desired.data() + static_cast<std::size_t>(v) * W;
-    const double* Tc = L.clipped.data() + static_cast<std::size_t>(v) * W;
+    const float* T = L.desired_f.data() + static_cast<std::size_t>(v) * W;
+    const float* Tc = L.clipped_f.data() + static_cast<std::size_t>(v) * W;
     const float* sdr = L.sd.data() + static_cast<std::size_t>(v - 1) * 8 * Wp;
     const double wy = G(2, 1) * y + G(2, 2), ny = G(0, 1) * y + G(0, 2), my = G(1, 1) * y + G(1, 2);
     int u_begin = 1, u_end = W - 1;
@@ -321,18 +329,23 @@ PHOMO_HOT void accumulate(const HomographyLevel& L, const double* I, const doubl
       bound(vmax * g20 - av, vmax * wy - bv);
       if (!(x0 <= x1)) continue;  // no pixel of the row in view (a NaN bound keeps the row whole)
       const double ulo = L.camera.cx + L.camera.fx * x0 - 2, uhi = L.camera.cx + L.camera.fx * x1 + 2;
-      if (ulo > 1) u_begin = ulo >= W ? W : 1 + (static_cast<int>(ulo) - 1) / kQuad * kQuad;
+      if (ulo > 1) u_begin = ulo >= W ? W : 1 + (static_cast<int>(ulo) - 1) / kOct * kOct;
       if (uhi < W - 1) u_end = uhi < 1 ? 1 : static_cast<int>(uhi) + 1;
       if (u_begin >= u_end) continue;
     }
-    const double gy = c0 + c2 * y;
-    // the photometric sums of this row; y is constant along it
-    Quad rTT = {}, rxTT = {}, rT = {}, rxxTT = {}, rxT = {}, rIT = {}, rIxT = {}, rI = {};
+    const float gyf = static_cast<float>(c0 + c2 * y);
+    // this row's sums, lane by lane: the photometric ones (y is constant along the row), the
+    // counts' real-valued companions, b and H
+    FOct rTT = {}, rxTT = {}, rT = {}, rxxTT = {}, rxT = {}, rIT = {}, rIxT = {}, rI = {};
+    FOct rii = {}, rwsum = {}, rarea = {};
+    FOct rb[8] = {};
+    FOct rh[36] = {};
+    bool row_h = false;  // rh touched this row
     CellSums* crow = cells ? cells + static_cast<std::size_t>(v) * ncell / Hh * ncell : nullptr;
     // the verification's sums of the row's current cell (u ncell / W), lane by lane
     int cu = 0, cnext = cells ? (W + ncell - 1) / ncell : 0;  // the cell column and where the next starts
-    Quad cq[6] = {};  // n, t, i, tt, ii, ti
-    LQuad ctotal = {}, cout = {};
+    FOct cq[6] = {};  // n, t, i, tt, ii, ti
+    IOct ctotal = {}, cout = {};
     auto flush = [&]() {
       CellSums& cs = crow[cu];
       cs.n += hsum(cq[0]);
@@ -341,18 +354,16 @@ PHOMO_HOT void accumulate(const HomographyLevel& L, const double* I, const doubl
       cs.tt += hsum(cq[3]);
       cs.ii += hsum(cq[4]);
       cs.ti += hsum(cq[5]);
-      for (int l = 0; l < kQuad; ++l) {
-        cs.total += ctotal[l];
-        cs.outliers += cout[l];
-      }
-      for (Quad& x : cq) x = Quad{};
-      ctotal = LQuad{};
-      cout = LQuad{};
+      cs.total += hsum(ctotal);
+      cs.outliers += hsum(cout);
+      for (FOct& x : cq) x = FOct{};
+      ctotal = IOct{};
+      cout = IOct{};
     };
     // the lanes in the current cell (mask) go to it; the group's others start the next
-    auto cell_add = [&](const LQuad& mask, const Quad& t, const Quad& Iw, const LQuad& used, const LQuad& out) {
-      const LQuad mu = mask & used;
-      const Quad one = mu ? quad(1.0) : quad(0.0), tu = mu ? t : quad(0.0), iu = mu ? Iw : quad(0.0);
+    auto cell_add = [&](const IOct& mask, const FOct& t, const FOct& Iw, const IOct& used, const IOct& out) {
+      const IOct mu = mask & used;
+      const FOct one = mu ? oct(1.0f) : oct(0.0f), tu = mu ? t : oct(0.0f), iu = mu ? Iw : oct(0.0f);
       cq[0] += one;
       cq[1] += tu;
       cq[2] += iu;
@@ -362,40 +373,74 @@ PHOMO_HOT void accumulate(const HomographyLevel& L, const double* I, const doubl
       ctotal -= mask;
       cout -= mask & out;
     };
-    for (int u = u_begin; u < u_end; u += kQuad) {
-      const int n = std::min(kQuad, W - 1 - u);
-      // vectors built whole (from a load, or an initializer), never lane by lane: a vector
-      // written a lane at a time through memory is read back only after the stores drain
-      const Quad x = load_lanes(L.x.data() + u, n), t = load_lanes(T + u, n), tc = load_lanes(Tc + u, n);
-      const Quad w = g20 * x + wy;
-      const LQuad front = (w > 1e-9) & (lane < n);
-      const Quad iw = 1.0 / (front ? w : quad(1.0));
-      const Quad ucr = c.cx + c.fx * (g00 * x + ny) * iw;
-      const Quad vcr = c.cy + c.fy * (g10 * x + my) * iw;
-      const LQuad view = front & (ucr >= 0) & (ucr <= umax) & (vcr >= 0) & (vcr <= vmax);
-      const Quad uc = view ? ucr : quad(0.0), vc = view ? vcr : quad(0.0);
-      IQuad at;
-      const Quad Ib = bilinear_lanes(I, Wc, Hc, uc, vc, &at);
-      const Quad cl = clip ? worst_of_four(clip, Wc, at) : Quad{};
-      const LQuad used = view & (tc <= lim) & (cl <= lim);
-      const Quad Iw = view ? Ib : quad(0.0);
-      const Quad xt = x * t;
-      const Quad e = used ? (Iw - (gy + c1 * x) * t - c3) * ic0 : quad(0.0);
-      const Quad ae = e < 0 ? -e : e;
-      LQuad inlier = used;
-      Quad wt = used ? quad(1.0) : quad(0.0);
+    for (int u = u_begin; u < u_end; u += kOct) {
+      const int n = std::min(kOct, W - 1 - u);
+      // the warp and the view test in double, four lanes at a time (a half with no pixel of the
+      // row reads the group's first x: its lanes are not in view)
+      Quad ucq[2], vcq[2], iwq[2];
+      LQuad viewh[2];
+      for (int h = 0; h < 2; ++h) {
+        const int nh = std::clamp(n - kQuad * h, 0, kQuad);
+        const Quad x = load_lanes(L.x.data() + u + (nh > 0 ? kQuad * h : 0), nh > 0 ? nh : 1);
+        const Quad w = g20 * x + wy;
+        const LQuad front = (w > 1e-9) & (lane4 < nh);
+        const Quad iw = 1.0 / (front ? w : quad(1.0));
+        const Quad ucr = c.cx + c.fx * (g00 * x + ny) * iw;
+        const Quad vcr = c.cy + c.fy * (g10 * x + my) * iw;
+        viewh[h] = front & (ucr >= 0) & (ucr <= umax) & (vcr >= 0) & (vcr <= vmax);
+        ucq[h] = viewh[h] ? ucr : quad(0.0);
+        vcq[h] = viewh[h] ? vcr : quad(0.0);
+        iwq[h] = viewh[h] ? iw : quad(0.0);
+      }
+      const IOct view = to_ioct(viewh[0], viewh[1]);
+      const FOct x = load8f(L.xf.data() + u), t = load8f(T + u), tc = load8f(Tc + u);
+      // bilinear samples of the frame's level at the eight positions (each lane's 2 x 2
+      // neighbourhood: its top-left pixel clamped so that the neighbourhood is inside)
+      IQuad u0[2], v0[2];
+      for (int h = 0; h < 2; ++h) {  // (truncated in double, as a plain loop's floor of u >= 0)
+        u0[h] = to_iquad(ucq[h]);
+        v0[h] = to_iquad(vcq[h]);
+        u0[h] = u0[h] >= Wc - 1 ? IQuad{} + (Wc - 2) : u0[h];
+        v0[h] = v0[h] >= Hc - 1 ? IQuad{} + (Hc - 2) : v0[h];
+      }
+      const FOct fu = to_foct(ucq[0] - to_quad(u0[0]), ucq[1] - to_quad(u0[1]));
+      const FOct fv = to_foct(vcq[0] - to_quad(v0[0]), vcq[1] - to_quad(v0[1]));
+      const IOct at = to_ioct(v0[0] * Wc + u0[0], v0[1] * Wc + u0[1]);
+      // the corners as vectors built whole (an initializer), never lane by lane: a vector written
+      // a lane at a time through memory is read back only after the stores drain
+      const float *p0 = I + at[0], *p1 = I + at[1], *p2 = I + at[2], *p3 = I + at[3], *p4 = I + at[4],
+                  *p5 = I + at[5], *p6 = I + at[6], *p7 = I + at[7];
+      auto corner = [&](int off) {
+        return FOct{p0[off], p1[off], p2[off], p3[off], p4[off], p5[off], p6[off], p7[off]};
+      };
+      const FOct i00 = corner(0), i01 = corner(1), i10 = corner(Wc), i11 = corner(Wc + 1);
+      // the frame's clipped fraction: the worst of each 2 x 2, stored at its top-left pixel
+      const FOct cl = clip ? FOct{clip[at[0]], clip[at[1]], clip[at[2]], clip[at[3]], clip[at[4]], clip[at[5]],
+                                  clip[at[6]], clip[at[7]]}
+                           : FOct{};
+      const FOct Ib = (1 - fv) * ((1 - fu) * i00 + fu * i01) + fv * ((1 - fu) * i10 + fu * i11);
+      const IOct used = view & (tc <= lim) & (cl <= lim);
+      const FOct Iw = view ? Ib : oct(0.0f);
+      const FOct xt = x * t;
+      const FOct e = used ? (Iw - (gyf + c1f * x) * t - c3f) * ic0f : oct(0.0f);
+      const FOct ae = e < 0 ? -e : e;
+      IOct inlier = used;
+      FOct wt = used ? oct(1.0f) : oct(0.0f);
       if (weighted) {
-        const Quad r = ae * icut;
+        const FOct r = ae * icut;
         inlier = used & ~(r >= 1);
-        wt = inlier ? (1 - r * r) * (1 - r * r) : quad(0.0);
+        wt = inlier ? (1 - r * r) * (1 - r * r) : oct(0.0f);
       }
       viewq -= view;
       usedq -= used;
       outq -= used & ~inlier;
-      beyondq -= used & (ae >= probe);
-      areaq += view ? iw * iw * iw : quad(0.0);  // |d(x_c)/d(x*)| = det(G) / w^3
-      wsumq += wt;
-      const Quad we = wt * e, wtt = wt * t, wxt = wt * xt, wI = wt * Iw;
+      beyondq -= used & (ae >= probef);
+      {
+        const FOct iw = to_foct(iwq[0], iwq[1]);
+        rarea += iw * iw * iw;  // |d(x_c)/d(x*)| = det(G) / w^3 (0 out of view)
+      }
+      rwsum += wt;
+      const FOct we = wt * e, wtt = wt * t, wxt = wt * xt, wI = wt * Iw;
       rTT += wtt * t;
       rxTT += wxt * t;
       rT += wtt;
@@ -404,57 +449,59 @@ PHOMO_HOT void accumulate(const HomographyLevel& L, const double* I, const doubl
       rIT += wI * t;
       rIxT += wI * xt;
       rI += wI;
-      iiq += wI * Iw;
+      rii += wI * Iw;
       if (sd) {
         // each steepest-descent row read where it is used (from L1): the eight held through the
         // pass's other sums were spilled and reloaded; a group's 8 rows are adjacent (one address)
         const float* sdg = sdr + (u - 1) * 8;
-        auto sd_row = [&](int i) { return to_quad(load4f(sdg + i * kQuad)); };
-        for (int i = 0; i < 8; ++i) bq[i] += sd_row(i) * we;
+        auto sd_row = [&](int i) { return load8f(sdg + i * kOct); };
+        for (int i = 0; i < 8; ++i) rb[i] += sd_row(i) * we;
         if (h_sum) {
-          Quad s[8];
+          FOct s[8];
           for (int i = 0; i < 8; ++i) s[i] = sd_row(i);
           int k = 0;
           for (int i = 0; i < 8; ++i) {
-            const Quad ws = wt * s[i];
-            for (int j = i; j < 8; ++j) hq[k++] += ws * s[j];
+            const FOct ws = wt * s[i];
+            for (int j = i; j < 8; ++j) rh[k++] += ws * s[j];
           }
+          row_h = true;
         } else if (h_less) {
-          const LQuad unused = (lane < n) & ~used;
+          const IOct unused = (lane < n) & ~used;
           if (any(unused)) {
-            Quad s[8];
+            FOct s[8];
             for (int i = 0; i < 8; ++i) s[i] = sd_row(i);
             int k = 0;
             for (int i = 0; i < 8; ++i) {
-              const Quad us = unused ? s[i] : quad(0.0);
-              for (int j = i; j < 8; ++j) hq[k++] += us * s[j];
+              const FOct us = unused ? s[i] : oct(0.0f);
+              for (int j = i; j < 8; ++j) rh[k++] += us * s[j];
             }
+            row_h = true;
           }
         }
         if (median) {
-          const Quad bq = ae * kErrorBins;
-          IQuad bin = to_iquad(bq < kErrorHistogram ? bq : quad(kErrorHistogram));
-          bin = to_iquad(used) != 0 ? bin : IQuad{} + (kErrorHistogram + 1);
-          const Quad s2 = sd_row(2), s5 = sd_row(5);
-          const Quad gsum = (s2 < 0 ? -s2 : s2) + (s5 < 0 ? -s5 : s5);
-          const LQuad informative = used & (gsum >= flat);
+          const FOct bf = ae * static_cast<float>(kErrorBins);
+          IOct bin = to_ioct(bf < static_cast<float>(kErrorHistogram) ? bf : oct(static_cast<float>(kErrorHistogram)));
+          bin = used != 0 ? bin : IOct{} + (kErrorHistogram + 1);
+          const FOct s2 = sd_row(2), s5 = sd_row(5);
+          const FOct gsum = (s2 < 0 ? -s2 : s2) + (s5 < 0 ? -s5 : s5);
+          const IOct informative = used & (gsum >= flat);
           informq -= informative;
-          const IQuad slot = 2 * bin - to_iquad(informative);  // (all bits set: -1)
-          for (int l = 0; l < kQuad; ++l) ++hist2[slot[l]];
+          const IOct slot = 2 * bin - informative;  // (all bits set: -1)
+          for (int l = 0; l < kOct; ++l) ++hist2[slot[l]];
         }
       }
       if (crow) {
         // the ZNCC judges every pixel used: an outlier still counts there
-        const LQuad out = used & ~inlier, pix = lane + u;
-        LQuad todo = lane < n;
-        // a group wholly in the current cell (nine groups in ten at 8 cells a row): the loop's first
-        // turn, without its tests
+        const IOct out = used & ~inlier, pix = lane + u;
+        IOct todo = lane < n;
+        // a group wholly in the current cell (four groups in five at 8 cells a row): the loop's
+        // first turn, without its tests
         if (u + n <= cnext) {
           cell_add(todo, t, Iw, used, out);
           continue;
         }
         for (;;) {
-          const LQuad here = todo & (pix < cnext);
+          const IOct here = todo & (pix < cnext);
           if (any(here)) cell_add(here, t, Iw, used, out);
           todo &= ~here;
           if (!any(todo)) break;
@@ -481,31 +528,32 @@ PHOMO_HOT void accumulate(const HomographyLevel& L, const double* I, const doubl
     q[1] += hsum(rIxT);
     q[2] += y * sIT;
     q[3] += hsum(rI);
+    iid += hsum(rii);
+    wsumd += hsum(rwsum);
+    aread += hsum(rarea);
+    if (sd)
+      for (int i = 0; i < 8; ++i) bd[i] += hsum(rb[i]);
+    if (row_h)
+      for (int k = 0; k < 36; ++k) hd[k] += hsum(rh[k]);
   }
   int k = 0;
   for (int i = 0; i < 8; ++i) {
-    a->b[i] = hsum(bq[i]);
+    a->b[i] = bd[i];
     if (with_H)
       for (int j = i; j < 8; ++j, ++k) {
-        const double h = h_less ? L.hessian[k] - hsum(hq[k]) : hsum(hq[k]);
+        const double h = h_less ? L.hessian[k] - hd[k] : hd[k];
         a->H(i, j) = a->H(j, i) = h;
       }
   }
-  long count = 0, in_view = 0, outliers = 0;
-  for (int l = 0; l < kQuad; ++l) {
-    count += usedq[l];
-    in_view += viewq[l];
-    outliers += outq[l];
-  }
+  const long count = hsum(usedq), in_view = hsum(viewq), outliers = hsum(outq);
   a->count = count;
-  a->wsum = hsum(wsumq);
+  a->wsum = wsumd;
   a->outliers = outliers;
   a->in_view = in_view;
   a->median_abs = NAN;
   if (median) {
     // over the informative pixels when there are enough of them, else over every pixel used
-    long informative = 0;
-    for (int l = 0; l < kQuad; ++l) informative += informq[l];
+    const long informative = hsum(informq);
     const bool inf = informative >= kMinInformative;
     const long total = inf ? informative : count;
     auto count_at = [&](int bin) { return inf ? hist2[2 * bin + 1] : hist2[2 * bin] + hist2[2 * bin + 1]; };
@@ -516,14 +564,13 @@ PHOMO_HOT void accumulate(const HomographyLevel& L, const double* I, const doubl
     if (hist_out)
       for (int b = 0; b <= kErrorHistogram; ++b) hist_out[b] = hist2[2 * b] + hist2[2 * b + 1];
   }
-  a->beyond = 0;
-  for (int l = 0; l < kQuad; ++l) a->beyond += beyondq[l];
+  a->beyond = hsum(beyondq);
   // the view covered: det(G) / w^3 per taught pixel, in frame pixels
-  a->covered = std::abs(G.determinant()) * hsum(areaq) * (c.fx * c.fy) / (L.camera.fx * L.camera.fy) /
+  a->covered = std::abs(G.determinant()) * aread * (c.fx * c.fy) / (L.camera.fx * L.camera.fy) /
                (static_cast<double>(Wc - 2) * (Hc - 2));
   for (int i = 0; i < 10; ++i) a->P[i] = P[i];
   for (int i = 0; i < 4; ++i) a->q[i] = q[i];
-  a->ii = hsum(iiq);
+  a->ii = iid;
 }
 
 // The overlap of an alignment: the larger of the fraction of the taught pixels in view and
@@ -673,7 +720,7 @@ double robust_cut(const HomographyParams& p, double median_abs) {
 // budget: pixels left for the passes (each pass spends its level's interior, a weighted pass that
 // sums the Hessian kHessianPassCost times that; nullptr: none); a run that finds it spent stops
 // before its next pass.
-int align_level(const HomographyModel& m, const HomographyLevel& L, const double* I, const double* clip,
+int align_level(const HomographyModel& m, const HomographyLevel& L, const float* I, const float* clip,
                 const Intrinsics& ic, int iterations, Eigen::Matrix3d* G, Photo* ph, Accum* a, double* cut,
                 double* start_cut = nullptr, double reach = INFINITY, bool* converged = nullptr,
                 double* budget = nullptr) {
@@ -786,7 +833,7 @@ Verdict verdict_of(const HomographyModel& m, const Accum& a, const CellSums* cel
 // The judged pass: the taught level lt (0, or the one matching a frame much farther than taught)
 // against the frame's finest level I. probe: a->beyond counts the pixels used with |e| at least
 // this (INFINITY: not counted)
-Verdict judge_alignment(const HomographyModel& m, int lt, const double* I, const double* clip, const Eigen::Matrix3d& G,
+Verdict judge_alignment(const HomographyModel& m, int lt, const float* I, const float* clip, const Eigen::Matrix3d& G,
                         const Photo& ph, double cut, Accum* a, double probe = INFINITY) {
   const HomographyParams& p = m.params;
   const HomographyLevel& L = m.levels[lt];
@@ -987,7 +1034,15 @@ HomographyModel make_homography_model(const Intrinsics& camera, const Homography
     HomographyLevel& L = m.levels[l];
     L.desired = lv[l];
     const int W = L.camera.width, H = L.camera.height;
-    L.sd_stride = (W - 2 + kQuad - 1) / kQuad * kQuad;
+    L.sd_stride = (W - 2 + kOct - 1) / kOct * kOct;
+    auto padded = [](const std::vector<double>& from) {
+      std::vector<float> to(from.size() + kOct, 0.0f);
+      std::copy(from.begin(), from.end(), to.begin());
+      return to;
+    };
+    L.desired_f = padded(L.desired);
+    L.xf = padded(L.x);
+    L.clipped_f = padded(L.clipped);
     L.sd.assign(static_cast<std::size_t>(H - 2) * 8 * L.sd_stride, 0.0f);
     for (int v = 1; v < H - 1; ++v)
       for (int u = 1; u < W - 1; ++u) {
@@ -997,7 +1052,7 @@ HomographyModel make_homography_model(const Intrinsics& camera, const Homography
         const double x = L.x[u], y = L.y[v], r = gx * x + gy * y;
         // d(x', y') / dp at p = 0 for G = I + [p0 p1 p2; p3 p4 p5; p6 p7 0]
         const double s[8] = {gx * x, gx * y, gx, gy * x, gy * y, gy, -x * r, -y * r};
-        static_assert(kQuad == 4, "sd_index: groups of 4");
+        static_assert(kOct == 8, "sd_index: groups of 8");
         double sf[8];
         for (int i = 0; i < 8; ++i) {
           L.sd[L.sd_index(u, v, i)] = static_cast<float>(s[i]);
@@ -1011,11 +1066,37 @@ HomographyModel make_homography_model(const Intrinsics& camera, const Homography
   return m;
 }
 
+namespace {
+// The frame's levels for the pass: in single precision, and each pixel's worst clipped fraction
+// over its 2 x 2 bilinear support at its top-left pixel (the last row and column: their own).
+PHOMO_HOT void to_pass_levels(const HomographyModel& m, HomographyData& d) {
+  for (std::size_t l = 0; l < m.levels.size(); ++l) {
+    const std::vector<double>& I = d.current[l];
+    float* o = d.current_f[l].data();
+    for (std::size_t i = 0; i < I.size(); ++i) o[i] = static_cast<float>(I[i]);
+    if (d.unclipped) continue;
+    const int W = m.levels[l].camera.width, H = m.levels[l].camera.height;
+    const double* c = d.clipped[l].data();
+    float* w = d.clipped4_f[l].data();
+    for (int v = 0; v < H; ++v) {
+      const double* r0 = c + static_cast<std::size_t>(v) * W;
+      const double* r1 = v + 1 < H ? r0 + W : r0;
+      float* wr = w + static_cast<std::size_t>(v) * W;
+      for (int u = 0; u + 1 < W; ++u)
+        wr[u] = static_cast<float>(std::max(std::max(r0[u], r0[u + 1]), std::max(r1[u], r1[u + 1])));
+      wr[W - 1] = static_cast<float>(std::max(r0[W - 1], r1[W - 1]));
+    }
+  }
+}
+}  // namespace
+
 HomographyData make_homography_data(const HomographyModel& model) {
   HomographyData d;
   for (const auto& L : model.levels) d.current.emplace_back(L.desired.size(), 0.0);
   d.scratch.assign(3 * model.levels[0].desired.size(), 0.0);
   for (const auto& L : model.levels) d.clipped.emplace_back(L.desired.size(), 0.0);
+  for (const auto& L : model.levels) d.current_f.emplace_back(L.desired.size(), 0.0f);
+  for (const auto& L : model.levels) d.clipped4_f.emplace_back(L.desired.size(), 0.0f);
   return d;
 }
 
@@ -1029,6 +1110,7 @@ MomentStatus prepare_homography_frame(const HomographyModel& m, HomographyData& 
   d.noise = NAN;
   build_pyramid(m, image, d.scratch.data(), d.scratch.data() + n0, d.scratch.data() + 2 * n0, d.current.data(), &d.noise,
                 d.unclipped ? nullptr : d.clipped[0].data());
+  to_pass_levels(m, d);
   d.prepared = true;
   return MomentStatus::ok;
 }
@@ -1052,7 +1134,8 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
   if (d.valid) std::copy(d.photo, d.photo + 4, ph.c);
   const int top = static_cast<int>(m.levels.size()) - 1;
   // the frame's clipped fractions at a level (nullptr: none clipped, nothing to look up)
-  auto frame_clip = [&](int l) -> const double* { return d.unclipped ? nullptr : d.clipped[l].data(); };
+  auto frame_clip = [&](int l) -> const float* { return d.unclipped ? nullptr : d.clipped4_f[l].data(); };
+  auto frame_level = [&](int l) { return d.current_f[l].data(); };
   // one level pair: the taught level lt against the frame's level lc
   // the near stage's budget (pixels of passes left; infinite otherwise), spent by the passes of
   // refine and align_pair
@@ -1061,7 +1144,7 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
     budget -= static_cast<double>(L.camera.width - 2) * (L.camera.height - 2);
   };
   auto align_pair = [&](int lt, int lc, int iterations, Eigen::Matrix3d* Gc, Photo* pc, double* cut) {
-    out->iterations += align_level(m, m.levels[lt], d.current[lc].data(), frame_clip(lc), m.levels[lc].camera,
+    out->iterations += align_level(m, m.levels[lt], frame_level(lc), frame_clip(lc), m.levels[lc].camera,
                                    iterations, Gc, pc, &a, cut, nullptr, INFINITY, nullptr,
                                    std::isfinite(budget) ? &budget : nullptr);
   };
@@ -1092,14 +1175,14 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
       // weighted from its start as before, not from the plain fit an occluder has pulled.
       // The cut is the start's (the scale of its errors, motion included), so that a plain fit
       // an occluder pulled far, whose errors are all large, does not set a scale that hides it.
-      accumulate(Ls, d.current[lc].data(), frame_clip(lc), cl, *Gc, *pc, false, true, &a);
+      accumulate(Ls, frame_level(lc), frame_clip(lc), cl, *Gc, *pc, false, true, &a);
       spend(Ls);
       cut = robust_cut(m.params, a.median_abs);
       if (tracking) {
         const Eigen::Matrix3d G0 = *Gc;
         const Photo p0 = *pc;
         align_pair(lt, lc, m.params.iterations, Gc, pc, nullptr);
-        accumulate(Ls, d.current[lc].data(), frame_clip(lc), cl, *Gc, *pc, false, false, &a, cut);
+        accumulate(Ls, frame_level(lc), frame_clip(lc), cl, *Gc, *pc, false, false, &a, cut);
         spend(Ls);
         start_done = !(a.outliers >= kMinOutliers * a.count);
         if (start_done) {
@@ -1126,7 +1209,7 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
       align_pair(jt, 0, m.params.iterations, Gc, pc, weighted ? &cut : nullptr);
     }
     if (!(budget > 0)) return Verdict{};  // the near stage's budget spent: its caller runs the rest
-    return judge_alignment(m, jt, d.current[0].data(), frame_clip(0), *Gc, *pc, cut, &a);
+    return judge_alignment(m, jt, frame_level(0), frame_clip(0), *Gc, *pc, cut, &a);
   };
   // the pair a scale s (frame over taught) starts on: the level offset floor(log2 s + kPairBias),
   // as coarse as the pyramid allows
@@ -1155,7 +1238,7 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
     bool stepped = false;
     for (int it = 0; it < kFineIterations; ++it) {
       std::fill(cells, cells + kMaxVerifyCells * kMaxVerifyCells, CellSums{});
-      accumulate(L0, d.current[0].data(), frame_clip(0), c0, *Gc, *pc, it == 0, it == 0 && robust, &a, INFINITY,
+      accumulate(L0, frame_level(0), frame_clip(0), c0, *Gc, *pc, it == 0, it == 0 && robust, &a, INFINITY,
                  nc > 0 ? cells : nullptr, nc, cut0, hist);
       spend(L0);  // (unweighted: the template's Hessian, a plain pass's cost)
       ++out->iterations;
@@ -1298,10 +1381,10 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
       const HomographyLevel& Lt = m.levels[lt];
       const Intrinsics& cc = m.levels[lc].camera;
       if (!std::isfinite(cut)) {
-        accumulate(Lt, d.current[lc].data(), frame_clip(lc), cc, c->G, c->ph, false, true, &a);
+        accumulate(Lt, frame_level(lc), frame_clip(lc), cc, c->G, c->ph, false, true, &a);
         cut = robust_cut(m.params, a.median_abs);
       }
-      accumulate(Lt, d.current[lc].data(), frame_clip(lc), cc, c->G, c->ph, false, false, &a, cut);
+      accumulate(Lt, frame_level(lc), frame_clip(lc), cc, c->G, c->ph, false, false, &a, cut);
       double msc = INFINITY;
       if (overlap_of(a, static_cast<long>(Lt.camera.width - 2) * (Lt.camera.height - 2)) < level_min_overlap(m.params, cc) ||
           !c->G.allFinite() || !fit_photometric(m.params, Lt.camera, a, &c->ph, &msc))
@@ -1374,7 +1457,7 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
               c.lc = lc;
               c.rotation = th;
               c.log_scale = std::log(sc);
-              accumulate(Lt, d.current[lc].data(), frame_clip(lc), cc, c.G, unit, false, false, &a, INFINITY, nullptr, 0,
+              accumulate(Lt, frame_level(lc), frame_clip(lc), cc, c.G, unit, false, false, &a, INFINITY, nullptr, 0,
                          INFINITY, nullptr, false);
               if (overlap_of(a, tinterior) < level_min_overlap(m.params, cc)) continue;
               double msc = INFINITY;
@@ -1446,7 +1529,7 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
           lt -= down;
           lc -= down;
           const HomographyLevel& Lt = m.levels[lt];
-          accumulate(Lt, d.current[lc].data(), frame_clip(lc), m.levels[lc].camera, c.G, unit, false, false, &a);
+          accumulate(Lt, frame_level(lc), frame_clip(lc), m.levels[lc].camera, c.G, unit, false, false, &a);
           double msc = INFINITY;
           if (overlap_of(a, static_cast<long>(Lt.camera.width - 2) * (Lt.camera.height - 2)) <
                   level_min_overlap(m.params, m.levels[lc].camera) ||
@@ -1534,7 +1617,7 @@ HomographyPassSums homography_pass(const HomographyModel& m, const HomographyDat
   Photo ph;
   std::copy(photo, photo + 4, ph.c);
   Accum a;
-  accumulate(m.levels[l], d.current[l].data(), d.unclipped ? nullptr : d.clipped[l].data(), m.levels[l].camera, G, ph,
+  accumulate(m.levels[l], d.current_f[l].data(), d.unclipped ? nullptr : d.clipped4_f[l].data(), m.levels[l].camera, G, ph,
              true, false, &a, cut, nullptr, 0, probe);
   HomographyPassSums s;
   s.H = a.H;

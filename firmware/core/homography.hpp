@@ -144,17 +144,20 @@ struct HomographyLevel {
   int index = 0;       // 0: the finest level
   std::vector<double> desired;  // T, smoothed, in [0, 1]
   std::vector<double> x, y;     // normalized coordinates of columns and rows
+  // desired, x and clipped in single precision for the pass's float lanes, each padded with 8
+  // zeros (a row's last group of lanes reads past its end)
+  std::vector<float> desired_f, xf, clipped_f;
   // steepest-descent images in single precision (they set the step's direction, not its fixed
   // point: the error is exact, in double; half the bytes are half the memory a frame streams
   // through, and locks): per interior row, sd_stride pixels (the interior ones, padded with zeros
-  // to a multiple of 4 for the kernel's lanes) in groups of 4, each group's 8 parameters' 4 values
-  // in turn (the kernel reads a group's 32 from one address)
+  // to a multiple of 8 for the kernel's lanes) in groups of 8, each group's 8 parameters' 8 values
+  // in turn (the kernel reads a group's 64 from one address)
   std::vector<float> sd;
   int sd_stride = 0;
   // where parameter i's value of interior pixel (u, v) (1 <= u < width - 1, 1 <= v < height - 1) is in sd
   std::size_t sd_index(int u, int v, int i) const {
-    return static_cast<std::size_t>(v - 1) * 8 * sd_stride + static_cast<std::size_t>((u - 1) / 4) * 32 +
-           static_cast<std::size_t>(i) * 4 + static_cast<std::size_t>((u - 1) % 4);
+    return static_cast<std::size_t>(v - 1) * 8 * sd_stride + static_cast<std::size_t>((u - 1) / 8) * 64 +
+           static_cast<std::size_t>(i) * 8 + static_cast<std::size_t>((u - 1) % 8);
   }
   // the template Hessian: sum of SD^T SD over every interior pixel (the upper triangle, row by
   // row); an unweighted pass takes it less the pixels it does not use
@@ -203,6 +206,9 @@ struct HomographyData {
   std::vector<std::vector<double>> current;  // per level, smoothed
   std::vector<double> scratch;               // the finest level before smoothing
   std::vector<std::vector<double>> clipped;  // per level: the clipped fraction of the frame's supports
+  // the pass's copies in single precision: current, and the worst clipped fraction of each pixel's
+  // 2 x 2 neighbourhood (its bilinear support) stored at its top-left pixel (built when clipped)
+  std::vector<std::vector<float>> current_f, clipped4_f;
   bool unclipped = false;                    // the frame has no clipped pixel (clipped not built: all zero)
   Eigen::Matrix3d G = Eigen::Matrix3d::Identity();  // the last alignment (desired -> current)
   double photo[4] = {1, 0, 0, 0};            // its photometric coefficients (c0, c1, c2, c3)

@@ -55,6 +55,50 @@ inline FQuad load4f(const float* p) {
   return b;
 }
 inline double hsum(const Quad& b) { return (b[0] + b[1]) + (b[2] + b[3]); }
+// Eight float lanes (one AVX2 register, two SSE2, half an AVX-512 one) and their masks and ints.
+constexpr int kOct = 8;
+typedef float FOct __attribute__((vector_size(kOct * sizeof(float))));
+typedef int IOct __attribute__((vector_size(kOct * sizeof(int))));
+inline FOct oct(float x) { return FOct{} + x; }
+inline FOct load8f(const float* p) {
+  FOct b;
+  std::memcpy(&b, p, sizeof b);
+  return b;
+}
+// two four-lane halves as eight lanes (the doubles rounded to float; the masks' 64-bit lanes as ints)
+inline FOct to_foct(const Quad& lo, const Quad& hi) {
+  return FOct{float(lo[0]), float(lo[1]), float(lo[2]), float(lo[3]), float(hi[0]), float(hi[1]), float(hi[2]), float(hi[3])};
+}
+inline IOct to_ioct(const LQuad& lo, const LQuad& hi) {
+  return IOct{int(lo[0]), int(lo[1]), int(lo[2]), int(lo[3]), int(hi[0]), int(hi[1]), int(hi[2]), int(hi[3])};
+}
+inline IOct to_ioct(const IQuad& lo, const IQuad& hi) {
+  return IOct{lo[0], lo[1], lo[2], lo[3], hi[0], hi[1], hi[2], hi[3]};
+}
+inline Quad low_half(const FOct& f) { return Quad{double(f[0]), double(f[1]), double(f[2]), double(f[3])}; }
+inline Quad high_half(const FOct& f) { return Quad{double(f[4]), double(f[5]), double(f[6]), double(f[7])}; }
+inline IOct to_ioct(const FOct& f) {
+  return IOct{int(f[0]), int(f[1]), int(f[2]), int(f[3]), int(f[4]), int(f[5]), int(f[6]), int(f[7])};
+}
+inline FOct to_foct(const IOct& i) {
+  return FOct{float(i[0]), float(i[1]), float(i[2]), float(i[3]), float(i[4]), float(i[5]), float(i[6]), float(i[7])};
+}
+// the sum of the lanes in double, in a fixed order
+inline double hsum(const FOct& f) {
+  const Quad s = low_half(f) + high_half(f);
+  return (s[0] + s[1]) + (s[2] + s[3]);
+}
+inline long hsum(const IOct& i) {
+  long s = 0;
+  for (int l = 0; l < kOct; ++l) s += i[l];
+  return s;
+}
+inline bool any(const IOct& m) {
+  IOct h = m | __builtin_shufflevector(m, m, 4, 5, 6, 7, 0, 1, 2, 3);
+  h = h | __builtin_shufflevector(h, h, 2, 3, 0, 1, 6, 7, 4, 5);
+  return (h[0] | h[1]) != 0;
+}
+
 // whether any lane is set, by halving the vector (two ors of shuffled vectors): the lanes read one
 // by one cost 22 instructions a call (callgrind), a third of them in the cells' loop of every pass
 inline bool any(const LQuad& m) {

@@ -167,7 +167,7 @@ TEST(Homography, SteepestDescentImagesAreStoredPixelByPixel) {
   }
 }
 
-// The vectorized kernel (lanes of pixels, the template Hessian less the pixels not used, the
+// The vectorized kernel (float lanes of pixels, the template Hessian less the pixels not used, the
 // frame's clipped lookups skipped when nothing is clipped) against plain loops over the same
 // level data: a frame size whose interior rows are no multiple of the lanes, part of the taught
 // image out of view, clipped pixels or none, weighted and not, a light that is not the identity.
@@ -262,8 +262,11 @@ TEST(Homography, PassSumsMatchPlainLoops) {
         if (std::isfinite(cut)) {
           EXPECT_GT(outliers, 0) << what;
         }
+        // the kernel's sums are single precision within a row (float lanes, added in double row by
+        // row): 2e-5 of the largest element (measured here at most 6.6e-6, for b); the counts above
+        // and the view are exact (the warp and the view test are double)
         auto close = [&](double got, double want, double scale, const char* name) {
-          EXPECT_NEAR(got, want, 1e-9 * scale) << what << " " << name;
+          EXPECT_NEAR(got, want, 2e-5 * scale) << what << " " << name;
         };
         const double hs = H.cwiseAbs().maxCoeff(), bs = b.cwiseAbs().maxCoeff() + 1e-12;
         for (int i = 0; i < 8; ++i) {
