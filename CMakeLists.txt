@@ -257,6 +257,8 @@ if(pybind11_FOUND)
   set_target_properties(phomo_core_py PROPERTIES OUTPUT_NAME phomo_core LIBRARY_OUTPUT_DIRECTORY ${PHOMO_LCM_PY})
   target_include_directories(phomo_core_py PRIVATE firmware/core firmware/app)
   target_link_libraries(phomo_core_py PRIVATE Eigen3::Eigen yaml-cpp)
+  # pybind11 links with LTO: the ABI note of the compile options above is emitted again at the link
+  target_link_options(phomo_core_py PRIVATE -Wno-psabi)
   message(STATUS "phomo_core (Python): built with ${Python_EXECUTABLE}")
 else()
   message(STATUS "phomo_core (Python): not built (no pybind11: make setup installs it into the venv)")

@@ -303,10 +303,14 @@ PHOMO_HOT void accumulate(const HomographyLevel& L, const float* I, const float*
   // the steepest-descent images are read for b (gradient), H and the median's informative pixels;
   // a search's score needs none of them (b left zero)
   const bool sd = gradient || with_H || median;
+  // a row's b and H, lane by lane: zeroed here and after each row that used them (zeroed per row,
+  // they were a tenth of a search's instructions, whose passes use neither)
+  FOct rb[8] = {};
+  FOct rh[36] = {};
   for (int v = 1; v < Hh - 1; ++v) {
     const double y = L.y[v];
     const float* T = L.desired_f.data() + static_cast<std::size_t>(v) * W;
-    const float* Tc = L.clipped_f.data() + static_cast<std::size_t>(v) * W;
+    const float* Tc = L.clipped.data() + static_cast<std::size_t>(v) * W;
     const float* sdr = L.sd.data() + static_cast<std::size_t>(v - 1) * 8 * Wp;
     const double wy = G(2, 1) * y + G(2, 2), ny = G(0, 1) * y + G(0, 2), my = G(1, 1) * y + G(1, 2);
     int u_begin = 1, u_end = W - 1;
@@ -338,8 +342,6 @@ PHOMO_HOT void accumulate(const HomographyLevel& L, const float* I, const float*
     // counts' real-valued companions, b and H
     FOct rTT = {}, rxTT = {}, rT = {}, rxxTT = {}, rxT = {}, rIT = {}, rIxT = {}, rI = {};
     FOct rii = {}, rwsum = {}, rarea = {};
-    FOct rb[8] = {};
-    FOct rh[36] = {};
     bool row_h = false;  // rh touched this row
     CellSums* crow = cells ? cells + static_cast<std::size_t>(v) * ncell / Hh * ncell : nullptr;
     // the verification's sums of the row's current cell (u ncell / W), lane by lane
@@ -532,9 +534,15 @@ PHOMO_HOT void accumulate(const HomographyLevel& L, const float* I, const float*
     wsumd += hsum(rwsum);
     aread += hsum(rarea);
     if (sd)
-      for (int i = 0; i < 8; ++i) bd[i] += hsum(rb[i]);
+      for (int i = 0; i < 8; ++i) {
+        bd[i] += hsum(rb[i]);
+        rb[i] = FOct{};
+      }
     if (row_h)
-      for (int k = 0; k < 36; ++k) hd[k] += hsum(rh[k]);
+      for (int k = 0; k < 36; ++k) {
+        hd[k] += hsum(rh[k]);
+        rh[k] = FOct{};
+      }
   }
   int k = 0;
   for (int i = 0; i < 8; ++i) {
@@ -1022,13 +1030,14 @@ HomographyModel make_homography_model(const Intrinsics& camera, const Homography
   std::vector<double> raw(n0), raw2(n0), tmp(n0);
   std::vector<std::vector<double>> lv;
   for (const auto& L : m.levels) lv.emplace_back(L.desired.size());
-  {
-    std::vector<std::vector<double>> cl;
-    for (const auto& L : m.levels) cl.emplace_back(L.desired.size());
-    build_clipped(m, desired, raw.data(), raw2.data(), tmp.data(), cl.data(), true);
-    for (std::size_t l = 0; l < m.levels.size(); ++l) m.levels[l].clipped = cl[l];
+  std::vector<std::vector<double>> cl;
+  for (const auto& L : m.levels) cl.emplace_back(L.desired.size());
+  build_clipped(m, desired, raw.data(), raw2.data(), tmp.data(), cl.data(), true);
+  for (std::size_t l = 0; l < m.levels.size(); ++l) {
+    m.levels[l].clipped.assign(cl[l].size() + kOct, 0.0f);
+    std::copy(cl[l].begin(), cl[l].end(), m.levels[l].clipped.begin());
   }
-  build_pyramid(m, desired, raw.data(), raw2.data(), tmp.data(), lv.data(), &m.noise, m.levels[0].clipped.data());
+  build_pyramid(m, desired, raw.data(), raw2.data(), tmp.data(), lv.data(), &m.noise, cl[0].data());
   m.spread = intensity_spread(lv[0].data(), m.levels[0].camera, m.noise);
   for (std::size_t l = 0; l < m.levels.size(); ++l) {
     HomographyLevel& L = m.levels[l];
@@ -1042,7 +1051,6 @@ HomographyModel make_homography_model(const Intrinsics& camera, const Homography
     };
     L.desired_f = padded(L.desired);
     L.xf = padded(L.x);
-    L.clipped_f = padded(L.clipped);
     L.sd.assign(static_cast<std::size_t>(H - 2) * 8 * L.sd_stride, 0.0f);
     for (int v = 1; v < H - 1; ++v)
       for (int u = 1; u < W - 1; ++u) {

@@ -144,9 +144,9 @@ struct HomographyLevel {
   int index = 0;       // 0: the finest level
   std::vector<double> desired;  // T, smoothed, in [0, 1]
   std::vector<double> x, y;     // normalized coordinates of columns and rows
-  // desired, x and clipped in single precision for the pass's float lanes, each padded with 8
-  // zeros (a row's last group of lanes reads past its end)
-  std::vector<float> desired_f, xf, clipped_f;
+  // desired and x in single precision for the pass's float lanes, each padded with 8 zeros (a
+  // row's last group of lanes reads past its end)
+  std::vector<float> desired_f, xf;
   // steepest-descent images in single precision (they set the step's direction, not its fixed
   // point: the error is exact, in double; half the bytes are half the memory a frame streams
   // through, and locks): per interior row, sd_stride pixels (the interior ones, padded with zeros
@@ -162,7 +162,10 @@ struct HomographyLevel {
   // the template Hessian: sum of SD^T SD over every interior pixel (the upper triangle, row by
   // row); an unweighted pass takes it less the pixels it does not use
   double hessian[36] = {};
-  std::vector<double> clipped;  // the clipped fraction of the taught pixel's support
+  // the clipped fraction of the taught pixel's support (single precision, padded with 8 zeros as
+  // desired_f). Compared with 0 at the finest level (exact in float) and with 0.5 above it, where
+  // a fraction smoothed over several levels can round: only one within 3e-8 of 0.5 reads otherwise
+  std::vector<float> clipped;
 };
 
 // An image's intensity moments above its dark floor (the 5th percentile plus three times its

@@ -44,7 +44,7 @@ PHOMO_HOT PatchSums patch_sums(const HomographyModel& model, const HomographyDat
   for (int v = 0; v < H; ++v) {
     const double y = L.y[v];
     const double* T = L.desired.data() + static_cast<std::size_t>(v) * W;
-    const double* Tc = L.clipped.data() + static_cast<std::size_t>(v) * W;
+    const float* Tc = L.clipped.data() + static_cast<std::size_t>(v) * W;  // (padded: 4 can be read)
     const double wy = G(2, 1) * y + G(2, 2), ny = G(0, 1) * y + G(0, 2), my = G(1, 1) * y + G(1, 2);
     const double gy = photo[0] + photo[2] * y;
     const int top = y >= 0 ? 2 : 0;
@@ -53,7 +53,7 @@ PHOMO_HOT PatchSums patch_sums(const HomographyModel& model, const HomographyDat
       Quad lo[3] = {};
       for (int u = u_begin; u < u_end; u += kQuad) {
         const int n = std::min(kQuad, u_end - u);
-        const Quad x = load_lanes(L.x.data() + u, n), t = load_lanes(T + u, n), tc = load_lanes(Tc + u, n);
+        const Quad x = load_lanes(L.x.data() + u, n), t = load_lanes(T + u, n), tc = to_quad(load4f(Tc + u));
         const LQuad live = lane < n;
         const Quad w = g20 * x + wy;
         const LQuad front = live & (w > 1e-9);

@@ -215,7 +215,7 @@ TEST(Homography, PassSumsMatchPlainLoops) {
             ++in_view;
             area += 1.0 / (X.z() * X.z() * X.z());
             const int u0 = std::min(static_cast<int>(std::floor(uc)), W - 2), v0 = std::min(static_cast<int>(std::floor(vc)), Hh - 2);
-            auto at = [&](const std::vector<double>& img, int uu, int vv) { return img[static_cast<std::size_t>(vv) * W + uu]; };
+            auto at = [&](const auto& img, int uu, int vv) { return static_cast<double>(img[static_cast<std::size_t>(vv) * W + uu]); };
             const bool clipped = at(L.clipped, u, v) > lim ||
                                  (!d.unclipped && std::max({at(clip, u0, v0), at(clip, u0 + 1, v0), at(clip, u0, v0 + 1),
                                                             at(clip, u0 + 1, v0 + 1)}) > lim);
