@@ -201,7 +201,10 @@ def test_geodesic_area_of_known_paths():
 def run_log(tmp_path_factory):
     out = tmp_path_factory.mktemp("run") / "demo"
     scenes = ROOT / "tests" / "e2e" / "scenes"
-    env = dict(os.environ, OUT=str(out), BUILD=str(BUILD), PY=str(VENV_BIN / "python"), MAX_FRAMES="400",
+    # the run stops on convergence (209 frames idle); the cap leaves room for the holds a loaded
+    # machine causes (a run of deadline misses holds a zero twist: 400 frames were not enough beside
+    # a sanitizer build and the rest of the suite)
+    env = dict(os.environ, OUT=str(out), BUILD=str(BUILD), PY=str(VENV_BIN / "python"), MAX_FRAMES="1500",
                SCENE=str(scenes / "plain4.scene.yml"), CONFIG=str(scenes / "plain4.ctl.yml"))
     res = subprocess.run(["bash", ROOT / "tools" / "demo.sh"], capture_output=True, text=True, env=env, timeout=600)
     assert res.returncode == 0, res.stdout + res.stderr
