@@ -42,8 +42,6 @@ inline Quad quad(double x) { return Quad{} + x; }
 inline Quad to_quad(const FQuad& f) { return Quad{double(f[0]), double(f[1]), double(f[2]), double(f[3])}; }
 inline Quad to_quad(const IQuad& i) { return Quad{double(i[0]), double(i[1]), double(i[2]), double(i[3])}; }
 inline IQuad to_iquad(const Quad& d) { return IQuad{int(d[0]), int(d[1]), int(d[2]), int(d[3])}; }
-// a mask's lanes (0 or all bits set) as ints
-inline IQuad to_iquad(const LQuad& m) { return IQuad{int(m[0]), int(m[1]), int(m[2]), int(m[3])}; }
 inline Quad load4(const double* p) {
   Quad b;
   std::memcpy(&b, p, sizeof b);
@@ -79,9 +77,6 @@ inline Quad low_half(const FOct& f) { return Quad{double(f[0]), double(f[1]), do
 inline Quad high_half(const FOct& f) { return Quad{double(f[4]), double(f[5]), double(f[6]), double(f[7])}; }
 inline IOct to_ioct(const FOct& f) {
   return IOct{int(f[0]), int(f[1]), int(f[2]), int(f[3]), int(f[4]), int(f[5]), int(f[6]), int(f[7])};
-}
-inline FOct to_foct(const IOct& i) {
-  return FOct{float(i[0]), float(i[1]), float(i[2]), float(i[3]), float(i[4]), float(i[5]), float(i[6]), float(i[7])};
 }
 // the sum of the lanes in double, in a fixed order
 inline double hsum(const FOct& f) {
