@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
+#include <string>
 
 #include "luminance.hpp"  // coarse_camera, image_to_level
 #include "simd.hpp"      // PHOMO_HOT
@@ -597,6 +598,247 @@ double level_min_overlap(const HomographyParams& p, const Intrinsics& frame) {
   return p.min_overlap * (1.0 - 2.0 / frame.width) * (1.0 - 2.0 / frame.height);
 }
 
+// The frame's pass levels are padded (HomographyData::current_f): a level's pixels start this many
+// floats into its buffer, and as many follow them.
+int pass_pad(int width) { return width + 2 * kOct; }
+
+// The search's grid at one scale and rotation (align_homography's acquisition): the candidates
+// G = [a -b i / fx; b a j / fy; 0 0 1] for whole pixels (i, j) of the frame's level. From one
+// shift to the next a taught pixel's place moves by a whole pixel: its bilinear weights are the
+// same at every shift, and its samples along a row of shifts are adjacent in the frame's level.
+// So the grid is summed a row of shifts at a time with the shifts in the lanes (contiguous loads,
+// no gathers, no warp per candidate), and the taught sums of each shift's pixels in view (P, the
+// counts: fixed per pixel, only the set changes) by differences along the row. shift_pixels: each
+// interior taught pixel's place and the shifts that keep it in view, decided by the pass's own
+// formula (accumulate's warp at w = 1), so that a shift's pixels are the pass's; shift_row: a row
+// of shifts' sums, those of accumulate's unweighted score pass in unit light (the counts, P, q, ii).
+constexpr int kShiftChunk = 128;  // shifts of a row summed at once (16 groups of 8 lanes)
+
+struct ShiftSums {
+  double P[9][kShiftChunk];  // accumulate's P[0..8] (P[9] unused), q, ii, per shift
+  double q[4][kShiftChunk];
+  double ii[kShiftChunk];
+  long count[kShiftChunk], in_view[kShiftChunk];
+};
+
+// The similarity part of the grid's candidates: their G at shift (0, 0).
+Eigen::Matrix3d grid_similarity(double a, double b) {
+  Eigen::Matrix3d G;
+  G << a, -b, 0, b, a, 0, 0, 0, 1;
+  return G;
+}
+
+// The grid's scales: step si of 2 nscale + 1 (1, then nearer and farther in turn: 2^(1/steps),
+// 2^(-1/steps), ...), scored on the level pair of its scale (taught lt, frame lc), a level finer
+// when wide. Returns the scale.
+int grid_scales(const HomographyParams& p) {
+  return static_cast<int>(std::round(std::log2(p.acquisition_max_scale) * p.acquisition_scale_steps));
+}
+double grid_pair(const HomographyModel& m, int si, bool wide, int* lt, int* lc) {
+  const int top = static_cast<int>(m.levels.size()) - 1;
+  const int e = (si + 1) / 2 * (si % 2 ? 1 : -1);
+  const double sc = std::exp2(static_cast<double>(e) / m.params.acquisition_scale_steps);
+  const int off = std::clamp(static_cast<int>(std::lround(std::log2(sc))), -top, top);
+  *lc = top - std::max(0, -off);
+  *lt = *lc - off;
+  const int dn = std::min({wide ? 1 : 0, *lt, *lc});
+  *lt -= dn;
+  *lc -= dn;
+  return sc;
+}
+
+void shift_pixels(const HomographyLevel& L, const Intrinsics& c, const Eigen::Matrix3d& S, int wu, int wv,
+                  ShiftPixel* px) {
+  const int W = L.camera.width, Hh = L.camera.height;
+  const double umax = c.width - 1, vmax = c.height - 1;
+  const double g00 = S(0, 0), g01 = S(0, 1), g10 = S(1, 0), g11 = S(1, 1);
+  // accumulate's place at G(0, 2) = i / fx (ny = G(0, 1) y + G(0, 2); w = 1 and 1 / w = 1 exactly)
+  auto place_u = [&](double x, double y, int i) { return c.cx + c.fx * (g00 * x + (g01 * y + i / c.fx)) * 1.0; };
+  auto place_v = [&](double x, double y, int j) { return c.cy + c.fy * (g10 * x + (g11 * y + j / c.fy)) * 1.0; };
+  // the shifts in [-w, w] whose place is within [0, top], an interval (the place grows with the
+  // shift): from the estimate at shift 0, moved to where the formula says
+  auto range = [](auto place, double p0, double top, int w, int* lo, int* hi) {
+    *lo = static_cast<int>(std::clamp(std::ceil(-p0), -w + 0.0, w + 1.0));
+    while (*lo > -w && place(*lo - 1) >= 0) --*lo;
+    while (*lo <= w && !(place(*lo) >= 0)) ++*lo;
+    *hi = static_cast<int>(std::clamp(std::floor(top - p0), -w - 1.0, w + 0.0));
+    while (*hi < w && place(*hi + 1) <= top) ++*hi;
+    while (*hi >= -w && !(place(*hi) <= top)) --*hi;
+  };
+  for (int v = 1; v < Hh - 1; ++v) {
+    const double y = L.y[v];
+    for (int u = 1; u < W - 1; ++u) {
+      const double x = L.x[u];
+      ShiftPixel& s = px[static_cast<std::size_t>(v - 1) * (W - 2) + (u - 1)];
+      const double u0 = place_u(x, y, 0), v0 = place_v(x, y, 0);
+      s = ShiftPixel{};  // never in view, unless its ranges say otherwise
+      if (!(std::abs(u0) < 1e6 && std::abs(v0) < 1e6)) continue;
+      range([&](int i) { return place_u(x, y, i); }, u0, umax, wu, &s.ilo, &s.ihi);
+      range([&](int j) { return place_v(x, y, j); }, v0, vmax, wv, &s.jlo, &s.jhi);
+      if (s.ilo > s.ihi || s.jlo > s.jhi) {
+        s = ShiftPixel{};
+        continue;
+      }
+      const double fu = std::floor(u0), fv = std::floor(v0);
+      s.col = static_cast<int>(fu);
+      s.row = static_cast<int>(fv);
+      s.fu = static_cast<float>(u0 - fu);
+      s.fv = static_cast<float>(v0 - fv);
+    }
+  }
+}
+
+// The sums of the shifts (i0 + l, j), 0 <= l < n <= kShiftChunk, into out. I and clip: the
+// frame's padded pass level (clip nullptr: nothing clipped).
+PHOMO_HOT void shift_row(const HomographyLevel& L, const float* I, const float* clip, const Intrinsics& c,
+                         const ShiftPixel* px, int i0, int n, int j, ShiftSums* out) {
+  const int W = L.camera.width, Hh = L.camera.height, Wc = c.width;
+  const float lim = static_cast<float>(L.index == 0 ? kMaxClippedFinest : kMaxClippedCoarse);
+  const int nk = (n + kOct - 1) / kOct;
+  // the taught sums of the pixels in view by differences: + K at a pixel's first shift in view, - K
+  // past its last, K = (T^2, x T^2, y T^2, T | x^2 T^2, x y T^2, x T, y^2 T^2 | y T, used, in view, 0)
+  // (a pixel clipped in the taught image: in view, not used); summed along the row after
+  Quad diff[kShiftChunk + 1][3];
+  for (int l = 0; l <= n; ++l) diff[l][0] = diff[l][1] = diff[l][2] = Quad{};
+  // a template row's sums per shift lane: I T, I x T, I, I^2, and those of the pixels in view that
+  // the frame's clipping leaves out (T^2, x T^2, T, x^2 T^2, x T, 1), added in double per row
+  FOct racc[4][kShiftChunk / kOct], bacc[6][kShiftChunk / kOct];
+  double bad[10][kShiftChunk];  // the frame-clipped pixels' P (the y factors applied) and count
+  for (int k = 0; k < nk; ++k)
+    for (int f = 0; f < 6; ++f) {
+      if (f < 4) racc[f][k] = FOct{};
+      bacc[f][k] = FOct{};
+    }
+  for (int l = 0; l < n; ++l) {
+    for (double* f : {out->q[0], out->q[1], out->q[2], out->q[3], out->ii}) f[l] = 0;
+    for (double* f : bad) f[l] = 0;
+  }
+  const IOct lane = {0, 1, 2, 3, 4, 5, 6, 7};
+  const Quad used_in_view = {0, 1, 1, 0}, in_view_only = {0, 0, 1, 0};
+  for (int v = 1; v < Hh - 1; ++v) {
+    const double y = L.y[v];
+    const float* T = L.desired_f.data() + static_cast<std::size_t>(v) * W;
+    const float* Tc = L.clipped.data() + static_cast<std::size_t>(v) * W;
+    const ShiftPixel* pr = px + static_cast<std::size_t>(v - 1) * (W - 2);
+    int klo = nk, khi = -1;
+    bool clipped_row = false;
+    for (int u = 1; u < W - 1; ++u) {
+      const ShiftPixel& s = pr[u - 1];
+      if (j < s.jlo || j > s.jhi) continue;
+      const int lo = std::max(s.ilo, i0) - i0, hi = std::min(s.ihi, i0 + n - 1) - i0;  // lanes
+      if (lo > hi) continue;
+      if (!(Tc[u] <= lim)) {
+        diff[lo][2] += in_view_only;
+        diff[hi + 1][2] -= in_view_only;
+        continue;
+      }
+      const float t = T[u], xt = L.xf[u] * t;
+      const double x = L.x[u], td = t, tt = td * td;
+      const Quad k0 = {tt, x * tt, y * tt, td}, k1 = {x * x * tt, x * y * tt, x * td, y * y * tt};
+      const Quad k2 = y * td * Quad{1, 0, 0, 0} + used_in_view;
+      diff[lo][0] += k0;
+      diff[lo][1] += k1;
+      diff[lo][2] += k2;
+      diff[hi + 1][0] -= k0;
+      diff[hi + 1][1] -= k1;
+      diff[hi + 1][2] -= k2;
+      // the bilinear support's top-left at lane 0 (shift i0); the right or lower neighbour read only
+      // when it has weight (a place on a pixel's column or row: the same pixel again, so that a place
+      // on the level's last column or row reads nothing beyond it)
+      const std::ptrdiff_t at = static_cast<std::ptrdiff_t>(s.row + j) * Wc + s.col + i0;
+      const float* r0 = I + at;
+      const float* r1 = r0 + (s.fv > 0 ? Wc : 0);
+      const int du = s.fu > 0 ? 1 : 0;
+      const float fu = s.fu, fv = s.fv;
+      const int k0i = lo / kOct, k1i = hi / kOct;
+      for (int k = k0i; k <= k1i; ++k) {
+        const IOct l = lane + k * kOct;
+        IOct m = (l >= lo) & (l <= hi);
+        const float *a = r0 + k * kOct, *b = r1 + k * kOct;
+        const FOct i00 = load8f(a), i01 = load8f(a + du), i10 = load8f(b), i11 = load8f(b + du);
+        const FOct Ib = (1 - fv) * ((1 - fu) * i00 + fu * i01) + fv * ((1 - fu) * i10 + fu * i11);
+        if (clip) {
+          const IOct out_ = m & (load8f(clip + at + k * kOct) > lim);
+          if (any(out_)) {
+            const FOct one = out_ ? oct(1.0f) : oct(0.0f), tb = one * t, xtb = one * xt;
+            bacc[0][k] += tb * t;
+            bacc[1][k] += xtb * t;
+            bacc[2][k] += tb;
+            bacc[3][k] += xtb * xt;
+            bacc[4][k] += xtb;
+            bacc[5][k] += one;
+            clipped_row = true;
+            m &= ~out_;
+          }
+        }
+        const FOct Iw = m ? Ib : oct(0.0f);
+        racc[0][k] += Iw * t;
+        racc[1][k] += Iw * xt;
+        racc[2][k] += Iw;
+        racc[3][k] += Iw * Iw;
+      }
+      klo = std::min(klo, k0i);
+      khi = std::max(khi, k1i);
+    }
+    for (int k = klo; k <= khi; ++k) {
+      for (int e = 0; e < kOct && k * kOct + e < n; ++e) {
+        const int l = k * kOct + e;
+        const double it = racc[0][k][e];
+        out->q[0][l] += it;
+        out->q[1][l] += racc[1][k][e];
+        out->q[2][l] += y * it;
+        out->q[3][l] += racc[2][k][e];
+        out->ii[l] += racc[3][k][e];
+      }
+      for (int f = 0; f < 4; ++f) racc[f][k] = FOct{};
+    }
+    if (clipped_row)
+      for (int k = 0; k < nk; ++k) {
+        for (int e = 0; e < kOct && k * kOct + e < n; ++e) {
+          const int l = k * kOct + e;
+          const double tt = bacc[0][k][e], xtt = bacc[1][k][e], t1 = bacc[2][k][e];
+          bad[0][l] += tt;
+          bad[1][l] += xtt;
+          bad[2][l] += y * tt;
+          bad[3][l] += t1;
+          bad[4][l] += bacc[3][k][e];
+          bad[5][l] += y * xtt;
+          bad[6][l] += bacc[4][k][e];
+          bad[7][l] += y * y * tt;
+          bad[8][l] += y * t1;
+          bad[9][l] += bacc[5][k][e];
+        }
+        for (int f = 0; f < 6; ++f) bacc[f][k] = FOct{};
+      }
+  }
+  Quad s0 = {}, s1 = {}, s2 = {};
+  for (int l = 0; l < n; ++l) {
+    s0 += diff[l][0];
+    s1 += diff[l][1];
+    s2 += diff[l][2];
+    const double view[9] = {s0[0], s0[1], s0[2], s0[3], s1[0], s1[1], s1[2], s1[3], s2[0]};
+    out->count[l] = std::lround(s2[1] - bad[9][l]);
+    out->in_view[l] = std::lround(s2[2]);
+    // (no pixel used: the differences' rounding, 1e-16 of the row's sums, is not a sum)
+    for (int f = 0; f < 9; ++f) out->P[f][l] = out->count[l] > 0 ? view[f] - bad[f][l] : 0.0;
+  }
+}
+
+// A shift's sums as the score pass's Accum (the fields fit_photometric, relative_score and
+// overlap_of read). det: G's determinant (the shift does not change it).
+void shift_accum(const ShiftSums& s, int l, const HomographyLevel& L, const Intrinsics& c, double det, Accum* a) {
+  a->count = s.count[l];
+  a->wsum = static_cast<double>(s.count[l]);
+  a->in_view = s.in_view[l];
+  a->outliers = 0;
+  a->covered = std::abs(det) * static_cast<double>(s.in_view[l]) * (c.fx * c.fy) / (L.camera.fx * L.camera.fy) /
+               (static_cast<double>(c.width - 2) * (c.height - 2));
+  for (int f = 0; f < 9; ++f) a->P[f] = s.P[f][l];
+  a->P[9] = 0;
+  for (int f = 0; f < 4; ++f) a->q[f] = s.q[f][l];
+  a->ii = s.ii[l];
+}
+
 Eigen::Matrix3d normalized(const Eigen::Matrix3d& G) {
   const double d = G.determinant();
   return d > 0 ? Eigen::Matrix3d(G / std::cbrt(d)) : G;
@@ -1080,12 +1322,13 @@ namespace {
 PHOMO_HOT void to_pass_levels(const HomographyModel& m, HomographyData& d) {
   for (std::size_t l = 0; l < m.levels.size(); ++l) {
     const std::vector<double>& I = d.current[l];
-    float* o = d.current_f[l].data();
+    const int pad = pass_pad(m.levels[l].camera.width);
+    float* o = d.current_f[l].data() + pad;
     for (std::size_t i = 0; i < I.size(); ++i) o[i] = static_cast<float>(I[i]);
     if (d.unclipped) continue;
     const int W = m.levels[l].camera.width, H = m.levels[l].camera.height;
     const double* c = d.clipped[l].data();
-    float* w = d.clipped4_f[l].data();
+    float* w = d.clipped4_f[l].data() + pad;
     for (int v = 0; v < H; ++v) {
       const double* r0 = c + static_cast<std::size_t>(v) * W;
       const double* r1 = v + 1 < H ? r0 + W : r0;
@@ -1103,8 +1346,18 @@ HomographyData make_homography_data(const HomographyModel& model) {
   for (const auto& L : model.levels) d.current.emplace_back(L.desired.size(), 0.0);
   d.scratch.assign(3 * model.levels[0].desired.size(), 0.0);
   for (const auto& L : model.levels) d.clipped.emplace_back(L.desired.size(), 0.0);
-  for (const auto& L : model.levels) d.current_f.emplace_back(L.desired.size(), 0.0f);
-  for (const auto& L : model.levels) d.clipped4_f.emplace_back(L.desired.size(), 0.0f);
+  for (const auto& L : model.levels) d.current_f.emplace_back(L.desired.size() + 2 * pass_pad(L.camera.width), 0.0f);
+  for (const auto& L : model.levels) d.clipped4_f.emplace_back(L.desired.size() + 2 * pass_pad(L.camera.width), 0.0f);
+  // the search's grid: the largest taught level of its scales' pairs, near and widened
+  std::size_t grid = 0;
+  for (int si = 0; si <= 2 * grid_scales(model.params); ++si)
+    for (bool wide : {false, true}) {
+      int lt = 0, lc = 0;
+      grid_pair(model, si, wide, &lt, &lc);
+      const Intrinsics& ct = model.levels[static_cast<std::size_t>(lt)].camera;
+      grid = std::max(grid, static_cast<std::size_t>(ct.width - 2) * (ct.height - 2));
+    }
+  d.shift_pixels.assign(grid, ShiftPixel{});
   return d;
 }
 
@@ -1142,8 +1395,10 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
   if (d.valid) std::copy(d.photo, d.photo + 4, ph.c);
   const int top = static_cast<int>(m.levels.size()) - 1;
   // the frame's clipped fractions at a level (nullptr: none clipped, nothing to look up)
-  auto frame_clip = [&](int l) -> const float* { return d.unclipped ? nullptr : d.clipped4_f[l].data(); };
-  auto frame_level = [&](int l) { return d.current_f[l].data(); };
+  auto frame_clip = [&](int l) -> const float* {
+    return d.unclipped ? nullptr : d.clipped4_f[l].data() + pass_pad(m.levels[l].camera.width);
+  };
+  auto frame_level = [&](int l) { return d.current_f[l].data() + pass_pad(m.levels[l].camera.width); };
   // one level pair: the taught level lt against the frame's level lc
   // the near stage's budget (pixels of passes left; infinite otherwise), spent by the passes of
   // refine and align_pair
@@ -1426,20 +1681,11 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
     // texture Gauss-Newton from 6 deg off does not reach the right place: rocket's start 17 of
     // 4.5.1, turned 26 deg, was never acquired; found from 30 deg).
     auto grid_stage = [&](bool wide, double turn) {
-      const int down = wide ? 1 : 0;
       Best<kGrid> grid;
-      const int nscale =
-          static_cast<int>(std::round(std::log2(m.params.acquisition_max_scale) * m.params.acquisition_scale_steps));
-      for (int si = 0; si <= 2 * nscale; ++si) {
-        // 1, then nearer and farther in turn: 2^(1/steps), 2^(-1/steps), ...
-        const int e = (si + 1) / 2 * (si % 2 ? 1 : -1);
-        const double sc = std::exp2(static_cast<double>(e) / m.params.acquisition_scale_steps);
-        const int off = static_cast<int>(std::lround(std::log2(sc)));
-        int lt = top, lc = top;
-        start_pair(off, &lt, &lc);
-        const int dn = std::min({down, lt, lc});
-        lt -= dn;
-        lc -= dn;
+      ShiftSums sums;
+      for (int si = 0; si <= 2 * grid_scales(m.params); ++si) {
+        int lt = 0, lc = 0;
+        const double sc = grid_pair(m, si, wide, &lt, &lc);
         const HomographyLevel& Lt = m.levels[lt];
         const Intrinsics& cc = m.levels[lc].camera;
         const long tinterior = static_cast<long>(Lt.camera.width - 2) * (Lt.camera.height - 2);
@@ -1455,23 +1701,33 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
           const double th = 2.0 * M_PI * (k + turn) / m.params.acquisition_starts;
           if (std::abs(th) > m.params.acquisition_max_rotation + 1e-12 || (s > 0 && std::abs(th) > M_PI - 1e-12 && k < 0))
             continue;
+          // every shift's score sums at once, a row of shifts at a time (shift_row)
+          const Eigen::Matrix3d S = grid_similarity(sc * std::cos(th), sc * std::sin(th));
+          const double det = S.determinant();
+          shift_pixels(Lt, cc, S, wu, wv, d.shift_pixels.data());
           for (int j = -wv; j <= wv; ++j)
-            for (int i = -wu; i <= wu; ++i) {
-              if (wide && std::abs(i) <= shu && std::abs(j) <= shv) continue;
-              Candidate c;
-              c.G << sc * std::cos(th), -sc * std::sin(th), i / cc.fx, sc * std::sin(th), sc * std::cos(th),
-                  j / cc.fy, 0, 0, 1;
-              c.lt = lt;
-              c.lc = lc;
-              c.rotation = th;
-              c.log_scale = std::log(sc);
-              accumulate(Lt, frame_level(lc), frame_clip(lc), cc, c.G, unit, false, false, &a, INFINITY, nullptr, 0,
-                         INFINITY, nullptr, false);
-              if (overlap_of(a, tinterior) < level_min_overlap(m.params, cc)) continue;
-              double msc = INFINITY;
-              if (fit_photometric(m.params, Lt.camera, a, &c.ph, &msc)) {
-                c.score = relative_score(a, msc);
-                grid.keep_distinct(c, similar);
+            for (int i0 = -wu; i0 <= wu; i0 += kShiftChunk) {
+              const int n = std::min(kShiftChunk, wu + 1 - i0);
+              if (wide && std::abs(j) <= shv && i0 >= -shu && i0 + n - 1 <= shu) continue;
+              shift_row(Lt, frame_level(lc), frame_clip(lc), cc, d.shift_pixels.data(), i0, n, j, &sums);
+              for (int e = 0; e < n; ++e) {
+                const int i = i0 + e;
+                if (wide && std::abs(i) <= shu && std::abs(j) <= shv) continue;
+                shift_accum(sums, e, Lt, cc, det, &a);
+                if (overlap_of(a, tinterior) < level_min_overlap(m.params, cc)) continue;
+                Candidate c;
+                c.G = S;
+                c.G(0, 2) = i / cc.fx;
+                c.G(1, 2) = j / cc.fy;
+                c.lt = lt;
+                c.lc = lc;
+                c.rotation = th;
+                c.log_scale = std::log(sc);
+                double msc = INFINITY;
+                if (fit_photometric(m.params, Lt.camera, a, &c.ph, &msc)) {
+                  c.score = relative_score(a, msc);
+                  grid.keep_distinct(c, similar);
+                }
               }
             }
         }
@@ -1618,15 +1874,8 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
   return MomentStatus::ok;
 }
 
-HomographyPassSums homography_pass(const HomographyModel& m, const HomographyData& d, int level,
-                                   const Eigen::Matrix3d& G, const double photo[4], double cut, double probe) {
-  const std::size_t l = static_cast<std::size_t>(level);
-  if (level < 0 || l >= m.levels.size() || l >= d.current.size()) throw std::invalid_argument("homography_pass: no such level");
-  Photo ph;
-  std::copy(photo, photo + 4, ph.c);
-  Accum a;
-  accumulate(m.levels[l], d.current_f[l].data(), d.unclipped ? nullptr : d.clipped4_f[l].data(), m.levels[l].camera, G, ph,
-             true, false, &a, cut, nullptr, 0, probe);
+namespace {
+HomographyPassSums pass_sums_of(const Accum& a) {
   HomographyPassSums s;
   s.H = a.H;
   s.b = a.b;
@@ -1640,6 +1889,58 @@ HomographyPassSums homography_pass(const HomographyModel& m, const HomographyDat
   std::copy(a.P, a.P + 10, s.P);
   std::copy(a.q, a.q + 4, s.q);
   return s;
+}
+
+void check_levels(const HomographyModel& m, const HomographyData& d, int lt, int lc, const char* what) {
+  const auto n = static_cast<int>(std::min(m.levels.size(), d.current.size()));
+  if (lt < 0 || lt >= n || lc < 0 || lc >= n) throw std::invalid_argument(std::string(what) + ": no such level");
+}
+}  // namespace
+
+HomographyPassSums homography_pass(const HomographyModel& m, const HomographyData& d, int level,
+                                   const Eigen::Matrix3d& G, const double photo[4], double cut, double probe) {
+  return homography_pass(m, d, level, level, G, photo, cut, probe);
+}
+
+HomographyPassSums homography_pass(const HomographyModel& m, const HomographyData& d, int lt, int lc,
+                                   const Eigen::Matrix3d& G, const double photo[4], double cut, double probe) {
+  check_levels(m, d, lt, lc, "homography_pass");
+  const std::size_t l = static_cast<std::size_t>(lc);
+  const int pad = pass_pad(m.levels[l].camera.width);
+  Photo ph;
+  std::copy(photo, photo + 4, ph.c);
+  Accum a;
+  accumulate(m.levels[static_cast<std::size_t>(lt)], d.current_f[l].data() + pad,
+             d.unclipped ? nullptr : d.clipped4_f[l].data() + pad, m.levels[l].camera, G, ph, true, false, &a, cut,
+             nullptr, 0, probe);
+  return pass_sums_of(a);
+}
+
+std::vector<HomographyPassSums> homography_shift_sums(const HomographyModel& m, HomographyData& d, int lt, int lc,
+                                                      double a, double b, int wu, int wv) {
+  check_levels(m, d, lt, lc, "homography_shift_sums");
+  const HomographyLevel& Lt = m.levels[static_cast<std::size_t>(lt)];
+  const std::size_t l = static_cast<std::size_t>(lc);
+  const Intrinsics& c = m.levels[l].camera;
+  if (static_cast<std::size_t>(Lt.camera.width - 2) * (Lt.camera.height - 2) > d.shift_pixels.size() || wu < 0 || wv < 0)
+    throw std::invalid_argument("homography_shift_sums: a level or a grid the search does not use");
+  const int pad = pass_pad(c.width);
+  const Eigen::Matrix3d S = grid_similarity(a, b);
+  shift_pixels(Lt, c, S, wu, wv, d.shift_pixels.data());
+  std::vector<HomographyPassSums> out;
+  ShiftSums sums;
+  Accum acc;
+  for (int j = -wv; j <= wv; ++j)
+    for (int i0 = -wu; i0 <= wu; i0 += kShiftChunk) {
+      const int n = std::min(kShiftChunk, wu + 1 - i0);
+      shift_row(Lt, d.current_f[l].data() + pad, d.unclipped ? nullptr : d.clipped4_f[l].data() + pad, c,
+                d.shift_pixels.data(), i0, n, j, &sums);
+      for (int e = 0; e < n; ++e) {
+        shift_accum(sums, e, Lt, c, S.determinant(), &acc);
+        out.push_back(pass_sums_of(acc));
+      }
+    }
+  return out;
 }
 
 Pose decompose_homography(const Eigen::Matrix3d& G, double z_star) {

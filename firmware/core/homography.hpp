@@ -205,13 +205,26 @@ enum class TrackStage { whole = 0, near = 1, from_top = 2, rest = 3 };
 constexpr double kNearBudgetPixels = 8.0 * 320 * 240;
 constexpr double kHessianPassCost = 2.3;
 
+// A taught pixel on the search's grid of shifts at one scale and rotation (align_homography's
+// acquisition): the shifts (i, j) of whole frame pixels that keep it in view, i in [ilo, ihi] and
+// j in [jlo, jhi], and its place at shift 0 (top-left pixel col, row of its bilinear support and
+// the weights fu, fv, the same at every shift).
+struct ShiftPixel {
+  int ilo = 0, ihi = -1, jlo = 0, jhi = -1, col = 0, row = 0;
+  float fu = 0, fv = 0;
+};
+
 struct HomographyData {
   std::vector<std::vector<double>> current;  // per level, smoothed
   std::vector<double> scratch;               // the finest level before smoothing
   std::vector<std::vector<double>> clipped;  // per level: the clipped fraction of the frame's supports
   // the pass's copies in single precision: current, and the worst clipped fraction of each pixel's
-  // 2 x 2 neighbourhood (its bilinear support) stored at its top-left pixel (built when clipped)
+  // 2 x 2 neighbourhood (its bilinear support) stored at its top-left pixel (built when clipped);
+  // each level's pixels start a row and two groups of lanes into its buffer, with as many zeros
+  // after them (the search's rows of shifts read lanes that far beyond a level's edges)
   std::vector<std::vector<float>> current_f, clipped4_f;
+  // the search's grid: every interior pixel of the largest taught level it searches on
+  std::vector<ShiftPixel> shift_pixels;
   bool unclipped = false;                    // the frame has no clipped pixel (clipped not built: all zero)
   Eigen::Matrix3d G = Eigen::Matrix3d::Identity();  // the last alignment (desired -> current)
   double photo[4] = {1, 0, 0, 0};            // its photometric coefficients (c0, c1, c2, c3)
@@ -296,6 +309,18 @@ struct HomographyPassSums {
 };
 HomographyPassSums homography_pass(const HomographyModel& model, const HomographyData& data, int level,
                                    const Eigen::Matrix3d& G, const double photo[4], double cut, double probe);
+// The same pass with the taught level and the frame's level apart (the search scores a scale on
+// two levels), G the taught level's normalized coordinates to the frame level's.
+HomographyPassSums homography_pass(const HomographyModel& model, const HomographyData& data, int taught_level,
+                                   int frame_level, const Eigen::Matrix3d& G, const double photo[4], double cut,
+                                   double probe);
+// The search's scores of a grid of shifts at once (the acquisition's candidates at one scale and
+// rotation): for every shift (i, j), |i| <= wu, |j| <= wv, row by row (i fastest), the sums of the
+// unweighted pass in unit light (the counts, wsum, P, q, ii, covered; H and b left zero) at
+// G = [a -b i / fx; b a j / fy; 0 0 1] (fx, fy the frame level's), as homography_pass gives them.
+std::vector<HomographyPassSums> homography_shift_sums(const HomographyModel& model, HomographyData& data,
+                                                      int taught_level, int frame_level, double a, double b,
+                                                      int wu, int wv);
 
 // cMc* from G = lambda (R + t e3^T / z_star): R's first two columns from the polar
 // factor of G's first two, lambda their mean singular value with the sign that puts the

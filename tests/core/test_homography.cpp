@@ -286,6 +286,105 @@ TEST(Homography, PassSumsMatchPlainLoops) {
   EXPECT_EQ(cases, 12);
 }
 
+// The search scores a grid of shifts at once (rows of shifts in the lanes, the taught sums by
+// differences): every shift's sums must be those of the pass at that shift's homography, the
+// counts exactly (the same view test), on the level pairs the search uses, at the grid's own
+// first point (scale 1, no rotation: places on whole pixels, the edge cases) and off it, a row
+// longer than one chunk of lanes, in a frame with clipped pixels and in one without.
+TEST(Homography, ShiftGridSumsAreThePassAtEachShift) {
+  const Intrinsics cam = odd_camera();
+  const Scene sc;
+  const std::vector<std::uint8_t> des8 = to_u8(test::render_plane(cam, sc.desired, sc.tex), 1.0);
+  const ImageView dv{des8.data(), cam.width, cam.height, static_cast<std::size_t>(cam.width), PixelType::u8};
+  const HomographyModel m = make_homography_model(cam, HomographyParams{}, dv, sc.z);
+  const int top = static_cast<int>(m.levels.size()) - 1;
+  ASSERT_GE(top, 2);
+  const Pose start = start_from(sc.desired, disp(0.05, -0.03, 0.1, 3, -2, 15));
+  const double unit[4] = {1, 0, 0, 0};
+  long shifts = 0, partial = 0, none = 0, clipped = 0, tied = 0;
+  for (double gain : {1.0, 1.8}) {
+    const std::vector<std::uint8_t> cur8 = to_u8(test::render_plane(cam, start, sc.tex), gain);
+    const ImageView cv{cur8.data(), cam.width, cam.height, static_cast<std::size_t>(cam.width), PixelType::u8};
+    HomographyData d = make_homography_data(m);
+    ASSERT_EQ(prepare_homography_frame(m, d, cv), MomentStatus::ok);
+    ASSERT_EQ(d.unclipped, gain == 1.0);
+    struct Grid {
+      int lt, lc;
+      double scale, deg;
+      int wu, wv;
+    };
+    const Grid grids[] = {{top, top, 1.0, 0.0, 9, 7},      {top, top, 0.93, 23.0, 9, 7},
+                          {top - 1, top, 1.41, -40.0, 8, 6}, {top, top - 1, 0.71, 95.0, 17, 12},
+                          {top - 1, top - 1, 1.0, 10.0, 70, 3}};  // 141 shifts a row: two chunks
+    for (const Grid& g : grids) {
+      const double a = g.scale * std::cos(g.deg * M_PI / 180), b = g.scale * std::sin(g.deg * M_PI / 180);
+      const std::vector<HomographyPassSums> got = homography_shift_sums(m, d, g.lt, g.lc, a, b, g.wu, g.wv);
+      ASSERT_EQ(got.size(), static_cast<std::size_t>(2 * g.wu + 1) * (2 * g.wv + 1));
+      const Intrinsics& c = m.levels[static_cast<std::size_t>(g.lc)].camera;
+      const long interior = static_cast<long>(m.levels[static_cast<std::size_t>(g.lt)].camera.width - 2) *
+                            (m.levels[static_cast<std::size_t>(g.lt)].camera.height - 2);
+      double grid_scale = 0;
+      for (const HomographyPassSums& s : got) grid_scale = std::max(grid_scale, std::abs(s.P[3]) + std::abs(s.P[0]));
+      std::size_t k = 0;
+      for (int j = -g.wv; j <= g.wv; ++j)
+        for (int i = -g.wu; i <= g.wu; ++i, ++k) {
+          Eigen::Matrix3d G;
+          G << a, -b, i / c.fx, b, a, j / c.fy, 0, 0, 1;
+          const HomographyPassSums want = homography_pass(m, d, g.lt, g.lc, G, unit, INFINITY, INFINITY);
+          const HomographyPassSums& s = got[k];
+          const std::string what = "gain " + std::to_string(gain) + " levels " + std::to_string(g.lt) + "/" +
+                                   std::to_string(g.lc) + " deg " + std::to_string(g.deg) + " shift " +
+                                   std::to_string(i) + "," + std::to_string(j);
+          ASSERT_EQ(s.in_view, want.in_view) << what;
+          // The frame's clipping is judged on the bilinear support's 2 x 2 (its worst pixel): the
+          // grid takes one support for a taught pixel at every shift, the pass the floor of each
+          // shift's place. A place within rounding of a pixel's column or row (scale 1, no
+          // rotation: every place) can floor to the pixel before it at one shift and not at the
+          // next, and then the two read supports a pixel apart (the weight of the pixel that differs:
+          // zero). Such pixels in view, clipped frames only: the counts may differ by them.
+          long ties = 0;
+          if (!d.unclipped) {
+            const HomographyLevel& Lt = m.levels[static_cast<std::size_t>(g.lt)];
+            for (int v = 1; v < Lt.camera.height - 1; ++v)
+              for (int u = 1; u < Lt.camera.width - 1; ++u) {
+                const double x = Lt.x[u], y = Lt.y[v];
+                const double uc = c.cx + c.fx * (G(0, 0) * x + G(0, 1) * y + G(0, 2));
+                const double vc = c.cy + c.fy * (G(1, 0) * x + G(1, 1) * y + G(1, 2));
+                const bool in = uc >= -1e-9 && uc <= c.width - 1 + 1e-9 && vc >= -1e-9 && vc <= c.height - 1 + 1e-9;
+                ties += in && (std::abs(uc - std::round(uc)) < 1e-9 || std::abs(vc - std::round(vc)) < 1e-9);
+              }
+          }
+          ASSERT_LE(std::abs(s.count - want.count), ties) << what;
+          EXPECT_EQ(s.wsum, static_cast<double>(s.count)) << what;
+          if (ties > 0) {
+            ++tied;
+            continue;  // the sums differ by the pixels counted differently
+          }
+          ++shifts;
+          none += want.in_view == 0;
+          partial += want.in_view > 0 && want.in_view < interior;
+          clipped += want.count < want.in_view;
+          // single precision within a taught row (float lanes), added in double row by row
+          // (a shift with few pixels in view: its taught sums are differences of sums along the row
+          // of shifts, exact to their rounding, 1e-16 of the row's)
+          double ps = 1e-12 * grid_scale, qs = 1e-12;
+          for (int f = 0; f < 9; ++f) ps = std::max(ps, std::abs(want.P[f]));
+          for (int f = 0; f < 4; ++f) qs = std::max(qs, std::abs(want.q[f]));
+          for (int f = 0; f < 9; ++f) EXPECT_NEAR(s.P[f], want.P[f], 2e-5 * ps) << what << " P" << f;
+          for (int f = 0; f < 4; ++f) EXPECT_NEAR(s.q[f], want.q[f], 2e-5 * qs) << what << " q" << f;
+          EXPECT_NEAR(s.ii, want.ii, 2e-5 * want.ii + 1e-12) << what;
+          EXPECT_NEAR(s.covered, want.covered, 1e-12 * (1 + want.covered)) << what;
+        }
+    }
+  }
+  // the grid's cases were there: shifts out of view, partly in view, with clipped pixels
+  EXPECT_GT(none, 100);
+  EXPECT_GT(partial, 1000);
+  EXPECT_GT(clipped, 100);
+  EXPECT_GT(shifts, 3000);
+  EXPECT_LT(tied, shifts / 10);  // the clipped frame at scale 1 only
+}
+
 TEST(Homography, AlignmentAcquiresTheThesisDisplacements) {
   Scene sc;
   const test::Rendered des = test::render_plane(sc.cam, sc.desired, sc.tex);
