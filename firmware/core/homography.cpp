@@ -613,6 +613,8 @@ int pass_pad(int width) { return width + 2 * kOct; }
 // formula (accumulate's warp at w = 1), so that a shift's pixels are the pass's; shift_row: a row
 // of shifts' sums, those of accumulate's unweighted score pass in unit light (the counts, P, q, ii).
 constexpr int kShiftChunk = 128;  // shifts of a row summed at once (16 groups of 8 lanes)
+constexpr int kShiftDiff = 12;    // doubles a shift's taught differences take (shift_row)
+static_assert(kOct == 8, "shift_row takes a lane's group as lane >> 3");
 
 struct ShiftSums {
   double P[9][kShiftChunk];  // accumulate's P[0..8] (P[9] unused), q, ii, per shift
@@ -645,6 +647,22 @@ double grid_pair(const HomographyModel& m, int si, bool wide, int* lt, int* lc) 
   *lt -= dn;
   *lc -= dn;
   return sc;
+}
+
+// The grid's shifts on a frame level c: whole pixels within acquisition_range (shu, shv); widened,
+// those beyond it out to where min_overlap of the view (at this scale) can stay in view (wu, wv:
+// the grid's extent, |i| <= wu, |j| <= wv; shu, shv when not wide).
+void grid_shifts(const HomographyParams& p, const Intrinsics& cc, bool wide, int* shu, int* shv, int* wu, int* wv) {
+  *shu = static_cast<int>(std::ceil(p.acquisition_range * cc.fx));
+  *shv = static_cast<int>(std::ceil(p.acquisition_range * cc.fy));
+  *wu = wide ? std::max(*shu, static_cast<int>(std::ceil((1.0 - p.min_overlap) * cc.width))) : *shu;
+  *wv = wide ? std::max(*shv, static_cast<int>(std::ceil((1.0 - p.min_overlap) * cc.height))) : *shv;
+}
+
+// The chunks' differences of a row of 2 wu + 1 shifts (shift_row), in doubles.
+std::size_t shift_diff_size(int wu) {
+  const int n = 2 * wu + 1, chunks = (n + kShiftChunk - 1) / kShiftChunk;
+  return static_cast<std::size_t>(kShiftDiff) * (n + chunks);
 }
 
 void shift_pixels(const HomographyLevel& L, const Intrinsics& c, const Eigen::Matrix3d& S, int wu, int wv,
@@ -689,17 +707,21 @@ void shift_pixels(const HomographyLevel& L, const Intrinsics& c, const Eigen::Ma
 }
 
 // The sums of the shifts (i0 + l, j), 0 <= l < n <= kShiftChunk, into out. I and clip: the
-// frame's padded pass level (clip nullptr: nothing clipped).
+// frame's padded pass level (clip nullptr: nothing clipped). diff: the chunk's differences
+// (kShiftDiff (n + 1) doubles), kept from one row of shifts to the next: the rows of a chunk are
+// summed in turn from j = first (which zeroes them).
+//
+// The taught sums of the pixels in view are differences along the row: + K at a pixel's first
+// shift in view, - K past its last, K = (T^2, x T^2, y T^2, T, x^2 T^2, x y T^2, x T, y^2 T^2, y T,
+// used, in view) (a pixel clipped in the taught image: in view, not used), summed along the row.
+// A pixel's range of shifts is the same in every row it is in view in: its K is added on the row
+// it comes into view and taken away on the row after its last, once each, not on every row.
 PHOMO_HOT void shift_row(const HomographyLevel& L, const float* I, const float* clip, const Intrinsics& c,
-                         const ShiftPixel* px, int i0, int n, int j, ShiftSums* out) {
+                         const ShiftPixel* px, int i0, int n, int j, int first, double* diff, ShiftSums* out) {
   const int W = L.camera.width, Hh = L.camera.height, Wc = c.width;
   const float lim = static_cast<float>(L.index == 0 ? kMaxClippedFinest : kMaxClippedCoarse);
   const int nk = (n + kOct - 1) / kOct;
-  // the taught sums of the pixels in view by differences: + K at a pixel's first shift in view, - K
-  // past its last, K = (T^2, x T^2, y T^2, T | x^2 T^2, x y T^2, x T, y^2 T^2 | y T, used, in view, 0)
-  // (a pixel clipped in the taught image: in view, not used); summed along the row after
-  Quad diff[kShiftChunk + 1][3];
-  for (int l = 0; l <= n; ++l) diff[l][0] = diff[l][1] = diff[l][2] = Quad{};
+  if (j == first) std::fill(diff, diff + static_cast<std::size_t>(kShiftDiff) * (n + 1), 0.0);
   // a template row's sums per shift lane: I T, I x T, I, I^2, and those of the pixels in view that
   // the frame's clipping leaves out (T^2, x T^2, T, x^2 T^2, x T, 1), added in double per row
   FOct racc[4][kShiftChunk / kOct], bacc[6][kShiftChunk / kOct];
@@ -714,7 +736,6 @@ PHOMO_HOT void shift_row(const HomographyLevel& L, const float* I, const float* 
     for (double* f : bad) f[l] = 0;
   }
   const IOct lane = {0, 1, 2, 3, 4, 5, 6, 7};
-  const Quad used_in_view = {0, 1, 1, 0}, in_view_only = {0, 0, 1, 0};
   for (int v = 1; v < Hh - 1; ++v) {
     const double y = L.y[v];
     const float* T = L.desired_f.data() + static_cast<std::size_t>(v) * W;
@@ -724,24 +745,30 @@ PHOMO_HOT void shift_row(const HomographyLevel& L, const float* I, const float* 
     bool clipped_row = false;
     for (int u = 1; u < W - 1; ++u) {
       const ShiftPixel& s = pr[u - 1];
-      if (j < s.jlo || j > s.jhi) continue;
+      const bool enter = j == s.jlo, leave = j == s.jhi + 1;
+      if (!enter && !leave && (j < s.jlo || j > s.jhi)) continue;
       const int lo = std::max(s.ilo, i0) - i0, hi = std::min(s.ihi, i0 + n - 1) - i0;  // lanes
       if (lo > hi) continue;
-      if (!(Tc[u] <= lim)) {
-        diff[lo][2] += in_view_only;
-        diff[hi + 1][2] -= in_view_only;
-        continue;
+      const bool used_t = Tc[u] <= lim;
+      const float t = T[u];
+      if (enter || leave) {
+        const double x = L.x[u], td = t, tt = td * td, sign = enter ? 1.0 : -1.0;
+        const double K[kShiftDiff] = {tt, x * tt, y * tt, td, x * x * tt, x * y * tt, x * td, y * y * tt, y * td, 1, 1, 0};
+        double* a = diff + static_cast<std::size_t>(kShiftDiff) * lo;
+        double* b = diff + static_cast<std::size_t>(kShiftDiff) * (hi + 1);
+        if (used_t) {
+          for (int f = 0; f < kShiftDiff; ++f) {
+            a[f] += sign * K[f];
+            b[f] -= sign * K[f];
+          }
+        } else {
+          a[10] += sign;
+          b[10] -= sign;
+        }
+        if (leave) continue;
       }
-      const float t = T[u], xt = L.xf[u] * t;
-      const double x = L.x[u], td = t, tt = td * td;
-      const Quad k0 = {tt, x * tt, y * tt, td}, k1 = {x * x * tt, x * y * tt, x * td, y * y * tt};
-      const Quad k2 = y * td * Quad{1, 0, 0, 0} + used_in_view;
-      diff[lo][0] += k0;
-      diff[lo][1] += k1;
-      diff[lo][2] += k2;
-      diff[hi + 1][0] -= k0;
-      diff[hi + 1][1] -= k1;
-      diff[hi + 1][2] -= k2;
+      if (!used_t) continue;
+      const float xt = L.xf[u] * t;
       // the bilinear support's top-left at lane 0 (shift i0); the right or lower neighbour read only
       // when it has weight (a place on a pixel's column or row: the same pixel again, so that a place
       // on the level's last column or row reads nothing beyond it)
@@ -750,7 +777,7 @@ PHOMO_HOT void shift_row(const HomographyLevel& L, const float* I, const float* 
       const float* r1 = r0 + (s.fv > 0 ? Wc : 0);
       const int du = s.fu > 0 ? 1 : 0;
       const float fu = s.fu, fv = s.fv;
-      const int k0i = lo / kOct, k1i = hi / kOct;
+      const int k0i = lo >> 3, k1i = hi >> 3;  // (kOct lanes a group)
       for (int k = k0i; k <= k1i; ++k) {
         const IOct l = lane + k * kOct;
         IOct m = (l >= lo) & (l <= hi);
@@ -811,14 +838,12 @@ PHOMO_HOT void shift_row(const HomographyLevel& L, const float* I, const float* 
         for (int f = 0; f < 6; ++f) bacc[f][k] = FOct{};
       }
   }
-  Quad s0 = {}, s1 = {}, s2 = {};
+  double view[kShiftDiff] = {};
   for (int l = 0; l < n; ++l) {
-    s0 += diff[l][0];
-    s1 += diff[l][1];
-    s2 += diff[l][2];
-    const double view[9] = {s0[0], s0[1], s0[2], s0[3], s1[0], s1[1], s1[2], s1[3], s2[0]};
-    out->count[l] = std::lround(s2[1] - bad[9][l]);
-    out->in_view[l] = std::lround(s2[2]);
+    const double* dl = diff + static_cast<std::size_t>(kShiftDiff) * l;
+    for (int f = 0; f < kShiftDiff; ++f) view[f] += dl[f];
+    out->count[l] = std::lround(view[9] - bad[9][l]);
+    out->in_view[l] = std::lround(view[10]);
     // (no pixel used: the differences' rounding, 1e-16 of the row's sums, is not a sum)
     for (int f = 0; f < 9; ++f) out->P[f][l] = out->count[l] > 0 ? view[f] - bad[f][l] : 0.0;
   }
@@ -1349,15 +1374,18 @@ HomographyData make_homography_data(const HomographyModel& model) {
   for (const auto& L : model.levels) d.current_f.emplace_back(L.desired.size() + 2 * pass_pad(L.camera.width), 0.0f);
   for (const auto& L : model.levels) d.clipped4_f.emplace_back(L.desired.size() + 2 * pass_pad(L.camera.width), 0.0f);
   // the search's grid: the largest taught level of its scales' pairs, near and widened
-  std::size_t grid = 0;
+  std::size_t grid = 0, diff = 0;
   for (int si = 0; si <= 2 * grid_scales(model.params); ++si)
     for (bool wide : {false, true}) {
-      int lt = 0, lc = 0;
+      int lt = 0, lc = 0, shu = 0, shv = 0, wu = 0, wv = 0;
       grid_pair(model, si, wide, &lt, &lc);
       const Intrinsics& ct = model.levels[static_cast<std::size_t>(lt)].camera;
       grid = std::max(grid, static_cast<std::size_t>(ct.width - 2) * (ct.height - 2));
+      grid_shifts(model.params, model.levels[static_cast<std::size_t>(lc)].camera, wide, &shu, &shv, &wu, &wv);
+      diff = std::max(diff, shift_diff_size(wu));
     }
   d.shift_pixels.assign(grid, ShiftPixel{});
+  d.shift_diff.assign(diff, 0.0);
   return d;
 }
 
@@ -1689,12 +1717,8 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
         const HomographyLevel& Lt = m.levels[lt];
         const Intrinsics& cc = m.levels[lc].camera;
         const long tinterior = static_cast<long>(Lt.camera.width - 2) * (Lt.camera.height - 2);
-        // shifts of whole pixels of the pair's frame level: within acquisition_range; widened,
-        // those beyond it out to where min_overlap of the view (at this scale) can stay in view
-        const int shu = static_cast<int>(std::ceil(m.params.acquisition_range * cc.fx));
-        const int shv = static_cast<int>(std::ceil(m.params.acquisition_range * cc.fy));
-        const int wu = wide ? std::max(shu, static_cast<int>(std::ceil((1.0 - m.params.min_overlap) * cc.width))) : shu;
-        const int wv = wide ? std::max(shv, static_cast<int>(std::ceil((1.0 - m.params.min_overlap) * cc.height))) : shv;
+        int shu = 0, shv = 0, wu = 0, wv = 0;
+        grid_shifts(m.params, cc, wide, &shu, &shv, &wu, &wv);
         for (int s = 0; s < m.params.acquisition_starts; ++s) {
           // 0, +-step, +-2 step, ... within the largest rotation allowed
           const int k = (s + 1) / 2 * (s % 2 ? 1 : -1);
@@ -1706,10 +1730,10 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
           const double det = S.determinant();
           shift_pixels(Lt, cc, S, wu, wv, d.shift_pixels.data());
           for (int j = -wv; j <= wv; ++j)
-            for (int i0 = -wu; i0 <= wu; i0 += kShiftChunk) {
+            for (int i0 = -wu, chunk = 0; i0 <= wu; i0 += kShiftChunk, ++chunk) {
               const int n = std::min(kShiftChunk, wu + 1 - i0);
-              if (wide && std::abs(j) <= shv && i0 >= -shu && i0 + n - 1 <= shu) continue;
-              shift_row(Lt, frame_level(lc), frame_clip(lc), cc, d.shift_pixels.data(), i0, n, j, &sums);
+              double* diff = d.shift_diff.data() + static_cast<std::size_t>(kShiftDiff) * (i0 + wu + chunk);
+              shift_row(Lt, frame_level(lc), frame_clip(lc), cc, d.shift_pixels.data(), i0, n, j, -wv, diff, &sums);
               for (int e = 0; e < n; ++e) {
                 const int i = i0 + e;
                 if (wide && std::abs(i) <= shu && std::abs(j) <= shv) continue;
@@ -1930,11 +1954,13 @@ std::vector<HomographyPassSums> homography_shift_sums(const HomographyModel& m, 
   std::vector<HomographyPassSums> out;
   ShiftSums sums;
   Accum acc;
+  std::vector<double> diff(shift_diff_size(wu));
   for (int j = -wv; j <= wv; ++j)
-    for (int i0 = -wu; i0 <= wu; i0 += kShiftChunk) {
+    for (int i0 = -wu, chunk = 0; i0 <= wu; i0 += kShiftChunk, ++chunk) {
       const int n = std::min(kShiftChunk, wu + 1 - i0);
       shift_row(Lt, d.current_f[l].data() + pad, d.unclipped ? nullptr : d.clipped4_f[l].data() + pad, c,
-                d.shift_pixels.data(), i0, n, j, &sums);
+                d.shift_pixels.data(), i0, n, j, -wv,
+                diff.data() + static_cast<std::size_t>(kShiftDiff) * (i0 + wu + chunk), &sums);
       for (int e = 0; e < n; ++e) {
         shift_accum(sums, e, Lt, c, S.determinant(), &acc);
         out.push_back(pass_sums_of(acc));

@@ -223,8 +223,10 @@ struct HomographyData {
   // each level's pixels start a row and two groups of lanes into its buffer, with as many zeros
   // after them (the search's rows of shifts read lanes that far beyond a level's edges)
   std::vector<std::vector<float>> current_f, clipped4_f;
-  // the search's grid: every interior pixel of the largest taught level it searches on
+  // the search's grid: every interior pixel of the largest taught level it searches on, and the
+  // taught sums' differences along its widest row of shifts
   std::vector<ShiftPixel> shift_pixels;
+  std::vector<double> shift_diff;
   bool unclipped = false;                    // the frame has no clipped pixel (clipped not built: all zero)
   Eigen::Matrix3d G = Eigen::Matrix3d::Identity();  // the last alignment (desired -> current)
   double photo[4] = {1, 0, 0, 0};            // its photometric coefficients (c0, c1, c2, c3)
