@@ -659,9 +659,10 @@ void grid_shifts(const HomographyParams& p, const Intrinsics& cc, bool wide, int
   *wv = wide ? std::max(*shv, static_cast<int>(std::ceil((1.0 - p.min_overlap) * cc.height))) : *shv;
 }
 
-// The chunks' differences of a row of 2 wu + 1 shifts (shift_row), in doubles.
+// The chunks' differences of a row of 2 wu + 1 shifts (shift_row), in doubles: a chunk of n shifts
+// takes n + 1 lanes, and a row is at most three segments (the widened grid's, around the near one's)
 std::size_t shift_diff_size(int wu) {
-  const int n = 2 * wu + 1, chunks = (n + kShiftChunk - 1) / kShiftChunk;
+  const int n = 2 * wu + 1, chunks = (n + kShiftChunk - 1) / kShiftChunk + 2;
   return static_cast<std::size_t>(kShiftDiff) * (n + chunks);
 }
 
@@ -708,20 +709,21 @@ void shift_pixels(const HomographyLevel& L, const Intrinsics& c, const Eigen::Ma
 
 // The sums of the shifts (i0 + l, j), 0 <= l < n <= kShiftChunk, into out. I and clip: the
 // frame's padded pass level (clip nullptr: nothing clipped). diff: the chunk's differences
-// (kShiftDiff (n + 1) doubles), kept from one row of shifts to the next: the rows of a chunk are
-// summed in turn from j = first (which zeroes them).
+// (kShiftDiff (n + 1) doubles), kept from one row of shifts to the next: a chunk's rows are summed
+// in increasing j, prev the row summed before j (kNoRow: none; the differences are zeroed).
 //
 // The taught sums of the pixels in view are differences along the row: + K at a pixel's first
 // shift in view, - K past its last, K = (T^2, x T^2, y T^2, T, x^2 T^2, x y T^2, x T, y^2 T^2, y T,
 // used, in view) (a pixel clipped in the taught image: in view, not used), summed along the row.
-// A pixel's range of shifts is the same in every row it is in view in: its K is added on the row
-// it comes into view and taken away on the row after its last, once each, not on every row.
+// A pixel's range of shifts is the same in every row it is in view in: its K is added on the first
+// row summed that has it in view and taken away on the first that has it no longer, once each.
+constexpr int kNoRow = -(1 << 30);
 PHOMO_HOT void shift_row(const HomographyLevel& L, const float* I, const float* clip, const Intrinsics& c,
-                         const ShiftPixel* px, int i0, int n, int j, int first, double* diff, ShiftSums* out) {
+                         const ShiftPixel* px, int i0, int n, int j, int prev, double* diff, ShiftSums* out) {
   const int W = L.camera.width, Hh = L.camera.height, Wc = c.width;
   const float lim = static_cast<float>(L.index == 0 ? kMaxClippedFinest : kMaxClippedCoarse);
   const int nk = (n + kOct - 1) / kOct;
-  if (j == first) std::fill(diff, diff + static_cast<std::size_t>(kShiftDiff) * (n + 1), 0.0);
+  if (prev == kNoRow) std::fill(diff, diff + static_cast<std::size_t>(kShiftDiff) * (n + 1), 0.0);
   // a template row's sums per shift lane: I T, I x T, I, I^2, and those of the pixels in view that
   // the frame's clipping leaves out (T^2, x T^2, T, x^2 T^2, x T, 1), added in double per row
   FOct racc[4][kShiftChunk / kOct], bacc[6][kShiftChunk / kOct];
@@ -745,8 +747,9 @@ PHOMO_HOT void shift_row(const HomographyLevel& L, const float* I, const float* 
     bool clipped_row = false;
     for (int u = 1; u < W - 1; ++u) {
       const ShiftPixel& s = pr[u - 1];
-      const bool enter = j == s.jlo, leave = j == s.jhi + 1;
-      if (!enter && !leave && (j < s.jlo || j > s.jhi)) continue;
+      const bool now = s.jlo <= j && j <= s.jhi, before = s.jlo <= prev && prev <= s.jhi;
+      const bool enter = now && !before, leave = before && !now;
+      if (!now && !leave) continue;
       const int lo = std::max(s.ilo, i0) - i0, hi = std::min(s.ihi, i0 + n - 1) - i0;  // lanes
       if (lo > hi) continue;
       const bool used_t = Tc[u] <= lim;
@@ -862,6 +865,34 @@ void shift_accum(const ShiftSums& s, int l, const HomographyLevel& L, const Intr
   a->P[9] = 0;
   for (int f = 0; f < 4; ++f) a->q[f] = s.q[f][l];
   a->ii = s.ii[l];
+}
+
+// Every shift of the grid |i| <= wu, |j| <= wv, row by row (i increasing), through shift_row: each
+// (i, j, e) once its row's sums are in *sums (lane e); with ring_u >= 0, not those with |i| <= ring_u
+// and |j| <= ring_v (the widened stage's: the near grid's shifts are not summed, 36-39 % of the
+// widened grid's at the default's levels). A row is summed in segments (left of the skipped shifts,
+// between them above or below, right of them), each in chunks of kShiftChunk with its own differences.
+template <typename Each>
+void shift_grid(const HomographyLevel& Lt, const float* I, const float* clip, const Intrinsics& cc, const ShiftPixel* px,
+                double* diff, int wu, int wv, int ring_u, int ring_v, ShiftSums* sums, Each&& each) {
+  const bool ring = ring_u >= 0;
+  const int seg[3][2] = {{-wu, ring ? -ring_u - 1 : wu}, {-ring_u, ring_u}, {ring_u + 1, wu}};
+  const int nseg = ring ? 3 : 1;
+  int prev[3] = {kNoRow, kNoRow, kNoRow};
+  for (int j = -wv; j <= wv; ++j)
+    for (int g = 0, chunk = 0; g < nseg; ++g) {
+      if (g == 1 && std::abs(j) <= ring_v) {  // (its chunks keep their indices: their differences are theirs)
+        chunk += (seg[1][1] - seg[1][0] + kShiftChunk) / kShiftChunk;
+        continue;
+      }
+      for (int i0 = seg[g][0]; i0 <= seg[g][1]; i0 += kShiftChunk, ++chunk) {
+        const int n = std::min(kShiftChunk, seg[g][1] + 1 - i0);
+        shift_row(Lt, I, clip, cc, px, i0, n, j, prev[g], diff + static_cast<std::size_t>(kShiftDiff) * (i0 + wu + chunk),
+                  sums);
+        for (int e = 0; e < n; ++e) each(i0 + e, j, e);
+      }
+      prev[g] = j;
+    }
 }
 
 Eigen::Matrix3d normalized(const Eigen::Matrix3d& G) {
@@ -1729,31 +1760,24 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
           const Eigen::Matrix3d S = grid_similarity(sc * std::cos(th), sc * std::sin(th));
           const double det = S.determinant();
           shift_pixels(Lt, cc, S, wu, wv, d.shift_pixels.data());
-          for (int j = -wv; j <= wv; ++j)
-            for (int i0 = -wu, chunk = 0; i0 <= wu; i0 += kShiftChunk, ++chunk) {
-              const int n = std::min(kShiftChunk, wu + 1 - i0);
-              double* diff = d.shift_diff.data() + static_cast<std::size_t>(kShiftDiff) * (i0 + wu + chunk);
-              shift_row(Lt, frame_level(lc), frame_clip(lc), cc, d.shift_pixels.data(), i0, n, j, -wv, diff, &sums);
-              for (int e = 0; e < n; ++e) {
-                const int i = i0 + e;
-                if (wide && std::abs(i) <= shu && std::abs(j) <= shv) continue;
-                shift_accum(sums, e, Lt, cc, det, &a);
-                if (overlap_of(a, tinterior) < level_min_overlap(m.params, cc)) continue;
-                Candidate c;
-                c.G = S;
-                c.G(0, 2) = i / cc.fx;
-                c.G(1, 2) = j / cc.fy;
-                c.lt = lt;
-                c.lc = lc;
-                c.rotation = th;
-                c.log_scale = std::log(sc);
-                double msc = INFINITY;
-                if (fit_photometric(m.params, Lt.camera, a, &c.ph, &msc)) {
-                  c.score = relative_score(a, msc);
-                  grid.keep_distinct(c, similar);
-                }
-              }
-            }
+          shift_grid(Lt, frame_level(lc), frame_clip(lc), cc, d.shift_pixels.data(), d.shift_diff.data(), wu, wv,
+                     wide ? shu : -1, shv, &sums, [&](int i, int j, int e) {
+                       shift_accum(sums, e, Lt, cc, det, &a);
+                       if (overlap_of(a, tinterior) < level_min_overlap(m.params, cc)) return;
+                       Candidate c;
+                       c.G = S;
+                       c.G(0, 2) = i / cc.fx;
+                       c.G(1, 2) = j / cc.fy;
+                       c.lt = lt;
+                       c.lc = lc;
+                       c.rotation = th;
+                       c.log_scale = std::log(sc);
+                       double msc = INFINITY;
+                       if (fit_photometric(m.params, Lt.camera, a, &c.ph, &msc)) {
+                         c.score = relative_score(a, msc);
+                         grid.keep_distinct(c, similar);
+                       }
+                     });
         }
       }
       Best<kCandidates> coarse;
@@ -1941,7 +1965,7 @@ HomographyPassSums homography_pass(const HomographyModel& m, const HomographyDat
 }
 
 std::vector<HomographyPassSums> homography_shift_sums(const HomographyModel& m, HomographyData& d, int lt, int lc,
-                                                      double a, double b, int wu, int wv) {
+                                                      double a, double b, int wu, int wv, int ring_u, int ring_v) {
   check_levels(m, d, lt, lc, "homography_shift_sums");
   const HomographyLevel& Lt = m.levels[static_cast<std::size_t>(lt)];
   const std::size_t l = static_cast<std::size_t>(lc);
@@ -1951,21 +1975,17 @@ std::vector<HomographyPassSums> homography_shift_sums(const HomographyModel& m, 
   const int pad = pass_pad(c.width);
   const Eigen::Matrix3d S = grid_similarity(a, b);
   shift_pixels(Lt, c, S, wu, wv, d.shift_pixels.data());
-  std::vector<HomographyPassSums> out;
+  std::vector<HomographyPassSums> out(static_cast<std::size_t>(2 * wu + 1) * (2 * wv + 1));
+  std::vector<double> diff(shift_diff_size(wu));
   ShiftSums sums;
   Accum acc;
-  std::vector<double> diff(shift_diff_size(wu));
-  for (int j = -wv; j <= wv; ++j)
-    for (int i0 = -wu, chunk = 0; i0 <= wu; i0 += kShiftChunk, ++chunk) {
-      const int n = std::min(kShiftChunk, wu + 1 - i0);
-      shift_row(Lt, d.current_f[l].data() + pad, d.unclipped ? nullptr : d.clipped4_f[l].data() + pad, c,
-                d.shift_pixels.data(), i0, n, j, -wv,
-                diff.data() + static_cast<std::size_t>(kShiftDiff) * (i0 + wu + chunk), &sums);
-      for (int e = 0; e < n; ++e) {
-        shift_accum(sums, e, Lt, c, S.determinant(), &acc);
-        out.push_back(pass_sums_of(acc));
-      }
-    }
+  shift_grid(Lt, d.current_f[l].data() + pad, d.unclipped ? nullptr : d.clipped4_f[l].data() + pad, c,
+             d.shift_pixels.data(), diff.data(), wu, wv, ring_u, ring_v, &sums, [&](int i, int j, int e) {
+               shift_accum(sums, e, Lt, c, S.determinant(), &acc);
+               HomographyPassSums& o = out[static_cast<std::size_t>(j + wv) * (2 * wu + 1) + (i + wu)];
+               o = pass_sums_of(acc);
+               o.outliers = 1;  // (marks a shift summed)
+             });
   return out;
 }
 

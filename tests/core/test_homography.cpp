@@ -301,7 +301,7 @@ TEST(Homography, ShiftGridSumsAreThePassAtEachShift) {
   ASSERT_GE(top, 2);
   const Pose start = start_from(sc.desired, disp(0.05, -0.03, 0.1, 3, -2, 15));
   const double unit[4] = {1, 0, 0, 0};
-  long shifts = 0, partial = 0, none = 0, clipped = 0, tied = 0;
+  long shifts = 0, partial = 0, none = 0, clipped = 0, tied = 0, inside = 0;
   for (double gain : {1.0, 1.8}) {
     const std::vector<std::uint8_t> cur8 = to_u8(test::render_plane(cam, start, sc.tex), gain);
     const ImageView cv{cur8.data(), cam.width, cam.height, static_cast<std::size_t>(cam.width), PixelType::u8};
@@ -312,13 +312,17 @@ TEST(Homography, ShiftGridSumsAreThePassAtEachShift) {
       int lt, lc;
       double scale, deg;
       int wu, wv;
+      int ring_u = -1, ring_v = -1;  // the widened stage's: the shifts inside not summed
     };
     const Grid grids[] = {{top, top, 1.0, 0.0, 9, 7},      {top, top, 0.93, 23.0, 9, 7},
                           {top - 1, top, 1.41, -40.0, 8, 6}, {top, top - 1, 0.71, 95.0, 17, 12},
-                          {top - 1, top - 1, 1.0, 10.0, 70, 3}};  // 141 shifts a row: two chunks
+                          {top - 1, top - 1, 1.0, 10.0, 70, 3},  // 141 shifts a row: two chunks
+                          {top, top, 0.93, 23.0, 9, 7, 4, 3},  // rows of three segments, the middle one's skipped
+                          {top - 1, top - 1, 1.0, 10.0, 70, 6, 20, 2}};
     for (const Grid& g : grids) {
       const double a = g.scale * std::cos(g.deg * M_PI / 180), b = g.scale * std::sin(g.deg * M_PI / 180);
-      const std::vector<HomographyPassSums> got = homography_shift_sums(m, d, g.lt, g.lc, a, b, g.wu, g.wv);
+      const std::vector<HomographyPassSums> got =
+          homography_shift_sums(m, d, g.lt, g.lc, a, b, g.wu, g.wv, g.ring_u, g.ring_v);
       ASSERT_EQ(got.size(), static_cast<std::size_t>(2 * g.wu + 1) * (2 * g.wv + 1));
       const Intrinsics& c = m.levels[static_cast<std::size_t>(g.lc)].camera;
       const long interior = static_cast<long>(m.levels[static_cast<std::size_t>(g.lt)].camera.width - 2) *
@@ -332,6 +336,12 @@ TEST(Homography, ShiftGridSumsAreThePassAtEachShift) {
           G << a, -b, i / c.fx, b, a, j / c.fy, 0, 0, 1;
           const HomographyPassSums want = homography_pass(m, d, g.lt, g.lc, G, unit, INFINITY, INFINITY);
           const HomographyPassSums& s = got[k];
+          const bool skipped = g.ring_u >= 0 && std::abs(i) <= g.ring_u && std::abs(j) <= g.ring_v;
+          ASSERT_EQ(s.outliers, skipped ? 0 : 1) << "shift " << i << "," << j << ": summed once, unless inside the ring";
+          if (skipped) {
+            ++inside;
+            continue;
+          }
           const std::string what = "gain " + std::to_string(gain) + " levels " + std::to_string(g.lt) + "/" +
                                    std::to_string(g.lc) + " deg " + std::to_string(g.deg) + " shift " +
                                    std::to_string(i) + "," + std::to_string(j);
@@ -383,6 +393,7 @@ TEST(Homography, ShiftGridSumsAreThePassAtEachShift) {
   EXPECT_GT(clipped, 100);
   EXPECT_GT(shifts, 3000);
   EXPECT_LT(tied, shifts / 10);  // the clipped frame at scale 1 only
+  EXPECT_EQ(inside, 2 * (9 * 7 + 41 * 5));  // the two ring grids' inner shifts, in both frames
 }
 
 TEST(Homography, AlignmentAcquiresTheThesisDisplacements) {
