@@ -12,6 +12,7 @@
 // the homography from the taught image to it. Every tracker starts from the truth at frame 0.
 // Error: the largest distance (pixels) between where a tracker and the truth put the corners
 // of the tracked region (the taught image inset by a tenth on each side).
+#include <cstdlib>
 #include <visp3/core/vpImage.h>
 #include <visp3/tt/vpTemplateTrackerSSDForwardCompositional.h>
 #include <visp3/tt/vpTemplateTrackerSSDInverseCompositional.h>
@@ -139,6 +140,7 @@ int main(int argc, char** argv) {
     };
 
     std::vector<Tracker> trackers;
+    std::vector<int> phomo_iterations;  // Gauss-Newton passes a frame, all levels (HomographyResult::iterations)
     // phomo: the default alignment, warm started as the controller runs it
     const ImageView tv{taught.data, width, height, taught.step[0], PixelType::u8};
     const HomographyModel model = make_homography_model(cam, HomographyParams{}, tv, desired.t.z());
@@ -149,6 +151,7 @@ int main(int argc, char** argv) {
                         [&](const cv::Mat& f) {
                           HomographyResult r;
                           align_homography(model, hd, ImageView{f.data, width, height, f.step[0], PixelType::u8}, &r);
+                          phomo_iterations.push_back(r.iterations);
                           if (!r.ok) hd.valid = true;  // keep tracking from the estimate: a miss is measured, not a search
                           return Eigen::Matrix3d(K * r.G * K.inverse());
                         }});
@@ -256,6 +259,9 @@ int main(int argc, char** argv) {
         t.stats.err.push_back(err);
         t.stats.lost += !(err <= kLostPx);
       }
+      if (std::getenv("PHOMO_COMPARE_TRACE"))
+        std::fprintf(stderr, "trace %d passes %d phomo_ms %.3f err %.4f\n", k, phomo_iterations.back(),
+                     trackers[0].stats.ms.back(), trackers[0].stats.err.back());
     }
     nlohmann::ordered_json out;
     out["texture"] = texture_path;
@@ -264,6 +270,11 @@ int main(int argc, char** argv) {
     out["tau_frames"] = tau;
     out["lost_above_px"] = kLostPx;
     const double phomo_ms = percentile(trackers[0].stats.ms, 0.5);
+    // phomo's Gauss-Newton passes a frame (every level: what its time is made of)
+    std::vector<double> passes(phomo_iterations.begin(), phomo_iterations.end());
+    out["phomo_passes_median"] = percentile(passes, 0.5);
+    out["phomo_passes_p90"] = percentile(passes, 0.9);
+    out["phomo_passes_max"] = percentile(passes, 1.0);
     for (const Tracker& t : trackers) {
       const Stats& st = t.stats;
       out["trackers"].push_back({{"name", st.name},
@@ -288,6 +299,9 @@ int main(int argc, char** argv) {
                   r["cpu_ms_median"].get<double>(), r["cpu_ms_p90"].get<double>(), r["time_over_phomo"].get<double>(),
                   r["corner_error_px_median"].get<double>(), r["corner_error_px_max"].get<double>(),
                   r["frames_lost"].get<long>());
+    std::printf("phomo's Gauss-Newton passes a frame (all levels): median %.0f, p90 %.0f, max %.0f\n",
+                out["phomo_passes_median"].get<double>(), out["phomo_passes_p90"].get<double>(),
+                out["phomo_passes_max"].get<double>());
     return 0;
   });
 }

@@ -146,6 +146,12 @@ constexpr double kMadToSigma = 1.4826;
 constexpr int kTrackLevels = 3;
 constexpr int kFineIterations = 5;
 constexpr double kFineReach = 1.0;
+// The finest-level start stops once a step moves no corner more than this many times the
+// tolerance (the step taken all the same): its passes are most of a tracked frame's time, and the
+// step it stops on is taken, so that what it leaves is what that step's error is, not the step
+// (phomo-compare's approach: 2-3 passes a frame -> 1-2, the corner errors the same to 1e-3 px;
+// a frame at rest converges over frames, one pass each, to the same optimum).
+constexpr double kFineToleranceScale = 5.0;
 // (kHessianPassCost, homography.hpp: a weighted pass that sums the Hessian, its 36 products a
 // pixel, took 11.8 M instructions over a 320 x 240 level, a plain one 5.1 M; callgrind, the v3 clone)
 // A tracked frame is weighted when at least this fraction of its start's pixels are outliers.
@@ -1542,8 +1548,8 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
   };
   // A tracked frame first at the finest pair alone, unweighted: Gauss-Newton whose every pass
   // is also the judge's (the verification's cells summed in it), so that a frame converged at
-  // once costs one pass. Converged when a step would move no corner more than the tolerance:
-  // that pass's G is kept (the step not taken) and judged. True when trusted with no outliers
+  // once costs one pass. Converged when a step would move no corner more than kFineToleranceScale
+  // times the tolerance: judged at that pass's G, the step then taken. True when trusted with no outliers
   // (fewer than kMinOutliers beyond the cut of the start's errors); false, G and ph left
   // anywhere, when the first step moves a corner more than kFineReach (the motion is beyond
   // the finest level's reach), kFineIterations do not converge, or the result is not trusted.
@@ -1581,7 +1587,7 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
       const Vector8d dp = solver.solve(a.b);
       if (!dp.allFinite()) return false;
       const double motion = corner_motion(c0, dp);
-      if (!jump && motion < m.params.tolerance) {
+      if (!jump && motion < kFineToleranceScale * m.params.tolerance) {
         // judged at this pass's G; the last step taken all the same, so that the estimate follows
         // a camera that moves less than the tolerance a frame (without it the estimate froze
         // until the motion added up: brick's 4.5.1 took 137 frames to settle for 113)
