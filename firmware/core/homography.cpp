@@ -90,7 +90,11 @@ constexpr long kMinNoisePixels = 256;
 // The std of white noise after the levels' separable [1 2 1] / 4 smoothing, per unit std:
 // ((1 + 4 + 1) / 16) per axis, over both.
 constexpr double kSmoothedNoise = 6.0 / 16.0;
+// (Four columns at a time, each lane its own sum: a single sum in double is a chain of dependent
+// additions that the compiler may not reorder, 12 instructions a pixel at the latency of an add.)
 PHOMO_HOT double noise_of(const double* I, const double* clipped, int W, int H) {
+  Quad sumq = {};
+  LQuad nq = {};
   double sum = 0;
   long n = 0;
   for (int v = 1; v < H - 1; v += 2) {
@@ -98,7 +102,15 @@ PHOMO_HOT double noise_of(const double* I, const double* clipped, int W, int H) 
     const double* b = a + W;
     const double* c = b + W;
     const double* cl = clipped ? clipped + static_cast<std::size_t>(v) * W : nullptr;
-    for (int u = 1; u < W - 1; ++u) {
+    auto lap = [](const double* r, int u) { return load4(r + u - 1) - 2.0 * load4(r + u) + load4(r + u + 1); };
+    int u = 1;
+    for (; u + kQuad <= W - 1; u += kQuad) {
+      const Quad e = lap(a, u) - 2.0 * lap(b, u) + lap(c, u);
+      const LQuad use = cl ? load4(cl + u) == 0.0 : LQuad{} - 1;
+      sumq += use ? (e < 0 ? -e : e) : quad(0.0);
+      nq -= use;
+    }
+    for (; u < W - 1; ++u) {
       const double ha = a[u - 1] - 2.0 * a[u] + a[u + 1];
       const double hb = b[u - 1] - 2.0 * b[u] + b[u + 1];
       const double hc = c[u - 1] - 2.0 * c[u] + c[u + 1];
@@ -107,6 +119,8 @@ PHOMO_HOT double noise_of(const double* I, const double* clipped, int W, int H) 
       n += use ? 1 : 0;
     }
   }
+  sum += hsum(sumq);
+  for (int l = 0; l < kQuad; ++l) n += nq[l];
   return n >= kMinNoisePixels ? std::sqrt(M_PI / 2.0) / 6.0 * sum / static_cast<double>(n) : NAN;
 }
 
