@@ -44,3 +44,24 @@ for kind in moments default; do
   kill "${LOAD[@]}" 2>/dev/null || true
   kill -TERM "$CTL"; wait "$CTL" || true
 done
+# The same load kept off the controller's CPU (realtime.cpu 0, the busy loops on the others): on a
+# kernel with the fair deadline server (Linux 6.12 on), a SCHED_FIFO thread that shares its CPU
+# with a busy SCHED_OTHER process is stopped for up to its runtime (50 ms) each second so that the
+# other process runs (docs/deployment.md). Not on a single CPU.
+if [ "$(nproc)" -gt 1 ]; then
+  printf 'converged:\n  pose_m: 1.0e-9\n  pose_deg: 1.0e-9\nrealtime:\n  priority: 50\n  cpu: 0\n' > "$OUT/latency-default-pinned.yml"
+  "$BUILD/bin/phomo-ctl" --config "$OUT/latency-default-pinned.yml" --desired "$OUT/desired" --lcm-url "$URL" 2> "$OUT/ctl-pinned.log" &
+  CTL=$!
+  until grep -q "listening on" "$OUT/ctl-pinned.log" 2>/dev/null; do
+    kill -0 "$CTL" 2>/dev/null || { cat "$OUT/ctl-pinned.log" >&2; exit 1; }
+    sleep 0.01
+  done
+  LOAD=()
+  for _ in $(seq "$(nproc)"); do (exec taskset -c "1-$(($(nproc) - 1))" bash -c 'while :; do :; done') & LOAD+=($!); done
+  for motion in alternate circle; do
+    "$BUILD/bin/phomo-latency" "$OUT/desired/desired.png" --frames "$FRAMES" --lcm-url "$URL" --motion "$motion" \
+      --label "default, $motion, loaded ($(nproc) busy loops off its CPU 0)"
+  done
+  kill "${LOAD[@]}" 2>/dev/null || true
+  kill -TERM "$CTL"; wait "$CTL" || true
+fi
