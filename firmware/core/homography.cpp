@@ -213,11 +213,24 @@ PHOMO_HOT bool clipped_blocks(const ImageView& img, int k, P hi, double* out, in
     for (int u = 0; u < W; ++u) o[u] = 0;
     for (int j = 0; j < k; ++j) {
       const P* r = reinterpret_cast<const P*>(img.row(k * v + j));
+      // a row with no pixel at black or white adds nothing: told by one pass over its pixels that
+      // vectorizes (a frame at 1280 x 960 to 320 took 24 M instructions here, counting each block)
+      int row_any = 0;
+      for (int x = 0; x < k * W; ++x) row_any |= (r[x] == 0) | (r[x] == hi);
+      if (!row_any) continue;
+      any = true;
+      if (k == 4) {  // (a fixed count a block: the loop vectorizes)
+        for (int u = 0; u < W; ++u) {
+          int c = 0;
+          for (int i = 0; i < 4; ++i) c += (r[4 * u + i] == 0) | (r[4 * u + i] == hi);
+          o[u] += c;
+        }
+        continue;
+      }
       for (int u = 0; u < W; ++u) {
         int c = 0;
         for (int i = 0; i < k; ++i) c += !(r[k * u + i] > 0) | !(r[k * u + i] < hi);
         o[u] += c;
-        any |= c != 0;
       }
     }
     for (int u = 0; u < W; ++u) o[u] *= s;

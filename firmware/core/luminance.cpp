@@ -60,6 +60,21 @@ PHOMO_HOT void block_average(const ImageView& img, int k, double scale, double* 
       }
       return;
     }
+    if (k == 4) {  // a camera twice the default's size (1280 x 960 to 320): the same exact sums, in integers
+      for (int v = 0; v < H; ++v) {
+        double* o = out + static_cast<std::size_t>(v) * W;
+        const P* a = reinterpret_cast<const P*>(img.row(4 * v));
+        const P* b = reinterpret_cast<const P*>(img.row(4 * v + 1));
+        const P* cr = reinterpret_cast<const P*>(img.row(4 * v + 2));
+        const P* d = reinterpret_cast<const P*>(img.row(4 * v + 3));
+        for (int u = 0; u < W; ++u) {
+          int sum = 0;
+          for (int i = 0; i < 4; ++i) sum += static_cast<int>(a[4 * u + i]) + b[4 * u + i] + cr[4 * u + i] + d[4 * u + i];
+          o[u] = static_cast<double>(sum) * scale;
+        }
+      }
+      return;
+    }
   }
   for (int v = 0; v < H; ++v) {
     double* o = out + static_cast<std::size_t>(v) * W;
