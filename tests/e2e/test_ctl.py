@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "sim"))
-from netns import private_network, wait_for_log, wait_for_logged, wait_for_message, wait_for_stderr  # noqa: E402
+from netns import finish, private_network, wait_for_log, wait_for_logged, wait_for_message, wait_for_stderr  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 BUILD = Path(os.environ.get("PHOMO_BUILD", ROOT / "build"))
@@ -72,7 +72,7 @@ def client(prefix, *args):
 
 def stop(p):
     p.send_signal(signal.SIGTERM)
-    out, err = p.communicate(timeout=60)
+    out, err = finish(p, timeout=60)
     return p.returncode, getattr(p, "early_stderr", "") + err
 
 
@@ -279,9 +279,9 @@ def test_monitor_shows_a_running_servo_live(taught):
                                     (x.get("picture") or {}).get("difference_mean_abs", 0) > 0)
             for m in (mon, pmon):
                 m.send_signal(signal.SIGINT)
-            out, err = mon.communicate(timeout=30)
+            out, err = finish(mon, timeout=30)
             elapsed = time.monotonic() - t0
-            pout, perr = pmon.communicate(timeout=60)
+            pout, perr = finish(pmon, timeout=60)
         finally:
             rc, cerr = stop(ctl)
             for m in (mon, pmon):
@@ -481,7 +481,7 @@ def test_after_a_pause_old_frames_do_not_move_the_robot(taught):
             time.sleep(1.5)  # the fault itself: a process that does not run for 1.5 s
             os.kill(ctl.pid, signal.SIGCONT)
             sim.communicate(timeout=60)
-            out, _ = rec.communicate(timeout=30)
+            out, _ = finish(rec, timeout=30)
         finally:
             if sim.poll() is None:
                 sim.kill()

@@ -4,6 +4,7 @@ without it the processes run on the host with LCM's ttl=0 (packets stay on this 
 import os
 import shutil
 import subprocess
+import time
 import uuid
 from contextlib import contextmanager
 
@@ -95,3 +96,37 @@ def wait_for_message(prefix, url, channel, timeout=120.0):
             "while not seen: lc.handle_timeout(100)\n")
     subprocess.run([*prefix, sys.executable, "-c", code, url, channel], check=True, capture_output=True,
                    timeout=timeout)
+
+
+def finish(proc, input=None, timeout=60.0):
+    """Popen.communicate() for a process whose pipes have already been read with readline
+    (wait_for_stderr, a JSON line loop): communicate() reads the pipes' file descriptors when
+    more than one is open, so whatever the text wrappers had buffered past the last line read
+    (a line and a part of the next, on a busy machine) is lost and the output starts mid-line.
+    Reads the rest through the wrappers instead (their buffers first), both pipes at once so
+    neither can fill; kills the process after timeout seconds (subprocess.TimeoutExpired)."""
+    import threading
+    if input is not None:
+        proc.stdin.write(input)
+    if proc.stdin is not None:
+        proc.stdin.close()
+    got = {}
+
+    def drain(name):
+        f = getattr(proc, name)
+        got[name] = f.read() if f is not None else None
+
+    readers = [threading.Thread(target=drain, args=(n,), daemon=True) for n in ("stdout", "stderr")]
+    for t in readers:
+        t.start()
+    deadline = time.monotonic() + timeout
+    for t in readers:
+        t.join(max(0.0, deadline - time.monotonic()))
+    if any(t.is_alive() for t in readers):
+        proc.kill()
+        for t in readers:
+            t.join()
+        proc.wait()
+        raise subprocess.TimeoutExpired(proc.args, timeout)
+    proc.wait(max(0.0, deadline - time.monotonic()) + 1.0)
+    return got["stdout"], got["stderr"]

@@ -13,7 +13,7 @@ import pytest
 from PIL import Image
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "sim"))
-from netns import private_network  # noqa: E402
+from netns import finish, private_network  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 BUILD = Path(os.environ.get("PHOMO_BUILD", ROOT / "build"))
@@ -65,7 +65,7 @@ def publish_and_listen(tmp_path, args, seconds=60.0):
         cam = subprocess.run([*prefix, TOOL, *map(str, args), "--lcm-url", URL], capture_output=True, text=True,
                              timeout=60)
         summary = json.loads(cam.stdout) if cam.returncode == 0 else {}
-        out, _ = sub.communicate(f"{summary.get('frames_published', 0)}\n", timeout=seconds + 30)
+        out, _ = finish(sub, f"{summary.get('frames_published', 0)}\n", timeout=seconds + 30)
     assert cam.returncode == 0, cam.stderr
     return summary, json.loads(out)
 

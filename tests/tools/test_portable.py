@@ -200,7 +200,7 @@ def test_phomo_ctl_on_an_emulated_older_cpu_serves_the_simulated_plant_to_the_go
     meanwhile are answered at once with a zero twist, so the lockstep plant goes through many
     frames before it moves; then the controller brings it to the goal."""
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "sim"))
-    from netns import private_network, wait_for_stderr
+    from netns import finish, private_network, wait_for_stderr
     qemu = shutil.which("qemu-x86_64")
     assert qemu, "qemu-x86_64 missing: make setup installs qemu-user"
     url = "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304"
@@ -215,7 +215,7 @@ def test_phomo_ctl_on_an_emulated_older_cpu_serves_the_simulated_plant_to_the_go
                                  capture_output=True, text=True, timeout=1200)
         finally:
             ctl.terminate()
-            _, err = ctl.communicate(timeout=60)
+            _, err = finish(ctl, timeout=60)
     assert sim.returncode == 0, sim.stderr
     out = json.loads(sim.stdout)
     print(cpu, {k: out[k] for k in ("frames", "converged", "final_translation_error_m", "final_rotation_error_deg")})
