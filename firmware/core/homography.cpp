@@ -699,7 +699,7 @@ std::size_t shift_diff_size(int wu) {
   return static_cast<std::size_t>(kShiftDiff) * (n + chunks);
 }
 
-void shift_pixels(const HomographyLevel& L, const Intrinsics& c, const Eigen::Matrix3d& S, int wu, int wv,
+void shift_pixels(const HomographyLevel& L, const Intrinsics& c, const Eigen::Matrix3d& S, int ou, int ov, int wu, int wv,
                   ShiftPixel* px) {
   const int W = L.camera.width, Hh = L.camera.height;
   const double umax = c.width - 1, vmax = c.height - 1;
@@ -707,15 +707,16 @@ void shift_pixels(const HomographyLevel& L, const Intrinsics& c, const Eigen::Ma
   // accumulate's place at G(0, 2) = i / fx (ny = G(0, 1) y + G(0, 2); w = 1 and 1 / w = 1 exactly)
   auto place_u = [&](double x, double y, int i) { return c.cx + c.fx * (g00 * x + (g01 * y + i / c.fx)) * 1.0; };
   auto place_v = [&](double x, double y, int j) { return c.cy + c.fy * (g10 * x + (g11 * y + j / c.fy)) * 1.0; };
-  // the shifts in [-w, w] whose place is within [0, top], an interval (the place grows with the
-  // shift): from the estimate at shift 0, moved to where the formula says
-  auto range = [](auto place, double p0, double top, int w, int* lo, int* hi) {
-    *lo = static_cast<int>(std::clamp(std::ceil(-p0), -w + 0.0, w + 1.0));
-    while (*lo > -w && place(*lo - 1) >= 0) --*lo;
-    while (*lo <= w && !(place(*lo) >= 0)) ++*lo;
-    *hi = static_cast<int>(std::clamp(std::floor(top - p0), -w - 1.0, w + 0.0));
-    while (*hi < w && place(*hi + 1) <= top) ++*hi;
-    while (*hi >= -w && !(place(*hi) <= top)) --*hi;
+  // the shifts in [o - w, o + w] whose place is within [0, top], an interval (the place grows
+  // with the shift): from the estimate at shift 0, moved to where the formula says
+  auto range = [](auto place, double p0, double top, int o, int w, int* lo, int* hi) {
+    const int a = o - w, b = o + w;
+    *lo = static_cast<int>(std::clamp(std::ceil(-p0), a + 0.0, b + 1.0));
+    while (*lo > a && place(*lo - 1) >= 0) --*lo;
+    while (*lo <= b && !(place(*lo) >= 0)) ++*lo;
+    *hi = static_cast<int>(std::clamp(std::floor(top - p0), a - 1.0, b + 0.0));
+    while (*hi < b && place(*hi + 1) <= top) ++*hi;
+    while (*hi >= a && !(place(*hi) <= top)) --*hi;
   };
   for (int v = 1; v < Hh - 1; ++v) {
     const double y = L.y[v];
@@ -725,8 +726,8 @@ void shift_pixels(const HomographyLevel& L, const Intrinsics& c, const Eigen::Ma
       const double u0 = place_u(x, y, 0), v0 = place_v(x, y, 0);
       s = ShiftPixel{};  // never in view, unless its ranges say otherwise
       if (!(std::abs(u0) < 1e6 && std::abs(v0) < 1e6)) continue;
-      range([&](int i) { return place_u(x, y, i); }, u0, umax, wu, &s.ilo, &s.ihi);
-      range([&](int j) { return place_v(x, y, j); }, v0, vmax, wv, &s.jlo, &s.jhi);
+      range([&](int i) { return place_u(x, y, i); }, u0, umax, ou, wu, &s.ilo, &s.ihi);
+      range([&](int j) { return place_v(x, y, j); }, v0, vmax, ov, wv, &s.jlo, &s.jhi);
       if (s.ilo > s.ihi || s.jlo > s.jhi) {
         s = ShiftPixel{};
         continue;
@@ -900,19 +901,20 @@ void shift_accum(const ShiftSums& s, int l, const HomographyLevel& L, const Intr
   a->ii = s.ii[l];
 }
 
-// Every shift of the grid |i| <= wu, |j| <= wv, row by row (i increasing), through shift_row: each
-// (i, j, e) once its row's sums are in *sums (lane e); with ring_u >= 0, not those with |i| <= ring_u
-// and |j| <= ring_v (the widened stage's: the near grid's shifts are not summed, 36-39 % of the
-// widened grid's at the default's levels). A row is summed in segments (left of the skipped shifts,
-// between them above or below, right of them), each in chunks of kShiftChunk with its own differences.
+// Every shift of the grid |i - ou| <= wu, |j - ov| <= wv (px from shift_pixels with the same
+// grid), row by row (i increasing), through shift_row: each (i, j, e) once its row's sums are in
+// *sums (lane e); with ring_u >= 0 (a grid about 0: ou = ov = 0), not those with |i| <= ring_u and
+// |j| <= ring_v (the near grid's shifts, 36-39 % of a widened grid's at the default's levels,
+// scored by the near stage). A row is summed in segments (left of the skipped shifts, between
+// them above or below, right of them), each in chunks of kShiftChunk with its own differences.
 template <typename Each>
 void shift_grid(const HomographyLevel& Lt, const float* I, const float* clip, const Intrinsics& cc, const ShiftPixel* px,
-                double* diff, int wu, int wv, int ring_u, int ring_v, ShiftSums* sums, Each&& each) {
-  const bool ring = ring_u >= 0;
-  const int seg[3][2] = {{-wu, ring ? -ring_u - 1 : wu}, {-ring_u, ring_u}, {ring_u + 1, wu}};
+                double* diff, int ou, int ov, int wu, int wv, int ring_u, int ring_v, ShiftSums* sums, Each&& each) {
+  const bool ring = ring_u >= 0 && ou == 0 && ov == 0;
+  const int seg[3][2] = {{ou - wu, ring ? -ring_u - 1 : ou + wu}, {-ring_u, ring_u}, {ring_u + 1, ou + wu}};
   const int nseg = ring ? 3 : 1;
   int prev[3] = {kNoRow, kNoRow, kNoRow};
-  for (int j = -wv; j <= wv; ++j)
+  for (int j = ov - wv; j <= ov + wv; ++j)
     for (int g = 0, chunk = 0; g < nseg; ++g) {
       if (g == 1 && std::abs(j) <= ring_v) {  // (its chunks keep their indices: their differences are theirs)
         chunk += (seg[1][1] - seg[1][0] + kShiftChunk) / kShiftChunk;
@@ -920,8 +922,8 @@ void shift_grid(const HomographyLevel& Lt, const float* I, const float* clip, co
       }
       for (int i0 = seg[g][0]; i0 <= seg[g][1]; i0 += kShiftChunk, ++chunk) {
         const int n = std::min(kShiftChunk, seg[g][1] + 1 - i0);
-        shift_row(Lt, I, clip, cc, px, i0, n, j, prev[g], diff + static_cast<std::size_t>(kShiftDiff) * (i0 + wu + chunk),
-                  sums);
+        shift_row(Lt, I, clip, cc, px, i0, n, j, prev[g],
+                  diff + static_cast<std::size_t>(kShiftDiff) * (i0 - ou + wu + chunk), sums);
         for (int e = 0; e < n; ++e) each(i0 + e, j, e);
       }
       prev[g] = j;
@@ -1116,6 +1118,7 @@ struct Candidate {
   Photo ph;
   double score = INFINITY;
   double rotation = 0, log_scale = 0;  // of the grid point it started from (acquisition)
+  int grid = 0;  // that grid's scale step (acquisition: grid_pair's si)
   int lt = 0, lc = 0;  // the level pair it was scored on (taught, frame), and is refined from
 };
 
@@ -1551,7 +1554,22 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
     // unweighted stays unweighted for the frame: align_level's passes keep the cut they are given
     const bool weighted = std::isfinite(cut);
     if (start_done) --lt, --lc;
-    for (; lt >= 0 && lc >= 0; --lt, --lc) align_pair(lt, lc, m.params.iterations, Gc, pc, weighted ? &cut : nullptr);
+    // An acquisition's candidate whose light no longer fits at the end of a level (the gain or
+    // its gradient beyond what a change of light is, or too little of the view left) is a wrong
+    // place: it is given up there rather than refined through the finer levels, 15 passes each,
+    // to be refused at the end (the bench's 1280 x 960 first frame: four such candidates, 340 M
+    // instructions of passes; the one found came after them).
+    for (; lt >= 0 && lc >= 0; --lt, --lc) {
+      align_pair(lt, lc, m.params.iterations, Gc, pc, weighted ? &cut : nullptr);
+      if (!tracking && (lt > 0 || lc > 0)) {
+        Photo fit = *pc;
+        double ms = INFINITY;
+        if (overlap_of(a, static_cast<long>(m.levels[lt].camera.width - 2) * (m.levels[lt].camera.height - 2)) <
+                level_min_overlap(m.params, m.levels[lc].camera) ||
+            !fit_photometric(m.params, m.levels[lt].camera, a, &fit, &ms))
+          return Verdict{};
+      }
+    }
     // A frame much farther than taught (its scale's level offset below 0: under 0.84 of the taught
     // size) ends, and is judged, on the pair that matches that scale: the frame's finest level
     // against the taught level that is as coarse as the frame sees the target. The taught image's
@@ -1715,6 +1733,9 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
     // weights (an occluder over a part of the view pulls every candidate's light fit), the
     // best kCandidates of them refined by Gauss-Newton there
     constexpr int kGrid = 32, kCandidates = 8;
+    // the widened stage's places scored on the near stage's pair, and the shifts of the pair a
+    // level finer within this many of its pixels of each, scored again there (grid_stage)
+    constexpr int kWideCoarse = 64, kWideWindow = 2;
     // Neighbours on the grid score alike: the best 32 were the shifts, scales and rotations of
     // one place (texture9, a start of 4.5.1: 32 around a wrong place, the right one not among
     // them, never acquired). The grid keeps one per neighbourhood: candidates are alike when
@@ -1772,44 +1793,103 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
     // Stage turn 0.5: the near shifts at the rotations halfway between the grid's (on a sparse
     // texture Gauss-Newton from 6 deg off does not reach the right place: rocket's start 17 of
     // 4.5.1, turned 26 deg, was never acquired; found from 30 deg).
-    auto grid_stage = [&](bool wide, double turn) {
-      Best<kGrid> grid;
-      ShiftSums sums;
+    // a shift of a grid (i, j on the frame level of the pair lt, lc; its sums in lane e) as a
+    // candidate, kept in *best when enough of the view is in it and its light fits
+    ShiftSums sums;
+    auto grid_candidate = [&](auto* best, int e, int i, int j, int lt, int lc, int si, const Eigen::Matrix3d& S,
+                              double th, double sc) {
+      const HomographyLevel& Lt = m.levels[lt];
+      const Intrinsics& cc = m.levels[lc].camera;
+      shift_accum(sums, e, Lt, cc, S.determinant(), &a);
+      if (overlap_of(a, static_cast<long>(Lt.camera.width - 2) * (Lt.camera.height - 2)) < level_min_overlap(m.params, cc))
+        return;
+      Candidate c;
+      c.G = S;
+      c.G(0, 2) = i / cc.fx;
+      c.G(1, 2) = j / cc.fy;
+      c.lt = lt;
+      c.lc = lc;
+      c.grid = si;
+      c.rotation = th;
+      c.log_scale = std::log(sc);
+      double msc = INFINITY;
+      if (fit_photometric(m.params, Lt.camera, a, &c.ph, &msc)) {
+        c.score = relative_score(a, msc);
+        best->keep_distinct(c, similar);
+      }
+    };
+    // every grid of the search: f(si, th, S, lt, lc, sc) for each scale step si (its level pair,
+    // a level finer when wide) and rotation th (turn: the rotations halfway between the steps)
+    auto each_grid = [&](bool wide, double turn, auto&& f) {
       for (int si = 0; si <= 2 * grid_scales(m.params); ++si) {
         int lt = 0, lc = 0;
         const double sc = grid_pair(m, si, wide, &lt, &lc);
-        const HomographyLevel& Lt = m.levels[lt];
-        const Intrinsics& cc = m.levels[lc].camera;
-        const long tinterior = static_cast<long>(Lt.camera.width - 2) * (Lt.camera.height - 2);
-        int shu = 0, shv = 0, wu = 0, wv = 0;
-        grid_shifts(m.params, cc, wide, &shu, &shv, &wu, &wv);
         for (int s = 0; s < m.params.acquisition_starts; ++s) {
           // 0, +-step, +-2 step, ... within the largest rotation allowed
           const int k = (s + 1) / 2 * (s % 2 ? 1 : -1);
           const double th = 2.0 * M_PI * (k + turn) / m.params.acquisition_starts;
           if (std::abs(th) > m.params.acquisition_max_rotation + 1e-12 || (s > 0 && std::abs(th) > M_PI - 1e-12 && k < 0))
             continue;
-          // every shift's score sums at once, a row of shifts at a time (shift_row)
-          const Eigen::Matrix3d S = grid_similarity(sc * std::cos(th), sc * std::sin(th));
-          const double det = S.determinant();
-          shift_pixels(Lt, cc, S, wu, wv, d.shift_pixels.data());
-          shift_grid(Lt, frame_level(lc), frame_clip(lc), cc, d.shift_pixels.data(), d.shift_diff.data(), wu, wv,
-                     wide ? shu : -1, shv, &sums, [&](int i, int j, int e) {
-                       shift_accum(sums, e, Lt, cc, det, &a);
-                       if (overlap_of(a, tinterior) < level_min_overlap(m.params, cc)) return;
-                       Candidate c;
-                       c.G = S;
-                       c.G(0, 2) = i / cc.fx;
-                       c.G(1, 2) = j / cc.fy;
-                       c.lt = lt;
-                       c.lc = lc;
-                       c.rotation = th;
-                       c.log_scale = std::log(sc);
-                       double msc = INFINITY;
-                       if (fit_photometric(m.params, Lt.camera, a, &c.ph, &msc)) {
-                         c.score = relative_score(a, msc);
-                         grid.keep_distinct(c, similar);
-                       }
+          f(si, th, grid_similarity(sc * std::cos(th), sc * std::sin(th)), lt, lc, sc);
+        }
+      }
+    };
+    // One stage of the grid search, its best candidates refined in turn; true once one is
+    // accepted. Stage near: every shift within acquisition_range, one pixel of the pair's frame
+    // level apart, every shift's score summed at once, a row of shifts at a time (shift_row).
+    // Stage wide: the shifts beyond acquisition_range only. With half the taught view out of the
+    // frame the coarsest level keeps a strip of 4-5 of its 15 rows in view, too few to tell the
+    // right place: the right candidate scored below wrong ones and, once aligned, read an overlap
+    // under min_overlap (the test's starts 0.5 of 0.8 normalized units off in y and turned 10 deg:
+    // 0/2 found there; a level finer with two of its pixels between shifts 1/2, with one 2/2).
+    // Scored a level finer at every shift, the stage took 96 ms of the half view's first frame.
+    // So it is scored twice: every shift on the near stage's pair, the best kWideCoarse places
+    // kept (not the best one: the right place is among them, below wrong ones), then the shifts
+    // of the finer pair within kWideWindow of each of them, where the right place scores best.
+    // Stage turn 0.5: the near shifts at the rotations halfway between the grid's (on a sparse
+    // texture Gauss-Newton from 6 deg off does not reach the right place: rocket's start 17 of
+    // 4.5.1, turned 26 deg, was never acquired; found from 30 deg).
+    auto grid_stage = [&](bool wide, double turn) {
+      Best<kGrid> grid;
+      if (!wide) {
+        each_grid(false, turn, [&](int si, double th, const Eigen::Matrix3d& S, int lt, int lc, double sc) {
+          const Intrinsics& cc = m.levels[lc].camera;
+          int shu = 0, shv = 0, wu = 0, wv = 0;
+          grid_shifts(m.params, cc, false, &shu, &shv, &wu, &wv);
+          shift_pixels(m.levels[lt], cc, S, 0, 0, wu, wv, d.shift_pixels.data());
+          shift_grid(m.levels[lt], frame_level(lc), frame_clip(lc), cc, d.shift_pixels.data(), d.shift_diff.data(), 0, 0,
+                     wu, wv, -1, -1, &sums,
+                     [&](int i, int j, int e) { grid_candidate(&grid, e, i, j, lt, lc, si, S, th, sc); });
+        });
+      } else {
+        Best<kWideCoarse> wide_places;
+        each_grid(false, turn, [&](int si, double th, const Eigen::Matrix3d& S, int lt, int lc, double sc) {
+          const Intrinsics& cc = m.levels[lc].camera;
+          int shu = 0, shv = 0, wu = 0, wv = 0;
+          grid_shifts(m.params, cc, true, &shu, &shv, &wu, &wv);
+          shift_pixels(m.levels[lt], cc, S, 0, 0, wu, wv, d.shift_pixels.data());
+          shift_grid(m.levels[lt], frame_level(lc), frame_clip(lc), cc, d.shift_pixels.data(), d.shift_diff.data(), 0, 0,
+                     wu, wv, shu, shv, &sums,
+                     [&](int i, int j, int e) { grid_candidate(&wide_places, e, i, j, lt, lc, si, S, th, sc); });
+        });
+        for (int k = 0; k < wide_places.n; ++k) {
+          const Candidate& p = wide_places.at[k];
+          int lt = 0, lc = 0;
+          const double sc = grid_pair(m, p.grid, true, &lt, &lc);
+          if (lt == p.lt && lc == p.lc) {  // no finer pair: the place as scored
+            grid.keep_distinct(p, similar);
+            continue;
+          }
+          const Intrinsics& cc = m.levels[lc].camera;
+          int shu = 0, shv = 0, wu = 0, wv = 0;
+          grid_shifts(m.params, cc, false, &shu, &shv, &wu, &wv);
+          const Eigen::Matrix3d S = grid_similarity(sc * std::cos(p.rotation), sc * std::sin(p.rotation));
+          const int ou = static_cast<int>(std::lround(p.G(0, 2) * cc.fx)), ov = static_cast<int>(std::lround(p.G(1, 2) * cc.fy));
+          shift_pixels(m.levels[lt], cc, S, ou, ov, kWideWindow, kWideWindow, d.shift_pixels.data());
+          shift_grid(m.levels[lt], frame_level(lc), frame_clip(lc), cc, d.shift_pixels.data(), d.shift_diff.data(), ou, ov,
+                     kWideWindow, kWideWindow, -1, -1, &sums, [&](int i, int j, int e) {
+                       if (std::abs(i) > shu || std::abs(j) > shv)  // (the near grid's shifts: the near stage's)
+                         grid_candidate(&grid, e, i, j, lt, lc, p.grid, S, p.rotation, sc);
                      });
         }
       }
@@ -1998,24 +2078,26 @@ HomographyPassSums homography_pass(const HomographyModel& m, const HomographyDat
 }
 
 std::vector<HomographyPassSums> homography_shift_sums(const HomographyModel& m, HomographyData& d, int lt, int lc,
-                                                      double a, double b, int wu, int wv, int ring_u, int ring_v) {
+                                                      double a, double b, int wu, int wv, int ring_u, int ring_v, int ou,
+                                                      int ov) {
   check_levels(m, d, lt, lc, "homography_shift_sums");
   const HomographyLevel& Lt = m.levels[static_cast<std::size_t>(lt)];
   const std::size_t l = static_cast<std::size_t>(lc);
   const Intrinsics& c = m.levels[l].camera;
-  if (static_cast<std::size_t>(Lt.camera.width - 2) * (Lt.camera.height - 2) > d.shift_pixels.size() || wu < 0 || wv < 0)
+  if (static_cast<std::size_t>(Lt.camera.width - 2) * (Lt.camera.height - 2) > d.shift_pixels.size() || wu < 0 || wv < 0 ||
+      (ring_u >= 0 && (ou != 0 || ov != 0)))
     throw std::invalid_argument("homography_shift_sums: a level or a grid the search does not use");
   const int pad = pass_pad(c.width);
   const Eigen::Matrix3d S = grid_similarity(a, b);
-  shift_pixels(Lt, c, S, wu, wv, d.shift_pixels.data());
+  shift_pixels(Lt, c, S, ou, ov, wu, wv, d.shift_pixels.data());
   std::vector<HomographyPassSums> out(static_cast<std::size_t>(2 * wu + 1) * (2 * wv + 1));
   std::vector<double> diff(shift_diff_size(wu));
   ShiftSums sums;
   Accum acc;
   shift_grid(Lt, d.current_f[l].data() + pad, d.unclipped ? nullptr : d.clipped4_f[l].data() + pad, c,
-             d.shift_pixels.data(), diff.data(), wu, wv, ring_u, ring_v, &sums, [&](int i, int j, int e) {
+             d.shift_pixels.data(), diff.data(), ou, ov, wu, wv, ring_u, ring_v, &sums, [&](int i, int j, int e) {
                shift_accum(sums, e, Lt, c, S.determinant(), &acc);
-               HomographyPassSums& o = out[static_cast<std::size_t>(j + wv) * (2 * wu + 1) + (i + wu)];
+               HomographyPassSums& o = out[static_cast<std::size_t>(j - ov + wv) * (2 * wu + 1) + (i - ou + wu)];
                o = pass_sums_of(acc);
                o.outliers = 1;  // (marks a shift summed)
              });

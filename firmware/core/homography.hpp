@@ -322,9 +322,12 @@ HomographyPassSums homography_pass(const HomographyModel& model, const Homograph
 // G = [a -b i / fx; b a j / fy; 0 0 1] (fx, fy the frame level's), as homography_pass gives them,
 // with outliers set to 1 (a score's pass has none: it marks the shifts summed). ring_u >= 0: the
 // widened stage's grid, the shifts |i| <= ring_u and |j| <= ring_v not summed (left all zero).
+// (ou, ov): a grid about that shift instead (|i - ou| <= wu, |j - ov| <= wv, no ring), as the
+// widened stage's windows around its coarse candidates.
 std::vector<HomographyPassSums> homography_shift_sums(const HomographyModel& model, HomographyData& data,
                                                       int taught_level, int frame_level, double a, double b,
-                                                      int wu, int wv, int ring_u = -1, int ring_v = -1);
+                                                      int wu, int wv, int ring_u = -1, int ring_v = -1, int ou = 0,
+                                                      int ov = 0);
 
 // cMc* from G = lambda (R + t e3^T / z_star): R's first two columns from the polar
 // factor of G's first two, lambda their mean singular value with the sign that puts the

@@ -301,7 +301,8 @@ TEST(Homography, ShiftGridSumsAreThePassAtEachShift) {
   ASSERT_GE(top, 2);
   const Pose start = start_from(sc.desired, disp(0.05, -0.03, 0.1, 3, -2, 15));
   const double unit[4] = {1, 0, 0, 0};
-  long shifts = 0, partial = 0, none = 0, clipped = 0, tied = 0, inside = 0;
+  long shifts = 0, partial = 0, none = 0, clipped = 0, tied = 0, inside = 0, windowed = 0, windowed_none = 0,
+       windowed_partial = 0;
   for (double gain : {1.0, 1.8}) {
     const std::vector<std::uint8_t> cur8 = to_u8(test::render_plane(cam, start, sc.tex), gain);
     const ImageView cv{cur8.data(), cam.width, cam.height, static_cast<std::size_t>(cam.width), PixelType::u8};
@@ -313,16 +314,21 @@ TEST(Homography, ShiftGridSumsAreThePassAtEachShift) {
       double scale, deg;
       int wu, wv;
       int ring_u = -1, ring_v = -1;  // the widened stage's: the shifts inside not summed
+      int ou = 0, ov = 0;            // a window about that shift (the widened stage's second scoring)
     };
     const Grid grids[] = {{top, top, 1.0, 0.0, 9, 7},      {top, top, 0.93, 23.0, 9, 7},
                           {top - 1, top, 1.41, -40.0, 8, 6}, {top, top - 1, 0.71, 95.0, 17, 12},
                           {top - 1, top - 1, 1.0, 10.0, 70, 3},  // 141 shifts a row: two chunks
                           {top, top, 0.93, 23.0, 9, 7, 4, 3},  // rows of three segments, the middle one's skipped
-                          {top - 1, top - 1, 1.0, 10.0, 70, 6, 20, 2}};
+                          {top - 1, top - 1, 1.0, 10.0, 70, 6, 20, 2},
+                          // windows about a shift: inside the view, over its edge, wholly out of it
+                          {top - 1, top - 1, 0.93, 23.0, 2, 2, -1, -1, 9, -6},
+                          {top - 1, top, 1.41, -40.0, 2, 2, -1, -1, -9, 6},
+                          {top, top, 1.0, 0.0, 3, 2, -1, -1, 40, 2}};
     for (const Grid& g : grids) {
       const double a = g.scale * std::cos(g.deg * M_PI / 180), b = g.scale * std::sin(g.deg * M_PI / 180);
       const std::vector<HomographyPassSums> got =
-          homography_shift_sums(m, d, g.lt, g.lc, a, b, g.wu, g.wv, g.ring_u, g.ring_v);
+          homography_shift_sums(m, d, g.lt, g.lc, a, b, g.wu, g.wv, g.ring_u, g.ring_v, g.ou, g.ov);
       ASSERT_EQ(got.size(), static_cast<std::size_t>(2 * g.wu + 1) * (2 * g.wv + 1));
       const Intrinsics& c = m.levels[static_cast<std::size_t>(g.lc)].camera;
       const long interior = static_cast<long>(m.levels[static_cast<std::size_t>(g.lt)].camera.width - 2) *
@@ -330,8 +336,8 @@ TEST(Homography, ShiftGridSumsAreThePassAtEachShift) {
       double grid_scale = 0;
       for (const HomographyPassSums& s : got) grid_scale = std::max(grid_scale, std::abs(s.P[3]) + std::abs(s.P[0]));
       std::size_t k = 0;
-      for (int j = -g.wv; j <= g.wv; ++j)
-        for (int i = -g.wu; i <= g.wu; ++i, ++k) {
+      for (int j = g.ov - g.wv; j <= g.ov + g.wv; ++j)
+        for (int i = g.ou - g.wu; i <= g.ou + g.wu; ++i, ++k) {
           Eigen::Matrix3d G;
           G << a, -b, i / c.fx, b, a, j / c.fy, 0, 0, 1;
           const HomographyPassSums want = homography_pass(m, d, g.lt, g.lc, G, unit, INFINITY, INFINITY);
@@ -371,6 +377,9 @@ TEST(Homography, ShiftGridSumsAreThePassAtEachShift) {
             continue;  // the sums differ by the pixels counted differently
           }
           ++shifts;
+          windowed += g.ou != 0 || g.ov != 0;
+          windowed_none += (g.ou != 0 || g.ov != 0) && want.in_view == 0;
+          windowed_partial += (g.ou != 0 || g.ov != 0) && want.in_view > 0 && want.in_view < interior;
           none += want.in_view == 0;
           partial += want.in_view > 0 && want.in_view < interior;
           clipped += want.count < want.in_view;
@@ -394,6 +403,16 @@ TEST(Homography, ShiftGridSumsAreThePassAtEachShift) {
   EXPECT_GT(shifts, 3000);
   EXPECT_LT(tied, shifts / 10);  // the clipped frame at scale 1 only
   EXPECT_EQ(inside, 2 * (9 * 7 + 41 * 5));  // the two ring grids' inner shifts, in both frames
+  EXPECT_GE(windowed_none, 2 * 7 * 5);        // the window wholly out of the view, in both frames
+  EXPECT_GT(windowed - windowed_none, 2 * 25);  // and the windows' shifts with pixels in view,
+  EXPECT_GT(windowed_partial, 10);               // some with part of the view only
+  std::printf("windows: %ld shifts, %ld out of view, %ld partly in view\n", windowed, windowed_none, windowed_partial);
+  // a window with a ring is no grid the search sums
+  HomographyData d = make_homography_data(m);
+  const std::vector<std::uint8_t> cur8 = to_u8(test::render_plane(cam, start, sc.tex), 1.0);
+  const ImageView cv{cur8.data(), cam.width, cam.height, static_cast<std::size_t>(cam.width), PixelType::u8};
+  ASSERT_EQ(prepare_homography_frame(m, d, cv), MomentStatus::ok);
+  EXPECT_THROW(homography_shift_sums(m, d, top, top, 1.0, 0.0, 3, 3, 1, 1, 5, 0), std::invalid_argument);
 }
 
 TEST(Homography, AlignmentAcquiresTheThesisDisplacements) {
