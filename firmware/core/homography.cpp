@@ -2058,6 +2058,15 @@ void check_levels(const HomographyModel& m, const HomographyData& d, int lt, int
 }
 }  // namespace
 
+const float* homography_pass_level(const HomographyModel& m, const HomographyData& d, int level) {
+  const std::size_t l = static_cast<std::size_t>(level);
+  return d.current_f[l].data() + pass_pad(m.levels[l].camera.width);
+}
+const float* homography_pass_clip(const HomographyModel& m, const HomographyData& d, int level) {
+  const std::size_t l = static_cast<std::size_t>(level);
+  return d.unclipped ? nullptr : d.clipped4_f[l].data() + pass_pad(m.levels[l].camera.width);
+}
+
 HomographyPassSums homography_pass(const HomographyModel& m, const HomographyData& d, int level,
                                    const Eigen::Matrix3d& G, const double photo[4], double cut, double probe) {
   return homography_pass(m, d, level, level, G, photo, cut, probe);

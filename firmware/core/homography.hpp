@@ -297,6 +297,13 @@ MomentStatus align_homography(const HomographyModel& model, HomographyData& data
 MomentStatus prepare_homography_frame(const HomographyModel& model, HomographyData& data, const ImageView& image);
 MomentStatus align_prepared_homography(const HomographyModel& model, HomographyData& data, HomographyResult* out);
 
+// The frame's level `level` as the passes read it (after prepare_homography_frame): in single
+// precision, padded (a row and two groups of lanes readable before and after), and its clipped map,
+// each pixel's worst clipped fraction over its 2 x 2 bilinear support at its top-left pixel
+// (nullptr: nothing in the frame is clipped).
+const float* homography_pass_level(const HomographyModel& model, const HomographyData& data, int level);
+const float* homography_pass_clip(const HomographyModel& model, const HomographyData& data, int level);
+
 // One pass of the alignment's kernel at a level (the taught level against the frame's
 // level of the same index, after prepare_homography_frame): the sums its Gauss-Newton step and
 // photometric fit are made of, for tests that check the vectorized kernel against plain loops.

@@ -19,87 +19,111 @@ bool finish(PatchSums* s) {
 
 PHOMO_HOT PatchSums patch_sums(const HomographyModel& model, const HomographyData& data, int level,
                                const Eigen::Matrix3d& G, const double photo[4], double cut) {
-  // A row's taught pixels in groups of kQuad, every operation lane by lane (the warp, the view
-  // test, the bilinear sample, the light undone, the density, each sum in per-lane
-  // accumulators in a fixed order: the same bits on every instruction set).
+  // A row's taught pixels in groups of kOct, in float lanes: the warp, the view test, the bilinear
+  // sample of the frame's single-precision level (the passes' copy), the light undone, the occluder
+  // test, the density and every sum, in per-lane accumulators over a half row added to double row
+  // by row: a fixed order, the same bits on every instruction set (the double four-lane kernel
+  // before: 0.50 -> 0.37 ms a call at 640 x 480 on a loaded machine, 36 -> 28 instructions a sample).
+  // Single precision: places to 3e-5 pixel (the view test differs from a double one only within that
+  // of the frame's edge), samples and densities to 6e-8 relative, a half row's sums (at most 20 terms
+  // a lane at 320 pixels) to about 1e-6 of their size before they are added in double; the moments
+  // match the plain double definition to 1e-7 of m00 (Patch.SumsMatchThePlainDefinition).
   PatchSums out;
   const HomographyLevel& L = model.levels[static_cast<std::size_t>(level)];
-  const double* I = data.current[static_cast<std::size_t>(level)].data();
-  const double* clip = data.unclipped ? nullptr : data.clipped[static_cast<std::size_t>(level)].data();
-  const double lim = L.index == 0 ? kMaxClippedFinest : kMaxClippedCoarse;
+  const float* I = homography_pass_level(model, data, level);
+  const float* clip = homography_pass_clip(model, data, level);
+  const float lim = static_cast<float>(L.index == 0 ? kMaxClippedFinest : kMaxClippedCoarse);
   const Intrinsics& c = L.camera;
   const int W = c.width, H = c.height;
-  const double umax = W - 1, vmax = H - 1;
-  const double k = G.determinant() * c.pixel_area();
-  const double g00 = G(0, 0), g10 = G(1, 0), g20 = G(2, 0);
-  const double c1 = photo[1], c3 = photo[3], ic0 = 1.0 / photo[0];
-  const LQuad lane = {0, 1, 2, 3};
-  LQuad behind = {}, seenq = {}, occq = {};
+  const float umax = static_cast<float>(W - 1), vmax = static_cast<float>(H - 1);
+  const float k = static_cast<float>(G.determinant() * c.pixel_area());
+  const float g00 = static_cast<float>(G(0, 0)), g10 = static_cast<float>(G(1, 0)), g20 = static_cast<float>(G(2, 0));
+  const float cx = static_cast<float>(c.cx), cy = static_cast<float>(c.cy), fx = static_cast<float>(c.fx),
+              fy = static_cast<float>(c.fy);
+  const float c1 = static_cast<float>(photo[1]), c3f = static_cast<float>(photo[3]),
+              ic0f = static_cast<float>(1.0 / photo[0]), cutf = static_cast<float>(cut);
+  const IOct lane = {0, 1, 2, 3, 4, 5, 6, 7};
+  IOct behind = {}, seenq = {}, occq = {};
   // order 2 and 3 of the whole patch: x^2, xy, y^2, x^3, x^2 y, x y^2, y^3
-  Quad hi[7] = {};
+  double hi[7] = {};
   // the first column of the patch's right half (u_x >= 0): each row runs its left columns, then its
   // right ones, so that a group of lanes lies in one half (no blend, fewer live accumulators)
   int ucut = 0;
   while (ucut < W && L.x[ucut] < 0) ++ucut;
   for (int v = 0; v < H; ++v) {
     const double y = L.y[v];
-    const double* T = L.desired.data() + static_cast<std::size_t>(v) * W;
-    const float* Tc = L.clipped.data() + static_cast<std::size_t>(v) * W;  // (padded: 4 can be read)
-    const double wy = G(2, 1) * y + G(2, 2), ny = G(0, 1) * y + G(0, 2), my = G(1, 1) * y + G(1, 2);
-    const double gy = photo[0] + photo[2] * y;
+    const float* T = L.desired_f.data() + static_cast<std::size_t>(v) * W;  // (padded: 8 can be read)
+    const float* Tc = L.clipped.data() + static_cast<std::size_t>(v) * W;
+    const float wy = static_cast<float>(G(2, 1) * y + G(2, 2)), ny = static_cast<float>(G(0, 1) * y + G(0, 2)),
+                my = static_cast<float>(G(1, 1) * y + G(1, 2)), gy = static_cast<float>(photo[0] + photo[2] * y);
     const int top = y >= 0 ? 2 : 0;
-    // columns [u_begin, u_end) of the row into lo (m00, m10, m01 of that half) and hi
+    FOct hr[7] = {};
+    // columns [u_begin, u_end) of the row into quarter (m00, m10, m01 of that half) and hr
     auto half = [&](int u_begin, int u_end, double* quarter) __attribute__((always_inline)) {
-      Quad lo[3] = {};
-      for (int u = u_begin; u < u_end; u += kQuad) {
-        const int n = std::min(kQuad, u_end - u);
-        const Quad x = load_lanes(L.x.data() + u, n), t = load_lanes(T + u, n), tc = to_quad(load4f(Tc + u));
-        const LQuad live = lane < n;
-        const Quad w = g20 * x + wy;
-        const LQuad front = live & (w > 1e-9);
+      FOct lo[3] = {};
+      for (int u = u_begin; u < u_end; u += kOct) {
+        const int n = std::min(kOct, u_end - u);
+        const FOct x = load8f(L.xf.data() + u);
+        const IOct live = lane < n;
+        const FOct w = g20 * x + wy;
+        const IOct front = live & (w > 1e-9f);
         behind |= live & ~front;
-        const Quad gain = gy + c1 * x;
+        const FOct gain = gy + c1 * x;
         // one division for both reciprocals: 1 / w and 1 / gain from 1 / (w gain)
-        const Quad r = 1.0 / (front ? w * gain : quad(1.0));
-        const Quad iw = r * gain, igain = r * w;
-        const Quad xc = (g00 * x + ny) * iw, yc = (g10 * x + my) * iw;
-        const Quad ucr = c.cx + c.fx * xc, vcr = c.cy + c.fy * yc;
-        const LQuad view = front & (ucr >= 0) & (ucr <= umax) & (vcr >= 0) & (vcr <= vmax);
+        const FOct r = 1.0f / (front ? w * gain : oct(1.0f));
+        const FOct iw = r * gain, igain = r * w;
+        const FOct xc0 = (g00 * x + ny) * iw, yc0 = (g10 * x + my) * iw;
+        const FOct ucr = cx + fx * xc0, vcr = cy + fy * yc0;
+        const IOct view = front & (ucr >= 0) & (ucr <= umax) & (vcr >= 0) & (vcr <= vmax);
         seenq -= view;
-        const Quad uc = view ? ucr : quad(0.0), vc = view ? vcr : quad(0.0);
-        IQuad at;
-        const Quad Ib = bilinear_lanes(I, W, H, uc, vc, &at);
-        const Quad cl = clip ? worst_of_four(clip, W, at) : Quad{};
-        const Quad e = (Ib - gain * t - c3) * ic0;
+        const FOct uc = view ? ucr : oct(0.0f), vc = view ? vcr : oct(0.0f);
+        const FOct xc = front ? xc0 : oct(0.0f), yc = front ? yc0 : oct(0.0f);
+        const FOct t = load8f(T + u), tc = load8f(Tc + u);
+        // bilinear samples of the frame's level (each lane's 2 x 2 neighbourhood: its top-left
+        // pixel clamped so that the neighbourhood is inside; a lane out of view samples (0, 0))
+        IOct u0 = __builtin_convertvector(uc, IOct), v0 = __builtin_convertvector(vc, IOct);
+        u0 = u0 >= W - 1 ? IOct{} + (W - 2) : u0;
+        v0 = v0 >= H - 1 ? IOct{} + (H - 2) : v0;
+        const FOct fu = uc - __builtin_convertvector(u0, FOct), fv = vc - __builtin_convertvector(v0, FOct);
+        const IOct at = v0 * W + u0;
+        const float *p0 = I + at[0], *p1 = I + at[1], *p2 = I + at[2], *p3 = I + at[3], *p4 = I + at[4],
+                    *p5 = I + at[5], *p6 = I + at[6], *p7 = I + at[7];
+        auto corner = [&](int off) {
+          return FOct{p0[off], p1[off], p2[off], p3[off], p4[off], p5[off], p6[off], p7[off]};
+        };
+        const FOct Ib = (1 - fv) * ((1 - fu) * corner(0) + fu * corner(1)) + fv * ((1 - fu) * corner(W) + fu * corner(W + 1));
+        const FOct cl = clip ? FOct{clip[at[0]], clip[at[1]], clip[at[2]], clip[at[3]], clip[at[4]], clip[at[5]],
+                                    clip[at[6]], clip[at[7]]}
+                             : FOct{};
+        const FOct e = (Ib - gain * t - c3f) * ic0f;
         // beyond the cut (an occluder), or clipped in the frame or the taught image: T
-        const LQuad occ = view & (((e < 0 ? -e : e) >= cut) | (tc > lim) | (cl > lim));
+        const IOct occ = view & (((e < 0 ? -e : e) >= cutf) | (tc > lim) | (cl > lim));
         occq -= occ;
-        const Quad In = view & ~occ ? (Ib - c3) * igain : t;
-        const Quad j = front ? In * (k * (iw * iw * iw)) : quad(0.0);
-        const Quad jx = j * xc, jy = j * yc;
+        const FOct In = view & ~occ ? (Ib - c3f) * igain : t;
+        const FOct j = front ? In * (k * (iw * iw * iw)) : oct(0.0f);
+        const FOct jx = j * xc, jy = j * yc;
         lo[0] += j;
         lo[1] += jx;
         lo[2] += jy;
-        hi[0] += jx * xc;
-        hi[1] += jx * yc;
-        hi[2] += jy * yc;
-        hi[3] += jx * xc * xc;
-        hi[4] += jx * xc * yc;
-        hi[5] += jx * yc * yc;
-        hi[6] += jy * yc * yc;
+        hr[0] += jx * xc;
+        hr[1] += jx * yc;
+        hr[2] += jy * yc;
+        hr[3] += jx * xc * xc;
+        hr[4] += jx * xc * yc;
+        hr[5] += jx * yc * yc;
+        hr[6] += jy * yc * yc;
       }
       for (int i = 0; i < 3; ++i) quarter[i] += hsum(lo[i]);
     };
     half(0, ucut, out.quarter[top]);
     half(ucut, W, out.quarter[top + 1]);
+    for (int i = 0; i < 7; ++i) hi[i] += hsum(hr[i]);
   }
   for (int i = 0; i < 3; ++i)
     out.m[i] = (out.quarter[0][i] + out.quarter[1][i]) + (out.quarter[2][i] + out.quarter[3][i]);
-  for (int i = 0; i < 7; ++i) out.m[3 + i] = hsum(hi[i]);
-  for (int l = 0; l < kQuad; ++l) {
-    out.in_view += seenq[l];
-    out.occluded += occq[l];
-  }
+  for (int i = 0; i < 7; ++i) out.m[3 + i] = hi[i];
+  out.in_view = hsum(seenq);
+  out.occluded = hsum(occq);
   out.samples = static_cast<long>(W) * H;
   out.ok = !any(behind) && finish(&out);
   return out;

@@ -135,7 +135,8 @@ TEST(Patch, FeaturesAreUnchangedByTheLightTheAlignmentFits) {
   patch_features(pm, patch_sums_at(sc, m, cMo, unit), pl, &a, &L);
   patch_features(pm, patch_sums_at(sc, m, cMo, light, 1.3, 0.1), pl, &b, &L);
   patch_features(pm, patch_sums_at(sc, m, cMo, unit, 1.3, 0.1), pl, &raw, &L);
-  EXPECT_LT((a - b).cwiseAbs().maxCoeff(), 1e-9);
+  // (the samples are single precision, 6e-8 of a grey level's scale: their rounding is all that differs)
+  EXPECT_LT((a - b).cwiseAbs().maxCoeff(), 5e-8);
   EXPECT_GT(std::abs(raw[2] - a[2]), 0.05);  // the light not undone reads as depth
   // a gain that clips the bright parts white: the clipped samples take T, the others the light
   // undone (without: the white parts read darker than taught, 17 cm of depth at gain 1.6)
