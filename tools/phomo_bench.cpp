@@ -299,27 +299,37 @@ void bench_size(int w, int h, int frames, std::vector<Result>& out, double* sink
   steps.push_back({"frame_homography_refused_half_covered_near", few, [&] { return refused(d_homc_n, cov); }, {}});
   steps.push_back({"frame_homography_refused_black_near", few, [&] { return refused(d_homb_n, blk); }, {}});
   steps.push_back({"frame_homography_refused_periodic_near", few, [&] { return refused(d_homp_n, per); }, {}});
-  // Acquisitions that run past the near search: half the taught view out of the frame (shifted
-  // by half its width, the rest a plain dark wall: the near search misses it, the widened stage
-  // finds it, homography.acquisition_widen), and a mirrored view, which every stage searches and
-  // none accepts (the worst first frame)
+  // First frames that run past the near search, each a whole first search (the search's costly
+  // stages run on one failed search in kFullSearchEvery: here on every run, the worst case): half
+  // the taught view out of the frame (shifted by half its width, the rest a plain dark wall: the
+  // near search misses it, the widened stage finds it); the mirrored view (on this texture a
+  // sinusoid's mirror is near a shift of it: found, above accept_residual); and views of another
+  // scene, a periodic grating and a black frame, which every stage searches and none may accept.
+  // How many of the runs aligned is printed.
   cv::Mat half_view;
   const cv::Mat Mh = (cv::Mat_<double>(2, 3) << 1, 0, 0.55 * w, 0, 1, 0);
   cv::warpAffine(img, half_view, Mh, img.size(), cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(20));
   const ImageView hv{half_view.data, w, h, half_view.step[0], PixelType::u8};
-  ServoData d_homh = make_servo_data(hom), d_homam = make_servo_data(hom);
-  long half_found = 0, half_runs = 0;
-  steps.push_back({"frame_homography_acquisition_half_view", few, [&] {
-                     d_homh.homography.valid = false;
-                     const StepResult r = servo_step(hom, d_homh, hv, nullptr);
-                     half_found += r.alignment.ok;
-                     ++half_runs;
-                     return r.twist[0];
-                   }, {}});
-  steps.push_back({"frame_homography_acquisition_mirrored", few, [&] {
-                     d_homam.homography.valid = false;
-                     return servo_step(hom, d_homam, mir, nullptr).twist[0];
-                   }, {}});
+  struct FirstFrame {
+    const char* name;
+    ImageView view;
+    ServoData data;
+    long found = 0, runs = 0;
+  };
+  std::vector<FirstFrame> firsts;
+  firsts.push_back({"frame_homography_acquisition_half_view", hv, make_servo_data(hom)});
+  firsts.push_back({"frame_homography_acquisition_mirrored", mir, make_servo_data(hom)});
+  firsts.push_back({"frame_homography_acquisition_periodic", per, make_servo_data(hom)});
+  firsts.push_back({"frame_homography_acquisition_black", blk, make_servo_data(hom)});
+  for (FirstFrame& f : firsts)
+    steps.push_back({f.name, few, [&f, &hom] {
+                       f.data.homography.valid = false;
+                       f.data.homography.failed_searches = 0;
+                       const StepResult r = servo_step(hom, f.data, f.view, nullptr);
+                       f.found += r.alignment.ok;
+                       ++f.runs;
+                       return r.twist[0];
+                     }, {}});
   // The search's part on the frame path: the levels of the frame it starts on
   HomographyData d_prep = make_homography_data(hom.homography);
   steps.push_back({"frame_homography_levels", frames, [&] {
@@ -327,8 +337,8 @@ void bench_size(int w, int h, int frames, std::vector<Result>& out, double* sink
                      return d_prep.current[0][0];
                    }, {}});
   run_in_turns(steps, sink);
-  std::fprintf(stderr, "phomo-bench: %dx%d: frame_homography_acquisition_half_view: aligned in %ld of %ld runs\n", w, h,
-               half_found, half_runs);
+  for (const FirstFrame& f : firsts)
+    std::fprintf(stderr, "phomo-bench: %dx%d: %s: aligned in %ld of %ld runs\n", w, h, f.name, f.found, f.runs);
   if (moving_lost > 0)
     std::fprintf(stderr, "phomo-bench: %dx%d: frame_homography_moving: %ld of %zu frames not tracked (their search timed too)\n",
                  w, h, moving_lost, next_moving);

@@ -183,6 +183,25 @@ constexpr double kAlikePixels = 2.5;
 constexpr double kFlatGrey = 0.5;
 // Acquisition's moment candidates: scored this many levels below the pair of their scale, the
 // best this many distinct rotations refined.
+// A frame whose finest level varies less than this (std, grey levels) is flat: nothing to align.
+constexpr double kFlatFrame = 1.0;
+// The std of a level's values (0-1 scale), in four lanes.
+PHOMO_HOT double frame_spread(const std::vector<double>& I) {
+  Quad s = {}, ss = {};
+  std::size_t i = 0;
+  for (; i + kQuad <= I.size(); i += kQuad) {
+    const Quad x = load4(I.data() + i);
+    s += x;
+    ss += x * x;
+  }
+  double sum = hsum(s), sum2 = hsum(ss);
+  for (; i < I.size(); ++i) {
+    sum += I[i];
+    sum2 += I[i] * I[i];
+  }
+  const double n = static_cast<double>(I.size()), mean = sum / n;
+  return std::sqrt(std::max(0.0, sum2 / n - mean * mean));
+}
 constexpr int kMomentFiner = 2;
 constexpr int kMomentCandidates = 3;
 constexpr long kMinInformative = 64;
@@ -1911,7 +1930,13 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
         accepted = try_candidate(cands.at[i], std::max(0, cands.at[i].lt - 1), std::max(0, cands.at[i].lc - 1));
       return accepted;
     };
-    bool accepted = grid_stage(false, 0.0);
+    // A flat frame (a black one, a lens cap, a plain wall: the finest level's std under
+    // kFlatFrame grey levels) is searched no further: no cell of it can agree with a textured
+    // taught cell (ZNCC needs the frame to vary), and every stage would score every candidate of
+    // its grids to refuse it (a black first frame at 640 x 480: 45 ms).
+    const bool flat = frame_spread(d.current[0]) < kFlatFrame / 255.0;
+    out->flat = flat;
+    bool accepted = !flat && grid_stage(false, 0.0);
     // Candidates from the images' intensity moments: the affine maps x -> A x + c that carry the
     // taught image's centroid and covariance onto the frame's, A = S_f^(1/2) Q S_t^(-1/2) for
     // acquisition_moment_starts rotations Q (the covariances fix A up to a rotation). On a target
@@ -1924,7 +1949,7 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
     // and the best kMomentCandidates distinct rotations are refined after the grid's candidates
     // when none of those fits the finest level to accept_residual.
     Best<kMomentCandidates> moment;
-    if (!accepted && m.params.acquisition_moment_starts > 0 && m.spread.ok) {
+    if (!accepted && !flat && m.params.acquisition_moment_starts > 0 && m.spread.ok) {
       const IntensitySpread f = intensity_spread(d.current[0].data(), m.levels[0].camera, noise);
       if (f.ok) {
         const IntensitySpread& t = m.spread;
@@ -1985,8 +2010,8 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
     // the rotations halfway between the grid's, when nothing fitted (not even an unverified fit:
     // that one may be the half step's wrong neighbour)
     const bool full = d.failed_searches % kFullSearchEvery == 0;
-    if (!accepted && full && !best_verified && m.params.acquisition_half_turns) accepted = grid_stage(false, 0.5);
-    if (!accepted && full && m.params.acquisition_widen && !there) accepted = grid_stage(true, 0.0);
+    if (!accepted && !flat && full && !best_verified && m.params.acquisition_half_turns) accepted = grid_stage(false, 0.5);
+    if (!accepted && !flat && full && m.params.acquisition_widen && !there) accepted = grid_stage(true, 0.0);
     // the fit kept, once more at the finest pair (or, for a frame much farther than taught, the
     // pair of its scale): a candidate that ended its levels on the iteration cap is finished here
     // rather than on the next frame (texture5's start 10 of 4.5.1: a residual of 0.29, 5.5 mm

@@ -274,6 +274,7 @@ struct HomographyResult {
   // counted kHessianPassCost times): at most kNearBudgetPixels before its last pass; 0 otherwise
   double near_spent = 0;
   bool acquired = false; // this frame started from the acquisition search
+  bool flat = false;     // ... and was not searched: nothing in it varies (its finest level's std under 1 grey level)
   bool ok = false;
 };
 

@@ -458,6 +458,25 @@ TEST(Homography, AlignmentRefusesAnotherScene) {
   ASSERT_EQ(align_homography(m, d, v, &r), MomentStatus::ok);
   EXPECT_FALSE(r.ok);
   EXPECT_FALSE(d.valid);
+  // flat: not searched (every stage would score every candidate of its grids to refuse it)
+  EXPECT_TRUE(r.acquired && r.flat);
+  EXPECT_EQ(r.iterations, 0);
+  // a plain grey wall, and one with a faint ramp (0.6 grey levels end to end): flat too
+  std::vector<double> grey(des.pixels.size(), 0.5);
+  v.data = reinterpret_cast<const std::uint8_t*>(grey.data());
+  ASSERT_EQ(align_homography(m, d, v, &r), MomentStatus::ok);
+  EXPECT_TRUE(r.flat && !r.ok);
+  for (std::size_t i = 0; i < grey.size(); ++i) grey[i] = 0.5 + 0.6 / 255.0 * static_cast<double>(i % des.width) / des.width;
+  ASSERT_EQ(align_homography(m, d, v, &r), MomentStatus::ok);
+  EXPECT_TRUE(r.flat && !r.ok);
+  // the taught view in a dim light (a gain of 0.3 and a bias: within max_gain) is no flat frame
+  std::vector<double> dim(des.pixels.size());
+  for (std::size_t i = 0; i < dim.size(); ++i) dim[i] = 0.3 * des.pixels[i] + 0.02;
+  v.data = reinterpret_cast<const std::uint8_t*>(dim.data());
+  d = make_homography_data(m);
+  ASSERT_EQ(align_homography(m, d, v, &r), MomentStatus::ok);
+  EXPECT_TRUE(r.acquired && !r.flat && r.ok) << "residual " << r.residual;
+  EXPECT_NEAR(r.photo[0], 0.3, 0.01);
   // a wrong size
   std::vector<double> small(100 * 100, 0.5);
   ImageView s{reinterpret_cast<const std::uint8_t*>(small.data()), 100, 100, 100 * sizeof(double), PixelType::f64};
