@@ -1802,16 +1802,6 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
       }
       return best_verified && best.ms <= accept * accept;
     };
-    // One stage of the grid search, its best candidates refined in turn; true once one is
-    // accepted. Stage wide: the shifts beyond acquisition_range only, scored a level finer than
-    // the near stage, a pixel of that level apart. With half the taught view out of the frame
-    // the coarsest level keeps a strip of 4-5 of its 15 rows in view, too few to tell the right
-    // place: the right candidate scored below wrong ones and, once aligned, read an overlap
-    // under min_overlap (the test's starts 0.5 of 0.8 normalized units off in y and turned 10
-    // deg: 0/2 found there; a level finer with two of its pixels between shifts 1/2, with one 2/2).
-    // Stage turn 0.5: the near shifts at the rotations halfway between the grid's (on a sparse
-    // texture Gauss-Newton from 6 deg off does not reach the right place: rocket's start 17 of
-    // 4.5.1, turned 26 deg, was never acquired; found from 30 deg).
     // a shift of a grid (i, j on the frame level of the pair lt, lc; its sums in lane e) as a
     // candidate, kept in *best when enough of the view is in it and its light fits
     ShiftSums sums;
@@ -1853,6 +1843,19 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
         }
       }
     };
+    // every grid's shifts on the near stage's pairs into *best: those within acquisition_range, or
+    // (annulus) those beyond it out to the widened stage's extent
+    auto score_grids = [&](bool annulus, double turn, auto* best) {
+      each_grid(false, turn, [&](int si, double th, const Eigen::Matrix3d& S, int lt, int lc, double sc) {
+        const Intrinsics& cc = m.levels[lc].camera;
+        int shu = 0, shv = 0, wu = 0, wv = 0;
+        grid_shifts(m.params, cc, annulus, &shu, &shv, &wu, &wv);
+        shift_pixels(m.levels[lt], cc, S, 0, 0, wu, wv, d.shift_pixels.data());
+        shift_grid(m.levels[lt], frame_level(lc), frame_clip(lc), cc, d.shift_pixels.data(), d.shift_diff.data(), 0, 0,
+                   wu, wv, annulus ? shu : -1, shv, &sums,
+                   [&](int i, int j, int e) { grid_candidate(best, e, i, j, lt, lc, si, S, th, sc); });
+      });
+    };
     // One stage of the grid search, its best candidates refined in turn; true once one is
     // accepted. Stage near: every shift within acquisition_range, one pixel of the pair's frame
     // level apart, every shift's score summed at once, a row of shifts at a time (shift_row).
@@ -1871,26 +1874,10 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
     auto grid_stage = [&](bool wide, double turn) {
       Best<kGrid> grid;
       if (!wide) {
-        each_grid(false, turn, [&](int si, double th, const Eigen::Matrix3d& S, int lt, int lc, double sc) {
-          const Intrinsics& cc = m.levels[lc].camera;
-          int shu = 0, shv = 0, wu = 0, wv = 0;
-          grid_shifts(m.params, cc, false, &shu, &shv, &wu, &wv);
-          shift_pixels(m.levels[lt], cc, S, 0, 0, wu, wv, d.shift_pixels.data());
-          shift_grid(m.levels[lt], frame_level(lc), frame_clip(lc), cc, d.shift_pixels.data(), d.shift_diff.data(), 0, 0,
-                     wu, wv, -1, -1, &sums,
-                     [&](int i, int j, int e) { grid_candidate(&grid, e, i, j, lt, lc, si, S, th, sc); });
-        });
+        score_grids(false, turn, &grid);
       } else {
         Best<kWideCoarse> wide_places;
-        each_grid(false, turn, [&](int si, double th, const Eigen::Matrix3d& S, int lt, int lc, double sc) {
-          const Intrinsics& cc = m.levels[lc].camera;
-          int shu = 0, shv = 0, wu = 0, wv = 0;
-          grid_shifts(m.params, cc, true, &shu, &shv, &wu, &wv);
-          shift_pixels(m.levels[lt], cc, S, 0, 0, wu, wv, d.shift_pixels.data());
-          shift_grid(m.levels[lt], frame_level(lc), frame_clip(lc), cc, d.shift_pixels.data(), d.shift_diff.data(), 0, 0,
-                     wu, wv, shu, shv, &sums,
-                     [&](int i, int j, int e) { grid_candidate(&wide_places, e, i, j, lt, lc, si, S, th, sc); });
-        });
+        score_grids(true, turn, &wide_places);
         for (int k = 0; k < wide_places.n; ++k) {
           const Candidate& p = wide_places.at[k];
           int lt = 0, lc = 0;
