@@ -1755,6 +1755,7 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
     // the widened stage's places scored on the near stage's pair, and the shifts of the pair a
     // level finer within this many of its pixels of each, scored again there (grid_stage)
     constexpr int kWideCoarse = 64, kWideWindow = 2;
+    constexpr int kHalfTurnPlaces = 128, kHalfTurnWindow = 4;
     // Neighbours on the grid score alike: the best 32 were the shifts, scales and rotations of
     // one place (texture9, a start of 4.5.1: 32 around a wrong place, the right one not among
     // them, never acquired). The grid keeps one per neighbourhood: candidates are alike when
@@ -1805,8 +1806,8 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
     // a shift of a grid (i, j on the frame level of the pair lt, lc; its sums in lane e) as a
     // candidate, kept in *best when enough of the view is in it and its light fits
     ShiftSums sums;
-    auto grid_candidate = [&](auto* best, int e, int i, int j, int lt, int lc, int si, const Eigen::Matrix3d& S,
-                              double th, double sc) {
+    auto grid_candidate = [&](auto* best, auto* also, int e, int i, int j, int lt, int lc, int si,
+                              const Eigen::Matrix3d& S, double th, double sc) {
       const HomographyLevel& Lt = m.levels[lt];
       const Intrinsics& cc = m.levels[lc].camera;
       shift_accum(sums, e, Lt, cc, S.determinant(), &a);
@@ -1825,6 +1826,7 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
       if (fit_photometric(m.params, Lt.camera, a, &c.ph, &msc)) {
         c.score = relative_score(a, msc);
         best->keep_distinct(c, similar);
+        if (also) also->keep_distinct(c, similar);
       }
     };
     // every grid of the search: f(si, th, S, lt, lc, sc) for each scale step si (its level pair,
@@ -1845,7 +1847,7 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
     };
     // every grid's shifts on the near stage's pairs into *best: those within acquisition_range, or
     // (annulus) those beyond it out to the widened stage's extent
-    auto score_grids = [&](bool annulus, double turn, auto* best) {
+    auto score_grids = [&](bool annulus, double turn, auto* best, auto* also) {
       each_grid(false, turn, [&](int si, double th, const Eigen::Matrix3d& S, int lt, int lc, double sc) {
         const Intrinsics& cc = m.levels[lc].camera;
         int shu = 0, shv = 0, wu = 0, wv = 0;
@@ -1853,7 +1855,7 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
         shift_pixels(m.levels[lt], cc, S, 0, 0, wu, wv, d.shift_pixels.data());
         shift_grid(m.levels[lt], frame_level(lc), frame_clip(lc), cc, d.shift_pixels.data(), d.shift_diff.data(), 0, 0,
                    wu, wv, annulus ? shu : -1, shv, &sums,
-                   [&](int i, int j, int e) { grid_candidate(best, e, i, j, lt, lc, si, S, th, sc); });
+                   [&](int i, int j, int e) { grid_candidate(best, also, e, i, j, lt, lc, si, S, th, sc); });
       });
     };
     // One stage of the grid search, its best candidates refined in turn; true once one is
@@ -1871,13 +1873,39 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
     // Stage turn 0.5: the near shifts at the rotations halfway between the grid's (on a sparse
     // texture Gauss-Newton from 6 deg off does not reach the right place: rocket's start 17 of
     // 4.5.1, turned 26 deg, was never acquired; found from 30 deg).
+    // the shifts within r of place p's (on the pair lt, lc of its scale step), at rotation th, into
+    // *best; beyond_near: not those of the near grid (the near stage's)
+    auto score_window = [&](const Candidate& p, double th, int lt, int lc, double sc, int r, bool beyond_near,
+                            Best<kGrid>* best) {
+      const Intrinsics& cc = m.levels[lc].camera;
+      int shu = 0, shv = 0, wu = 0, wv = 0;
+      grid_shifts(m.params, cc, false, &shu, &shv, &wu, &wv);
+      const Eigen::Matrix3d S = grid_similarity(sc * std::cos(th), sc * std::sin(th));
+      const int ou = static_cast<int>(std::lround(p.G(0, 2) * cc.fx)), ov = static_cast<int>(std::lround(p.G(1, 2) * cc.fy));
+      shift_pixels(m.levels[lt], cc, S, ou, ov, r, r, d.shift_pixels.data());
+      shift_grid(m.levels[lt], frame_level(lc), frame_clip(lc), cc, d.shift_pixels.data(), d.shift_diff.data(), ou, ov, r,
+                 r, -1, -1, &sums, [&](int i, int j, int e) {
+                   if (!beyond_near || std::abs(i) > shu || std::abs(j) > shv)
+                     grid_candidate(best, static_cast<Best<kGrid>*>(nullptr), e, i, j, lt, lc, p.grid, S, th, sc);
+                 });
+    };
+    Best<kHalfTurnPlaces> near_places;  // the near stage's places (the half turns start from them)
     auto grid_stage = [&](bool wide, double turn) {
       Best<kGrid> grid;
-      if (!wide) {
-        score_grids(false, turn, &grid);
+      if (!wide && turn == 0.0) {
+        score_grids(false, 0.0, &grid, &near_places);
+      } else if (!wide) {
+        for (int k = 0; k < near_places.n; ++k) {
+          const Candidate& p = near_places.at[k];
+          for (double side : {-1.0, 1.0}) {
+            const double th = p.rotation + side * turn * 2.0 * M_PI / m.params.acquisition_starts;
+            if (std::abs(th) > m.params.acquisition_max_rotation + 1e-12) continue;
+            score_window(p, th, p.lt, p.lc, std::exp(p.log_scale), kHalfTurnWindow, false, &grid);
+          }
+        }
       } else {
         Best<kWideCoarse> wide_places;
-        score_grids(true, turn, &wide_places);
+        score_grids(true, turn, &wide_places, static_cast<Best<kWideCoarse>*>(nullptr));
         for (int k = 0; k < wide_places.n; ++k) {
           const Candidate& p = wide_places.at[k];
           int lt = 0, lc = 0;
@@ -1886,17 +1914,7 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
             grid.keep_distinct(p, similar);
             continue;
           }
-          const Intrinsics& cc = m.levels[lc].camera;
-          int shu = 0, shv = 0, wu = 0, wv = 0;
-          grid_shifts(m.params, cc, false, &shu, &shv, &wu, &wv);
-          const Eigen::Matrix3d S = grid_similarity(sc * std::cos(p.rotation), sc * std::sin(p.rotation));
-          const int ou = static_cast<int>(std::lround(p.G(0, 2) * cc.fx)), ov = static_cast<int>(std::lround(p.G(1, 2) * cc.fy));
-          shift_pixels(m.levels[lt], cc, S, ou, ov, kWideWindow, kWideWindow, d.shift_pixels.data());
-          shift_grid(m.levels[lt], frame_level(lc), frame_clip(lc), cc, d.shift_pixels.data(), d.shift_diff.data(), ou, ov,
-                     kWideWindow, kWideWindow, -1, -1, &sums, [&](int i, int j, int e) {
-                       if (std::abs(i) > shu || std::abs(j) > shv)  // (the near grid's shifts: the near stage's)
-                         grid_candidate(&grid, e, i, j, lt, lc, p.grid, S, p.rotation, sc);
-                     });
+          score_window(p, p.rotation, lt, lc, sc, kWideWindow, true, &grid);
         }
       }
       Best<kCandidates> coarse;
