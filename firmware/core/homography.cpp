@@ -652,6 +652,11 @@ double level_min_overlap(const HomographyParams& p, const Intrinsics& frame) {
 
 // The frame's pass levels are padded (HomographyData::current_f): a level's pixels start this many
 // floats into its buffer, and as many follow them.
+// whether a pass of taught level Lt against frame camera c saw enough of the view to go on
+bool enough_view(const Accum& a, const HomographyLevel& Lt, const Intrinsics& c, const HomographyParams& p) {
+  return !(overlap_of(a, static_cast<long>(Lt.camera.width - 2) * (Lt.camera.height - 2)) < level_min_overlap(p, c));
+}
+
 int pass_pad(int width) { return width + 2 * kOct; }
 
 // The search's grid at one scale and rotation (align_homography's acquisition): the candidates
@@ -1583,8 +1588,7 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
       if (!tracking && (lt > 0 || lc > 0)) {
         Photo fit = *pc;
         double ms = INFINITY;
-        if (overlap_of(a, static_cast<long>(m.levels[lt].camera.width - 2) * (m.levels[lt].camera.height - 2)) <
-                level_min_overlap(m.params, m.levels[lc].camera) ||
+        if (!enough_view(a, m.levels[lt], m.levels[lc].camera, m.params) ||
             !fit_photometric(m.params, m.levels[lt].camera, a, &fit, &ms))
           return Verdict{};
       }
@@ -1811,8 +1815,7 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
       const HomographyLevel& Lt = m.levels[lt];
       const Intrinsics& cc = m.levels[lc].camera;
       shift_accum(sums, e, Lt, cc, S.determinant(), &a);
-      if (overlap_of(a, static_cast<long>(Lt.camera.width - 2) * (Lt.camera.height - 2)) < level_min_overlap(m.params, cc))
-        return;
+      if (!enough_view(a, Lt, cc, m.params)) return;
       Candidate c;
       c.G = S;
       c.G(0, 2) = i / cc.fx;
@@ -1829,12 +1832,12 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
         if (also) also->keep_distinct(c, similar);
       }
     };
-    // every grid of the search: f(si, th, S, lt, lc, sc) for each scale step si (its level pair,
-    // a level finer when wide) and rotation th (turn: the rotations halfway between the steps)
-    auto each_grid = [&](bool wide, double turn, auto&& f) {
+    // every grid of the search: f(si, th, S, lt, lc, sc) for each scale step si (the near stage's
+    // level pair of its scale) and rotation th (turn: the rotations halfway between the steps)
+    auto each_grid = [&](double turn, auto&& f) {
       for (int si = 0; si <= 2 * grid_scales(m.params); ++si) {
         int lt = 0, lc = 0;
-        const double sc = grid_pair(m, si, wide, &lt, &lc);
+        const double sc = grid_pair(m, si, false, &lt, &lc);
         for (int s = 0; s < m.params.acquisition_starts; ++s) {
           // 0, +-step, +-2 step, ... within the largest rotation allowed
           const int k = (s + 1) / 2 * (s % 2 ? 1 : -1);
@@ -1848,7 +1851,7 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
     // every grid's shifts on the near stage's pairs into *best: those within acquisition_range, or
     // (annulus) those beyond it out to the widened stage's extent
     auto score_grids = [&](bool annulus, double turn, auto* best, auto* also) {
-      each_grid(false, turn, [&](int si, double th, const Eigen::Matrix3d& S, int lt, int lc, double sc) {
+      each_grid(turn, [&](int si, double th, const Eigen::Matrix3d& S, int lt, int lc, double sc) {
         const Intrinsics& cc = m.levels[lc].camera;
         int shu = 0, shv = 0, wu = 0, wv = 0;
         grid_shifts(m.params, cc, annulus, &shu, &shv, &wu, &wv);
