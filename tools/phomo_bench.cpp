@@ -221,9 +221,13 @@ void bench_size(int w, int h, int frames, std::vector<Result>& out, double* sink
                      moving_lost += !r.alignment.ok;
                      return r.twist[0];
                    }, {}});
+  long acq_found = 0, acq_runs = 0, acq_nm_found = 0, acq_nm_runs = 0;  // (printed: how many aligned)
   steps.push_back({"frame_homography_acquisition", few, [&] {
                      d_homa.homography.valid = false;
-                     return servo_step(hom, d_homa, cur, nullptr).twist[0];
+                     const StepResult r = servo_step(hom, d_homa, cur, nullptr);
+                     acq_found += r.alignment.ok;
+                     ++acq_runs;
+                     return r.twist[0];
                    }, {}});
   // the same search without the moment candidates (homography.acquisition_moment_starts 0): what
   // scoring them costs where the grid's candidates fit
@@ -234,7 +238,10 @@ void bench_size(int w, int h, int frames, std::vector<Result>& out, double* sink
   ServoData d_homa_nm = make_servo_data(hom_nm);
   steps.push_back({"frame_homography_acquisition_no_moments", few, [&] {
                      d_homa_nm.homography.valid = false;
-                     return servo_step(hom_nm, d_homa_nm, cur, nullptr).twist[0];
+                     const StepResult r = servo_step(hom_nm, d_homa_nm, cur, nullptr);
+                     acq_nm_found += r.alignment.ok;
+                     ++acq_nm_runs;
+                     return r.twist[0];
                    }, {}});
   // kind patch: the alignment above, then the taught patch's moments, their features and L, and
   // the 6x6 solve (frame_patch); the part beyond the alignment alone (patch_law, on the frame's
@@ -304,8 +311,18 @@ void bench_size(int w, int h, int frames, std::vector<Result>& out, double* sink
   // the taught view out of the frame (shifted by half its width, the rest a plain dark wall: the
   // near search misses it, the widened stage finds it); the mirrored view (on this texture a
   // sinusoid's mirror is near a shift of it: found, above accept_residual); and views of another
-  // scene, a periodic grating and a black frame, which every stage searches and none may accept.
+  // scene, a periodic grating, a smooth pattern and a black frame, which every stage searches and
+  // none may accept.
   // How many of the runs aligned is printed.
+  // another scene that is not periodic: products of oblique sinusoids and a chirp, smooth at the
+  // coarsest levels, where many places of every grid score alike (the near stage keeps its 128,
+  // the half turns score all of them: the slowest first frame measured)
+  cv::Mat other(h, w, CV_8UC1);
+  for (int v = 0; v < h; ++v)
+    for (int u = 0; u < w; ++u)
+      other.at<std::uint8_t>(v, u) = static_cast<std::uint8_t>(128 + 60 * std::sin(0.11 * u + 0.03 * v) * std::sin(0.02 * u - 0.09 * v) +
+                                                                30 * std::cos(0.013 * u * v / 40.0));
+  const ImageView oth{other.data, w, h, other.step[0], PixelType::u8};
   cv::Mat half_view;
   const cv::Mat Mh = (cv::Mat_<double>(2, 3) << 1, 0, 0.55 * w, 0, 1, 0);
   cv::warpAffine(img, half_view, Mh, img.size(), cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(20));
@@ -320,6 +337,7 @@ void bench_size(int w, int h, int frames, std::vector<Result>& out, double* sink
   firsts.push_back({"frame_homography_acquisition_half_view", hv, make_servo_data(hom)});
   firsts.push_back({"frame_homography_acquisition_mirrored", mir, make_servo_data(hom)});
   firsts.push_back({"frame_homography_acquisition_periodic", per, make_servo_data(hom)});
+  firsts.push_back({"frame_homography_acquisition_other_scene", oth, make_servo_data(hom)});
   firsts.push_back({"frame_homography_acquisition_black", blk, make_servo_data(hom)});
   for (FirstFrame& f : firsts)
     steps.push_back({f.name, few, [&f, &hom] {
@@ -337,6 +355,12 @@ void bench_size(int w, int h, int frames, std::vector<Result>& out, double* sink
                      return d_prep.current[0][0];
                    }, {}});
   run_in_turns(steps, sink);
+  // (these two keep the count of failed searches from run to run, as a controller does: a search
+  // that fails runs its costly stages on one failed search in kFullSearchEvery)
+  std::fprintf(stderr, "phomo-bench: %dx%d: frame_homography_acquisition: aligned in %ld of %ld runs\n", w, h, acq_found,
+               acq_runs);
+  std::fprintf(stderr, "phomo-bench: %dx%d: frame_homography_acquisition_no_moments: aligned in %ld of %ld runs\n", w, h,
+               acq_nm_found, acq_nm_runs);
   for (const FirstFrame& f : firsts)
     std::fprintf(stderr, "phomo-bench: %dx%d: %s: aligned in %ld of %ld runs\n", w, h, f.name, f.found, f.runs);
   if (moving_lost > 0)
