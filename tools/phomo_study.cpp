@@ -709,6 +709,10 @@ struct Bench {
       if (c.weight.kind != WeightKind::none && c.weight.a == 0.0)  // a configured a > 0 is kept
         c.weight.a = weight_a_for_border(c.weight.kind, c.weight.K, m.border, world.intrinsics().r_border());
       models.push_back(make_servo_model(world.intrinsics(), c, view));
+      // the taught view's self-match: the controller's rule that an ambiguous goal is never claimed
+      if (uses_alignment(c.method))
+        models.back().homography.ambiguous =
+            homography_ambiguous(c.homography, homography_self_match(models.back().homography, view));
     }
   }
 };
@@ -1043,6 +1047,7 @@ int main(int argc, char** argv) {
     nlohmann::ordered_json conds = nlohmann::ordered_json::array();  // what changed between teach and servo
     for (const auto& k : spec.conditions) conds.push_back({{"name", k.name}, {"faults", faults_json(k.faults)}});
     sum["conditions"] = conds;
+    std::vector<bool> ambiguous;  // per method: its goal is ambiguous (Bench below)
     sum["teach_faults"] = faults_json(spec.teach_faults);
     sum["criteria"] = {{"error", spec.error}, {"ssd", spec.ssd}, {"pose_m", spec.pose_m}, {"pose_deg", spec.pose_deg},
                        {"settle", spec.settle}, {"settle_speed", spec.settle_speed}};
@@ -1050,8 +1055,15 @@ int main(int argc, char** argv) {
       // (the parent renders only after its workers are gone: no GL state crosses a fork)
       const Bench b(spec);
       sum["desired_mean_square"] = cv::norm(b.desired_img, cv::NORM_L2SQR) / b.desired_img.total();
+      for (std::size_t mi = 0; mi < spec.methods.size(); ++mi) {
+        ambiguous.push_back(b.models[mi].homography.ambiguous);
+        if (ambiguous.back())
+          std::fprintf(stderr, "phomo-study: %s: the taught view matches itself elsewhere: CONVERGED is never claimed\n",
+                       spec.methods[mi].name.c_str());
+      }
     }
     for (const MethodSpec& m : spec.methods) {
+      const bool ambiguous_goal = ambiguous[static_cast<std::size_t>(&m - spec.methods.data())];
       int ok = 0, n = 0, literal = 0;  // literal: the thesis's test alone (best ||e|| < error, SSD < ssd)
       // runs the controller would have reported CONVERGED, and those it would have while the
       // camera was farther from the goal than the criteria (a false "converged")
@@ -1132,6 +1144,8 @@ int main(int argc, char** argv) {
                                 {"per_condition", per_condition},
                                 {"thesis_test_passed", literal},
                                 {"claimed_converged", claimed},
+                                // the taught view matches itself elsewhere (homography_self_match): none claimed
+                                {"ambiguous_goal", ambiguous_goal},
                                 {"false_converged", false_claims.size()},
                                 {"false_converged_runs", false_claims},
                                 {"goal_mismatch_runs", mismatch_runs},

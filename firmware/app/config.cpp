@@ -637,6 +637,7 @@ bool ConvergenceJudge::update(const ControllerConfig& c, const ServoModel& model
   const bool qualifies = homography ? r.alignment.ok && r.alignment.verified && r.alignment.matched &&
                                           estimate_within(c, model, r, kConvergedZone)
                                     : step_within_convergence(c, model, r);
+  ambiguous_rest_ = false;
   if (!qualifies) {
     reset();
     return false;
@@ -649,8 +650,11 @@ bool ConvergenceJudge::update(const ControllerConfig& c, const ServoModel& model
   Vector6d mean = Vector6d::Zero();
   for (int i = 0; i < need; ++i) mean += s_[i];
   mean /= need;
-  return mean.head<3>().norm() * model.config.z_star < c.converged_pose_m &&
-         mean.segment<3>(3).norm() * 180.0 / M_PI < c.converged_pose_deg;
+  const bool at_goal = mean.head<3>().norm() * model.config.z_star < c.converged_pose_m &&
+                       mean.segment<3>(3).norm() * 180.0 / M_PI < c.converged_pose_deg;
+  // a taught view that matches itself elsewhere: a rest here may be that place, never claimed
+  ambiguous_rest_ = at_goal && model.homography.ambiguous;
+  return at_goal && !model.homography.ambiguous;
 }
 
 bool step_within_convergence(const ControllerConfig& c, const ServoModel& model, const StepResult& r) {

@@ -101,12 +101,16 @@ constexpr int kMaxConvergedFrames = 100;
 class ConvergenceJudge {
  public:
   // one servo step; true when CONVERGED holds after it
+  // (never, when the goal is ambiguous: HomographyModel::ambiguous; ambiguous_rest() then tells
+  // that the rule would have held)
   bool update(const ControllerConfig& c, const ServoModel& model, const StepResult& r);
   void reset() { n_ = head_ = 0; }  // a frame that is not a servo step (a fault, a refused frame)
+  bool ambiguous_rest() const { return ambiguous_rest_; }
 
  private:
   Vector6d s_[kMaxConvergedFrames];
   int n_ = 0, head_ = 0;
+  bool ambiguous_rest_ = false;
 };
 
 }  // namespace phomo

@@ -32,6 +32,7 @@ const char* fault_name(std::int32_t f) {
     case S::FAULT_OLD_FRAME: return "old_frame";
     case S::FAULT_GOAL_MISMATCH: return "goal_mismatch";
     case S::FAULT_ACQUIRING: return "acquiring";
+    case S::FAULT_AMBIGUOUS_GOAL: return "ambiguous_goal";
   }
   return "?";
 }
@@ -65,6 +66,10 @@ Controller::Controller(const ControllerConfig& config, const Intrinsics& camera,
                                   std::to_string(r.cells_agreeing) + " of " + std::to_string(r.cells_textured) +
                                   " textured cells agree; too little texture for homography.verify_texture " +
                                   std::to_string(model_.config.homography.verify_texture) + ")");
+    // ... and unique: a taught view that matches itself elsewhere (a periodic target a period
+    // off) makes a rest there look like the goal; such a goal is never claimed CONVERGED
+    self_match_ = homography_self_match(model_.homography, desired);
+    model_.homography.ambiguous = homography_ambiguous(model_.config.homography, self_match_);
     // a tracked frame on the frame path is the near start alone; its run from the top, when
     // the near start does not verify, goes beside it like a search
     data_.homography.stage = TrackStage::near;
@@ -462,6 +467,8 @@ void Controller::on_image(const image_t& msg, std::int64_t arrival_us, std::int6
   if (r.status == StepStatus::damped) degraded = S::FAULT_DAMPED;
   // Converged: the active mode's error below its threshold for enough frames in a row.
   converged_ = judge_.update(config_, model_, r);
+  // at the goal by the rule, but the taught view is seen elsewhere too: served on, not claimed
+  if (judge_.ambiguous_rest()) degraded = S::FAULT_AMBIGUOUS_GOAL;
   status.fault = degraded;
   if (converged_) {
     status.mode = S::MODE_CONVERGED;

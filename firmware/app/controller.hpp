@@ -61,6 +61,9 @@ class Controller {
   phomo::status_t status{};
   phomo::twist_t flange_twist{};  // with robot.hand_eye: the same command for the flange
   const ServoModel& model() const { return model_; }
+  // kinds that align: the taught view's self-match, run at construction (homography.hpp); when it
+  // makes the goal ambiguous, CONVERGED is never claimed (FAULT_AMBIGUOUS_GOAL at such a rest)
+  const HomographyResult& self_match() const { return self_match_; }
   const ControllerConfig& config() const { return config_; }
   std::int64_t allocations = 0;  // set by the process (counted in its per-frame path)
   // false after a frame that gets no twist (stale: FAULT_STALE_FRAME); status is still due
@@ -102,6 +105,7 @@ class Controller {
   RemapModel undistort_;               // empty: the camera has no distortion
   RemapData undistorted_;
   ConvergenceJudge judge_;  // CONVERGED over the last frames (config.hpp)
+  HomographyResult self_match_;
   bool converged_ = false;
   std::int64_t last_step_utime_ = 0;  // the image time of the last frame servo_step ran on
   std::int64_t last_frame_utime_ = 0;  // the image time of the last valid frame

@@ -156,10 +156,29 @@ Setup resolve(ControllerConfig config) {
   return s;
 }
 
+// The taught view's self-match, said at start when the search finds the taught image elsewhere
+// in itself (a periodic or symmetric target)
+void report_self_match(const Controller& ctl) {
+  const HomographyResult& r = ctl.self_match();
+  if (!r.ok) return;
+  const Intrinsics& c = ctl.model().homography.levels[0].camera;
+  const Eigen::Vector3d o = r.G * Eigen::Vector3d(0, 0, 1);
+  std::fprintf(stderr,
+               "phomo-ctl: the taught view matches itself %.0f, %.0f pixels (finest level, %d wide) from the goal, turned "
+               "%.1f deg (residual %.2f, noise %.2f): %s\n",
+               c.fx * o[0] / o[2], c.fy * o[1] / o[2], c.width, std::atan2(r.G(1, 0), r.G(0, 0)) * 180.0 / M_PI,
+               r.residual, r.noise_residual,
+               ctl.model().homography.ambiguous
+                   ? "a rest there looks like the goal, so CONVERGED is never claimed (FAULT_AMBIGUOUS_GOAL); "
+                     "teach on a view that does not repeat within the search's range for a claim"
+                   : "a rest there does not match the goal within the images' noise (held as FAULT_GOAL_MISMATCH)");
+}
+
 int run_live(const Setup& s, double inject_ms, int inject_every, long inject_count) {
   const ControllerConfig& c = s.config;
   // the homography's search for the taught image on a worker beside the frame path
   Controller ctl(c, s.camera, s.desired.view(), s.undistort, Acquirer::Run::beside);
+  report_self_match(ctl);
   const std::int64_t instance = static_cast<std::int64_t>(random_source_id());  // never 0
   ctl.set_instance(instance);
   lcm::LCM lc(c.lcm_url);

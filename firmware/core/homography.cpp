@@ -979,6 +979,17 @@ double corner_motion(const Intrinsics& c, const Vector8d& p) {
   return m;
 }
 
+// The largest distance (pixels of c) between a corner of c's image and its place under G.
+double corner_distance(const Intrinsics& c, const Eigen::Matrix3d& G) {
+  double m = 0;
+  for (double x : {c.x_of_u(0), c.x_of_u(c.width - 1)})
+    for (double y : {c.y_of_v(0), c.y_of_v(c.height - 1)}) {
+      const Eigen::Vector3d q = G * Eigen::Vector3d(x, y, 1.0);
+      m = std::max(m, std::hypot(c.fx * (q[0] / q[2] - x), c.fy * (q[1] / q[2] - y)));
+    }
+  return std::isfinite(m) ? m : INFINITY;
+}
+
 // Cholesky factor of an N x N SPD matrix (lower triangle, in place of a copy), and the
 // solve. Written out: Eigen's fixed-size LDLT under -march with AVX-512 trips a GCC 12 false
 // positive (-Wmaybe-uninitialized inside its packet reduction).
@@ -1800,6 +1811,8 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
       Eigen::Matrix3d Gc = c.G;
       Photo pc = c.ph;
       const Verdict v = refine(&Gc, &pc, lt, lc);
+      // (the taught view's self-match: the identity again is no place elsewhere)
+      if (d.self_match && !(corner_distance(m.levels[0].camera, Gc) >= kSelfMatchPixels)) return false;
       if ((v.verified && !best_verified) || (v.verified == best_verified && v.ms < best.ms)) {
         best = v;
         best_verified = v.verified;
@@ -2028,7 +2041,10 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
       Eigen::Matrix3d Gf = G;
       Photo pf = best.ph;
       const Verdict v = refine(&Gf, &pf, std::clamp(-level_offset(G), 0, top), 0);
-      if (v.verified && v.ms <= best.ms) {
+      if (d.self_match && !(corner_distance(m.levels[0].camera, Gf) >= kSelfMatchPixels)) {
+        best = Verdict{};  // (the self-match: a fit that finishes at the identity was its basin, no place elsewhere)
+        best_verified = false;
+      } else if (v.verified && v.ms <= best.ms) {
         best = v;
         G = Gf;
       }
@@ -2144,6 +2160,19 @@ std::vector<HomographyPassSums> homography_shift_sums(const HomographyModel& m, 
                o.outliers = 1;  // (marks a shift summed)
              });
   return out;
+}
+
+HomographyResult homography_self_match(const HomographyModel& model, const ImageView& desired) {
+  HomographyData d = make_homography_data(model);
+  d.self_match = true;
+  HomographyResult r;
+  align_homography(model, d, desired, &r);
+  return r;
+}
+
+bool homography_ambiguous(const HomographyParams& p, const HomographyResult& r) {
+  const double nr = std::isfinite(r.noise_residual) ? r.noise_residual : 0.0;
+  return r.ok && std::hypot(r.residual, nr) <= p.match_noise * nr + p.match_residual;
 }
 
 Pose decompose_homography(const Eigen::Matrix3d& G, double z_star) {

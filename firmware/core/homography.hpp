@@ -184,6 +184,10 @@ struct HomographyModel {
   std::vector<HomographyLevel> levels;  // finest first
   double noise = NAN;  // the taught image's noise std at the finest level before smoothing (0-1; NaN: none estimated)
   IntensitySpread spread;  // the taught finest level's (acquisition_moment_starts)
+  // The taught view matches itself elsewhere (homography_self_match, set by the caller that ran
+  // it: the controller, studies): a rest there cannot be told from the goal by the images, so
+  // CONVERGED is never claimed (false: not found, or not checked).
+  bool ambiguous = false;
 };
 
 // How a tracked frame (HomographyData::valid) is aligned: from a start near the finest
@@ -243,6 +247,8 @@ struct HomographyData {
   TrackStage stage = TrackStage::whole;      // how a tracked frame is aligned (set by the caller)
   bool retry = false;                        // stage near: the frame is to be run from the top
   bool retry_near = false;                   // ... and its run from three levels up too (over the budget)
+  // the search keeps no fit within kSelfMatchPixels of the identity (homography_self_match)
+  bool self_match = false;
 };
 
 struct HomographyResult {
@@ -297,6 +303,20 @@ MomentStatus align_homography(const HomographyModel& model, HomographyData& data
 // the result is the same bit for bit. Allocation-free.
 MomentStatus prepare_homography_frame(const HomographyModel& model, HomographyData& data, const ImageView& image);
 MomentStatus align_prepared_homography(const HomographyModel& model, HomographyData& data, HomographyResult* out);
+
+// The taught view's self-match: the whole first-frame search run on the taught image itself,
+// keeping no fit whose corners lie within kSelfMatchPixels finest-level pixels of the identity's.
+// A result that is ok is a place elsewhere that verifies as the taught view (a periodic target a
+// period off, a symmetric one turned); matched as well, its residual is within what the images'
+// noise explains there: a camera resting at that place sees what it sees at the goal, and the
+// goal is ambiguous (HomographyModel::ambiguous). Verified but not matched, a rest there is
+// held as a goal mismatch. A whole search's cost (tens of ms); allocates: run it once, at start.
+constexpr double kSelfMatchPixels = 2.0;
+HomographyResult homography_self_match(const HomographyModel& model, const ImageView& desired);
+// Whether that self-match makes the goal ambiguous: ok, and matched by the frames' own rule once a
+// camera's noise is added to it (the self-match's residual and its noise_residual, which is what a
+// frame with the taught image's noise leaves, added in quadrature).
+bool homography_ambiguous(const HomographyParams& params, const HomographyResult& self_match);
 
 // The frame's level `level` as the passes read it (after prepare_homography_frame): in single
 // precision, padded (a row and two groups of lanes readable before and after), and its clipped map,

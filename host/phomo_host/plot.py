@@ -190,7 +190,7 @@ def explain(v):
                     ("foreign_images", "frames from a second camera")):
         if v.get(k):
             why.append(f"{v[k]} {what}")
-    for name in ("foreign_publisher", "second_camera", "old_frame", "goal_mismatch", "not_aligned", "acquiring",
+    for name in ("ambiguous_goal", "foreign_publisher", "second_camera", "old_frame", "goal_mismatch", "not_aligned", "acquiring",
                  "ill_conditioned", "damped", "fallback_desired", "exposure", "no_structure", "size", "layout", "decode", "stale_frame", "deadline"):
         if f.get(name):
             why.append(f"{name} on {f[name]} status messages")

@@ -864,6 +864,39 @@ TEST(Controller, HomographyAtTheGoalOnAViewThatDoesNotMatchHolds) {
   EXPECT_EQ(c.status.fault, +S::FAULT_NONE);
 }
 
+// A taught view that repeats (the test pattern's top-left 24 x 24 pixels tiled): the controller's
+// self-match at start finds it again a tile away (homography_self_match) and the goal is
+// ambiguous; at the goal the frames are served (MODE_HOMOGRAPHY, twist status 2) with
+// FAULT_AMBIGUOUS_GOAL once CONVERGED's rule holds, never MODE_CONVERGED. The pattern itself does
+// not repeat (the tests above converge on it).
+TEST(Controller, AGoalThatRepeatsIsServedButNeverClaimed) {
+  Fixture f;
+  ControllerConfig cfg = f.config;
+  cfg.servo.method = Method::homography;
+  cfg.converged_frames = 2;
+  std::vector<std::uint8_t> tiled(f.desired.size());
+  for (int v = 0; v < H; ++v)
+    for (int u = 0; u < W; ++u) tiled[static_cast<std::size_t>(v) * W + u] = f.desired[static_cast<std::size_t>(v % 24) * W + u % 24];
+  Controller plain(cfg, f.cam, ImageView{f.desired.data(), W, H, W, PixelType::u8});
+  EXPECT_FALSE(plain.model().homography.ambiguous);
+  Controller c(cfg, f.cam, ImageView{tiled.data(), W, H, W, PixelType::u8});
+  ASSERT_TRUE(c.self_match().ok);
+  ASSERT_TRUE(c.model().homography.ambiguous) << "residual " << c.self_match().residual;
+  c.on_image(gray_msg(tiled, 1000), 0, 10);  // the search
+  EXPECT_EQ(c.status.fault, +S::FAULT_ACQUIRING);
+  int ambiguous = 0;
+  for (int k = 0; k < 6; ++k) {
+    c.on_image(gray_msg(tiled, 1040 + 40 * k), 0, 10);
+    EXPECT_NE(c.status.mode, +S::MODE_CONVERGED) << "frame " << k;
+    EXPECT_EQ(c.status.mode, +S::MODE_HOMOGRAPHY) << "frame " << k << ": fault " << c.status.fault;
+    if (c.status.fault == S::FAULT_AMBIGUOUS_GOAL) {
+      ++ambiguous;
+      EXPECT_EQ(c.twist.status, kTwistDegraded);
+    }
+  }
+  EXPECT_GE(ambiguous, 4);  // from the second served frame on (converged_frames 2)
+}
+
 // The CONVERGED rule over frames (the controller's and phomo-study's): a camera at rest whose
 // estimate jitters with the images' noise (+-30 um a frame about a true 3 um, each frame
 // above the 20 um threshold) is judged on the mean of the last frames, and converges; a camera

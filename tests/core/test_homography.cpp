@@ -967,6 +967,56 @@ TEST(Homography, APeriodOffViewDoesNotMatch) {
   }
 }
 
+// The taught view's self-match (homography_self_match): on a target that repeats exactly (a tile
+// of the fine texture, 0.15 m square, repeated) the whole search finds the taught image again a
+// whole number of tiles away, and the match is within the images' noise there: the goal is
+// ambiguous (HomographyModel::ambiguous: CONVERGED never claimed). On the brick wall whose bricks
+// differ in shade a place a period off verifies at most but does not match (a rest there is held
+// as a goal mismatch, above), and on the dense texture nothing else is found.
+TEST(Homography, TheTaughtViewIsFoundAgainOnlyWhereItRepeats) {
+  Scene sc;
+  const double P = 0.15;
+  const test::Texture fine = test::blob_texture(7);
+  const test::Texture tiles = [=](double X, double Y) {
+    return fine(X - P * std::floor(X / P), Y - P * std::floor(Y / P));
+  };
+  const test::Rendered des = test::render_plane(sc.cam, sc.desired, tiles);
+  const HomographyModel m = make_homography_model(sc.cam, HomographyParams{}, des.view(), sc.z);
+  const HomographyResult r = homography_self_match(m, des.view());
+  ASSERT_TRUE(r.ok) << "the tiles' repeat not found: residual " << r.residual << ", cells " << r.cells_agreeing << "/"
+                    << r.cells_textured;
+  EXPECT_TRUE(homography_ambiguous(m.params, r)) << "residual " << r.residual << ", noise " << r.noise_residual;
+  // where: the camera displaced in the plane by whole tiles (the estimate of a frame showing the
+  // taught view itself, read as a displacement from the goal)
+  const Pose e = decompose_homography(r.G, sc.z);
+  const double kx = e.t.x() / P, ky = e.t.y() / P;
+  EXPECT_GE(std::hypot(std::round(kx), std::round(ky)), 1.0) << e.t.transpose();
+  EXPECT_LT(std::hypot(kx - std::round(kx), ky - std::round(ky)) * P, 5e-3) << "not whole tiles: " << e.t.transpose();
+  EXPECT_LT(std::abs(e.t.z()), 5e-3);
+  EXPECT_LT(angle_of(e.R), 0.2 * kDeg);
+
+  const double bw = 0.3, bh = 0.1, mortar = 0.012;
+  const test::Texture bricks = [=](double X, double Y) {  // (APeriodOffViewDoesNotMatch's wall)
+    const int row = static_cast<int>(std::floor(Y / bh));
+    const double xs = X + (row % 2 ? 0.5 * bw : 0.0);
+    const int col = static_cast<int>(std::floor(xs / bw));
+    const double fx = xs - col * bw, fy = Y - row * bh;
+    const double edge = std::min({fx, bw - fx, fy, bh - fy});
+    unsigned h = static_cast<unsigned>(row * 7919 + col * 104729 + 12345);
+    h = (h ^ (h >> 13)) * 0x5bd1e995u;
+    const double shade = 0.3 + 0.3 * ((h >> 8) % 1000) / 1000.0;
+    const double mm = 1.0 / (1.0 + std::exp((edge - mortar) / 0.003));
+    return mm * 0.85 + (1 - mm) * (shade + 0.15 * (fine(X, Y) - 0.5));
+  };
+  for (const test::Texture& tex : {bricks, sc.tex}) {
+    const test::Rendered d2 = test::render_plane(sc.cam, sc.desired, tex);
+    const HomographyModel m2 = make_homography_model(sc.cam, HomographyParams{}, d2.view(), sc.z);
+    const HomographyResult s = homography_self_match(m2, d2.view());
+    EXPECT_FALSE(homography_ambiguous(m2.params, s))
+        << "found again: ok " << s.ok << ", residual " << s.residual << ", noise " << s.noise_residual;
+  }
+}
+
 // At the goal with part of the view hidden by a flat card (a strip of a fifth, a quarter in a
 // corner): the alignment is either refused (zero twist) or the identity: the camera is not
 // sent after the card; the strip is trusted (robust weights). (A version that refitted without the disagreeing cells and judged
