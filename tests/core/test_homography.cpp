@@ -928,11 +928,13 @@ TEST(Homography, NoiseIsEstimatedAndAMatchAtTheGoalIsJudgedAgainstIt) {
 // started there from the goal, the alignment settles on the identity and may verify cell by
 // cell, but it does not match (the shades differ brick by brick): CONVERGED is refused.
 // Acquired afresh, whatever it finds is either unmatched or the true displacement.
-TEST(Homography, APeriodOffViewDoesNotMatch) {
-  Scene sc;
-  const double bw = 0.3, bh = 0.1, mortar = 0.012;
+// A wall of bricks 0.3 x 0.1 m in courses half a brick apart, each its own shade, with a fine
+// texture over them and mortar between (period bw = 0.3 m along x)
+constexpr double kBrickWidth = 0.3;
+test::Texture brick_wall() {
+  const double bw = kBrickWidth, bh = 0.1, mortar = 0.012;
   const test::Texture fine = test::blob_texture(7);
-  const test::Texture bricks = [=](double X, double Y) {
+  return [=](double X, double Y) {
     const int row = static_cast<int>(std::floor(Y / bh));
     const double xs = X + (row % 2 ? 0.5 * bw : 0.0);
     const int col = static_cast<int>(std::floor(xs / bw));
@@ -944,6 +946,12 @@ TEST(Homography, APeriodOffViewDoesNotMatch) {
     const double m = 1.0 / (1.0 + std::exp((edge - mortar) / 0.003));  // 1 in the mortar, smoothly
     return m * 0.85 + (1 - m) * (shade + 0.15 * (fine(X, Y) - 0.5));
   };
+}
+
+TEST(Homography, APeriodOffViewDoesNotMatch) {
+  Scene sc;
+  const double bw = kBrickWidth;
+  const test::Texture bricks = brick_wall();
   const test::Rendered des = test::render_plane(sc.cam, sc.desired, bricks);
   const HomographyModel m = make_homography_model(sc.cam, HomographyParams{}, des.view(), sc.z);
   // one period along x: the camera 0.3 m to the side (cMo's translation: the target moves -x)
@@ -995,20 +1003,7 @@ TEST(Homography, TheTaughtViewIsFoundAgainOnlyWhereItRepeats) {
   EXPECT_LT(std::abs(e.t.z()), 5e-3);
   EXPECT_LT(angle_of(e.R), 0.2 * kDeg);
 
-  const double bw = 0.3, bh = 0.1, mortar = 0.012;
-  const test::Texture bricks = [=](double X, double Y) {  // (APeriodOffViewDoesNotMatch's wall)
-    const int row = static_cast<int>(std::floor(Y / bh));
-    const double xs = X + (row % 2 ? 0.5 * bw : 0.0);
-    const int col = static_cast<int>(std::floor(xs / bw));
-    const double fx = xs - col * bw, fy = Y - row * bh;
-    const double edge = std::min({fx, bw - fx, fy, bh - fy});
-    unsigned h = static_cast<unsigned>(row * 7919 + col * 104729 + 12345);
-    h = (h ^ (h >> 13)) * 0x5bd1e995u;
-    const double shade = 0.3 + 0.3 * ((h >> 8) % 1000) / 1000.0;
-    const double mm = 1.0 / (1.0 + std::exp((edge - mortar) / 0.003));
-    return mm * 0.85 + (1 - mm) * (shade + 0.15 * (fine(X, Y) - 0.5));
-  };
-  for (const test::Texture& tex : {bricks, sc.tex}) {
+  for (const test::Texture& tex : {brick_wall(), sc.tex}) {
     const test::Rendered d2 = test::render_plane(sc.cam, sc.desired, tex);
     const HomographyModel m2 = make_homography_model(sc.cam, HomographyParams{}, d2.view(), sc.z);
     const HomographyResult s = homography_self_match(m2, d2.view());

@@ -271,6 +271,8 @@ methods:
     assert summary["displacement"]["translation_m"] == [0.05, 0.125, 0.10]
     assert summary["methods"]["default"]["dof"] == 6 and summary["methods"]["default"]["features"] == 6
     assert summary["methods"]["default"]["weight"] == "-" and summary["methods"]["default"]["lhat"] == "-"
+    # the painting does not repeat: its taught view is found nowhere else, claims are made
+    assert summary["methods"]["default"]["ambiguous_goal"] is False
     bad = study("--spec", spec, "--out", tmp_path / "o", "--methods", "nosuch")
     assert bad.returncode != 0 and "no method nosuch" in bad.stderr
     # explicit starting poses: the same pose as the desired one is a start at the goal
