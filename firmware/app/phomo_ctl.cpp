@@ -581,10 +581,23 @@ int run_teach(ControllerConfig c, const std::string& dir) {
     c.camera_file = tmp + "/camera.yml";
     const Setup s = resolve(c);  // the taught image must make a controller (L* conditioned) before it replaces anything
     Controller ctl(s.config, s.camera, s.desired.view(), s.undistort);
+    report_self_match(ctl);
     nlohmann::ordered_json j;
     j["frames_averaged"] = got;
     j["frames_refused"] = refused;
     j["method"] = method_name(s.config.servo.method);
+    if (uses_alignment(s.config.servo.method)) {  // the taught view found elsewhere in itself (homography.hpp)
+      const HomographyResult& r = ctl.self_match();
+      const Intrinsics& lc = ctl.model().homography.levels[0].camera;
+      const Eigen::Vector3d o = r.G * Eigen::Vector3d(0, 0, 1);
+      j["self_match"] = {{"found", r.ok},
+                         {"ambiguous", ctl.model().homography.ambiguous},
+                         {"shift_px", r.ok ? std::vector<double>{lc.fx * o[0] / o[2], lc.fy * o[1] / o[2]} : std::vector<double>{}},
+                         {"level_width", lc.width},
+                         {"rotation_deg", r.ok ? std::atan2(r.G(1, 0), r.G(0, 0)) * 180.0 / M_PI : 0.0},
+                         {"residual", r.ok ? r.residual : 0.0},
+                         {"noise_residual", std::isfinite(r.noise_residual) ? r.noise_residual : 0.0}};
+    }
     FeatureParams fp = ctl.model().moments.features;
     std::vector<std::string> names;
     std::vector<double> values;

@@ -311,8 +311,11 @@ def test_monitor_shows_a_running_servo_live(taught):
     assert any(p["difference_mean_abs"] > 0 for p in drawn) and picture.stat().st_size > 10000
 
 
-def test_teach_writes_a_desired_directory(taught):
+@pytest.mark.parametrize("kind", ["moments", "homography"])
+def test_teach_writes_a_desired_directory(taught, kind):
     # the simulator streams in real time from its desired pose; the controller averages 5 frames
+    if kind == "homography":
+        (taught / "ctl.yml").write_text(CONFIG.replace('kind: "moments"\n  features: "6dof"', 'kind: "homography"'))
     (taught / "still.yml").write_text(SCENE.replace("start: [0.01, -0.02, 1.23, 0.02, -0.02, 0.25]",
                                                     "start: [0.0, 0.0, 1.2, 0.0, 0.0, 0.1745]"))
     out_dir = taught / "taught"
@@ -333,8 +336,13 @@ def test_teach_writes_a_desired_directory(taught):
     assert (a == b).all()  # a still camera and no noise: the average is the frame itself
     meta = json.loads((out_dir / "desired.json").read_text())
     assert meta["frames_averaged"] == 5 or meta["frames_averaged"] == 10
-    assert len(meta["features"]["values"]) == 6
-    assert meta["tune"]["condition_tuned"] <= meta["tune"]["condition_default"]
+    if kind == "moments":
+        assert len(meta["features"]["values"]) == 6
+        assert meta["tune"]["condition_tuned"] <= meta["tune"]["condition_default"]
+        assert "self_match" not in meta
+    else:  # the painting's view is found nowhere else in itself: the goal is not ambiguous
+        assert meta["self_match"]["found"] is False and meta["self_match"]["ambiguous"] is False, meta
+        assert "matches itself" not in teach.stderr
     # the goal depth is recorded with the taught image (issue 24), and served on
     assert (out_dir / "goal.yml").read_text().splitlines()[-1] == "zstar: 1.2"
     assert "goal.yml (zstar 1.2 m)" in teach.stderr
