@@ -2167,6 +2167,30 @@ HomographyResult homography_self_match(const HomographyModel& model, const Image
   d.self_match = true;
   HomographyResult r;
   align_homography(model, d, desired, &r);
+  if (!r.ok || !(std::abs(r.G(2, 2)) > 0)) return r;
+  // A place elsewhere is one the goal's basin does not reach: on the way there (G's entries
+  // interpolated from the identity's, kSelfMatchPath points) the taught view fits worse than at
+  // either end. A fit on the goal's own basin, a few pixels off along a direction the view barely
+  // constrains (the painting seen whole from 1.8 m: a tilt, 1.5 grey levels for a noise of 0.85),
+  // rises from the identity all the way; a period off (up to four: a half period is on the way)
+  // crosses places a half period off.
+  const HomographyLevel& L0 = model.levels[0];
+  const int pad = pass_pad(L0.camera.width);
+  const Eigen::Matrix3d Gn = r.G / r.G(2, 2);
+  // (every point, the place itself included, by one unweighted pass in its own fitted light: the
+  // place's judged residual leaves its outliers out)
+  auto residual_at = [&](double t) {
+    const Eigen::Matrix3d Gt = (1 - t) * Eigen::Matrix3d::Identity() + t * Gn;
+    Accum a;
+    accumulate(L0, d.current_f[0].data() + pad, d.unclipped ? nullptr : d.clipped4_f[0].data() + pad, L0.camera, Gt,
+               Photo{}, false, false, &a);
+    Photo ph;
+    double ms = INFINITY;
+    return fit_photometric(model.params, L0.camera, a, &ph, &ms) ? 255.0 * std::sqrt(ms) : INFINITY;
+  };
+  double worst = 0;
+  for (int k = 1; k < kSelfMatchPath; ++k) worst = std::max(worst, residual_at(static_cast<double>(k) / kSelfMatchPath));
+  if (!(worst > 2.0 * residual_at(1.0) + model.params.match_residual)) r.ok = false;  // the goal's own basin
   return r;
 }
 

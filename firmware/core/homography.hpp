@@ -311,7 +311,11 @@ MomentStatus align_prepared_homography(const HomographyModel& model, HomographyD
 // noise explains there: a camera resting at that place sees what it sees at the goal, and the
 // goal is ambiguous (HomographyModel::ambiguous). Verified but not matched, a rest there is
 // held as a goal mismatch. A whole search's cost (tens of ms); allocates: run it once, at start.
+// A fit is a place elsewhere only when the view fits worse on the way to it (at kSelfMatchPath - 1
+// points between the identity and it: more than twice its residual plus match_residual), not on
+// the goal's own basin.
 constexpr double kSelfMatchPixels = 2.0;
+constexpr int kSelfMatchPath = 8;
 HomographyResult homography_self_match(const HomographyModel& model, const ImageView& desired);
 // Whether that self-match makes the goal ambiguous: ok, and matched by the frames' own rule once a
 // camera's noise is added to it (the self-match's residual and its noise_residual, which is what a

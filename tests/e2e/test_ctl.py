@@ -18,6 +18,9 @@ from netns import finish, private_network, wait_for_log, wait_for_logged, wait_f
 ROOT = Path(__file__).resolve().parents[2]
 BUILD = Path(os.environ.get("PHOMO_BUILD", ROOT / "build"))
 URL = "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304"
+# the recorder ahead of the run it records (root: a nicer priority), so that a busy machine does not
+# starve it until its socket's buffer overflows (it dropped 9 of 60 images beside two studies)
+RECORDER = ["nice", "-n", "-10"] if os.geteuid() == 0 else []
 ENV = dict(os.environ, PYTHONPATH=str(BUILD / "python"))
 SCENE = """camera: {width: 160, height: 120, fovy: 45}
 target: {generator: texture, width: 2.0, height: 1.5, pixels: 1024}
@@ -141,7 +144,7 @@ def test_replay_reproduces_the_live_twists_bit_for_bit(taught, kind):
         (taught / "ctl.yml").write_text(CONFIG.replace('kind: "moments"\n  features: "6dof"', 'kind: "homography"'))
     log = taught / "run.lcmlog"
     with private_network() as prefix:
-        logger = subprocess.Popen([*prefix, "lcm-logger", f"--lcm-url={URL}", "--channel=PHOMO_.*", "--quiet", log])
+        logger = subprocess.Popen([*prefix, *RECORDER, "lcm-logger", f"--lcm-url={URL}", "--channel=PHOMO_.*", "--quiet", log])
         wait_for_log(prefix, URL, log)  # the logger listens before the first frame
         ctl = start_ctl(prefix, taught, *(["--inject-delay-ms", "30", "--inject-count", "5"] if late else []))
         # the default: until CONVERGED (an event: however long the search took, frames were
@@ -159,8 +162,7 @@ def test_replay_reproduces_the_live_twists_bit_for_bit(taught, kind):
                           "--replay", log, "--out", taught / "replay.lcmlog"], capture_output=True, text=True, timeout=120)
     assert rep.returncode == 0, rep.stderr
     out = json.loads(rep.stdout)
-    # 60 frames (frame 0 may have been published more than once); lcm-logger, starved on a busy
-    # machine, has dropped two of the 300 KB images (its socket's buffer full): as for the twists
+    # 60 frames (frame 0 may have been published more than once); the logger may miss a few (RECORDER)
     assert out["images"] >= 55
     assert out["recorded_twists_matched"] >= 55  # the logger may join a frame or two late
     assert out["bit_identical"] == out["recorded_twists_matched"]
@@ -555,7 +557,7 @@ def test_monitor_draws_the_servo_from_a_log(taught):
     (taught / "ctl.yml").write_text(CONFIG.replace('kind: "moments"\n  features: "6dof"', 'kind: "homography"'))
     log = taught / "run.lcmlog"
     with private_network() as prefix:
-        logger = subprocess.Popen([*prefix, "lcm-logger", f"--lcm-url={URL}", "--channel=PHOMO_.*", "--quiet", log])
+        logger = subprocess.Popen([*prefix, *RECORDER, "lcm-logger", f"--lcm-url={URL}", "--channel=PHOMO_.*", "--quiet", log])
         wait_for_log(prefix, URL, log)
         ctl = start_ctl(prefix, taught)
         sim = subprocess.run([*prefix, BUILD / "bin" / "phomo-sim", "--scene", taught / "scene.yml", "--lockstep",
