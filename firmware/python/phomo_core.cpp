@@ -172,7 +172,7 @@ py::dict alignment_dict(const HomographyResult& r, double z_star) {
 // acquired, the next tracked from the last), as the controller does.
 class Aligner {
  public:
-  Aligner(const Intrinsics& cam, const py::array& desired, double z_star) : cam_(cam), z_star_(z_star) {
+  Aligner(const Intrinsics& cam, const py::array& desired, double z_star) : cam_(cam), z_star_(z_star), desired_(desired) {
     if (!(z_star > 0) || !std::isfinite(z_star)) throw py::value_error("z_star must be positive");
     model_ = std::make_unique<HomographyModel>(make_homography_model(cam, HomographyParams{}, view_of(desired, &cam), z_star));
     data_ = std::make_unique<HomographyData>(make_homography_data(*model_));
@@ -183,10 +183,21 @@ class Aligner {
     return alignment_dict(r, z_star_);
   }
   void reset() { data_->valid = false; }
+  // the taught view found elsewhere in itself (homography_self_match), and whether that makes the
+  // goal ambiguous (the controller then never claims CONVERGED)
+  py::dict self_match() {
+    Intrinsics c = cam_;
+    const HomographyResult r = homography_self_match(*model_, view_of(desired_, &c));
+    py::dict out = alignment_dict(r, z_star_);
+    out["ambiguous"] = homography_ambiguous(model_->params, r);
+    out["noise_residual"] = r.noise_residual;
+    return out;
+  }
 
  private:
   Intrinsics cam_;
   double z_star_;
+  py::array desired_;
   std::unique_ptr<HomographyModel> model_;
   std::unique_ptr<HomographyData> data_;
 };
@@ -279,7 +290,11 @@ PYBIND11_MODULE(phomo_core, m) {
       .def("align", &Aligner::align, py::arg("image"),
            "one frame: acquired when nothing is tracked, else from the last alignment; a dict (ok, verified, G, t, "
            "theta_u, residual, overlap, photo, cells_*, ...)")
-      .def("reset", &Aligner::reset, "forget the last alignment: the next frame is acquired afresh");
+      .def("reset", &Aligner::reset, "forget the last alignment: the next frame is acquired afresh")
+      .def("self_match", &Aligner::self_match,
+           "the whole search on the taught image itself, away from the goal: a dict as align's (ok: a place "
+           "elsewhere that fits, where it is), ambiguous (that place matches too: CONVERGED is never claimed), "
+           "noise_residual");
   py::class_<Servo>(m, "Servo", "the controller's law: taught on `desired`, configured by phomo-ctl's file")
       .def(py::init<const Intrinsics&, const py::array&, const std::string&>(), py::arg("camera"), py::arg("desired"),
            py::arg("config") = "")

@@ -120,6 +120,12 @@ def test_alignment_and_servo_step(tmp_path):
     assert abs(r["G"][1, 2]) < 0.05 / cam.fy
     r2 = al.align(current)
     assert r2["ok"] and not r2["acquired"]  # tracked from the first
+    assert not al.self_match()["ambiguous"]  # smoothed noise: no other place fits
+    tiled = np.ascontiguousarray(np.tile(desired[:40, :40], (3, 4)))  # a 40-pixel tile, repeated
+    sm = pc.Aligner(cam, tiled, 1.2).self_match()
+    assert sm["ok"] and sm["ambiguous"], sm
+    shift = np.array([sm["G"][0, 2] * cam.fx, sm["G"][1, 2] * cam.fy])  # where the taught centre goes
+    assert np.abs(shift - 40 * np.round(shift / 40)).max() < 1.0 and np.abs(shift).max() > 20, shift
     servo = pc.Servo(cam, desired)
     assert servo.method == "homography"
     step = servo.step(current, dt=0.04)
