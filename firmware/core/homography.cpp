@@ -1807,12 +1807,35 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
     bool best_verified = false;
     // a candidate refined from the pair (lt, lc); kept when better: a verified fit before any
     // unverified one, then the smaller residual. True once a verified fit reaches accept.
+    // The taught view's self-match (homography_self_match): a fit is a place elsewhere when its
+    // corners are kSelfMatchPixels or more from the identity's and the goal's basin does not reach
+    // it: on the way there (G's entries interpolated from the identity's, kSelfMatchPath points)
+    // the view fits worse than at either end. A fit on the goal's own basin, a few pixels off along
+    // a direction the view barely constrains (the painting seen whole from 1.8 m: a tilt, 1.5 grey
+    // levels for a noise of 0.85; rocket's view 25 pixels off), rises from the identity all the
+    // way; a period off (up to four: a half period is on the way) crosses places a half period off.
+    // Every point, the place itself included, by one unweighted pass in its own fitted light (a
+    // judged residual leaves its outliers out).
+    auto elsewhere = [&](const Eigen::Matrix3d& Gp) {
+      const HomographyLevel& L0 = m.levels[0];
+      if (!(corner_distance(L0.camera, Gp) >= kSelfMatchPixels) || !(std::abs(Gp(2, 2)) > 0)) return false;
+      const Eigen::Matrix3d Gn = Gp / Gp(2, 2);
+      auto residual_at = [&](double t) {
+        const Eigen::Matrix3d Gt = (1 - t) * Eigen::Matrix3d::Identity() + t * Gn;
+        accumulate(L0, frame_level(0), frame_clip(0), L0.camera, Gt, Photo{}, false, false, &a);
+        Photo fit;
+        double ms = INFINITY;
+        return fit_photometric(m.params, L0.camera, a, &fit, &ms) ? 255.0 * std::sqrt(ms) : INFINITY;
+      };
+      double worst = 0;
+      for (int k = 1; k < kSelfMatchPath; ++k) worst = std::max(worst, residual_at(static_cast<double>(k) / kSelfMatchPath));
+      return worst > 2.0 * residual_at(1.0) + m.params.match_residual;
+    };
     auto try_candidate = [&](const Candidate& c, int lt, int lc) {
       Eigen::Matrix3d Gc = c.G;
       Photo pc = c.ph;
       const Verdict v = refine(&Gc, &pc, lt, lc);
-      // (the taught view's self-match: the identity again is no place elsewhere)
-      if (d.self_match && !(corner_distance(m.levels[0].camera, Gc) >= kSelfMatchPixels)) return false;
+      if (d.self_match && !elsewhere(Gc)) return false;  // (the goal again is no place elsewhere)
       if ((v.verified && !best_verified) || (v.verified == best_verified && v.ms < best.ms)) {
         best = v;
         best_verified = v.verified;
@@ -2041,8 +2064,8 @@ MomentStatus align_prepared_homography(const HomographyModel& m, HomographyData&
       Eigen::Matrix3d Gf = G;
       Photo pf = best.ph;
       const Verdict v = refine(&Gf, &pf, std::clamp(-level_offset(G), 0, top), 0);
-      if (d.self_match && !(corner_distance(m.levels[0].camera, Gf) >= kSelfMatchPixels)) {
-        best = Verdict{};  // (the self-match: a fit that finishes at the identity was its basin, no place elsewhere)
+      if (d.self_match && !elsewhere(Gf)) {
+        best = Verdict{};  // (the self-match: a fit that finishes on the goal's basin is no place elsewhere)
         best_verified = false;
       } else if (v.verified && v.ms <= best.ms) {
         best = v;
@@ -2167,30 +2190,6 @@ HomographyResult homography_self_match(const HomographyModel& model, const Image
   d.self_match = true;
   HomographyResult r;
   align_homography(model, d, desired, &r);
-  if (!r.ok || !(std::abs(r.G(2, 2)) > 0)) return r;
-  // A place elsewhere is one the goal's basin does not reach: on the way there (G's entries
-  // interpolated from the identity's, kSelfMatchPath points) the taught view fits worse than at
-  // either end. A fit on the goal's own basin, a few pixels off along a direction the view barely
-  // constrains (the painting seen whole from 1.8 m: a tilt, 1.5 grey levels for a noise of 0.85),
-  // rises from the identity all the way; a period off (up to four: a half period is on the way)
-  // crosses places a half period off.
-  const HomographyLevel& L0 = model.levels[0];
-  const int pad = pass_pad(L0.camera.width);
-  const Eigen::Matrix3d Gn = r.G / r.G(2, 2);
-  // (every point, the place itself included, by one unweighted pass in its own fitted light: the
-  // place's judged residual leaves its outliers out)
-  auto residual_at = [&](double t) {
-    const Eigen::Matrix3d Gt = (1 - t) * Eigen::Matrix3d::Identity() + t * Gn;
-    Accum a;
-    accumulate(L0, d.current_f[0].data() + pad, d.unclipped ? nullptr : d.clipped4_f[0].data() + pad, L0.camera, Gt,
-               Photo{}, false, false, &a);
-    Photo ph;
-    double ms = INFINITY;
-    return fit_photometric(model.params, L0.camera, a, &ph, &ms) ? 255.0 * std::sqrt(ms) : INFINITY;
-  };
-  double worst = 0;
-  for (int k = 1; k < kSelfMatchPath; ++k) worst = std::max(worst, residual_at(static_cast<double>(k) / kSelfMatchPath));
-  if (!(worst > 2.0 * residual_at(1.0) + model.params.match_residual)) r.ok = false;  // the goal's own basin
   return r;
 }
 

@@ -313,7 +313,7 @@ MomentStatus align_prepared_homography(const HomographyModel& model, HomographyD
 // held as a goal mismatch. A whole search's cost (tens of ms); allocates: run it once, at start.
 // A fit is a place elsewhere only when the view fits worse on the way to it (at kSelfMatchPath - 1
 // points between the identity and it: more than twice its residual plus match_residual), not on
-// the goal's own basin.
+// the goal's own basin; the search goes on past fits that are not.
 constexpr double kSelfMatchPixels = 2.0;
 constexpr int kSelfMatchPath = 8;
 HomographyResult homography_self_match(const HomographyModel& model, const ImageView& desired);
