@@ -710,9 +710,7 @@ struct Bench {
         c.weight.a = weight_a_for_border(c.weight.kind, c.weight.K, m.border, world.intrinsics().r_border());
       models.push_back(make_servo_model(world.intrinsics(), c, view));
       // the taught view's self-match: the controller's rule that an ambiguous goal is never claimed
-      if (uses_alignment(c.method))
-        models.back().homography.ambiguous =
-            homography_ambiguous(c.homography, homography_self_match(models.back().homography, view));
+      if (uses_alignment(c.method)) mark_self_match(models.back().homography, view);
     }
   }
 };

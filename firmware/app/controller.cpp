@@ -68,8 +68,7 @@ Controller::Controller(const ControllerConfig& config, const Intrinsics& camera,
                                   std::to_string(model_.config.homography.verify_texture) + ")");
     // ... and unique: a taught view that matches itself elsewhere (a periodic target a period
     // off) makes a rest there look like the goal; such a goal is never claimed CONVERGED
-    self_match_ = homography_self_match(model_.homography, desired);
-    model_.homography.ambiguous = homography_ambiguous(model_.config.homography, self_match_);
+    self_match_ = mark_self_match(model_.homography, desired);
     // a tracked frame on the frame path is the near start alone; its run from the top, when
     // the near start does not verify, goes beside it like a search
     data_.homography.stage = TrackStage::near;

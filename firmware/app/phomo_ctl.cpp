@@ -161,13 +161,11 @@ Setup resolve(ControllerConfig config) {
 void report_self_match(const Controller& ctl) {
   const HomographyResult& r = ctl.self_match();
   if (!r.ok) return;
-  const Intrinsics& c = ctl.model().homography.levels[0].camera;
-  const Eigen::Vector3d o = r.G * Eigen::Vector3d(0, 0, 1);
+  const SelfMatchPlace p = self_match_place(ctl.model().homography, r);
   std::fprintf(stderr,
                "phomo-ctl: the taught view matches itself %.0f, %.0f pixels (finest level, %d wide) from the goal, turned "
                "%.1f deg (residual %.2f, noise %.2f): %s\n",
-               c.fx * o[0] / o[2], c.fy * o[1] / o[2], c.width, std::atan2(r.G(1, 0), r.G(0, 0)) * 180.0 / M_PI,
-               r.residual, r.noise_residual,
+               p.u, p.v, ctl.model().homography.levels[0].camera.width, p.rotation_deg, r.residual, r.noise_residual,
                ctl.model().homography.ambiguous
                    ? "a rest there looks like the goal, so CONVERGED is never claimed (FAULT_AMBIGUOUS_GOAL); "
                      "teach on a view that does not repeat within the search's range for a claim"
@@ -588,13 +586,12 @@ int run_teach(ControllerConfig c, const std::string& dir) {
     j["method"] = method_name(s.config.servo.method);
     if (uses_alignment(s.config.servo.method)) {  // the taught view found elsewhere in itself (homography.hpp)
       const HomographyResult& r = ctl.self_match();
-      const Intrinsics& lc = ctl.model().homography.levels[0].camera;
-      const Eigen::Vector3d o = r.G * Eigen::Vector3d(0, 0, 1);
+      const SelfMatchPlace p = self_match_place(ctl.model().homography, r);
       j["self_match"] = {{"found", r.ok},
                          {"ambiguous", ctl.model().homography.ambiguous},
-                         {"shift_px", r.ok ? std::vector<double>{lc.fx * o[0] / o[2], lc.fy * o[1] / o[2]} : std::vector<double>{}},
-                         {"level_width", lc.width},
-                         {"rotation_deg", r.ok ? std::atan2(r.G(1, 0), r.G(0, 0)) * 180.0 / M_PI : 0.0},
+                         {"shift_px", r.ok ? std::vector<double>{p.u, p.v} : std::vector<double>{}},
+                         {"level_width", ctl.model().homography.levels[0].camera.width},
+                         {"rotation_deg", r.ok ? p.rotation_deg : 0.0},
                          {"residual", r.ok ? r.residual : 0.0},
                          {"noise_residual", std::isfinite(r.noise_residual) ? r.noise_residual : 0.0}};
     }

@@ -2198,6 +2198,18 @@ bool homography_ambiguous(const HomographyParams& p, const HomographyResult& r) 
   return r.ok && std::hypot(r.residual, nr) <= p.match_noise * nr + p.match_residual;
 }
 
+HomographyResult mark_self_match(HomographyModel& model, const ImageView& desired) {
+  const HomographyResult r = homography_self_match(model, desired);
+  model.ambiguous = homography_ambiguous(model.params, r);
+  return r;
+}
+
+SelfMatchPlace self_match_place(const HomographyModel& model, const HomographyResult& r) {
+  const Intrinsics& c = model.levels[0].camera;
+  const Eigen::Vector3d o = r.G * Eigen::Vector3d(0, 0, 1);
+  return SelfMatchPlace{c.fx * o[0] / o[2], c.fy * o[1] / o[2], std::atan2(r.G(1, 0), r.G(0, 0)) * 180.0 / M_PI};
+}
+
 Pose decompose_homography(const Eigen::Matrix3d& G, double z_star) {
   // The polar factor of C = [G e1, G e2] in closed form, C (C^T C)^(-1/2): for the 2 x 2
   // SPD M = C^T C, sqrt(M) = (M + sqrt(det M) I) / s with s = sqrt(tr M + 2 sqrt(det M)),

@@ -321,6 +321,15 @@ HomographyResult homography_self_match(const HomographyModel& model, const Image
 // camera's noise is added to it (the self-match's residual and its noise_residual, which is what a
 // frame with the taught image's noise leaves, added in quadrature).
 bool homography_ambiguous(const HomographyParams& params, const HomographyResult& self_match);
+// Both, as a caller runs them at start: the self-match of the taught image, model.ambiguous set
+// from it (the controller, studies, the Python binding).
+HomographyResult mark_self_match(HomographyModel& model, const ImageView& desired);
+// Where a self-match puts the taught image's centre (finest-level pixels from the goal's) and how
+// far it turns it (deg).
+struct SelfMatchPlace {
+  double u = 0, v = 0, rotation_deg = 0;
+};
+SelfMatchPlace self_match_place(const HomographyModel& model, const HomographyResult& self_match);
 
 // The frame's level `level` as the passes read it (after prepare_homography_frame): in single
 // precision, padded (a row and two groups of lanes readable before and after), and its clipped map,

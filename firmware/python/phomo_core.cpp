@@ -187,9 +187,9 @@ class Aligner {
   // goal ambiguous (the controller then never claims CONVERGED)
   py::dict self_match() {
     Intrinsics c = cam_;
-    const HomographyResult r = homography_self_match(*model_, view_of(desired_, &c));
+    const HomographyResult r = mark_self_match(*model_, view_of(desired_, &c));
     py::dict out = alignment_dict(r, z_star_);
-    out["ambiguous"] = homography_ambiguous(model_->params, r);
+    out["ambiguous"] = model_->ambiguous;
     out["noise_residual"] = r.noise_residual;
     return out;
   }
